@@ -1,0 +1,151 @@
+# oyk — build, test, bench, install. `make help` lists the targets.
+#
+# Output goes to build/ (build/asan/ for the sanitizer build), never into
+# the source folders. Quiet unless V=1.
+
+PREFIX  ?= /usr/local
+DESTDIR ?=
+BINDIR   = $(PREFIX)/bin
+MANDIR   = $(PREFIX)/share/man
+
+# Debian packages the build, the tests and the examples need.
+DEB_PACKAGES = gcc make pkg-config libmujoco-dev libjansson-dev \
+               libsqlite3-dev libwebsockets-dev libcmocka-dev jq parallel \
+               time
+
+CC      ?= cc
+PKGS     = jansson
+# OPT and SAN are the knobs the sanitizer build turns; CFLAGS and LDFLAGS
+# stay free for the user.
+OPT     ?= -O2 -g
+SAN     ?=
+XCFLAGS  = $(OPT) $(SAN) -std=c11 -D_GNU_SOURCE -Wall -Wextra -Werror \
+           -pthread -MMD -MP -Ilib \
+           $(shell pkg-config --cflags $(PKGS) 2>/dev/null) $(CFLAGS)
+XLDFLAGS = $(SAN) $(LDFLAGS)
+LDLIBS  += $(shell pkg-config --libs $(PKGS) 2>/dev/null) -lmujoco -lm -pthread
+
+ifeq ($(V),1)
+Q =
+else
+Q = @
+endif
+
+B        ?= build
+LIB_SRC  := $(wildcard lib/*.c)
+CMD_SRC  := $(wildcard cmd/oyk-*.c)
+UNIT_SRC := $(wildcard tests/unit/test_*.c)
+BENCH_SRC:= $(wildcard tests/bench/*.c)
+TOOLS    := $(patsubst cmd/%.c,%,$(CMD_SRC))
+MAN_PAGES:= $(wildcard man/*.1 man/*.7)
+
+LIB_OBJ  := $(patsubst %.c,$(B)/obj/%.o,$(LIB_SRC))
+BINS     := $(patsubst %,$(B)/bin/%,$(TOOLS))
+UNITS    := $(patsubst tests/unit/%.c,$(B)/tests/%,$(UNIT_SRC))
+BENCHES  := $(patsubst tests/bench/%.c,$(B)/bench/%,$(BENCH_SRC))
+
+.PHONY: all help deps test test-unit test-cli test-asan bench run install \
+        uninstall clean
+.DEFAULT_GOAL := all
+.SECONDARY:
+
+all: $(B)/lib/liboyk.a $(BINS)
+
+help:
+	@echo "make            build build/lib/liboyk.a and build/bin/oyk-*"
+	@echo "make deps       install the missing Debian packages (root or sudo)"
+	@echo "make test       deps, build, unit + CLI tests, then again under ASan+UBSan"
+	@echo "make bench      deps, build, run the benchmarks in tests/bench/"
+	@echo "make run        deps, build, run the demo (examples/evolve.sh)"
+	@echo "make install    install binaries and man pages (PREFIX, DESTDIR)"
+	@echo "make clean      remove build/"
+
+# Install only what is missing, so a machine that has everything is left
+# alone (and needs no network).
+deps:
+	$(Q)missing=""; for p in $(DEB_PACKAGES); do \
+	  dpkg-query -W -f='$${Status}' $$p 2>/dev/null | grep -q 'ok installed' \
+	    || missing="$$missing $$p"; \
+	done; \
+	if [ -n "$$missing" ]; then \
+	  echo "deps: installing$$missing"; \
+	  if [ "$$(id -u)" = 0 ]; then SUDO=; else SUDO=sudo; fi; \
+	  $$SUDO apt-get update -qq && \
+	  DEBIAN_FRONTEND=noninteractive $$SUDO apt-get install -y -qq $$missing; \
+	fi
+
+$(B)/obj/%.o: %.c
+	@mkdir -p $(@D)
+	@$(if $(Q),echo "  CC      $<")
+	$(Q)$(CC) $(XCFLAGS) -c -o $@ $<
+
+$(B)/lib/liboyk.a: $(LIB_OBJ)
+	@mkdir -p $(@D)
+	@$(if $(Q),echo "  AR      $@")
+	$(Q)rm -f $@ && ar rcs $@ $^
+
+$(B)/bin/%: $(B)/obj/cmd/%.o $(B)/lib/liboyk.a
+	@mkdir -p $(@D)
+	@$(if $(Q),echo "  LD      $@")
+	$(Q)$(CC) $(XCFLAGS) $(XLDFLAGS) -o $@ $< $(B)/lib/liboyk.a $(LDLIBS)
+
+$(B)/tests/%: $(B)/obj/tests/unit/%.o $(B)/lib/liboyk.a
+	@mkdir -p $(@D)
+	@$(if $(Q),echo "  LD      $@")
+	$(Q)$(CC) $(XCFLAGS) $(XLDFLAGS) -o $@ $< $(B)/lib/liboyk.a $(LDLIBS) -lcmocka
+
+$(B)/bench/%: $(B)/obj/tests/bench/%.o $(B)/lib/liboyk.a
+	@mkdir -p $(@D)
+	@$(if $(Q),echo "  LD      $@")
+	$(Q)$(CC) $(XCFLAGS) $(XLDFLAGS) -o $@ $< $(B)/lib/liboyk.a $(LDLIBS)
+
+# Unit tests run from the repository root so fixtures are found.
+test-unit: $(UNITS)
+	$(Q)sh tests/run-unit.sh $(UNITS)
+
+test-cli: $(BINS)
+	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin OYK_SANITIZED=$(OYK_SANITIZED) \
+	  sh tests/cli/run.sh
+
+# The same unit and CLI tests, built with AddressSanitizer and
+# UndefinedBehaviorSanitizer; any report fails the run.
+SAN_FLAGS = -fsanitize=address,undefined -fno-sanitize-recover=all \
+            -fno-omit-frame-pointer
+test-asan:
+	$(Q)$(MAKE) --no-print-directory B=build/asan OPT="-O1 -g" \
+	  SAN="$(SAN_FLAGS)" OYK_SANITIZED=1 test-unit test-cli
+
+test: deps
+	$(Q)$(MAKE) --no-print-directory all test-unit test-cli
+	$(Q)ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 \
+	  UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
+	  $(MAKE) --no-print-directory test-asan
+	@echo "make test: all passed (plain and ASan+UBSan builds)"
+
+bench: deps
+	$(Q)$(MAKE) --no-print-directory all $(BENCHES)
+	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin OYK_BENCH=$(CURDIR)/$(B)/bench \
+	  sh tests/bench/run.sh
+
+run: deps
+	$(Q)$(MAKE) --no-print-directory all
+	$(Q)PATH="$(CURDIR)/$(B)/bin:$$PATH" sh examples/evolve.sh
+
+install: all
+	$(Q)mkdir -p $(DESTDIR)$(BINDIR) $(DESTDIR)$(MANDIR)/man1 \
+	  $(DESTDIR)$(MANDIR)/man7
+	$(Q)for t in $(TOOLS); do \
+	  install -m 755 $(B)/bin/$$t $(DESTDIR)$(BINDIR)/$$t; done
+	$(Q)for m in $(MAN_PAGES); do \
+	  s=$${m##*.}; install -m 644 $$m $(DESTDIR)$(MANDIR)/man$$s/; done
+	@echo "installed $(TOOLS) in $(DESTDIR)$(BINDIR)"
+
+uninstall:
+	$(Q)for t in $(TOOLS); do rm -f $(DESTDIR)$(BINDIR)/$$t; done
+	$(Q)for m in $(MAN_PAGES); do \
+	  s=$${m##*.}; rm -f $(DESTDIR)$(MANDIR)/man$$s/$${m##*/}; done
+
+clean:
+	$(Q)rm -rf build
+
+-include $(shell find $(B)/obj -name '*.d' 2>/dev/null)

@@ -1,0 +1,93 @@
+/* buf — growable byte buffers and exact, short number formatting. */
+#include <math.h>
+#include <stdarg.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "oyk.h"
+
+static void buf_reserve(struct oyk_buf *b, size_t extra)
+{
+	size_t need = b->len + extra + 1;
+	if (need <= b->cap)
+		return;
+	size_t cap = b->cap ? b->cap : 256;
+	while (cap < need)
+		cap *= 2;
+	char *p = realloc(b->data, cap);
+	if (!p)
+		abort();
+	b->data = p;
+	b->cap = cap;
+}
+
+void oyk_buf_append(struct oyk_buf *b, const char *s, size_t n)
+{
+	buf_reserve(b, n);
+	memcpy(b->data + b->len, s, n);
+	b->len += n;
+	b->data[b->len] = '\0';
+}
+
+void oyk_buf_puts(struct oyk_buf *b, const char *s)
+{
+	oyk_buf_append(b, s, strlen(s));
+}
+
+void oyk_buf_printf(struct oyk_buf *b, const char *fmt, ...)
+{
+	va_list ap;
+	va_start(ap, fmt);
+	int n = vsnprintf(NULL, 0, fmt, ap);
+	va_end(ap);
+	if (n < 0)
+		abort();
+	buf_reserve(b, (size_t)n);
+	va_start(ap, fmt);
+	vsnprintf(b->data + b->len, (size_t)n + 1, fmt, ap);
+	va_end(ap);
+	b->len += (size_t)n;
+}
+
+void oyk_buf_reset(struct oyk_buf *b)
+{
+	b->len = 0;
+	if (b->data)
+		b->data[0] = '\0';
+}
+
+void oyk_buf_free(struct oyk_buf *b)
+{
+	free(b->data);
+	b->data = NULL;
+	b->len = b->cap = 0;
+}
+
+char *oyk_fmt_real(char out[32], double x)
+{
+	if (!isfinite(x)) {
+		/* JSON has no such numbers; callers never pass them, but a
+		 * message about a bad value still needs to show something. */
+		snprintf(out, 32, "%s", isnan(x) ? "nan" : x > 0 ? "inf" : "-inf");
+		return out;
+	}
+	/* The shortest %.Ng that reads back as the same double; 17 digits
+	 * always suffice for IEEE binary64. */
+	for (int prec = 1; prec <= 17; prec++) {
+		snprintf(out, 32, "%.*g", prec, x);
+		if (strtod(out, NULL) == x)
+			break;
+	}
+	/* Keep reals recognisable as reals: 1 -> 1.0, 1e+20 stays. */
+	if (!strpbrk(out, ".eEn"))
+		strcat(out, ".0");
+	return out;
+}
+
+void oyk_buf_real(struct oyk_buf *b, double x)
+{
+	char tmp[32];
+	oyk_fmt_real(tmp, x);
+	oyk_buf_append(b, tmp, strlen(tmp));
+}

@@ -1,0 +1,184 @@
+/* eval — one evaluation by the pinned fitness rule, with an observer for
+ * frames (and, later, trajectories). */
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include <mujoco/mujoco.h>
+
+#include "oyk.h"
+
+struct oyk_evaluator {
+	struct oyk_buf xml;
+};
+
+struct oyk_evaluator *oyk_evaluator_new(void)
+{
+	return calloc(1, sizeof(struct oyk_evaluator));
+}
+
+void oyk_evaluator_free(struct oyk_evaluator *ev)
+{
+	if (!ev)
+		return;
+	oyk_buf_free(&ev->xml);
+	free(ev);
+}
+
+struct run {
+	const struct oyk_genome *g;
+	const struct oyk_eval_opts *o;
+	const mjModel *m;
+	mjData *d;
+	long steps;
+	struct oyk_eval_result *res;
+	char *err;
+	size_t errsz;
+};
+
+static int observe(struct run *r, long step, double fitness_so_far, int final)
+{
+	struct oyk_eval_sample s = { step, step * r->m->opt.timestep,
+				     fitness_so_far, final, r->m, r->d };
+	if (r->o->observe(r->o->ctx, &s)) {
+		snprintf(r->err, r->errsz, "stopped by observer");
+		return -1;
+	}
+	return 0;
+}
+
+static int run_fn(void *ctx)
+{
+	struct run *r = ctx;
+	const mjModel *m = r->m;
+	mjData *d = r->d;
+	const struct oyk_genome *g = r->g;
+	int observing = r->o->observe != NULL;
+	long per_sec = lround(1.0 / m->opt.timestep);
+	long hz = r->o->sample_hz > 0 ? r->o->sample_hz : OYK_FRAME_HZ;
+	long k = 0, next = 0; /* sample k falls on step ceil(k·per_sec/hz) */
+
+	mj_resetData(m, d);
+	mj_forward(m, d);
+	double x0 = d->qpos[0], x = x0;
+	int fell = 0;
+	long step = 0;
+	if (observing) {
+		if (observe(r, 0, 0.0, r->steps == 0))
+			return -1;
+		k = 1;
+		next = (k * per_sec + hz - 1) / hz;
+	}
+	while (step < r->steps) {
+		oyk_brain_act(g, d->sensordata, d->ctrl);
+		mj_step(m, d);
+		step++;
+		const char *bad = oyk_sim_unstable(d);
+		if (bad) {
+			snprintf(r->err, r->errsz, "simulation unstable at "
+				 "t=%.3f s (%s)", step * m->opt.timestep, bad);
+			return -1;
+		}
+		x = d->qpos[0];
+		if (d->qpos[2] < OYK_EARLY_TERM_Z) {
+			fell = 1;
+			break;
+		}
+		if (observing && step == next && step < r->steps) {
+			double so_far = x - x0 > 0 ? x - x0 : 0.0;
+			if (observe(r, step, so_far, 0))
+				return -1;
+			k++;
+			next = (k * per_sec + hz - 1) / hz;
+		}
+	}
+	double gain = x - x0;
+	if (fell)
+		gain *= OYK_EARLY_TERM_PENALTY;
+	r->res->fitness = gain > 0 ? gain : 0.0;
+	r->res->steps = step;
+	r->res->fell = fell;
+	if (observing && step > 0 && observe(r, step, r->res->fitness, 1))
+		return -1;
+	return 0;
+}
+
+int oyk_eval_run(struct oyk_evaluator *ev, const struct oyk_genome *g,
+		 const struct oyk_eval_opts *opts, struct oyk_eval_result *res,
+		 char *err, size_t errsz)
+{
+	static const struct oyk_eval_opts defaults = { 0, 0, NULL, NULL };
+	const struct oyk_eval_opts *o = opts ? opts : &defaults;
+	double duration = o->duration > 0 ? o->duration : OYK_EVAL_DURATION;
+	if (errsz)
+		err[0] = '\0';
+
+	oyk_buf_reset(&ev->xml);
+	oyk_mjcf_creature(&ev->xml, g);
+	mjModel *m = oyk_sim_compile(ev->xml.data, ev->xml.len, err, errsz);
+	if (!m)
+		return -1;
+	int nj = oyk_genome_joints(g);
+	if (m->nu != nj || m->nsensordata != nj + 3) {
+		snprintf(err, errsz, "model has %d actuators and %d sensor "
+			 "values, expected %d and %d", m->nu, m->nsensordata,
+			 nj, nj + 3);
+		mj_deleteModel(m);
+		return -1;
+	}
+	mjData *d = mj_makeData(m);
+	if (!d) {
+		snprintf(err, errsz, "mujoco cannot allocate the model's data");
+		mj_deleteModel(m);
+		return -1;
+	}
+	memset(res, 0, sizeof *res);
+	struct run r = { g, o, m, d, lround(duration / m->opt.timestep), res,
+			 err, errsz };
+	char gerr[300] = "";
+	int rc = oyk_sim_guard(run_fn, &r, gerr, sizeof gerr);
+	if (rc && errsz && !err[0])
+		snprintf(err, errsz, "%s", gerr);
+	mj_deleteData(d);
+	mj_deleteModel(m);
+	return rc;
+}
+
+static void vec(struct oyk_buf *b, const double *v, int n, int digits)
+{
+	oyk_buf_puts(b, "[");
+	for (int i = 0; i < n; i++) {
+		double x = v[i];
+		if (fabs(x) < 0.5e-12)
+			x = 0.0; /* print 0 rather than -0 or 1e-17 noise */
+		oyk_buf_printf(b, i ? ",%.*g" : "%.*g", digits, x);
+	}
+	oyk_buf_puts(b, "]");
+}
+
+void oyk_frame_print(struct oyk_buf *b, const struct oyk_genome *g,
+		     const struct oyk_eval_sample *s)
+{
+	const mjModel *m = s->m;
+	const mjData *d = s->d;
+	oyk_buf_printf(b, "{\"t\":%.6g,\"generation\":%lld,\"creature_id\":"
+			  "\"%s\",\"fitness_so_far\":", s->t, g->generation,
+		       g->id);
+	oyk_buf_real(b, s->fitness_so_far);
+	oyk_buf_puts(b, ",\"bodies\":[");
+	/* body 0 is the world; the chain follows in MJCF order */
+	for (int k = 0; k < g->n_segments && k + 1 < m->nbody; k++) {
+		double size[3];
+		for (int a = 0; a < 3; a++)
+			size[a] = 2 * g->seg[k].size[a];
+		oyk_buf_printf(b, "%s{\"id\":\"seg_%d\",\"pos\":", k ? "," : "",
+			       k);
+		vec(b, d->xpos + 3 * (k + 1), 3, 9);
+		oyk_buf_puts(b, ",\"quat\":");
+		vec(b, d->xquat + 4 * (k + 1), 4, 9);
+		oyk_buf_puts(b, ",\"size\":");
+		vec(b, size, 3, 17);
+		oyk_buf_puts(b, "}");
+	}
+	oyk_buf_puts(b, "]}");
+}

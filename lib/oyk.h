@@ -1,0 +1,362 @@
+/*
+ * oyk.h — the public API of liboyk, the library behind the oyk-* tools.
+ *
+ * This header is the specification. Each section is one module (one .c in
+ * lib/). The library never prints and never exits: a function that can fail
+ * returns 0 on success and -1 on failure (or NULL), and writes a one-line,
+ * lower-case message into the caller's buffer `err` of `errsz` bytes.
+ *
+ * Ownership: whatever a function returns on the heap is the caller's, freed
+ * with the matching oyk_*_free(); every oyk_*_free(NULL) is a no-op. Structs
+ * passed by pointer are borrowed for the duration of the call only.
+ */
+#ifndef OYK_H
+#define OYK_H
+
+#include <stddef.h>
+#include <stdint.h>
+#include <stdio.h>
+
+#include <jansson.h>
+
+#define OYK_VERSION "0.1.0"
+
+/* Exit codes, the same for every tool (oyk(7)). */
+enum oyk_exit {
+	OYK_EXIT_OK = 0,       /* success */
+	OYK_EXIT_FAILURE = 1,  /* runtime or I/O failure */
+	OYK_EXIT_USAGE = 2,    /* bad options */
+	OYK_EXIT_REJECTED = 3, /* some input records were rejected; the
+				  valid ones were processed and written */
+	OYK_EXIT_MUJOCO = 4,   /* MuJoCo could not compile or simulate a
+				  model */
+};
+
+/* ------------------------------------------------------------------ */
+/* buf — growable byte buffers and number formatting                   */
+/* ------------------------------------------------------------------ */
+
+/* A growable, always NUL-terminated byte string. Zero-initialise, or use
+ * OYK_BUF_INIT; release with oyk_buf_free(). */
+struct oyk_buf {
+	char *data;
+	size_t len;
+	size_t cap;
+};
+#define OYK_BUF_INIT { NULL, 0, 0 }
+
+/* Append printf-formatted text. Aborts the process on out-of-memory, the
+ * one failure the library does not report (as jansson and MuJoCo do). */
+void oyk_buf_printf(struct oyk_buf *b, const char *fmt, ...)
+	__attribute__((format(printf, 2, 3)));
+/* Append a NUL-terminated string. */
+void oyk_buf_puts(struct oyk_buf *b, const char *s);
+/* Append n bytes. */
+void oyk_buf_append(struct oyk_buf *b, const char *s, size_t n);
+/* Append the shortest decimal form of x that parses back to exactly x
+ * (at most 17 significant digits; "1.0", never "1"). */
+void oyk_buf_real(struct oyk_buf *b, double x);
+/* Empty the buffer, keeping its storage. */
+void oyk_buf_reset(struct oyk_buf *b);
+/* Release the storage; the buffer is empty and reusable afterwards. */
+void oyk_buf_free(struct oyk_buf *b);
+/* Format x as oyk_buf_real does into out (at least 32 bytes); returns out. */
+char *oyk_fmt_real(char out[32], double x);
+
+/* ------------------------------------------------------------------ */
+/* rng — the seeded generator                                          */
+/* ------------------------------------------------------------------ */
+
+/* xoshiro256** (Blackman & Vigna, 2018), its 256-bit state seeded from a
+ * 64-bit seed by splitmix64. All randomness in oyk flows from one of these,
+ * passed explicitly; the state is plain data, so copying it checkpoints it. */
+struct oyk_rng {
+	uint64_t s[4];
+};
+
+/* Seed the generator; the same seed always yields the same sequence. */
+void oyk_rng_seed(struct oyk_rng *r, uint64_t seed);
+/* Seed from the operating system's entropy (getrandom); -1 on failure. */
+int oyk_rng_seed_os(struct oyk_rng *r, char *err, size_t errsz);
+/* Next 64 random bits. */
+uint64_t oyk_rng_u64(struct oyk_rng *r);
+/* Uniform double in [0, 1), 53 bits of precision. */
+double oyk_rng_uniform(struct oyk_rng *r);
+/* Uniform integer in [0, n), n > 0, without modulo bias. */
+uint64_t oyk_rng_below(struct oyk_rng *r, uint64_t n);
+/* Standard normal sample (Box–Muller; one draw of two uniforms each). */
+double oyk_rng_normal(struct oyk_rng *r);
+
+/* ------------------------------------------------------------------ */
+/* id — genome ids                                                     */
+/* ------------------------------------------------------------------ */
+
+#define OYK_ID_LEN 32 /* lowercase hex digits, a UUID4 without dashes */
+
+/* Write a new UUID4 id and its NUL into out. With r NULL the 128 bits come
+ * from the operating system; otherwise from r (reproducible ids). */
+int oyk_id_new(char out[OYK_ID_LEN + 1], struct oyk_rng *r, char *err,
+	       size_t errsz);
+/* 1 if s is exactly 32 lowercase hex digits, else 0. */
+int oyk_id_valid(const char *s);
+
+/* ------------------------------------------------------------------ */
+/* genome — the §6 schema: validate, parse, print                      */
+/* ------------------------------------------------------------------ */
+
+#define OYK_SEG_MIN 3
+#define OYK_SEG_MAX 6
+#define OYK_JOINT_MAX (OYK_SEG_MAX - 1)
+#define OYK_HIDDEN 16
+#define OYK_IN_MAX (OYK_JOINT_MAX + 3)
+#define OYK_SIZE_MIN 0.10
+#define OYK_SIZE_MAX 0.60
+#define OYK_GENERATION_MAX 2147483646LL /* so that a child's +1 still fits */
+
+/* One cuboid segment. axis is -1 for the root (free joint), otherwise 0, 1
+ * or 2 for a hinge about x, y or z. */
+struct oyk_segment {
+	double size[3]; /* half-extents, metres */
+	int axis;
+};
+
+/* A whole genome, plain data (copy it with =). Connections are not stored:
+ * they are fully determined by the sizes (chain k→k+1, anchor at the
+ * parent's +X face) and are derived when printing. */
+struct oyk_genome {
+	char id[OYK_ID_LEN + 1];
+	char parent_id[OYK_ID_LEN + 1]; /* "" when the genome is a founder */
+	long long generation;
+	int n_segments;
+	struct oyk_segment seg[OYK_SEG_MAX];
+	/* brain: h = tanh(w0·obs + b0); ctrl = tanh(w1·h + b1) */
+	double w0[OYK_HIDDEN][OYK_IN_MAX];
+	double b0[OYK_HIDDEN];
+	double w1[OYK_JOINT_MAX][OYK_HIDDEN];
+	double b1[OYK_JOINT_MAX];
+	int has_fitness;
+	double fitness;
+};
+
+/* Number of hinge joints (segments − 1). */
+int oyk_genome_joints(const struct oyk_genome *g);
+/* Brain input width (joints + 3). */
+int oyk_genome_inputs(const struct oyk_genome *g);
+/* Check every rule of the schema that the struct can break (segment count,
+ * size range, axes, id, parent id, generation); -1 with the field named. */
+int oyk_genome_check(const struct oyk_genome *g, char *err, size_t errsz);
+/* Fill g from a parsed JSON object, checking every rule of the schema;
+ * -1 with a message of the form "field.path: what is wrong". Top-level
+ * members it does not know are ignored; a numeric "fitness" is kept. */
+int oyk_genome_from_json(struct oyk_genome *g, const json_t *obj, char *err,
+			 size_t errsz);
+/* Parse one JSON text (one JSON Lines record) of n bytes into g; -1 on a
+ * JSON syntax error or a schema violation. */
+int oyk_genome_parse(struct oyk_genome *g, const char *text, size_t n,
+		     char *err, size_t errsz);
+/* Append g as one compact JSON object (no newline) in the reference's key
+ * order, reals in their shortest exact form. With extra non-NULL, its
+ * top-level members that the schema does not define are carried over after
+ * the genome's own (so a pipeline's own annotations survive), then
+ * "fitness" when g has one. */
+void oyk_genome_print(struct oyk_buf *b, const struct oyk_genome *g,
+		      const json_t *extra);
+/* The lineage label "<generation>-<first 8 hex digits of id>". out must
+ * hold 32 bytes. */
+char *oyk_lineage_label(char out[32], long long generation, const char *id);
+
+/* ------------------------------------------------------------------ */
+/* variation — random founders and the §7 mutation operators           */
+/* ------------------------------------------------------------------ */
+
+/* §7 constants, exactly. */
+#define OYK_SIZE_MUT_PROB 0.05
+#define OYK_SIZE_MUT_SIGMA 0.20
+#define OYK_ADD_SEG_PROB 0.02
+#define OYK_REMOVE_SEG_PROB 0.02
+#define OYK_JOINT_AXIS_MUT_PROB 0.03
+#define OYK_BRAIN_WEIGHT_SIGMA 0.12
+#define OYK_BRAIN_RESET_PROB 0.01
+#define OYK_BRAIN_RESET_SIGMA 1.0
+/* Founders' and added segments' half-extents are uniform in this range. */
+#define OYK_FOUNDER_SIZE_MIN 0.10
+#define OYK_FOUNDER_SIZE_MAX 0.30
+
+/* Make a random founder: n_segments in [3, 6] (uniform when n_segments is
+ * 0), sizes uniform in the founder range, axes uniform, Xavier brain;
+ * parent_id "", generation 0, id from id_rng (NULL: the OS). */
+int oyk_genome_random(struct oyk_genome *g, struct oyk_rng *r,
+		      int n_segments, struct oyk_rng *id_rng, char *err,
+		      size_t errsz);
+/* Re-initialise g's brain for its current body (Xavier: N(0,1)/sqrt(fan_in)
+ * for every weight and bias). */
+void oyk_brain_init(struct oyk_genome *g, struct oyk_rng *r);
+/* Make child from parent with every §7 operator: new id (from id_rng, NULL:
+ * the OS), parent_id = parent's id, generation + 1, no fitness. */
+int oyk_genome_mutate(struct oyk_genome *child,
+		      const struct oyk_genome *parent, struct oyk_rng *r,
+		      struct oyk_rng *id_rng, char *err, size_t errsz);
+
+/* ------------------------------------------------------------------ */
+/* mjcf — the MuJoCo model of one creature or a world of several       */
+/* ------------------------------------------------------------------ */
+
+#define OYK_SPAWN_CLEARANCE 0.4
+#define OYK_SPAWN_RANGE 12.0 /* spawn x, y uniform in ±12 m */
+#define OYK_WORLD_MAX 64     /* creatures in one world model */
+
+/* Where a creature of a world starts: root at (x, y) with heading yaw
+ * (radians about +z); z always comes from its segment heights. */
+struct oyk_pose {
+	double x, y, yaw;
+};
+
+/* Draw a spawn pose: x, y uniform in ±OYK_SPAWN_RANGE, yaw in [0, 2π). */
+void oyk_pose_random(struct oyk_pose *p, struct oyk_rng *r);
+/* Root height at spawn: Σ size[2] + 0.4. */
+double oyk_spawn_z(const struct oyk_genome *g);
+/* Append the MJCF of one creature (names unprefixed, root at (0, 0, z)). */
+void oyk_mjcf_creature(struct oyk_buf *b, const struct oyk_genome *g);
+/* Append the MJCF of n creatures in one model; creature i has every name
+ * prefixed "c{i}_" and starts at poses[i]. */
+void oyk_mjcf_world(struct oyk_buf *b, const struct oyk_genome *g,
+		    const struct oyk_pose *poses, int n);
+
+/* ------------------------------------------------------------------ */
+/* brain — the MLP controller                                          */
+/* ------------------------------------------------------------------ */
+
+/* ctrl[0..joints) = tanh(w1·tanh(w0·obs + b0) + b1), obs of joints + 3. */
+void oyk_brain_act(const struct oyk_genome *g, const double *obs,
+		   double *ctrl);
+
+/* ------------------------------------------------------------------ */
+/* sim — compiling MJCF text with MuJoCo, and its error handling        */
+/* ------------------------------------------------------------------ */
+
+struct mjModel_;
+struct mjData_;
+
+/* Compile MJCF text held in memory (MuJoCo's VFS; no file is written).
+ * Returns a model the caller frees with mj_deleteModel(), or NULL with
+ * MuJoCo's message. Safe to call from several threads. */
+struct mjModel_ *oyk_sim_compile(const char *xml, size_t len, char *err,
+				 size_t errsz);
+/* Route MuJoCo's errors and warnings away from stdout, where they would
+ * corrupt JSON Lines. Idempotent; oyk_sim_compile and oyk_sim_guard call
+ * it. Warnings still count in mjData.warning. */
+void oyk_sim_init(void);
+/* Run fn(ctx) so that a MuJoCo error inside it (mju_error) returns -1 with
+ * MuJoCo's message instead of ending the process; otherwise fn's result.
+ * The mjData fn was using must then be discarded. */
+int oyk_sim_guard(int (*fn)(void *ctx), void *ctx, char *err, size_t errsz);
+/* NULL while d's state is sound; otherwise a static description of what
+ * MuJoCo found bad ("bad qacc", ...) since the last mj_resetData. */
+const char *oyk_sim_unstable(const struct mjData_ *d);
+
+/* ------------------------------------------------------------------ */
+/* eval — the fitness rule, and frames of an evaluation                */
+/* ------------------------------------------------------------------ */
+
+#define OYK_EVAL_DURATION 15.0 /* seconds of sim time: 7,500 steps */
+#define OYK_EARLY_TERM_Z 0.10
+#define OYK_EARLY_TERM_PENALTY 0.5
+#define OYK_FRAME_HZ 60
+
+/* One sample of an evaluation handed to an observer: the state after `step`
+ * physics steps (step 0 is the state after reset). */
+struct oyk_eval_sample {
+	long step;
+	double t;
+	double fitness_so_far; /* max(0, x − x0); the final sample carries
+				  the fitness itself, penalty included */
+	int final;             /* 1 on the last sample of the evaluation */
+	const struct mjModel_ *m;
+	const struct mjData_ *d;
+};
+
+/* Called at every sample; return non-zero to stop the evaluation (the
+ * result is then an error: "stopped by observer"). */
+typedef int (*oyk_eval_observer)(void *ctx, const struct oyk_eval_sample *s);
+
+struct oyk_eval_opts {
+	double duration;          /* seconds; 0 means OYK_EVAL_DURATION */
+	int sample_hz;            /* observer rate; 0 means OYK_FRAME_HZ */
+	oyk_eval_observer observe; /* may be NULL */
+	void *ctx;
+};
+
+struct oyk_eval_result {
+	double fitness;
+	long steps;       /* physics steps taken */
+	int fell;         /* 1 when the early-termination rule ended it */
+};
+
+/* Scratch space for evaluations (the MJCF text), reusable across calls and
+ * owned by one thread at a time. */
+struct oyk_evaluator;
+
+/* A new evaluator; NULL only when out of memory. */
+struct oyk_evaluator *oyk_evaluator_new(void);
+void oyk_evaluator_free(struct oyk_evaluator *ev);
+/* Evaluate g by the pinned rule (DESIGN.md "Fitness"). Returns 0, or -1
+ * when MuJoCo could not compile or simulate the model (message in err).
+ * opts may be NULL. Deterministic: same genome, same result. */
+int oyk_eval_run(struct oyk_evaluator *ev, const struct oyk_genome *g,
+		 const struct oyk_eval_opts *opts, struct oyk_eval_result *res,
+		 char *err, size_t errsz);
+
+/* Append one §9 /stream frame (no newline) for the sample s of genome g. */
+void oyk_frame_print(struct oyk_buf *b, const struct oyk_genome *g,
+		     const struct oyk_eval_sample *s);
+
+/* ------------------------------------------------------------------ */
+/* jsonl — reading JSON Lines records                                  */
+/* ------------------------------------------------------------------ */
+
+/* A line reader over a FILE that counts lines for "stdin:LINE" messages.
+ * Lines may be of any length; a final line without '\n' still counts. */
+struct oyk_lines {
+	FILE *f;
+	const char *name; /* shown in messages, e.g. "stdin" */
+	long lineno;
+	char *line;
+	size_t cap;
+	size_t len;
+};
+
+/* Start reading f; name is borrowed. */
+void oyk_lines_init(struct oyk_lines *l, FILE *f, const char *name);
+/* Read the next line into l->line (without '\n'); 1 when one was read, 0 at
+ * the end, -1 on a read error. */
+int oyk_lines_next(struct oyk_lines *l);
+void oyk_lines_free(struct oyk_lines *l);
+/* 1 when the line is empty or only white space. */
+int oyk_line_blank(const char *s, size_t n);
+/* Read the next genome record, skipping blank lines. Returns 1 with g (and
+ * *obj, the record's JSON, which the caller json_decref()s, when obj is
+ * non-NULL) filled; 0 at the end; 2 when the record is rejected, with
+ * "NAME:LINE: what" in err; -1 on a read error. */
+int oyk_lines_genome(struct oyk_lines *l, struct oyk_genome *g, json_t **obj,
+		     char *err, size_t errsz);
+/* Write b's bytes and a newline to f; -1 when the write failed. */
+int oyk_write_line(FILE *f, const struct oyk_buf *b);
+/* Parse one JSON Lines record into a new object: NULL with a message when
+ * it is not a JSON object. The caller json_decref()s the result. */
+json_t *oyk_json_record(const char *text, size_t n, char *err, size_t errsz);
+
+/* ------------------------------------------------------------------ */
+/* cli — option values shared by the tools                             */
+/* ------------------------------------------------------------------ */
+
+/* Parse a decimal integer in [min, max]; -1 with a message naming opt. */
+int oyk_parse_long(const char *s, long min, long max, long *out,
+		   const char *opt, char *err, size_t errsz);
+/* Parse an unsigned 64-bit seed (decimal, or 0x hex). */
+int oyk_parse_seed(const char *s, uint64_t *out, const char *opt, char *err,
+		   size_t errsz);
+/* Parse a finite real in [min, max]. */
+int oyk_parse_real(const char *s, double min, double max, double *out,
+		   const char *opt, char *err, size_t errsz);
+
+#endif /* OYK_H */

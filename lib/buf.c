@@ -72,16 +72,23 @@ char *oyk_fmt_real(char out[32], double x)
 		snprintf(out, 32, "%s", isnan(x) ? "nan" : x > 0 ? "inf" : "-inf");
 		return out;
 	}
-	/* The shortest %.Ng that reads back as the same double; 17 digits
-	 * always suffice for IEEE binary64. */
-	for (int prec = 1; prec <= 17; prec++) {
-		snprintf(out, 32, "%.*g", prec, x);
+	/* The fewest significant digits that read back as the same double
+	 * (17 always suffice for IEEE binary64), laid out as Python's repr
+	 * does: positional for exponents in [-4, 16), scientific beyond. */
+	int prec = 1;
+	for (; prec < 17; prec++) {
+		snprintf(out, 32, "%.*e", prec - 1, x);
 		if (strtod(out, NULL) == x)
 			break;
 	}
-	/* Keep reals recognisable as reals: 1 -> 1.0, 1e+20 stays. */
-	if (!strpbrk(out, ".eEn"))
-		strcat(out, ".0");
+	snprintf(out, 32, "%.*e", prec - 1, x);
+	int exp = atoi(strchr(out, 'e') + 1);
+	if (exp >= -4 && exp < 16) {
+		int decimals = prec - 1 - exp;
+		snprintf(out, 32, "%.*f", decimals > 0 ? decimals : 0, x);
+		if (!strchr(out, '.'))
+			strcat(out, ".0");
+	}
 	return out;
 }
 

@@ -113,6 +113,8 @@ int oyk_genome_mutate(struct oyk_genome *child,
 	if (oyk_rng_uniform(r) < OYK_REMOVE_SEG_PROB &&
 	    g.n_segments > OYK_SEG_MIN) {
 		g.n_segments--;
+		/* unused slots stay zero, so equal genomes are equal structs */
+		memset(&g.seg[g.n_segments], 0, sizeof g.seg[0]);
 		topology = 1;
 	}
 	for (int k = 1; k < g.n_segments; k++)

@@ -1,0 +1,170 @@
+#!/bin/sh
+# tests/bench/run.sh — oyk's benchmarks, run by `make bench`.
+#
+# Every figure is a ratio of two things measured side by side in this run
+# (interleaved, best of ROUNDS each), printed next to its target. A missed
+# target is reported, never fatal: timing depends on the machine. The run
+# fails only when something is broken (a binary missing, a tool failing,
+# or the bare loop and oyk-eval disagreeing on steps or fitness).
+#
+# Environment: OYK_BIN (oyk-* tools), OYK_BENCH (bare_loop, timeit), both
+# set by `make bench`; OYK_BENCH_N (genomes per throughput workload, 40),
+# OYK_BENCH_ROUNDS (3).
+set -eu
+
+bin=${OYK_BIN:-build/bin}
+bench=${OYK_BENCH:-build/bench}
+n=${OYK_BENCH_N:-40}
+rounds=${OYK_BENCH_ROUNDS:-3}
+gnutime=/usr/bin/time
+
+die() {
+	echo "bench: $*" >&2
+	exit 1
+}
+
+for t in "$bin/oyk-random" "$bin/oyk-mutate" "$bin/oyk-eval" \
+	"$bench/bare_loop" "$bench/timeit"; do
+	[ -x "$t" ] || die "$t is missing or not executable (run 'make bench')"
+done
+[ -x "$gnutime" ] && "$gnutime" -f %M true >/dev/null 2>&1 ||
+	die "GNU time ($gnutime) is missing: install the 'time' package (make deps)"
+
+tmp=$(mktemp -d "${TMPDIR:-/tmp}/oyk-bench.XXXXXX")
+trap 'rm -rf "$tmp"' EXIT
+trap 'exit 130' INT
+trap 'exit 143' TERM
+
+status=0
+fail() {
+	echo "ERROR: $*" >&2
+	status=1
+}
+
+# value of key=... on the RESULT line of file $1
+val() {
+	sed -n "s/^RESULT.* $2=\([^ ]*\).*/\1/p" "$1"
+}
+
+# "met" or "MISSED" for figure $1 against target $3 by comparison $2 (ge/le)
+verdict() {
+	awk -v x="$1" -v op="$2" -v t="$3" 'BEGIN {
+		ok = (op == "ge") ? (x + 0 >= t + 0) : (x + 0 <= t + 0)
+		print ok ? "met" : "MISSED"
+	}'
+}
+
+# smaller of two reals
+min() {
+	awk -v a="$1" -v b="$2" 'BEGIN { print (b == "" || a + 0 < b + 0) ? a : b }'
+}
+
+echo "oyk bench: $(nproc 2>/dev/null || echo '?') cpus, $n genomes per" \
+	"workload, best of $rounds interleaved rounds"
+
+# ---- 1. oyk-eval -j 1 as a whole process vs the bare MuJoCo loop ----
+
+# $1 label, $2 genomes file, $3 extra bare_loop flags
+throughput() {
+	label=$1 genomes=$2 flags=$3
+	echo
+	echo "== 1. throughput: oyk-eval -j 1 vs bare loop, $label =="
+	# oyk-eval's own step counts: --frames ends each evaluation with an
+	# eval_complete line carrying "steps" (untimed run)
+	"$bin/oyk-eval" -j 1 --frames <"$genomes" |
+		sed -n 's/^{"type":"eval_complete".*"fitness":\([^,]*\),"steps":\([0-9]*\),.*/\2 \1/p' \
+			>"$tmp/eval-steps"
+	# shellcheck disable=SC2086 # flags is a list of options
+	"$bench/bare_loop" -r "$rounds" $flags -s "$tmp/bare-steps" "$genomes" \
+		-- "$bin/oyk-eval" -j 1 >"$tmp/bare.out" ||
+		{ cat "$tmp/bare.out"; die "bare_loop failed ($label)"; }
+	sed 's/^/  /' "$tmp/bare.out" | grep -v '^  RESULT'
+	r=$tmp/bare.out
+	steps=$(val "$r" steps)
+	esteps=$(awk '{ s += $1 } END { print s + 0 }' "$tmp/eval-steps")
+	echo "  steps: bare loop $steps, oyk-eval $esteps (from --frames)"
+	if [ "$steps" != "$esteps" ]; then
+		fail "$label: oyk-eval took $esteps steps, the bare loop $steps"
+	elif ! cmp -s "$tmp/bare-steps" "$tmp/eval-steps"; then
+		fail "$label: per-genome steps or fitness differ between" \
+			"oyk-eval and the bare loop"
+	fi
+	[ "$(val "$r" ok)" = 1 ] || fail "$label: the bare loop's replay did not" \
+		"reproduce oyk_eval_run"
+	awk -v b="$(val "$r" bare_s)" -v c="$(val "$r" cmd_s)" -v s="$steps" 'BEGIN {
+		printf "  bare loop:    %.3f s, %.0f steps/s\n", b, s / b
+		printf "  oyk-eval -j1: %.3f s, %.0f steps/s\n", c, s / c
+	}'
+	ratio=$(awk -v b="$(val "$r" bare_s)" -v c="$(val "$r" cmd_s)" \
+		'BEGIN { printf "%.3f", b / c }')
+	echo "eval -j1 vs bare loop ($label): $ratio (target >= 0.95)" \
+		"$(verdict "$ratio" ge 0.95)"
+	if [ -n "$(val "$r" lib_s)" ]; then
+		# where the gap goes, as shares of oyk-eval's wall time (each
+		# term is a difference of two best-of-N times: +-1% noise)
+		awk -v b="$(val "$r" bare_s)" -v nb="$(val "$r" brain_s)" \
+			-v l="$(val "$r" lib_s)" -v c="$(val "$r" cmd_s)" \
+			-v g="$(val "$r" genomes)" 'BEGIN {
+			printf "  gap split: controller %+.1f%%, per genome " \
+				"(mjcf, compile, mjData, checks) %+.1f%% " \
+				"(%.2f ms each), process (start, parse, " \
+				"print, threads) %+.1f%%\n", 100 * (nb - b) / c,
+				100 * (l - nb) / c, 1e3 * (l - nb) / g,
+				100 * (c - l) / c
+		}'
+	fi
+}
+
+"$bin/oyk-random" -n "$n" --seed 7 >"$tmp/founders"
+"$bin/oyk-mutate" --seed 7 <"$tmp/founders" >"$tmp/children"
+throughput "$n founders (oyk-random --seed 7)" "$tmp/founders" -l
+throughput "$n children (oyk-mutate --seed 7 of those)" "$tmp/children" ""
+
+# ---- 2. oyk-eval -j 2 over -j 1 ----
+
+echo
+echo "== 2. parallel speedup: oyk-eval -j 2 over -j 1, $n founders =="
+best1='' best2=''
+i=1
+while [ "$i" -le "$rounds" ]; do
+	t1=$("$bench/timeit" -o "$tmp/out-j1" "$tmp/founders" "$bin/oyk-eval" -j 1)
+	t2=$("$bench/timeit" -o "$tmp/out-j2" "$tmp/founders" "$bin/oyk-eval" -j 2)
+	echo "  round $i: -j 1 $t1 s, -j 2 $t2 s"
+	best1=$(min "$t1" "$best1")
+	best2=$(min "$t2" "$best2")
+	i=$((i + 1))
+done
+cmp -s "$tmp/out-j1" "$tmp/out-j2" || fail "oyk-eval -j 2 wrote other bytes than -j 1"
+speedup=$(awk -v a="$best1" -v b="$best2" 'BEGIN { printf "%.2f", a / b }')
+echo "eval -j2 over -j1: ${speedup}x (target >= 1.8x)" \
+	"$(verdict "$speedup" ge 1.8)"
+
+# ---- 3. peak RSS of oyk-eval -j 2 ----
+
+echo
+echo "== 3. memory: peak RSS of oyk-eval -j 2 over 100 genomes =="
+"$bin/oyk-random" -n 100 --seed 7 >"$tmp/g100"
+rss() { # $1 input, then the command; prints max RSS in KB
+	in=$1
+	shift
+	"$gnutime" -f %M -o "$tmp/rss" "$@" <"$in" >/dev/null ||
+		die "'$*' failed"
+	tail -n 1 "$tmp/rss"
+}
+rss0=$(rss /dev/null "$bin/oyk-eval" -j 2)
+rss1=$(rss "$tmp/g100" "$bin/oyk-eval" -j 1 --duration 1)
+rss2=$(rss "$tmp/g100" "$bin/oyk-eval" -j 2)
+mb2=$(awk -v k="$rss2" 'BEGIN { printf "%.1f", k / 1024 }')
+awk -v a="$rss0" -v b="$rss1" -v c="$rss2" 'BEGIN {
+	printf "  context: no input %.1f MB; -j 1 (--duration 1) %.1f MB; " \
+		"so each worker adds %.1f MB\n", a / 1024, b / 1024,
+		(c - b) / 1024
+}'
+echo "eval -j2 peak RSS: $mb2 MB (target <= 32 MB)" \
+	"$(verdict "$mb2" le 32)"
+
+echo
+if [ "$status" -ne 0 ]; then
+	echo "bench: errors above (results were wrong, not merely slow)" >&2
+fi
+exit "$status"

@@ -10,6 +10,9 @@
 # The population of each generation is left in $OYK_OUT (default
 # ./evolve-out/gen-N.jsonl), so a run can be inspected or continued.
 set -eu
+# use this checkout's tools when they are built and not installed
+bin=$(cd "$(dirname "$0")/.." && pwd)/build/bin
+[ -x "$bin/oyk-eval" ] && PATH="$bin:$PATH"
 gens=${OYK_GENERATIONS:-20}
 pop=${OYK_POP:-20}
 seed=${OYK_SEED:-1}

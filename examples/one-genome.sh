@@ -4,10 +4,13 @@
 # Without an argument a random founder is made. Prints the genome's shape,
 # its fitness, and where its root was every second of the evaluation.
 set -eu
+# use this checkout's tools when they are built and not installed
+bin=$(cd "$(dirname "$0")/.." && pwd)/build/bin
+[ -x "$bin/oyk-eval" ] && PATH="$bin:$PATH"
 if [ $# -gt 0 ]; then
 	genome=$(cat "$1")
 else
-	genome=$(oyk-random --seed 42)
+	genome=$(oyk-random --seed 3)
 fi
 echo "$genome" | jq -r '"genome \(.id[:8]): \(.body.segments | length) segments, brain \(.brain.architecture | map(tostring) | join("-"))"'
 # One pass gives both: the frames (root position each second) and the

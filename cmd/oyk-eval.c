@@ -340,8 +340,9 @@ int main(int argc, char **argv)
 		case 'V':
 			printf("%s %s\n", argv0, OYK_VERSION);
 			return OYK_EXIT_OK;
-		default:
-			fputs(usage, stderr);
+		default: /* getopt has said what is wrong */
+			fprintf(stderr, "Try '%s --help' for more "
+				"information.\n", argv0);
 			return OYK_EXIT_USAGE;
 		}
 	}

@@ -21,8 +21,9 @@ static const char usage[] =
 	"  -h, --help     show this help\n"
 	"  -V, --version  show the version\n"
 	"\n"
-	"Exit status: 0 success, 1 failure, 2 usage error, 3 some records\n"
-	"were rejected (the model holds the others).\n";
+	"Exit status: 0 success, 1 failure (no genome at all included), 2\n"
+	"usage error, 3 some records were rejected (the model holds the\n"
+	"others).\n";
 
 int main(int argc, char **argv)
 {
@@ -54,10 +55,15 @@ int main(int argc, char **argv)
 		case 'V':
 			printf("%s %s\n", argv0, OYK_VERSION);
 			return OYK_EXIT_OK;
-		default:
-			fputs(usage, stderr);
+		default: /* getopt has said what is wrong */
+			fprintf(stderr, "Try '%s --help' for more "
+				"information.\n", argv0);
 			return OYK_EXIT_USAGE;
 		}
+	}
+	if (seeded && !world) {
+		snprintf(err, sizeof err, "--seed needs --world");
+		goto bad;
 	}
 	if (argc - optind > 1) {
 		snprintf(err, sizeof err, "unexpected argument '%s'",
@@ -105,8 +111,9 @@ int main(int argc, char **argv)
 	if (status == OYK_EXIT_FAILURE)
 		return status;
 	if (n == 0) {
-		fprintf(stderr, "%s: %s: no valid genome\n", argv0, name);
-		return OYK_EXIT_REJECTED;
+		fprintf(stderr, "%s: %s: no %sgenome\n", argv0, name,
+			status ? "valid " : "");
+		return status ? status : OYK_EXIT_FAILURE;
 	}
 
 	struct oyk_buf out = OYK_BUF_INIT;

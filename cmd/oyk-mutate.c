@@ -58,8 +58,9 @@ int main(int argc, char **argv)
 		case 'V':
 			printf("%s %s\n", argv0, OYK_VERSION);
 			return OYK_EXIT_OK;
-		default:
-			fputs(usage, stderr);
+		default: /* getopt has said what is wrong */
+			fprintf(stderr, "Try '%s --help' for more "
+				"information.\n", argv0);
 			return OYK_EXIT_USAGE;
 		}
 	}
@@ -80,8 +81,8 @@ int main(int argc, char **argv)
 
 	struct oyk_rng rng, id_rng, *idp = NULL;
 	if (seeded) {
-		oyk_rng_seed(&rng, seed);
-		oyk_rng_seed(&id_rng, seed ^ 0x6f796b2d69647321ULL);
+		oyk_rng_seed_stream(&rng, seed, "oyk-mutate");
+		oyk_rng_seed_stream(&id_rng, seed, "oyk-mutate ids");
 		idp = &id_rng;
 	} else if (oyk_rng_seed_os(&rng, err, sizeof err)) {
 		fprintf(stderr, "%s: %s\n", argv0, err);

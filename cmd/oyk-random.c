@@ -19,7 +19,10 @@ static const char usage[] =
 	"  -k, --segments K  every founder gets K segments, 3 to 6\n"
 	"                    (default: uniform in 3 to 6)\n"
 	"  -h, --help        show this help\n"
-	"  -V, --version     show the version\n";
+	"  -V, --version     show the version\n"
+	"\n"
+	"Exit status: 0 success, 1 failure (a failed write included), 2 usage\n"
+	"error.\n";
 
 int main(int argc, char **argv)
 {
@@ -61,8 +64,9 @@ int main(int argc, char **argv)
 		case 'V':
 			printf("%s %s\n", argv0, OYK_VERSION);
 			return OYK_EXIT_OK;
-		default:
-			fputs(usage, stderr);
+		default: /* getopt has said what is wrong */
+			fprintf(stderr, "Try '%s --help' for more "
+				"information.\n", argv0);
 			return OYK_EXIT_USAGE;
 		}
 	}
@@ -76,8 +80,8 @@ int main(int argc, char **argv)
 	 * body and brain do not depend on how its id was made. */
 	struct oyk_rng rng, id_rng, *idp = NULL;
 	if (seeded) {
-		oyk_rng_seed(&rng, seed);
-		oyk_rng_seed(&id_rng, seed ^ 0x6f796b2d69647321ULL);
+		oyk_rng_seed_stream(&rng, seed, "oyk-random");
+		oyk_rng_seed_stream(&id_rng, seed, "oyk-random ids");
 		idp = &id_rng;
 	} else if (oyk_rng_seed_os(&rng, err, sizeof err)) {
 		fprintf(stderr, "%s: %s\n", argv0, err);

@@ -34,8 +34,11 @@ int oyk_parse_seed(const char *s, uint64_t *out, const char *opt, char *err,
 			 s);
 		return -1;
 	}
-	unsigned long long v = strtoull(s, &end, 0);
-	if (*end || errno) {
+	int hex = s[0] == '0' && (s[1] == 'x' || s[1] == 'X');
+	unsigned long long v = strtoull(hex ? s + 2 : s, &end, hex ? 16 : 10);
+	if (hex && !s[2])
+		end = (char *)s; /* "0x" alone */
+	if (*end || end == s || errno) {
 		snprintf(err, errsz, "%s: '%s' is not an unsigned 64-bit "
 			 "integer", opt, s);
 		return -1;

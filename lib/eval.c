@@ -161,9 +161,12 @@ void oyk_frame_print(struct oyk_buf *b, const struct oyk_genome *g,
 {
 	const mjModel *m = s->m;
 	const mjData *d = s->d;
-	oyk_buf_printf(b, "{\"t\":%.6g,\"generation\":%lld,\"creature_id\":"
-			  "\"%s\",\"fitness_so_far\":", s->t, g->generation,
-		       g->id);
+	/* t is a whole number of steps: round off the float noise of
+	 * step × timestep */
+	oyk_buf_puts(b, "{\"t\":");
+	oyk_buf_real(b, round(s->t * 1e6) / 1e6);
+	oyk_buf_printf(b, ",\"generation\":%lld,\"creature_id\":\"%s\","
+			  "\"fitness_so_far\":", g->generation, g->id);
 	oyk_buf_real(b, s->fitness_so_far);
 	oyk_buf_puts(b, ",\"bodies\":[");
 	/* body 0 is the world; the chain follows in MJCF order */
@@ -176,8 +179,13 @@ void oyk_frame_print(struct oyk_buf *b, const struct oyk_genome *g,
 		vec(b, d->xpos + 3 * (k + 1), 3, 9);
 		oyk_buf_puts(b, ",\"quat\":");
 		vec(b, d->xquat + 4 * (k + 1), 4, 9);
-		oyk_buf_puts(b, ",\"size\":");
-		vec(b, size, 3, 17);
+		oyk_buf_puts(b, ",\"size\":[");
+		for (int a = 0; a < 3; a++) {
+			if (a)
+				oyk_buf_puts(b, ",");
+			oyk_buf_real(b, size[a]);
+		}
+		oyk_buf_puts(b, "]");
 		oyk_buf_puts(b, "}");
 	}
 	oyk_buf_puts(b, "]}");

@@ -452,16 +452,10 @@ void oyk_genome_print(struct oyk_buf *b, const struct oyk_genome *g,
 		json_object_foreach((json_t *)extra, key, val) {
 			if (known_key(key))
 				continue;
-			json_t *k = json_string(key);
-			char *ks = json_dumps(k, JSON_ENCODE_ANY);
-			char *vs = json_dumps(val, JSON_ENCODE_ANY |
-						   JSON_COMPACT |
-						   JSON_REAL_PRECISION(17));
-			if (ks && vs)
-				oyk_buf_printf(b, ",%s:%s", ks, vs);
-			free(ks);
-			free(vs);
-			json_decref(k);
+			oyk_buf_puts(b, ",");
+			oyk_json_print_string(b, key, strlen(key));
+			oyk_buf_puts(b, ":");
+			oyk_json_print(b, val);
 		}
 	}
 	if (g->has_fitness) {

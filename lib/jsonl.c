@@ -94,3 +94,71 @@ int oyk_write_line(FILE *f, const struct oyk_buf *b)
 		return -1;
 	return 0;
 }
+
+void oyk_json_print_string(struct oyk_buf *b, const char *s, size_t n)
+{
+	static const char hex[] = "0123456789abcdef";
+	oyk_buf_puts(b, "\"");
+	for (size_t i = 0; i < n; i++) {
+		unsigned char c = (unsigned char)s[i];
+		switch (c) {
+		case '"': oyk_buf_puts(b, "\\\""); break;
+		case '\\': oyk_buf_puts(b, "\\\\"); break;
+		case '\n': oyk_buf_puts(b, "\\n"); break;
+		case '\r': oyk_buf_puts(b, "\\r"); break;
+		case '\t': oyk_buf_puts(b, "\\t"); break;
+		default:
+			if (c < 0x20) {
+				char u[7] = { '\\', 'u', '0', '0', hex[c >> 4],
+					      hex[c & 15], 0 };
+				oyk_buf_puts(b, u);
+			} else {
+				oyk_buf_append(b, (const char *)&s[i], 1);
+			}
+		}
+	}
+	oyk_buf_puts(b, "\"");
+}
+
+void oyk_json_print(struct oyk_buf *b, const json_t *v)
+{
+	switch (json_typeof(v)) {
+	case JSON_OBJECT: {
+		const char *key;
+		json_t *val;
+		int first = 1;
+		oyk_buf_puts(b, "{");
+		json_object_foreach((json_t *)v, key, val) {
+			if (!first)
+				oyk_buf_puts(b, ",");
+			first = 0;
+			oyk_json_print_string(b, key, strlen(key));
+			oyk_buf_puts(b, ":");
+			oyk_json_print(b, val);
+		}
+		oyk_buf_puts(b, "}");
+		break;
+	}
+	case JSON_ARRAY:
+		oyk_buf_puts(b, "[");
+		for (size_t i = 0; i < json_array_size(v); i++) {
+			if (i)
+				oyk_buf_puts(b, ",");
+			oyk_json_print(b, json_array_get(v, i));
+		}
+		oyk_buf_puts(b, "]");
+		break;
+	case JSON_STRING:
+		oyk_json_print_string(b, json_string_value(v), json_string_length(v));
+		break;
+	case JSON_INTEGER:
+		oyk_buf_printf(b, "%" JSON_INTEGER_FORMAT, json_integer_value(v));
+		break;
+	case JSON_REAL:
+		oyk_buf_real(b, json_real_value(v));
+		break;
+	case JSON_TRUE: oyk_buf_puts(b, "true"); break;
+	case JSON_FALSE: oyk_buf_puts(b, "false"); break;
+	case JSON_NULL: oyk_buf_puts(b, "null"); break;
+	}
+}

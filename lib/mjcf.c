@@ -122,11 +122,17 @@ static void model(struct oyk_buf *b, const struct oyk_genome *g,
 {
 	oyk_buf_printf(b, "<mujoco model=\"%s\">\n"
 			  "  <compiler angle=\"radian\"/>\n"
-			  "  <option timestep=\"0.002\"/>\n"
-			  "  <worldbody>\n"
+			  "  <option timestep=\"0.002\"/>\n",
+		       world ? "oyk-world" : "oyk-creature");
+	/* MuJoCo 2.2 preallocates contacts and constraint rows (100 and 500
+	 * by default): enough for one creature, not for a crowd. A world
+	 * gets the default's worth per creature. */
+	if (world)
+		oyk_buf_printf(b, "  <size nconmax=\"%d\" njmax=\"%d\"/>\n",
+			       100 * n, 500 * n);
+	oyk_buf_printf(b, "  <worldbody>\n"
 			  "    <geom name=\"floor\" type=\"plane\" "
 			  "size=\"%s\"/>\n",
-		       world ? "oyk-world" : "oyk-creature",
 		       world ? "15 15 0.05" : "0 0 0.05");
 	for (int i = 0; i < n; i++) {
 		char p[16] = "";

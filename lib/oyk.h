@@ -76,6 +76,9 @@ struct oyk_rng {
 
 /* Seed the generator; the same seed always yields the same sequence. */
 void oyk_rng_seed(struct oyk_rng *r, uint64_t seed);
+/* Seed stream `name` of a seed: tools that share a seed (oyk-random
+ * --seed 1 | oyk-mutate --seed 1) still draw unrelated numbers and ids. */
+void oyk_rng_seed_stream(struct oyk_rng *r, uint64_t seed, const char *name);
 /* Seed from the operating system's entropy (getrandom); -1 on failure. */
 int oyk_rng_seed_os(struct oyk_rng *r, char *err, size_t errsz);
 /* Next 64 random bits. */
@@ -339,6 +342,11 @@ int oyk_line_blank(const char *s, size_t n);
  * "NAME:LINE: what" in err; -1 on a read error. */
 int oyk_lines_genome(struct oyk_lines *l, struct oyk_genome *g, json_t **obj,
 		     char *err, size_t errsz);
+/* Append v as compact JSON, reals in their shortest exact form (as the
+ * genome's own numbers are), members in their order. */
+void oyk_json_print(struct oyk_buf *b, const json_t *v);
+/* Append the n bytes of UTF-8 text s as a JSON string literal. */
+void oyk_json_print_string(struct oyk_buf *b, const char *s, size_t n);
 /* Write b's bytes and a newline to f; -1 when the write failed. */
 int oyk_write_line(FILE *f, const struct oyk_buf *b);
 /* Parse one JSON Lines record into a new object: NULL with a message when

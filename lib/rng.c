@@ -24,6 +24,15 @@ void oyk_rng_seed(struct oyk_rng *r, uint64_t seed)
 		r->s[i] = splitmix64(&seed);
 }
 
+void oyk_rng_seed_stream(struct oyk_rng *r, uint64_t seed, const char *name)
+{
+	/* FNV-1a of the name, folded into the seed before splitmix64 */
+	uint64_t h = 0xcbf29ce484222325ULL;
+	for (const unsigned char *p = (const unsigned char *)name; *p; p++)
+		h = (h ^ *p) * 0x100000001b3ULL;
+	oyk_rng_seed(r, seed ^ h);
+}
+
 int oyk_rng_seed_os(struct oyk_rng *r, char *err, size_t errsz)
 {
 	uint64_t seed;

@@ -104,25 +104,23 @@ int oyk_genome_mutate(struct oyk_genome *child,
 					g.seg[k].size[a] *
 					(1.0 + OYK_SIZE_MUT_SIGMA *
 						       oyk_rng_normal(r)));
-	int topology = 0;
 	if (oyk_rng_uniform(r) < OYK_ADD_SEG_PROB &&
 	    g.n_segments < OYK_SEG_MAX) {
 		random_segment(&g.seg[g.n_segments++], r);
-		topology = 1;
 	}
 	if (oyk_rng_uniform(r) < OYK_REMOVE_SEG_PROB &&
 	    g.n_segments > OYK_SEG_MIN) {
 		g.n_segments--;
 		/* unused slots stay zero, so equal genomes are equal structs */
 		memset(&g.seg[g.n_segments], 0, sizeof g.seg[0]);
-		topology = 1;
 	}
 	for (int k = 1; k < g.n_segments; k++)
 		if (oyk_rng_uniform(r) < OYK_JOINT_AXIS_MUT_PROB)
 			g.seg[k].axis = (int)oyk_rng_below(r, 3);
 
-	/* brain: a new body shape needs a new brain; otherwise jitter it */
-	if (topology) {
+	/* brain: a new joint count needs a new brain; otherwise jitter it.
+	 * (An add and a remove in one call cancel: the tail comes and goes.) */
+	if (g.n_segments != parent->n_segments) {
 		oyk_brain_init(&g, r);
 	} else {
 		int in = oyk_genome_inputs(&g), nj = oyk_genome_joints(&g);

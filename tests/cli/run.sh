@@ -89,6 +89,10 @@ oyk-mutate -n 3 --seed 5 <"$tmp/r1" >"$tmp/m2"
 cmp -s "$tmp/m1" "$tmp/m2" && ok || bad "same seed, different oyk-mutate output"
 oyk-mutate -n 3 --seed 6 <"$tmp/r1" >"$tmp/m3"
 cmp -s "$tmp/m1" "$tmp/m3" && bad "different seeds, same oyk-mutate output" || ok
+# the same seed in two tools of a pipeline still gives new ids
+eq "shared seed ids" "$(oyk-random -n 3 --seed 1 | oyk-mutate --seed 1 | jq -r 'select(.id == .parent_id) | .id')" ""
+check_status "octal-looking seed" 0 "oyk-random --seed 010"
+oyk-random --seed 10 | cmp -s - "$tmp/out" && ok || bad "--seed 010 is not decimal 10"
 eq "mutate parents" "$(jq -r .parent_id "$tmp/m1" | uniq | tr '\n' ' ')" "$(jq -r .id "$tmp/r1" | tr '\n' ' ')"
 eq "mutate generation" "$(jq .generation "$tmp/m1" | sort -u)" 1
 eq "mutate no fitness" "$(jq 'has("fitness")' "$tmp/m1" | sort -u)" false
@@ -107,10 +111,15 @@ err_has "mjcf two genomes" "oyk-mjcf: stdin:2: one genome only without --world"
 cmp -s "$tmp/out" "$fix/g4.xml" && ok || bad "mjcf with a rejected second genome lost the first"
 check_status "mjcf --world" 0 "oyk-mjcf --world --seed 1 <'$tmp/r1'"
 eq "mjcf --world roots" "$(grep -c '<freejoint name="c[0-9]_root"/>' "$tmp/out")" 5
+eq "mjcf --world size" "$(grep -c '<size nconmax="500" njmax="2500"/>' "$tmp/out")" 1
 eq "mjcf --world motors" "$(grep -c '<motor name="c[0-9]_motor_' "$tmp/out")" "$(jq -s 'map(.body.segments | length - 1) | add' "$tmp/r1")"
 oyk-mjcf --world --seed 1 <"$tmp/r1" | cmp -s - "$tmp/out" && ok || bad "mjcf --world not reproducible"
-check_status "mjcf empty" 3 "oyk-mjcf </dev/null"
-err_has "mjcf empty" "oyk-mjcf: stdin: no valid genome"
+check_status "mjcf empty" 1 "oyk-mjcf </dev/null"
+err_has "mjcf empty" "oyk-mjcf: stdin: no genome"
+check_status "mjcf only bad" 3 "echo '{}' | oyk-mjcf"
+err_has "mjcf only bad" "oyk-mjcf: stdin: no valid genome"
+check_status "mjcf --seed alone" 2 "oyk-mjcf --seed 1 <'$fix/g4.json'"
+err_has "mjcf --seed alone" "oyk-mjcf: --seed needs --world"
 oyk-random -n 65 --seed 9 >"$tmp/r65"
 check_status "mjcf --world 65" 3 "oyk-mjcf --world --seed 1 <'$tmp/r65'"
 err_has "mjcf --world 65" "oyk-mjcf: stdin:65: more than 64 genomes in one world"
@@ -121,8 +130,9 @@ eq "eval g4 fitness" "$(jq .fitness "$tmp/out")" 0.002926404631502656
 # the record comes back unchanged but for the fitness
 eq "eval keeps the genome" "$(jq -c 'del(.fitness)' "$tmp/out")" "$(jq -c . "$fix/g4.json")"
 # unknown members ride along; an old fitness is replaced
-echo "$g4" | jq -c '. + {tag: "x,y", fitness: 99}' | oyk-eval >"$tmp/out"
-eq "eval extra member" "$(jq -c '[.tag, .fitness]' "$tmp/out")" '["x,y",0.002926404631502656]'
+echo "$g4" | jq -c '. + {tag: "x,y", fitness: 99, note: {w: 0.1, n: [1, "\u0001"]}}' | oyk-eval >"$tmp/out"
+eq "eval extra member" "$(jq -c '[.tag, .fitness, .note]' "$tmp/out")" '["x,y",0.002926404631502656,{"w":0.1,"n":[1,"\u0001"]}]'
+grep -qF '"note":{"w":0.1,"n":[1,"\u0001"]},"fitness":0.002926404631502656}' "$tmp/out" && ok || bad "extra members not printed as given: $(cut -c 2400- "$tmp/out")"
 oyk-random -n 12 --seed 10 | oyk-mutate -n 2 --seed 11 >"$tmp/e_in"
 oyk-eval -j 1 <"$tmp/e_in" >"$tmp/e1"
 oyk-eval -j 2 <"$tmp/e_in" >"$tmp/e2"
@@ -142,6 +152,7 @@ eq "frames last fitness_so_far" "$(tail -2 "$tmp/out" | head -1 | jq .fitness_so
 eq "frames shape" "$(sed -n 2p "$tmp/out" | jq -c '[keys_unsorted, (.bodies | length), (.bodies[0] | keys_unsorted), .bodies[2].id, .bodies[0].size]')" \
 	'[["t","generation","creature_id","fitness_so_far","bodies"],4,["id","pos","quat","size"],"seg_2",[0.5,0.4,0.3]]'
 eq "frames t" "$(sed -n 61p "$tmp/out" | jq .t)" 1
+eq "frames t text" "$(sed -n 3p "$tmp/out" | cut -c1-12)" '{"t":0.034,"'
 # realtime: half a second of sim time takes at least half a second
 start=$(date +%s.%N)
 oyk-eval --frames --realtime --duration 0.5 <"$fix/g4.json" >"$tmp/out"

@@ -1,7 +1,6 @@
 /* oyk-eval — evaluate genomes in MuJoCo: each written back with fitness,
  * or, with --frames, the frames of each evaluation. */
 #include <getopt.h>
-#include <pthread.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -36,63 +35,6 @@ static const char usage[] =
 
 /* ---- ordered parallel evaluation ---- */
 
-enum slot_state { SLOT_FREE, SLOT_PENDING, SLOT_RUNNING, SLOT_DONE };
-
-struct slot {
-	enum slot_state state;
-	struct oyk_genome g;
-	json_t *record;
-	long lineno;
-	int rc;
-	char err[400];
-};
-
-struct pool {
-	pthread_mutex_t lock;
-	pthread_cond_t work; /* a slot became pending, or quitting */
-	pthread_cond_t done; /* a slot finished */
-	struct slot *slots;
-	long cap;
-	long head, tail; /* slots [head, tail) are in use, in input order */
-	long next;       /* the oldest slot not yet claimed */
-	int quit;
-	struct oyk_eval_opts opts;
-};
-
-static void *worker(void *arg)
-{
-	struct pool *p = arg;
-	struct oyk_evaluator *ev = oyk_evaluator_new();
-	pthread_mutex_lock(&p->lock);
-	for (;;) {
-		while (!p->quit && p->next == p->tail)
-			pthread_cond_wait(&p->work, &p->lock);
-		if (p->next == p->tail)
-			break; /* quitting and nothing left */
-		struct slot *s = &p->slots[p->next++ % p->cap];
-		s->state = SLOT_RUNNING;
-		pthread_mutex_unlock(&p->lock);
-		struct oyk_eval_result res;
-		if (!ev) {
-			s->rc = -1;
-			snprintf(s->err, sizeof s->err, "out of memory");
-		} else {
-			s->rc = oyk_eval_run(ev, &s->g, &p->opts, &res, s->err,
-					     sizeof s->err);
-		}
-		if (s->rc == 0) {
-			s->g.fitness = res.fitness;
-			s->g.has_fitness = 1;
-		}
-		pthread_mutex_lock(&p->lock);
-		s->state = SLOT_DONE;
-		pthread_cond_broadcast(&p->done);
-	}
-	pthread_mutex_unlock(&p->lock);
-	oyk_evaluator_free(ev);
-	return NULL;
-}
-
 struct out {
 	const char *name;
 	struct oyk_buf buf;
@@ -100,111 +42,80 @@ struct out {
 	int write_failed;
 };
 
-/* Write the oldest slot (done) and free it. Called with the lock held; the
- * slot is ours until head moves past it. */
-static void emit(struct pool *p, struct out *o)
+/* What the pool carries back for each record: its JSON (for the members
+ * we carry over) and its line number (for messages). */
+struct record {
+	json_t *json;
+	long lineno;
+};
+
+static void emit(struct out *o, struct oyk_pool_item *it)
 {
-	struct slot *s = &p->slots[p->head % p->cap];
-	if (s->rc) {
-		fprintf(stderr, "%s: %s:%ld: %s\n", argv0, o->name, s->lineno,
-			s->err);
+	struct record *r = it->tag;
+	if (it->rc) {
+		fprintf(stderr, "%s: %s:%ld: %s\n", argv0, o->name, r->lineno,
+			it->err);
 		o->status = OYK_EXIT_MUJOCO;
 	} else if (!o->write_failed) {
 		oyk_buf_reset(&o->buf);
-		oyk_genome_print(&o->buf, &s->g, s->record);
+		oyk_genome_print(&o->buf, &it->g, r->json);
 		if (oyk_write_line(stdout, &o->buf))
 			o->write_failed = 1;
 	}
-	json_decref(s->record);
-	s->record = NULL;
-	s->state = SLOT_FREE;
-	p->head++;
+	json_decref(r->json);
+	free(r);
 }
 
 static int eval_parallel(struct oyk_lines *lines, long jobs,
 			 const struct oyk_eval_opts *opts, struct out *o)
 {
-	struct pool p = { .cap = 2 * jobs + 2, .opts = *opts };
-	pthread_mutex_init(&p.lock, NULL);
-	pthread_cond_init(&p.work, NULL);
-	pthread_cond_init(&p.done, NULL);
-	p.slots = calloc((size_t)p.cap, sizeof *p.slots);
-	pthread_t *th = calloc((size_t)jobs, sizeof *th);
-	if (!p.slots || !th) {
-		fprintf(stderr, "%s: out of memory\n", argv0);
-		free(p.slots);
-		free(th);
-		return -1;
-	}
-	long started = 0;
-	for (; started < jobs; started++)
-		if (pthread_create(&th[started], NULL, worker, &p))
-			break;
-	if (started == 0) {
-		fprintf(stderr, "%s: cannot start a thread\n", argv0);
-		free(p.slots);
-		free(th);
-		return -1;
-	}
-
 	char err[512];
+	struct oyk_pool *pool = oyk_pool_new((int)jobs, opts, err, sizeof err);
+	if (!pool) {
+		fprintf(stderr, "%s: %s\n", argv0, err);
+		return -1;
+	}
+	static struct oyk_pool_item it; /* large: keep it off the stack */
 	int rc, read_failed = 0;
 	struct oyk_genome g;
-	json_t *record;
-	while ((rc = oyk_lines_genome(lines, &g, &record, err, sizeof err))) {
+	json_t *json;
+	while ((rc = oyk_lines_genome(lines, &g, &json, err, sizeof err))) {
 		if (rc < 0) {
 			read_failed = 1;
 			break;
 		}
 		if (rc == 2) {
 			fprintf(stderr, "%s: %s\n", argv0, err);
-			o->status = o->status > OYK_EXIT_REJECTED
-					    ? o->status
-					    : OYK_EXIT_REJECTED;
+			if (o->status < OYK_EXIT_REJECTED)
+				o->status = OYK_EXIT_REJECTED;
 			continue;
 		}
-		pthread_mutex_lock(&p.lock);
-		while (p.tail - p.head == p.cap) {
-			while (p.slots[p.head % p.cap].state != SLOT_DONE)
-				pthread_cond_wait(&p.done, &p.lock);
-			emit(&p, o);
+		struct record *r = malloc(sizeof *r);
+		if (!r) {
+			json_decref(json);
+			fprintf(stderr, "%s: out of memory\n", argv0);
+			read_failed = -1;
+			break;
 		}
-		struct slot *s = &p.slots[p.tail % p.cap];
-		s->g = g;
-		s->record = record;
-		s->lineno = lines->lineno;
-		s->state = SLOT_PENDING;
-		p.tail++;
-		pthread_cond_signal(&p.work);
+		r->json = json;
+		r->lineno = lines->lineno;
+		while (oyk_pool_full(pool) && oyk_pool_collect(pool, &it, 1))
+			emit(o, &it);
+		oyk_pool_submit(pool, &g, r);
 		/* write what is ready, so output streams as it is made */
-		while (p.head < p.tail &&
-		       p.slots[p.head % p.cap].state == SLOT_DONE)
-			emit(&p, o);
-		pthread_mutex_unlock(&p.lock);
+		while (oyk_pool_collect(pool, &it, 0))
+			emit(o, &it);
 		if (o->write_failed)
 			break;
 	}
-	pthread_mutex_lock(&p.lock);
-	p.quit = 1;
-	pthread_cond_broadcast(&p.work);
-	while (p.head < p.tail) {
-		while (p.slots[p.head % p.cap].state != SLOT_DONE)
-			pthread_cond_wait(&p.done, &p.lock);
-		emit(&p, o);
-	}
-	pthread_mutex_unlock(&p.lock);
-	for (long i = 0; i < started; i++)
-		pthread_join(th[i], NULL);
-	free(th);
-	free(p.slots);
-	pthread_mutex_destroy(&p.lock);
-	pthread_cond_destroy(&p.work);
-	pthread_cond_destroy(&p.done);
-	if (read_failed) {
+	while (oyk_pool_collect(pool, &it, 1))
+		emit(o, &it);
+	oyk_pool_free(pool);
+	if (read_failed > 0) {
 		fprintf(stderr, "%s: %s: read error: %m\n", argv0, lines->name);
 		return -1;
 	}
-	return 0;
+	return read_failed;
 }
 
 /* ---- frames ---- */

@@ -309,6 +309,38 @@ int oyk_eval_run(struct oyk_evaluator *ev, const struct oyk_genome *g,
 		 const struct oyk_eval_opts *opts, struct oyk_eval_result *res,
 		 char *err, size_t errsz);
 
+/* ------------------------------------------------------------------ */
+/* pool — evaluations on several threads, results in submission order  */
+/* ------------------------------------------------------------------ */
+
+/* One evaluation handed through a pool: the genome (fitness filled in on
+ * success), the caller's tag, and the outcome. */
+struct oyk_pool_item {
+	struct oyk_genome g;
+	void *tag; /* the caller's, untouched */
+	int rc; /* 0, or -1 with err: MuJoCo could not compile or simulate */
+	struct oyk_eval_result res;
+	char err[400];
+};
+
+struct oyk_pool;
+
+/* Start jobs worker threads evaluating with opts (copied; an observer must
+ * be thread-safe). NULL with a message on failure. */
+struct oyk_pool *oyk_pool_new(int jobs, const struct oyk_eval_opts *opts,
+			      char *err, size_t errsz);
+/* 1 when the pool holds as many unfinished or uncollected items as it
+ * takes (2·jobs + 2): collect before submitting more. */
+int oyk_pool_full(struct oyk_pool *p);
+/* Queue a copy of g; -1 when the pool is full. */
+int oyk_pool_submit(struct oyk_pool *p, const struct oyk_genome *g, void *tag);
+/* Take the oldest submitted item into out once it is done (waiting for
+ * it when wait is non-zero): 1 when one was taken, 0 when none (or, not
+ * waiting, the oldest is not done yet). */
+int oyk_pool_collect(struct oyk_pool *p, struct oyk_pool_item *out, int wait);
+/* Stop the workers (items not started are dropped) and free the pool. */
+void oyk_pool_free(struct oyk_pool *p);
+
 /* Append one §9 /stream frame (no newline) for the sample s of genome g. */
 void oyk_frame_print(struct oyk_buf *b, const struct oyk_genome *g,
 		     const struct oyk_eval_sample *s);

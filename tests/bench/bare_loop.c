@@ -1,6 +1,7 @@
 /* bare_loop — the floor that oyk-eval's throughput is measured against.
  *
- * usage: bare_loop [-r ROUNDS] [-l] [-s STEPS_OUT] GENOMES [-- CMD ARGS...]
+ * usage: bare_loop [-r MIN] [-R MAX] [-l] [-s STEPS_OUT] GENOMES
+ *                  [-- CMD ARGS...]
  *
  * Before any timing, each genome of GENOMES is compiled exactly as
  * oyk_eval_run compiles it (oyk_mjcf_creature + oyk_sim_compile), its mjData
@@ -14,13 +15,15 @@
  * for bit (same model, same controls), or the run fails.
  *
  * With "-- CMD ...", each round also runs CMD as a whole process (stdin
- * GENOMES, stdout /dev/null), e.g. "oyk-eval -j 1", interleaved with the
- * bare pass (the order alternates between rounds); the best of ROUNDS is
- * kept on each side. With -l two in-process passes are timed as well, to
- * split the gap: "brain" (bare plus oyk_brain_act in the loop instead of
- * the copy) and "lib" (oyk_eval_run: MJCF text, compile, mjData, brain,
- * checks). -s writes "STEPS FITNESS" per genome, for comparing with what
- * oyk-eval reports.
+ * GENOMES, stdout /dev/null), e.g. "oyk-eval -j 1". With -l two more
+ * in-process passes split the gap: "brain" (the bare pass with
+ * oyk_brain_act in the loop instead of the copy) and "lib" (oyk_eval_run
+ * per genome: MJCF text, compile, mjData, brain, checks). The passes of a
+ * round run in rotating order. Rounds go on from MIN (default 3) until the
+ * best bare and cmd times have each been seen twice (within 2%), or MAX
+ * rounds (default MIN) were run; the best of each side is reported. -s
+ * writes "STEPS FITNESS" per genome, for comparing with what oyk-eval
+ * reports.
  *
  * The last line is machine-readable: "RESULT key=value ...". Timing never
  * fails the run; a mismatch in steps or fitness does (exit 1). */
@@ -34,6 +37,8 @@
 
 #include "oyk.h"
 #include "spawn.h"
+
+#define MAX_ROUNDS 20
 
 struct item {
 	struct oyk_genome g;
@@ -160,16 +165,21 @@ static int check_final(struct item *items, long n, const char *pass)
 
 int main(int argc, char **argv)
 {
-	long rounds = 3;
+	long min_rounds = 3, max_rounds = 0;
 	int split = 0, c;
 	const char *steps_out = NULL;
 	char err[512];
 
-	while ((c = getopt(argc, argv, "+r:ls:h")) != -1) {
+	while ((c = getopt(argc, argv, "+r:R:ls:h")) != -1) {
 		switch (c) {
 		case 'r':
-			if (oyk_parse_long(optarg, 1, 100, &rounds, "-r", err,
-					   sizeof err))
+			if (oyk_parse_long(optarg, 1, MAX_ROUNDS, &min_rounds,
+					   "-r", err, sizeof err))
+				die("%s%s", err, "");
+			break;
+		case 'R':
+			if (oyk_parse_long(optarg, 1, MAX_ROUNDS, &max_rounds,
+					   "-R", err, sizeof err))
 				die("%s%s", err, "");
 			break;
 		case 'l':
@@ -179,11 +189,13 @@ int main(int argc, char **argv)
 			steps_out = optarg;
 			break;
 		default:
-			fprintf(stderr, "usage: bare_loop [-r ROUNDS] [-l] "
+			fprintf(stderr, "usage: bare_loop [-r MIN] [-R MAX] [-l] "
 				"[-s STEPS_OUT] GENOMES [-- CMD ARGS...]\n");
 			return c == 'h' ? 0 : 2;
 		}
 	}
+	if (max_rounds < min_rounds)
+		max_rounds = min_rounds;
 	if (optind >= argc)
 		die("no genomes file given%s%s", "", "");
 	const char *path = argv[optind++];
@@ -294,61 +306,82 @@ int main(int argc, char **argv)
 	fflush(stdout);
 
 	/* ---- timed rounds ---- */
-	double best_bare = INFINITY, best_cmd = INFINITY;
-	double best_brain = INFINITY, best_lib = INFINITY;
+	enum { BARE, CMD, BRAIN, LIB, NSIDES };
+	static const char *const names[NSIDES] = { "bare", "cmd", "brain",
+						   "lib" };
+	int on[NSIDES] = { 1, cmd != NULL, split, split };
+	double best[NSIDES], times[NSIDES][MAX_ROUNDS];
+	for (int k = 0; k < NSIDES; k++)
+		best[k] = INFINITY;
 	int bad = 0;
-	for (long r = 0; r < rounds; r++) {
-		double tb = 0, tc = 0, tn = 0, tl = 0;
-		for (int half = 0; half < 2; half++) {
-			/* alternate which side goes first */
-			int bare_now = (half == 0) == (r % 2 == 0);
-			if (bare_now) {
-				double t0 = bench_now();
-				long s = bare_pass(items, n);
-				tb = bench_now() - t0;
-				if (s != total)
-					bad = 1;
+	long r = 0;
+	while (r < max_rounds) {
+		/* rotate the order, so no side always runs first or after
+		 * the same neighbour */
+		for (int i = 0; i < NSIDES; i++) {
+			int k = (int)((i + r) % NSIDES);
+			if (!on[k])
+				continue;
+			double t0 = bench_now(), t;
+			long steps = total;
+			struct rusage ru;
+			switch (k) {
+			case BARE:
+				steps = bare_pass(items, n);
+				t = bench_now() - t0;
 				bad |= check_final(items, n, "bare");
-				if (tb < best_bare)
-					best_bare = tb;
-			} else if (cmd) {
-				struct rusage ru;
-				if (bench_spawn(cmd, path, NULL, &tc, &ru, err,
+				break;
+			case CMD:
+				if (bench_spawn(cmd, path, NULL, &t, &ru, err,
 						sizeof err))
 					die("%s%s", err, "");
-				if (tc < best_cmd)
-					best_cmd = tc;
+				break;
+			case BRAIN:
+				steps = brain_pass(items, n);
+				t = bench_now() - t0;
+				bad |= check_final(items, n, "brain");
+				break;
+			default:
+				steps = lib_pass(ev, items, n, &bad);
+				t = bench_now() - t0;
+				break;
 			}
-		}
-		if (split) {
-			double t0 = bench_now();
-			long s = brain_pass(items, n);
-			tn = bench_now() - t0;
-			if (s != total)
+			if (steps != total)
 				bad = 1;
-			bad |= check_final(items, n, "brain");
-			if (tn < best_brain)
-				best_brain = tn;
-			t0 = bench_now();
-			s = lib_pass(ev, items, n, &bad);
-			tl = bench_now() - t0;
-			if (s != total)
-				bad = 1;
-			if (tl < best_lib)
-				best_lib = tl;
+			times[k][r] = t;
+			if (t < best[k])
+				best[k] = t;
 		}
-		printf("round %ld: bare %.3f s (%.0f steps/s)", r + 1, tb,
-		       total / tb);
-		if (split)
-			printf(", brain %.3f s, lib %.3f s", tn, tl);
-		if (cmd)
-			printf(", cmd %.3f s (%.0f steps/s)", tc, total / tc);
+		r++;
+		printf("round %ld:", r);
+		for (int k = 0, first = 1; k < NSIDES; k++, first = 0)
+			if (on[k])
+				printf("%s %s %.3f s", first ? "" : ",",
+				       names[k], times[k][r - 1]);
 		printf("\n");
 		fflush(stdout);
+		if (r < min_rounds)
+			continue;
+		/* enough once the best of bare and cmd was each seen twice
+		 * (within 2%): a lone fast round may be luck, a lone slow
+		 * best means the machine was busy throughout */
+		int settled = 1;
+		for (int k = BARE; k <= CMD; k++) {
+			int near = 0;
+			for (long q = 0; on[k] && q < r; q++)
+				near += times[k][q] <= best[k] * 1.02;
+			if (on[k] && near < 2)
+				settled = 0;
+		}
+		if (settled)
+			break;
 	}
+	double best_bare = best[BARE], best_cmd = best[CMD];
+	double best_brain = best[BRAIN], best_lib = best[LIB];
 
-	printf("RESULT genomes=%ld steps=%ld fell=%ld bare_s=%.6f "
-	       "bare_sps=%.1f", n, total, fell, best_bare, total / best_bare);
+	printf("RESULT genomes=%ld steps=%ld fell=%ld rounds=%ld bare_s=%.6f "
+	       "bare_sps=%.1f", n, total, fell, r, best_bare,
+	       total / best_bare);
 	if (split)
 		printf(" brain_s=%.6f lib_s=%.6f", best_brain, best_lib);
 	if (cmd)

@@ -9,13 +9,17 @@
 #
 # Environment: OYK_BIN (oyk-* tools), OYK_BENCH (bare_loop, timeit), both
 # set by `make bench`; OYK_BENCH_N (genomes per throughput workload, 40),
-# OYK_BENCH_ROUNDS (3).
+# OYK_BENCH_ROUNDS (3) and OYK_BENCH_MAX_ROUNDS (5): each comparison runs
+# at least ROUNDS rounds, and more, up to MAX_ROUNDS, until the best time
+# of each side has been seen twice (within 2%), since this machine's speed
+# drifts by tens of percent from one second to the next.
 set -eu
 
 bin=${OYK_BIN:-build/bin}
 bench=${OYK_BENCH:-build/bench}
 n=${OYK_BENCH_N:-40}
 rounds=${OYK_BENCH_ROUNDS:-3}
+max_rounds=${OYK_BENCH_MAX_ROUNDS:-5}
 gnutime=/usr/bin/time
 
 die() {
@@ -27,8 +31,9 @@ for t in "$bin/oyk-random" "$bin/oyk-mutate" "$bin/oyk-eval" \
 	"$bench/bare_loop" "$bench/timeit"; do
 	[ -x "$t" ] || die "$t is missing or not executable (run 'make bench')"
 done
-[ -x "$gnutime" ] && "$gnutime" -f %M true >/dev/null 2>&1 ||
+if ! { [ -x "$gnutime" ] && "$gnutime" -f %M true >/dev/null 2>&1; }; then
 	die "GNU time ($gnutime) is missing: install the 'time' package (make deps)"
+fi
 
 tmp=$(mktemp -d "${TMPDIR:-/tmp}/oyk-bench.XXXXXX")
 trap 'rm -rf "$tmp"' EXIT
@@ -54,13 +59,24 @@ verdict() {
 	}'
 }
 
-# smaller of two reals
-min() {
-	awk -v a="$1" -v b="$2" 'BEGIN { print (b == "" || a + 0 < b + 0) ? a : b }'
+# best (smallest) and last of the times in a space-separated list
+best() {
+	echo "$@" | awk '{ b = $1; for (i = 2; i <= NF; i++) if ($i < b) b = $i
+		print b }'
+}
+last() {
+	echo "$@" | awk '{ print $NF }'
+}
+
+# true once the best of the times in $1 was seen twice (within 2%)
+settled() {
+	echo "$1" | awk '{ b = $1; for (i = 2; i <= NF; i++) if ($i < b) b = $i
+		for (i = 1; i <= NF; i++) c += ($i <= b * 1.02)
+		exit !(c >= 2) }'
 }
 
 echo "oyk bench: $(nproc 2>/dev/null || echo '?') cpus, $n genomes per" \
-	"workload, best of $rounds interleaved rounds"
+	"workload, best of $rounds to $max_rounds interleaved rounds"
 
 # ---- 1. oyk-eval -j 1 as a whole process vs the bare MuJoCo loop ----
 
@@ -75,7 +91,7 @@ throughput() {
 		sed -n 's/^{"type":"eval_complete".*"fitness":\([^,]*\),"steps":\([0-9]*\),.*/\2 \1/p' \
 			>"$tmp/eval-steps"
 	# shellcheck disable=SC2086 # flags is a list of options
-	"$bench/bare_loop" -r "$rounds" $flags -s "$tmp/bare-steps" "$genomes" \
+	"$bench/bare_loop" -r "$rounds" -R "$max_rounds" $flags -s "$tmp/bare-steps" "$genomes" \
 		-- "$bin/oyk-eval" -j 1 >"$tmp/bare.out" ||
 		{ cat "$tmp/bare.out"; die "bare_loop failed ($label)"; }
 	sed 's/^/  /' "$tmp/bare.out" | grep -v '^  RESULT'
@@ -124,18 +140,45 @@ throughput "$n children (oyk-mutate --seed 7 of those)" "$tmp/children" ""
 
 echo
 echo "== 2. parallel speedup: oyk-eval -j 2 over -j 1, $n founders =="
-best1='' best2=''
-i=1
-while [ "$i" -le "$rounds" ]; do
-	t1=$("$bench/timeit" -o "$tmp/out-j1" "$tmp/founders" "$bin/oyk-eval" -j 1)
-	t2=$("$bench/timeit" -o "$tmp/out-j2" "$tmp/founders" "$bin/oyk-eval" -j 2)
-	echo "  round $i: -j 1 $t1 s, -j 2 $t2 s"
-	best1=$(min "$t1" "$best1")
-	best2=$(min "$t2" "$best2")
+# the machine's own ceiling, for comparison: the same genomes as two
+# independent oyk-eval -j 1 processes (odd and even lines) at once
+awk 'NR % 2 == 1' "$tmp/founders" >"$tmp/odd"
+awk 'NR % 2 == 0' "$tmp/founders" >"$tmp/even"
+# shellcheck disable=SC2016 # expanded by the inner sh
+pair='"$1" -j 1 <"$2" >/dev/null & p=$!
+"$1" -j 1 <"$3" >/dev/null || exit 1
+wait "$p"'
+t_j1='' t_j2='' t_pair=''
+i=0
+while :; do
+	# rotate the order within a round
+	for k in 0 1 2; do
+		case $(((i + k) % 3)) in
+		0) t=$("$bench/timeit" -o "$tmp/out-j1" "$tmp/founders" \
+			"$bin/oyk-eval" -j 1)
+		   t_j1="$t_j1 $t" ;;
+		1) t=$("$bench/timeit" -o "$tmp/out-j2" "$tmp/founders" \
+			"$bin/oyk-eval" -j 2)
+		   t_j2="$t_j2 $t" ;;
+		2) t=$("$bench/timeit" /dev/null /bin/sh -c "$pair" sh \
+			"$bin/oyk-eval" "$tmp/odd" "$tmp/even")
+		   t_pair="$t_pair $t" ;;
+		esac
+	done
 	i=$((i + 1))
+	echo "  round $i: -j 1 $(last "$t_j1") s, -j 2 $(last "$t_j2") s," \
+		"two -j 1 processes at once $(last "$t_pair") s"
+	[ "$i" -lt "$rounds" ] && continue
+	[ "$i" -ge "$max_rounds" ] && break
+	settled "$t_j1" && settled "$t_j2" && break
 done
-cmp -s "$tmp/out-j1" "$tmp/out-j2" || fail "oyk-eval -j 2 wrote other bytes than -j 1"
+cmp -s "$tmp/out-j1" "$tmp/out-j2" ||
+	fail "oyk-eval -j 2 wrote other bytes than -j 1"
+best1=$(best "$t_j1") best2=$(best "$t_j2") bestp=$(best "$t_pair")
 speedup=$(awk -v a="$best1" -v b="$best2" 'BEGIN { printf "%.2f", a / b }')
+ceiling=$(awk -v a="$best1" -v b="$bestp" 'BEGIN { printf "%.2f", a / b }')
+echo "  best: -j 1 $best1 s, -j 2 $best2 s, two processes $bestp s" \
+	"(machine ceiling ${ceiling}x)"
 echo "eval -j2 over -j1: ${speedup}x (target >= 1.8x)" \
 	"$(verdict "$speedup" ge 1.8)"
 

@@ -11,10 +11,10 @@ MANDIR   = $(PREFIX)/share/man
 # Debian packages the build, the tests and the examples need.
 DEB_PACKAGES = gcc make pkg-config libmujoco-dev libjansson-dev \
                libsqlite3-dev libwebsockets-dev libcmocka-dev jq parallel \
-               time
+               time sqlite3 python3
 
 CC      ?= cc
-PKGS     = jansson
+PKGS     = jansson sqlite3
 # OPT and SAN are the knobs the sanitizer build turns; CFLAGS and LDFLAGS
 # stay free for the user.
 OPT     ?= -O2 -g
@@ -104,8 +104,8 @@ test-unit: $(UNITS)
 	$(Q)sh tests/run-unit.sh $(UNITS)
 
 test-cli: $(BINS)
-	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin OYK_SANITIZED=$(OYK_SANITIZED) \
-	  sh tests/cli/run.sh
+	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin sh tests/cli/run.sh
+	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin sh tests/cli/evolve.sh
 
 # The same unit and CLI tests, built with AddressSanitizer and
 # UndefinedBehaviorSanitizer; any report fails the run.
@@ -113,7 +113,7 @@ SAN_FLAGS = -fsanitize=address,undefined -fno-sanitize-recover=all \
             -fno-omit-frame-pointer
 test-asan:
 	$(Q)$(MAKE) --no-print-directory B=build/asan OPT="-O1 -g" \
-	  SAN="$(SAN_FLAGS)" OYK_SANITIZED=1 test-unit test-cli
+	  SAN="$(SAN_FLAGS)" test-unit test-cli
 
 test: deps
 	$(Q)$(MAKE) --no-print-directory all test-unit test-cli

@@ -29,7 +29,11 @@ int oyk_parse_seed(const char *s, uint64_t *out, const char *opt, char *err,
 {
 	char *end;
 	errno = 0;
-	if (*s == '-' || !*s) {
+	/* strtoull would also take " 5", "+5" and "-1" (as 2^64 - 1) */
+	const char *digits = (s[0] == '0' && (s[1] == 'x' || s[1] == 'X')) ? s + 2 : s;
+	if (!((*digits >= '0' && *digits <= '9') ||
+	      (digits != s && ((*digits >= 'a' && *digits <= 'f') ||
+			       (*digits >= 'A' && *digits <= 'F'))))) {
 		snprintf(err, errsz, "%s: '%s' is not an unsigned integer", opt,
 			 s);
 		return -1;

@@ -399,4 +399,150 @@ int oyk_parse_seed(const char *s, uint64_t *out, const char *opt, char *err,
 int oyk_parse_real(const char *s, double min, double max, double *out,
 		   const char *opt, char *err, size_t errsz);
 
+/* ------------------------------------------------------------------ */
+/* db — the SQLite record                                              */
+/* ------------------------------------------------------------------ */
+
+/* Open for reading only (every tool but oyk-evolve); without it the file
+ * is created when missing, migrated to the current schema, and locked
+ * for this one writer until oyk_db_close. */
+#define OYK_DB_READONLY 1
+
+struct oyk_db;
+struct sqlite3;
+
+/* Where a genome sits in its family tree. label is the founder-rooted
+ * "<born_generation of the root>-<root id's first 8 hex digits>". */
+struct oyk_lineage {
+	char root_id[OYK_ID_LEN + 1];
+	char label[32];
+	long depth;           /* steps from the root; 0 for a root */
+	long born_generation; /* the run generation that first evaluated it */
+};
+
+enum oyk_origin { OYK_ORIGIN_FOUNDER, OYK_ORIGIN_ELITE, OYK_ORIGIN_CHILD,
+		  OYK_ORIGIN_FRESH };
+
+/* One slot of a population. */
+struct oyk_member {
+	struct oyk_genome g; /* with its fitness */
+	struct oyk_lineage lineage;
+	enum oyk_origin origin;
+};
+
+struct oyk_run_info {
+	int64_t run_id;
+	uint64_t seed;
+	long target;          /* generations the run is meant to have; 0: open */
+	double duration;      /* seconds of sim time per evaluation */
+	long last_generation; /* the last committed one; -1 when none */
+	int has_best;
+	double best;          /* the best fitness so far */
+};
+
+/* The schema version this build writes (PRAGMA user_version). */
+int oyk_db_schema_version(void);
+/* Open (see OYK_DB_READONLY). NULL with a message naming the file when it
+ * is missing (read-only), not SQLite, not ours, newer than this build, or
+ * held by another writer. Free with oyk_db_close. */
+struct oyk_db *oyk_db_open(const char *path, int flags, char *err,
+			   size_t errsz);
+void oyk_db_close(struct oyk_db *db);
+/* The SQLite connection, borrowed, for queries of other modules. */
+struct sqlite3 *oyk_db_handle(struct oyk_db *db);
+/* The path it was opened with (borrowed). */
+const char *oyk_db_path(const struct oyk_db *db);
+/* Transactions: BEGIN IMMEDIATE / COMMIT (rolled back when it fails). */
+int oyk_db_begin(struct oyk_db *db, char *err, size_t errsz);
+int oyk_db_commit(struct oyk_db *db, char *err, size_t errsz);
+void oyk_db_rollback(struct oyk_db *db);
+/* A new run (its own transaction); returns its id, or -1. */
+int64_t oyk_db_run_create(struct oyk_db *db, uint64_t seed, long target,
+			  double duration, double now, char *err, size_t errsz);
+/* Facts of run run_id, or of the latest run when run_id is 0. */
+int oyk_db_run_find(struct oyk_db *db, int64_t run_id,
+		    struct oyk_run_info *ri, char *err, size_t errsz);
+int oyk_db_set_target(struct oyk_db *db, int64_t run_id, long target,
+		      char *err, size_t errsz);
+/* Rows of one generation, written inside one transaction. */
+int oyk_db_genome_insert(struct oyk_db *db, int64_t run_id,
+			 const struct oyk_genome *g, const struct oyk_lineage *l,
+			 double now, char *err, size_t errsz);
+int oyk_db_population_insert(struct oyk_db *db, int64_t run_id, long gen,
+			     int slot, const char *genome_id, double fitness,
+			     enum oyk_origin origin, char *err, size_t errsz);
+int oyk_db_generation_insert(struct oyk_db *db, int64_t run_id, long gen,
+			     double best, double mean, double now, char *err,
+			     size_t errsz);
+int oyk_db_checkpoint_insert(struct oyk_db *db, int64_t run_id, long gen,
+			     const struct oyk_rng *r, char *err, size_t errsz);
+/* Read back generation gen's n members (in slot order) and the generator
+ * state checkpointed with it. */
+int oyk_db_population_load(struct oyk_db *db, int64_t run_id, long gen,
+			   struct oyk_member *pop, int n, struct oyk_rng *r,
+			   char *err, size_t errsz);
+
+/* ------------------------------------------------------------------ */
+/* evalcmd — evaluation by an outside command (--eval-cmd)             */
+/* ------------------------------------------------------------------ */
+
+/* Run `sh -c cmd`, write the n genomes to its stdin as JSON Lines, and
+ * read back lines carrying "id" and "fitness" (any order; duplicates that
+ * agree are fine, as GNU parallel may run a job twice). answered[i] is set
+ * to 1 and g[i].fitness filled for every genome with one valid answer.
+ * Returns the number answered, or -1 when cmd could not be run (message
+ * in err). notes gets a line per oddity seen (garbage, conflicting or
+ * unknown answers, a non-zero exit). With *stop >= 2 the command is
+ * killed and what was answered so far is returned. The caller must
+ * ignore SIGPIPE. */
+int oyk_evalcmd_run(const char *cmd, struct oyk_genome *g, int n,
+		    int *answered, struct oyk_buf *notes,
+		    volatile const int *stop, char *err, size_t errsz);
+
+/* ------------------------------------------------------------------ */
+/* evolve — the genetic algorithm of §7 over the SQLite record         */
+/* ------------------------------------------------------------------ */
+
+#define OYK_POP_SIZE 20
+#define OYK_TOP_K 5
+#define OYK_TOURNAMENT 3
+#define OYK_FRESH_INTERVAL 10
+#define OYK_FRESH_COUNT 4
+
+struct oyk_progress {
+	int64_t run_id;
+	long generation;  /* just committed */
+	long target;      /* 0 when open-ended */
+	double best, mean;
+	double evals_per_sec;
+	double eta_seconds; /* < 0 when unknown */
+};
+
+struct oyk_evolve_opts {
+	const char *db_path;
+	int seeded;
+	uint64_t seed;       /* when seeded; otherwise from the OS */
+	long generations;    /* the run's total; 0: until stopped */
+	int jobs;            /* evaluation threads */
+	double duration;     /* seconds per evaluation; 0: 15 */
+	int resume;          /* continue run resume_run (0: the latest) */
+	int64_t resume_run;
+	const char *eval_cmd; /* evaluate through this command instead */
+	/* callbacks, all optional: one compact JSON event per call (no
+	 * newline); a warning message; progress after each generation */
+	int (*event)(void *ctx, const char *json);
+	void (*warn)(void *ctx, const char *msg);
+	void (*progress)(void *ctx, const struct oyk_progress *p);
+	void *ctx;
+	/* set asynchronously (a signal handler): 1 stops after the generation
+	 * in flight is committed, 2 abandons it */
+	volatile const int *stop;
+};
+
+/* Run (or resume) an evolution until its target, a stop request, or a
+ * failure. 0 when it ended cleanly (the db holds every committed
+ * generation), -1 with a message otherwise; a failed generation is never
+ * partly committed. */
+int oyk_evolve(const struct oyk_evolve_opts *o, char *err, size_t errsz);
+
 #endif /* OYK_H */

@@ -39,6 +39,7 @@
 #include "spawn.h"
 
 #define MAX_ROUNDS 20
+#define OTHER_MAX 0.05 /* of one CPU: what a quiet machine shows */
 
 struct item {
 	struct oyk_genome g;
@@ -144,6 +145,21 @@ static long lib_pass(struct oyk_evaluator *ev, struct item *items, long n,
 		total += res.steps;
 	}
 	return total;
+}
+
+/* The best of r times: the smallest clean one (*clean = 1), or, when no
+ * round was clean, the smallest of all (*clean = 0). */
+static void pick_best(const double *t, const double *other, long r,
+		      double *best, int *clean)
+{
+	*best = INFINITY;
+	*clean = 0;
+	for (int pass = 0; pass < 2 && !isfinite(*best); pass++)
+		for (long q = 0; q < r; q++)
+			if ((pass || other[q] < OTHER_MAX) && t[q] < *best) {
+				*best = t[q];
+				*clean = !pass;
+			}
 }
 
 static int check_final(struct item *items, long n, const char *pass)
@@ -310,9 +326,12 @@ int main(int argc, char **argv)
 	static const char *const names[NSIDES] = { "bare", "cmd", "brain",
 						   "lib" };
 	int on[NSIDES] = { 1, cmd != NULL, split, split };
-	double best[NSIDES], times[NSIDES][MAX_ROUNDS];
-	for (int k = 0; k < NSIDES; k++)
-		best[k] = INFINITY;
+	/* other[k][r]: CPU that processes other than the measured one used
+	 * during it, as a fraction of one CPU; a round is clean below
+	 * OTHER_MAX */
+	double times[NSIDES][MAX_ROUNDS], other[NSIDES][MAX_ROUNDS];
+	double best[NSIDES];
+	int best_clean[NSIDES];
 	int bad = 0;
 	long r = 0;
 	while (r < max_rounds) {
@@ -322,60 +341,82 @@ int main(int argc, char **argv)
 			int k = (int)((i + r) % NSIDES);
 			if (!on[k])
 				continue;
-			double t0 = bench_now(), t;
+			double busy0 = bench_machine_busy();
+			double cpu0 = bench_self_cpu();
+			double t0 = bench_now(), t, own;
 			long steps = total;
 			struct rusage ru;
 			switch (k) {
 			case BARE:
 				steps = bare_pass(items, n);
 				t = bench_now() - t0;
+				own = bench_self_cpu() - cpu0;
 				bad |= check_final(items, n, "bare");
 				break;
 			case CMD:
 				if (bench_spawn(cmd, path, NULL, &t, &ru, err,
 						sizeof err))
 					die("%s%s", err, "");
+				own = bench_tv(&ru.ru_utime) +
+				      bench_tv(&ru.ru_stime) +
+				      (bench_self_cpu() - cpu0);
 				break;
 			case BRAIN:
 				steps = brain_pass(items, n);
 				t = bench_now() - t0;
+				own = bench_self_cpu() - cpu0;
 				bad |= check_final(items, n, "brain");
 				break;
 			default:
 				steps = lib_pass(ev, items, n, &bad);
 				t = bench_now() - t0;
+				own = bench_self_cpu() - cpu0;
 				break;
 			}
+			double busy = bench_machine_busy() - busy0;
 			if (steps != total)
 				bad = 1;
 			times[k][r] = t;
-			if (t < best[k])
-				best[k] = t;
+			other[k][r] = busy0 < 0 ? 0 : (busy - own) / t;
 		}
 		r++;
 		printf("round %ld:", r);
-		for (int k = 0, first = 1; k < NSIDES; k++, first = 0)
-			if (on[k])
-				printf("%s %s %.3f s", first ? "" : ",",
-				       names[k], times[k][r - 1]);
+		for (int k = 0, first = 1; k < NSIDES; k++, first = 0) {
+			if (!on[k])
+				continue;
+			printf("%s %s %.3f s", first ? "" : ",", names[k],
+			       times[k][r - 1]);
+			if (other[k][r - 1] >= OTHER_MAX)
+				printf(" (other load %.0f%%)",
+				       100 * other[k][r - 1]);
+		}
 		printf("\n");
 		fflush(stdout);
+		for (int k = 0; k < NSIDES; k++)
+			if (on[k])
+				pick_best(times[k], other[k], r, &best[k],
+					  &best_clean[k]);
 		if (r < min_rounds)
 			continue;
-		/* enough once the best of bare and cmd was each seen twice
-		 * (within 2%): a lone fast round may be luck, a lone slow
-		 * best means the machine was busy throughout */
+		/* enough once the best clean time of bare and cmd was each
+		 * seen twice (within 2%): a lone fast round may be luck, a
+		 * lone slow best means the machine was busy throughout */
 		int settled = 1;
 		for (int k = BARE; k <= CMD; k++) {
 			int near = 0;
 			for (long q = 0; on[k] && q < r; q++)
-				near += times[k][q] <= best[k] * 1.02;
+				near += other[k][q] < OTHER_MAX &&
+					times[k][q] <= best[k] * 1.02;
 			if (on[k] && near < 2)
 				settled = 0;
 		}
 		if (settled)
 			break;
 	}
+	int all_clean = 1;
+	for (int k = 0; k < NSIDES; k++)
+		if (on[k] && !best_clean[k])
+			all_clean = 0;
 	double best_bare = best[BARE], best_cmd = best[CMD];
 	double best_brain = best[BRAIN], best_lib = best[LIB];
 
@@ -387,8 +428,9 @@ int main(int argc, char **argv)
 	if (cmd)
 		printf(" cmd_s=%.6f cmd_sps=%.1f", best_cmd, total / best_cmd);
 	printf(" setup_xml_ms=%.4f setup_compile_ms=%.4f setup_data_ms=%.4f "
-	       "data_kb=%.1f ok=%d\n", 1e3 * t_xml / n, 1e3 * t_compile / n,
-	       1e3 * t_data / n, data_bytes / 1024.0 / n, !bad);
+	       "data_kb=%.1f clean=%d ok=%d\n", 1e3 * t_xml / n,
+	       1e3 * t_compile / n, 1e3 * t_data / n,
+	       data_bytes / 1024.0 / n, all_clean, !bad);
 
 	for (long i = 0; i < n; i++) {
 		mj_deleteData(items[i].d);

@@ -2,17 +2,21 @@
 # tests/bench/run.sh — oyk's benchmarks, run by `make bench`.
 #
 # Every figure is a ratio of two things measured side by side in this run
-# (interleaved, best of ROUNDS each), printed next to its target. A missed
-# target is reported, never fatal: timing depends on the machine. The run
-# fails only when something is broken (a binary missing, a tool failing,
-# or the bare loop and oyk-eval disagreeing on steps or fitness).
+# (interleaved rounds, best of each side), printed next to its target. A
+# missed target is reported, never fatal: timing depends on the machine.
+# The run fails only when something is broken (a binary missing, a tool
+# failing, or the bare loop and oyk-eval disagreeing on steps or fitness).
 #
-# Environment: OYK_BIN (oyk-* tools), OYK_BENCH (bare_loop, timeit), both
-# set by `make bench`; OYK_BENCH_N (genomes per throughput workload, 40),
-# OYK_BENCH_ROUNDS (3) and OYK_BENCH_MAX_ROUNDS (5): each comparison runs
-# at least ROUNDS rounds, and more, up to MAX_ROUNDS, until the best time
-# of each side has been seen twice (within 2%), since this machine's speed
-# drifts by tens of percent from one second to the next.
+# The machine may be shared: each timing also notes how much CPU other
+# processes used meanwhile (/proc/stat), rounds with more than 5% of a CPU
+# of such load are flagged and not used for the best unless no round was
+# clean, and a comparison runs at least ROUNDS rounds and goes on, up to
+# MAX_ROUNDS, until the best clean time of each side was seen twice
+# (within 2%).
+#
+# Environment: OYK_BIN (oyk-* tools) and OYK_BENCH (bare_loop, timeit),
+# both set by `make bench`; OYK_BENCH_N (genomes per throughput workload,
+# default 40), OYK_BENCH_ROUNDS (3), OYK_BENCH_MAX_ROUNDS (5).
 set -eu
 
 bin=${OYK_BIN:-build/bin}
@@ -59,20 +63,34 @@ verdict() {
 	}'
 }
 
-# best (smallest) and last of the times in a space-separated list
+# Timings are kept as space-separated lists of WALL:OTHER (timeit's
+# output); a round is clean when other processes used under 5% of a CPU
+# meanwhile. best: the smallest clean wall time, or the smallest of all
+# (with a "?" appended) when no round was clean.
 best() {
-	echo "$@" | awk '{ b = $1; for (i = 2; i <= NF; i++) if ($i < b) b = $i
-		print b }'
+	echo "$1" | awk '{
+		for (i = 1; i <= NF; i++) {
+			split($i, p, ":")
+			if (a == "" || p[1] + 0 < a + 0) a = p[1]
+			if (p[2] + 0 < 0.05 && (c == "" || p[1] + 0 < c + 0)) c = p[1]
+		}
+		print (c != "") ? c : a "?"
+	}'
 }
+# "2.703 s" for the last entry, flagged when it was not clean
 last() {
-	echo "$@" | awk '{ print $NF }'
+	echo "$1" | awk '{ split($NF, p, ":"); printf "%.3f s", p[1]
+		if (p[2] + 0 >= 0.05) printf " (other load %.0f%%)", 100 * p[2] }'
 }
-
-# true once the best of the times in $1 was seen twice (within 2%)
+# true once the best clean time was seen twice (within 2%)
 settled() {
-	echo "$1" | awk '{ b = $1; for (i = 2; i <= NF; i++) if ($i < b) b = $i
-		for (i = 1; i <= NF; i++) c += ($i <= b * 1.02)
-		exit !(c >= 2) }'
+	echo "$1" | awk '{
+		for (i = 1; i <= NF; i++) {
+			split($i, p, ":"); t[i] = p[1]; ok[i] = p[2] + 0 < 0.05
+			if (ok[i] && (b == "" || t[i] + 0 < b + 0)) b = t[i]
+		}
+		for (i = 1; i <= NF; i++) c += ok[i] && t[i] <= b * 1.02
+		exit !(b != "" && c >= 2) }'
 }
 
 echo "oyk bench: $(nproc 2>/dev/null || echo '?') cpus, $n genomes per" \
@@ -91,8 +109,9 @@ throughput() {
 		sed -n 's/^{"type":"eval_complete".*"fitness":\([^,]*\),"steps":\([0-9]*\),.*/\2 \1/p' \
 			>"$tmp/eval-steps"
 	# shellcheck disable=SC2086 # flags is a list of options
-	"$bench/bare_loop" -r "$rounds" -R "$max_rounds" $flags -s "$tmp/bare-steps" "$genomes" \
-		-- "$bin/oyk-eval" -j 1 >"$tmp/bare.out" ||
+	"$bench/bare_loop" -r "$rounds" -R "$max_rounds" $flags \
+		-s "$tmp/bare-steps" "$genomes" -- "$bin/oyk-eval" -j 1 \
+		>"$tmp/bare.out" ||
 		{ cat "$tmp/bare.out"; die "bare_loop failed ($label)"; }
 	sed 's/^/  /' "$tmp/bare.out" | grep -v '^  RESULT'
 	r=$tmp/bare.out
@@ -107,6 +126,8 @@ throughput() {
 	fi
 	[ "$(val "$r" ok)" = 1 ] || fail "$label: the bare loop's replay did not" \
 		"reproduce oyk_eval_run"
+	[ "$(val "$r" clean)" = 1 ] || echo "  warning: some sides had no round" \
+		"without other load on the machine: figures are less sure"
 	awk -v b="$(val "$r" bare_s)" -v c="$(val "$r" cmd_s)" -v s="$steps" 'BEGIN {
 		printf "  bare loop:    %.3f s, %.0f steps/s\n", b, s / b
 		printf "  oyk-eval -j1: %.3f s, %.0f steps/s\n", c, s / c
@@ -166,8 +187,8 @@ while :; do
 		esac
 	done
 	i=$((i + 1))
-	echo "  round $i: -j 1 $(last "$t_j1") s, -j 2 $(last "$t_j2") s," \
-		"two -j 1 processes at once $(last "$t_pair") s"
+	echo "  round $i: -j 1 $(last "$t_j1"), -j 2 $(last "$t_j2")," \
+		"two -j 1 processes at once $(last "$t_pair")"
 	[ "$i" -lt "$rounds" ] && continue
 	[ "$i" -ge "$max_rounds" ] && break
 	settled "$t_j1" && settled "$t_j2" && break
@@ -175,8 +196,14 @@ done
 cmp -s "$tmp/out-j1" "$tmp/out-j2" ||
 	fail "oyk-eval -j 2 wrote other bytes than -j 1"
 best1=$(best "$t_j1") best2=$(best "$t_j2") bestp=$(best "$t_pair")
-speedup=$(awk -v a="$best1" -v b="$best2" 'BEGIN { printf "%.2f", a / b }')
-ceiling=$(awk -v a="$best1" -v b="$bestp" 'BEGIN { printf "%.2f", a / b }')
+case "$best1$best2$bestp" in
+*'?'*) echo "  warning: some sides had no round without other load;" \
+	"'?' marks their figures" ;;
+esac
+speedup=$(awk -v a="${best1%'?'}" -v b="${best2%'?'}" \
+	'BEGIN { printf "%.2f", a / b }')
+ceiling=$(awk -v a="${best1%'?'}" -v b="${bestp%'?'}" \
+	'BEGIN { printf "%.2f", a / b }')
 echo "  best: -j 1 $best1 s, -j 2 $best2 s, two processes $bestp s" \
 	"(machine ceiling ${ceiling}x)"
 echo "eval -j2 over -j1: ${speedup}x (target >= 1.8x)" \

@@ -14,8 +14,46 @@
 #include <sys/types.h>
 #include <sys/wait.h>
 #include <time.h>
+#include <unistd.h>
 
 extern char **environ;
+
+/* Seconds of CPU the whole machine spent busy (not idle, not waiting for
+ * I/O) since boot, from /proc/stat; -1 when unreadable. Minus what the
+ * measured code itself used, it shows whether something else was running
+ * during a timing. */
+static inline double bench_machine_busy(void)
+{
+	FILE *f = fopen("/proc/stat", "r");
+	if (!f)
+		return -1;
+	unsigned long long v[8] = { 0 };
+	int got = fscanf(f, "cpu %llu %llu %llu %llu %llu %llu %llu %llu",
+			 &v[0], &v[1], &v[2], &v[3], &v[4], &v[5], &v[6],
+			 &v[7]);
+	fclose(f);
+	if (got < 4)
+		return -1;
+	unsigned long long busy = 0;
+	for (int i = 0; i < 8; i++)
+		if (i != 3 && i != 4) /* idle, iowait */
+			busy += v[i];
+	long hz = sysconf(_SC_CLK_TCK);
+	return (double)busy / (double)(hz > 0 ? hz : 100);
+}
+
+static inline double bench_tv(const struct timeval *tv)
+{
+	return (double)tv->tv_sec + (double)tv->tv_usec * 1e-6;
+}
+
+/* CPU seconds (user + system) this process has used, all threads. */
+static inline double bench_self_cpu(void)
+{
+	struct rusage ru;
+	getrusage(RUSAGE_SELF, &ru);
+	return bench_tv(&ru.ru_utime) + bench_tv(&ru.ru_stime);
+}
 
 static inline double bench_now(void)
 {

@@ -31,6 +31,11 @@ static void seeds(void **state)
 	assert_string_equal(err, "--seed: '-1' is not an unsigned integer");
 	assert_int_equal(oyk_parse_seed("18446744073709551616", &s, "--seed", err,
 					sizeof err), -1);
+	assert_int_equal(oyk_parse_seed("010", &s, "--seed", err, sizeof err), 0);
+	assert_true(s == 10);
+	const char *bad[] = { " 5", "+5", "0x-1", "0x", "0x 1", "", "5 " };
+	for (size_t i = 0; i < sizeof bad / sizeof *bad; i++)
+		assert_int_equal(oyk_parse_seed(bad[i], &s, "--seed", err, sizeof err), -1);
 }
 
 static void reals(void **state)

@@ -1,0 +1,249 @@
+/* oyk-evolve — the genetic algorithm, recorded in SQLite, events on
+ * stdout. */
+#include <getopt.h>
+#include <limits.h>
+#include <signal.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <unistd.h>
+
+#include "oyk.h"
+
+static const char *argv0 = "oyk-evolve";
+
+static const char usage[] =
+	"usage: oyk-evolve [--db PATH] [--seed S] [--generations N] [-j N]\n"
+	"                  [--resume [RUN_ID]] [--eval-cmd CMD] [--duration S]\n"
+	"                  [--progress | --quiet]\n"
+	"\n"
+	"Evolve a population of 20 creatures (5 elites, 15 children of\n"
+	"tournaments of 3, 4 fresh genomes every 10 generations), keeping\n"
+	"every genome, generation and population in the SQLite database, and\n"
+	"write one JSON event per line to stdout (run_started,\n"
+	"generation_complete, new_best, fresh_injection).\n"
+	"\n"
+	"  -d, --db PATH        the database (default: $OYK_DB, else\n"
+	"                       data/oykos.db); created when missing\n"
+	"  -s, --seed S         seed of the run (default: from the OS; stored)\n"
+	"  -g, --generations N  the run's total number of generations\n"
+	"                       (default: until stopped)\n"
+	"  -j, --jobs N         evaluation threads (default: online CPUs)\n"
+	"  -r, --resume [ID]    continue run ID (default: the latest) from its\n"
+	"                       last committed generation\n"
+	"  -e, --eval-cmd CMD   evaluate each generation through `sh -c CMD`:\n"
+	"                       genomes on its stdin, genomes with fitness\n"
+	"                       back on its stdout, matched by id\n"
+	"  -t, --duration S     seconds of sim time per evaluation (default\n"
+	"                       15; stored with the run)\n"
+	"  -p, --progress       a progress line on stderr even when it is not\n"
+	"                       a terminal\n"
+	"  -q, --quiet          no progress line\n"
+	"  -h, --help           show this help\n"
+	"  -V, --version        show the version\n"
+	"\n"
+	"SIGINT or SIGTERM stops after the generation in flight is committed;\n"
+	"a second one abandons it. Exit status: 0 done or stopped, 1 failure\n"
+	"(database, disk, eval-cmd), 2 usage error.\n";
+
+static volatile sig_atomic_t stop_requests;
+
+static void on_signal(int sig)
+{
+	(void)sig;
+	if (stop_requests < 2)
+		stop_requests++;
+}
+
+struct ui {
+	int progress; /* 0 none, 1 terminal (one line redrawn), 2 lines */
+	int shown;    /* a progress line is on screen */
+	int write_failed;
+};
+
+static void clear_progress(struct ui *u)
+{
+	if (u->progress == 1 && u->shown) {
+		fputs("\r\033[K", stderr);
+		u->shown = 0;
+	}
+}
+
+static int on_event(void *ctx, const char *json)
+{
+	struct ui *u = ctx;
+	if (u->write_failed)
+		return -1;
+	if (fputs(json, stdout) == EOF || putchar('\n') == EOF ||
+	    fflush(stdout) == EOF) {
+		u->write_failed = 1;
+		return -1;
+	}
+	return 0;
+}
+
+static void on_warn(void *ctx, const char *msg)
+{
+	struct ui *u = ctx;
+	clear_progress(u);
+	fprintf(stderr, "%s: %s\n", argv0, msg);
+}
+
+static void on_progress(void *ctx, const struct oyk_progress *p)
+{
+	struct ui *u = ctx;
+	if (!u->progress)
+		return;
+	char gen[48], eta[48] = "";
+	if (p->target > 0)
+		snprintf(gen, sizeof gen, "%ld/%ld", p->generation + 1, p->target);
+	else
+		snprintf(gen, sizeof gen, "%ld", p->generation + 1);
+	if (p->eta_seconds >= 0) {
+		long s = (long)(p->eta_seconds + 0.5);
+		snprintf(eta, sizeof eta, "  eta %ldh%02ldm%02lds", s / 3600,
+			 s / 60 % 60, s % 60);
+	}
+	clear_progress(u);
+	fprintf(stderr, "run %lld  generations %s  best %.3f m  mean %.3f m  "
+		"%.1f evals/s%s%s", (long long)p->run_id, gen, p->best, p->mean,
+		p->evals_per_sec, eta, u->progress == 1 ? "" : "\n");
+	u->shown = 1;
+	fflush(stderr);
+}
+
+int main(int argc, char **argv)
+{
+	static const struct option opts[] = {
+		{ "db", required_argument, NULL, 'd' },
+		{ "seed", required_argument, NULL, 's' },
+		{ "generations", required_argument, NULL, 'g' },
+		{ "jobs", required_argument, NULL, 'j' },
+		{ "resume", optional_argument, NULL, 'r' },
+		{ "eval-cmd", required_argument, NULL, 'e' },
+		{ "duration", required_argument, NULL, 't' },
+		{ "progress", no_argument, NULL, 'p' },
+		{ "quiet", no_argument, NULL, 'q' },
+		{ "help", no_argument, NULL, 'h' },
+		{ "version", no_argument, NULL, 'V' },
+		{ NULL, 0, NULL, 0 },
+	};
+	long online = sysconf(_SC_NPROCESSORS_ONLN), jobs, gens = 0, run = 0;
+	struct oyk_evolve_opts o = { 0 };
+	struct ui u = { isatty(2) ? 1 : 0, 0, 0 };
+	int progress = -1, c;
+	char err[1024];
+
+	jobs = online > 0 ? online : 1;
+	o.db_path = getenv("OYK_DB");
+	if (!o.db_path || !*o.db_path)
+		o.db_path = "data/oykos.db";
+	while ((c = getopt_long(argc, argv, "d:s:g:j:r::e:t:pqhV", opts,
+				NULL)) != -1) {
+		switch (c) {
+		case 'd':
+			o.db_path = optarg;
+			break;
+		case 's':
+			if (oyk_parse_seed(optarg, &o.seed, "--seed", err,
+					   sizeof err))
+				goto bad;
+			o.seeded = 1;
+			break;
+		case 'g':
+			if (oyk_parse_long(optarg, 1, 1000000000, &gens,
+					   "--generations", err, sizeof err))
+				goto bad;
+			break;
+		case 'j':
+			if (oyk_parse_long(optarg, 1, 256, &jobs, "-j", err,
+					   sizeof err))
+				goto bad;
+			break;
+		case 'r':
+			o.resume = 1;
+			if (optarg && oyk_parse_long(optarg, 1, LONG_MAX, &run,
+						     "--resume", err, sizeof err))
+				goto bad;
+			break;
+		case 'e':
+			o.eval_cmd = optarg;
+			break;
+		case 't':
+			if (oyk_parse_real(optarg, 0.002, 3600, &o.duration,
+					   "--duration", err, sizeof err))
+				goto bad;
+			break;
+		case 'p':
+			progress = 2;
+			break;
+		case 'q':
+			progress = 0;
+			break;
+		case 'h':
+			fputs(usage, stdout);
+			return OYK_EXIT_OK;
+		case 'V':
+			printf("%s %s\n", argv0, OYK_VERSION);
+			return OYK_EXIT_OK;
+		default: /* getopt has said what is wrong */
+			fprintf(stderr, "Try '%s --help' for more "
+				"information.\n", argv0);
+			return OYK_EXIT_USAGE;
+		}
+	}
+	/* "--resume 3" as well as "--resume=3" */
+	if (o.resume && !run && optind < argc) {
+		if (oyk_parse_long(argv[optind], 1, LONG_MAX, &run, "--resume",
+				   err, sizeof err))
+			goto bad;
+		optind++;
+	}
+	if (optind < argc) {
+		snprintf(err, sizeof err, "unexpected argument '%s'",
+			 argv[optind]);
+		goto bad;
+	}
+	if (o.resume && o.seeded) {
+		snprintf(err, sizeof err, "--seed and --resume: a resumed run "
+			 "keeps its own seed");
+		goto bad;
+	}
+	if (progress == 2)
+		u.progress = isatty(2) ? 1 : 2;
+	else if (progress == 0)
+		u.progress = 0;
+	o.generations = gens;
+	o.jobs = (int)jobs;
+	o.resume_run = run;
+	o.event = on_event;
+	o.warn = on_warn;
+	o.progress = on_progress;
+	o.ctx = &u;
+	o.stop = (volatile const int *)&stop_requests;
+
+	struct sigaction sa = { 0 };
+	sa.sa_handler = on_signal;
+	sigemptyset(&sa.sa_mask);
+	sigaction(SIGINT, &sa, NULL);
+	sigaction(SIGTERM, &sa, NULL);
+	signal(SIGPIPE, SIG_IGN); /* a closed pipe is an error we report */
+
+	int rc = oyk_evolve(&o, err, sizeof err);
+	clear_progress(&u);
+	if (u.progress == 1 && u.shown)
+		fputc('\n', stderr);
+	if (rc) {
+		fprintf(stderr, "%s: %s\n", argv0, err);
+		return OYK_EXIT_FAILURE;
+	}
+	if (u.write_failed) {
+		fprintf(stderr, "%s: stdout: write error\n", argv0);
+		return OYK_EXIT_FAILURE;
+	}
+	return OYK_EXIT_OK;
+bad:
+	fprintf(stderr, "%s: %s\n", argv0, err);
+	fprintf(stderr, "Try '%s --help' for more information.\n", argv0);
+	return OYK_EXIT_USAGE;
+}

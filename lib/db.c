@@ -1,0 +1,535 @@
+/* db — the SQLite record: opening (one writer, many readers), numbered
+ * migrations, and the rows oyk-evolve writes and reads back.
+ *
+ * The §12 tables (runs, generations, genomes and their two indexes) are
+ * exactly the reference's; everything else is added beside them. */
+#include <errno.h>
+#include <fcntl.h>
+#include <inttypes.h>
+#include <stdarg.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/file.h>
+#include <unistd.h>
+
+#include <sqlite3.h>
+
+#include "oyk.h"
+
+#define OYK_APPLICATION_ID 0x6f796b31 /* "oyk1" */
+
+struct oyk_db {
+	sqlite3 *h;
+	int lock_fd; /* the writer's flock on the file, or -1 */
+	char path[512];
+};
+
+/* Migration k takes a db from user_version k-1 to k. Append; never edit a
+ * migration that has shipped. */
+static const char *const migrations[] = {
+	/* 1: the reference's §12 schema, and our additions */
+	"CREATE TABLE runs (\n"
+	"  id INTEGER PRIMARY KEY AUTOINCREMENT,\n"
+	"  started_at REAL NOT NULL,\n"
+	"  seed INTEGER NOT NULL\n"
+	");\n"
+	"CREATE TABLE generations (\n"
+	"  id INTEGER PRIMARY KEY AUTOINCREMENT,\n"
+	"  run_id INTEGER NOT NULL REFERENCES runs(id),\n"
+	"  generation INTEGER NOT NULL,\n"
+	"  best_fitness REAL NOT NULL,\n"
+	"  mean_fitness REAL NOT NULL,\n"
+	"  finished_at REAL NOT NULL\n"
+	");\n"
+	"CREATE TABLE genomes (\n"
+	"  id TEXT PRIMARY KEY,\n"
+	"  run_id INTEGER NOT NULL REFERENCES runs(id),\n"
+	"  parent_id TEXT,\n"
+	"  generation INTEGER NOT NULL,\n"
+	"  fitness REAL NOT NULL,\n"
+	"  n_segments INTEGER NOT NULL,\n"
+	"  n_joints INTEGER NOT NULL,\n"
+	"  genome_json TEXT NOT NULL,\n"
+	"  created_at REAL NOT NULL\n"
+	");\n"
+	"CREATE INDEX idx_genomes_run_gen ON genomes(run_id, generation);\n"
+	"CREATE INDEX idx_genomes_fitness ON genomes(run_id, fitness DESC);\n"
+	/* ours */
+	"CREATE UNIQUE INDEX idx_generations_run_gen\n"
+	"  ON generations(run_id, generation);\n"
+	"CREATE TABLE populations (\n"
+	"  run_id INTEGER NOT NULL REFERENCES runs(id),\n"
+	"  generation INTEGER NOT NULL,\n"
+	"  slot INTEGER NOT NULL,\n"
+	"  genome_id TEXT NOT NULL REFERENCES genomes(id),\n"
+	"  fitness REAL NOT NULL,\n"
+	"  origin TEXT NOT NULL\n"
+	"    CHECK (origin IN ('founder', 'elite', 'child', 'fresh')),\n"
+	"  PRIMARY KEY (run_id, generation, slot)\n"
+	") WITHOUT ROWID;\n"
+	"CREATE TABLE checkpoints (\n"
+	"  run_id INTEGER NOT NULL REFERENCES runs(id),\n"
+	"  generation INTEGER NOT NULL,\n"
+	"  rng_state TEXT NOT NULL,\n"
+	"  PRIMARY KEY (run_id, generation)\n"
+	") WITHOUT ROWID;\n"
+	"CREATE TABLE run_settings (\n"
+	"  run_id INTEGER PRIMARY KEY REFERENCES runs(id),\n"
+	"  generations_target INTEGER,\n"
+	"  eval_duration REAL NOT NULL,\n"
+	"  oyk_version TEXT NOT NULL\n"
+	");\n"
+	"CREATE TABLE lineage (\n"
+	"  genome_id TEXT PRIMARY KEY REFERENCES genomes(id),\n"
+	"  run_id INTEGER NOT NULL REFERENCES runs(id),\n"
+	"  root_id TEXT NOT NULL,\n"
+	"  label TEXT NOT NULL,\n"
+	"  depth INTEGER NOT NULL,\n"
+	"  born_generation INTEGER NOT NULL\n"
+	") WITHOUT ROWID;\n"
+	"CREATE INDEX idx_lineage_label ON lineage(run_id, label);\n",
+};
+#define N_MIGRATIONS ((int)(sizeof migrations / sizeof *migrations))
+
+static int fail(char *err, size_t errsz, const char *fmt, ...)
+	__attribute__((format(printf, 3, 4)));
+
+static int fail(char *err, size_t errsz, const char *fmt, ...)
+{
+	va_list ap;
+	va_start(ap, fmt);
+	vsnprintf(err, errsz, fmt, ap);
+	va_end(ap);
+	return -1;
+}
+
+static int db_fail(struct oyk_db *db, char *err, size_t errsz, const char *what)
+{
+	int code = sqlite3_errcode(db->h);
+	const char *msg = sqlite3_errmsg(db->h);
+	if (code == SQLITE_BUSY || code == SQLITE_LOCKED)
+		msg = "database is locked";
+	return fail(err, errsz, "cannot %s '%s': %s", what, db->path, msg);
+}
+
+int oyk_db_schema_version(void)
+{
+	return N_MIGRATIONS;
+}
+
+static int exec(struct oyk_db *db, const char *sql, const char *what,
+		char *err, size_t errsz)
+{
+	if (sqlite3_exec(db->h, sql, NULL, NULL, NULL) != SQLITE_OK)
+		return db_fail(db, err, errsz, what);
+	return 0;
+}
+
+static int pragma_int(struct oyk_db *db, const char *sql, int *out, char *err,
+		      size_t errsz)
+{
+	sqlite3_stmt *st;
+	if (sqlite3_prepare_v2(db->h, sql, -1, &st, NULL) != SQLITE_OK)
+		return db_fail(db, err, errsz, "read");
+	int rc = sqlite3_step(st);
+	if (rc != SQLITE_ROW) {
+		sqlite3_finalize(st);
+		return db_fail(db, err, errsz, "read");
+	}
+	*out = sqlite3_column_int(st, 0);
+	sqlite3_finalize(st);
+	return 0;
+}
+
+/* Is the file ours, and which schema does it have? */
+static int check_identity(struct oyk_db *db, int *version, char *err,
+			  size_t errsz)
+{
+	int app, tables;
+	if (pragma_int(db, "PRAGMA application_id", &app, err, errsz) ||
+	    pragma_int(db, "PRAGMA user_version", version, err, errsz) ||
+	    pragma_int(db, "SELECT count(*) FROM sqlite_master", &tables, err,
+		       errsz))
+		return -1;
+	if (app == 0 && *version == 0 && tables == 0)
+		return 0; /* empty: ours to make */
+	if (app != OYK_APPLICATION_ID)
+		return fail(err, errsz, "'%s' is not an oyk database", db->path);
+	if (*version > N_MIGRATIONS)
+		return fail(err, errsz, "'%s' has schema version %d; this oyk "
+			    "knows up to %d: use a newer oyk", db->path,
+			    *version, N_MIGRATIONS);
+	return 0;
+}
+
+static int migrate(struct oyk_db *db, int from, char *err, size_t errsz)
+{
+	for (int v = from; v < N_MIGRATIONS; v++) {
+		char sql[96];
+		if (exec(db, "BEGIN IMMEDIATE", "migrate", err, errsz))
+			return -1;
+		snprintf(sql, sizeof sql,
+			 "PRAGMA application_id = %d; PRAGMA user_version = %d",
+			 OYK_APPLICATION_ID, v + 1);
+		if (exec(db, migrations[v], "migrate", err, errsz) ||
+		    exec(db, sql, "migrate", err, errsz) ||
+		    exec(db, "COMMIT", "migrate", err, errsz)) {
+			sqlite3_exec(db->h, "ROLLBACK", NULL, NULL, NULL);
+			return -1;
+		}
+	}
+	return 0;
+}
+
+struct oyk_db *oyk_db_open(const char *path, int flags, char *err,
+			   size_t errsz)
+{
+	struct oyk_db *db = calloc(1, sizeof *db);
+	if (!db) {
+		fail(err, errsz, "out of memory");
+		return NULL;
+	}
+	db->lock_fd = -1;
+	snprintf(db->path, sizeof db->path, "%s", path);
+	int ro = flags & OYK_DB_READONLY;
+	int oflags = ro ? SQLITE_OPEN_READONLY
+			: SQLITE_OPEN_READWRITE | SQLITE_OPEN_CREATE;
+	if (sqlite3_open_v2(path, &db->h, oflags | SQLITE_OPEN_NOMUTEX, NULL) !=
+	    SQLITE_OK) {
+		fail(err, errsz, "cannot open '%s': %s", path,
+		     db->h ? sqlite3_errmsg(db->h) : "out of memory");
+		oyk_db_close(db);
+		return NULL;
+	}
+	sqlite3_busy_timeout(db->h, 5000);
+	sqlite3_extended_result_codes(db->h, 0);
+	if (!ro) {
+		/* One writer at a time. A BSD lock on the file itself: SQLite's
+		 * own locks are POSIX ones, which flock does not touch, and the
+		 * kernel drops it when the process dies, even by kill -9. */
+		db->lock_fd = open(path, O_RDONLY | O_CLOEXEC);
+		if (db->lock_fd < 0 || flock(db->lock_fd, LOCK_EX | LOCK_NB)) {
+			if (errno == EWOULDBLOCK)
+				fail(err, errsz, "'%s' is in use by another "
+				     "writer (another oyk-evolve?)", path);
+			else
+				fail(err, errsz, "cannot lock '%s': %s", path,
+				     strerror(errno));
+			oyk_db_close(db);
+			return NULL;
+		}
+	}
+	int version;
+	if (check_identity(db, &version, err, errsz)) {
+		if (strstr(err, "file is not a database"))
+			fail(err, errsz, "'%s' is not an oyk database (not "
+			     "SQLite)", path);
+		oyk_db_close(db);
+		return NULL;
+	}
+	if (ro) {
+		if (version < N_MIGRATIONS && version != 0) {
+			fail(err, errsz, "'%s' has schema version %d: run "
+			     "oyk-evolve on it once to upgrade it", path,
+			     version);
+			oyk_db_close(db);
+			return NULL;
+		}
+		return db;
+	}
+	if (exec(db, "PRAGMA journal_mode = WAL", "open", err, errsz) ||
+	    exec(db, "PRAGMA foreign_keys = ON", "open", err, errsz) ||
+	    exec(db, "PRAGMA synchronous = NORMAL", "open", err, errsz) ||
+	    migrate(db, version, err, errsz)) {
+		oyk_db_close(db);
+		return NULL;
+	}
+	return db;
+}
+
+void oyk_db_close(struct oyk_db *db)
+{
+	if (!db)
+		return;
+	sqlite3_close(db->h);
+	if (db->lock_fd >= 0)
+		close(db->lock_fd); /* after SQLite has let go of the file */
+	free(db);
+}
+
+struct sqlite3 *oyk_db_handle(struct oyk_db *db)
+{
+	return db->h;
+}
+
+const char *oyk_db_path(const struct oyk_db *db)
+{
+	return db->path;
+}
+
+int oyk_db_begin(struct oyk_db *db, char *err, size_t errsz)
+{
+	return exec(db, "BEGIN IMMEDIATE", "write", err, errsz);
+}
+
+int oyk_db_commit(struct oyk_db *db, char *err, size_t errsz)
+{
+	if (sqlite3_exec(db->h, "COMMIT", NULL, NULL, NULL) != SQLITE_OK) {
+		db_fail(db, err, errsz, "write");
+		sqlite3_exec(db->h, "ROLLBACK", NULL, NULL, NULL);
+		return -1;
+	}
+	return 0;
+}
+
+void oyk_db_rollback(struct oyk_db *db)
+{
+	if (!sqlite3_get_autocommit(db->h))
+		sqlite3_exec(db->h, "ROLLBACK", NULL, NULL, NULL);
+}
+
+/* ---- statements ---- */
+
+/* Prepare, bind by a tiny format ('i' int64, 'd' double, 't' text or NULL
+ * when the pointer is NULL), step once; SQLITE_DONE or SQLITE_ROW is
+ * success. The statement is returned when out is non-NULL. */
+static int run(struct oyk_db *db, sqlite3_stmt **out, const char *sql,
+	       const char *types, char *err, size_t errsz, ...)
+{
+	sqlite3_stmt *st;
+	if (sqlite3_prepare_v2(db->h, sql, -1, &st, NULL) != SQLITE_OK)
+		return db_fail(db, err, errsz, "query");
+	va_list ap;
+	va_start(ap, errsz);
+	for (int i = 0; types[i]; i++) {
+		switch (types[i]) {
+		case 'i':
+			sqlite3_bind_int64(st, i + 1, va_arg(ap, int64_t));
+			break;
+		case 'd':
+			sqlite3_bind_double(st, i + 1, va_arg(ap, double));
+			break;
+		case 't': {
+			const char *s = va_arg(ap, const char *);
+			if (s)
+				sqlite3_bind_text(st, i + 1, s, -1, SQLITE_STATIC);
+			else
+				sqlite3_bind_null(st, i + 1);
+			break;
+		}
+		}
+	}
+	va_end(ap);
+	int rc = sqlite3_step(st);
+	if (rc != SQLITE_DONE && rc != SQLITE_ROW) {
+		db_fail(db, err, errsz, "write");
+		sqlite3_finalize(st);
+		return -1;
+	}
+	if (out)
+		*out = st;
+	else
+		sqlite3_finalize(st);
+	return 0;
+}
+
+int64_t oyk_db_run_create(struct oyk_db *db, uint64_t seed, long target,
+			  double duration, double now, char *err, size_t errsz)
+{
+	if (oyk_db_begin(db, err, errsz))
+		return -1;
+	/* the seed's 64 bits are stored as SQLite's signed integer */
+	if (run(db, NULL, "INSERT INTO runs (started_at, seed) VALUES (?, ?)",
+		"di", err, errsz, now, (int64_t)seed)) {
+		oyk_db_rollback(db);
+		return -1;
+	}
+	int64_t id = sqlite3_last_insert_rowid(db->h);
+	if (run(db, NULL, "INSERT INTO run_settings (run_id, generations_target,"
+		" eval_duration, oyk_version) VALUES (?, ?, ?, ?)", "iidt", err,
+		errsz, id, (int64_t)target, duration, OYK_VERSION)) {
+		oyk_db_rollback(db);
+		return -1;
+	}
+	if (target <= 0)
+		run(db, NULL, "UPDATE run_settings SET generations_target = "
+		    "NULL WHERE run_id = ?", "i", err, errsz, id);
+	if (oyk_db_commit(db, err, errsz))
+		return -1;
+	return id;
+}
+
+int oyk_db_run_find(struct oyk_db *db, int64_t run_id, struct oyk_run_info *ri,
+		    char *err, size_t errsz)
+{
+	sqlite3_stmt *st;
+	memset(ri, 0, sizeof *ri);
+	if (run(db, &st,
+		"SELECT r.id, r.seed, s.generations_target, s.eval_duration,"
+		" (SELECT max(generation) FROM checkpoints c WHERE c.run_id = r.id),"
+		" (SELECT max(best_fitness) FROM generations g WHERE g.run_id = r.id)"
+		" FROM runs r LEFT JOIN run_settings s ON s.run_id = r.id"
+		" WHERE r.id = ? OR (? = 0 AND r.id = (SELECT max(id) FROM runs))",
+		"ii", err, errsz, run_id, run_id))
+		return -1;
+	if (sqlite3_column_type(st, 0) == SQLITE_NULL) {
+		sqlite3_finalize(st);
+		if (run_id)
+			return fail(err, errsz, "'%s' has no run %" PRId64,
+				    db->path, run_id);
+		return fail(err, errsz, "'%s' has no run to resume", db->path);
+	}
+	ri->run_id = sqlite3_column_int64(st, 0);
+	ri->seed = (uint64_t)sqlite3_column_int64(st, 1);
+	ri->target = sqlite3_column_type(st, 2) == SQLITE_NULL
+			     ? 0
+			     : (long)sqlite3_column_int64(st, 2);
+	ri->duration = sqlite3_column_double(st, 3);
+	ri->last_generation = sqlite3_column_type(st, 4) == SQLITE_NULL
+				      ? -1
+				      : (long)sqlite3_column_int64(st, 4);
+	ri->has_best = sqlite3_column_type(st, 5) != SQLITE_NULL;
+	ri->best = sqlite3_column_double(st, 5);
+	sqlite3_finalize(st);
+	return 0;
+}
+
+int oyk_db_set_target(struct oyk_db *db, int64_t run_id, long target,
+		      char *err, size_t errsz)
+{
+	return run(db, NULL, "UPDATE run_settings SET generations_target = ? "
+		   "WHERE run_id = ?", "ii", err, errsz, (int64_t)target, run_id);
+}
+
+int oyk_db_genome_insert(struct oyk_db *db, int64_t run_id,
+			 const struct oyk_genome *g, const struct oyk_lineage *l,
+			 double now, char *err, size_t errsz)
+{
+	struct oyk_genome pure = *g;
+	pure.has_fitness = 0; /* genome_json is the genome; fitness has a column */
+	struct oyk_buf b = OYK_BUF_INIT;
+	oyk_genome_print(&b, &pure, NULL);
+	int rc = run(db, NULL,
+		     "INSERT INTO genomes (id, run_id, parent_id, generation, "
+		     "fitness, n_segments, n_joints, genome_json, created_at) "
+		     "VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?)", "titidiitd", err, errsz,
+		     g->id, run_id, g->parent_id[0] ? g->parent_id : NULL,
+		     (int64_t)g->generation, g->fitness,
+		     (int64_t)g->n_segments, (int64_t)oyk_genome_joints(g),
+		     b.data, now);
+	oyk_buf_free(&b);
+	if (rc)
+		return -1;
+	return run(db, NULL,
+		   "INSERT INTO lineage (genome_id, run_id, root_id, label, "
+		   "depth, born_generation) VALUES (?, ?, ?, ?, ?, ?)", "tittii",
+		   err, errsz, g->id, run_id, l->root_id, l->label,
+		   (int64_t)l->depth, (int64_t)l->born_generation);
+}
+
+static const char *const origin_name[] = { "founder", "elite", "child",
+					   "fresh" };
+
+int oyk_db_population_insert(struct oyk_db *db, int64_t run_id, long gen,
+			     int slot, const char *genome_id, double fitness,
+			     enum oyk_origin origin, char *err, size_t errsz)
+{
+	return run(db, NULL,
+		   "INSERT INTO populations (run_id, generation, slot, genome_id,"
+		   " fitness, origin) VALUES (?, ?, ?, ?, ?, ?)", "iiitdt", err,
+		   errsz, run_id, (int64_t)gen, (int64_t)slot, genome_id,
+		   fitness, origin_name[origin]);
+}
+
+int oyk_db_generation_insert(struct oyk_db *db, int64_t run_id, long gen,
+			     double best, double mean, double now, char *err,
+			     size_t errsz)
+{
+	return run(db, NULL,
+		   "INSERT INTO generations (run_id, generation, best_fitness, "
+		   "mean_fitness, finished_at) VALUES (?, ?, ?, ?, ?)", "iiddd",
+		   err, errsz, run_id, (int64_t)gen, best, mean, now);
+}
+
+int oyk_db_checkpoint_insert(struct oyk_db *db, int64_t run_id, long gen,
+			     const struct oyk_rng *r, char *err, size_t errsz)
+{
+	char state[4 * 17 + 1];
+	snprintf(state, sizeof state, "%016" PRIx64 "%016" PRIx64 "%016" PRIx64
+		 "%016" PRIx64, r->s[0], r->s[1], r->s[2], r->s[3]);
+	return run(db, NULL, "INSERT INTO checkpoints (run_id, generation, "
+		   "rng_state) VALUES (?, ?, ?)", "iit", err, errsz, run_id,
+		   (int64_t)gen, state);
+}
+
+int oyk_db_population_load(struct oyk_db *db, int64_t run_id, long gen,
+			   struct oyk_member *pop, int n, struct oyk_rng *r,
+			   char *err, size_t errsz)
+{
+	sqlite3_stmt *st;
+	if (run(db, &st, "SELECT rng_state FROM checkpoints WHERE run_id = ? "
+		"AND generation = ?", "ii", err, errsz, run_id, (int64_t)gen))
+		return -1;
+	const char *state = (const char *)sqlite3_column_text(st, 0);
+	int ok = state && strlen(state) == 64;
+	for (int i = 0; ok && i < 4; i++) {
+		char word[17];
+		memcpy(word, state + 16 * i, 16);
+		word[16] = '\0';
+		r->s[i] = strtoull(word, NULL, 16);
+	}
+	sqlite3_finalize(st);
+	if (!ok)
+		return fail(err, errsz, "'%s': run %" PRId64 " generation %ld "
+			    "has no valid checkpoint", db->path, run_id, gen);
+	if (sqlite3_prepare_v2(db->h,
+			       "SELECT p.slot, p.fitness, p.origin, g.genome_json,"
+			       " l.root_id, l.label, l.depth, l.born_generation"
+			       " FROM populations p JOIN genomes g ON g.id = p.genome_id"
+			       " JOIN lineage l ON l.genome_id = p.genome_id"
+			       " WHERE p.run_id = ? AND p.generation = ?"
+			       " ORDER BY p.slot", -1, &st, NULL) != SQLITE_OK)
+		return db_fail(db, err, errsz, "read");
+	sqlite3_bind_int64(st, 1, run_id);
+	sqlite3_bind_int64(st, 2, gen);
+	int count = 0, rc;
+	while ((rc = sqlite3_step(st)) == SQLITE_ROW) {
+		if (count >= n || sqlite3_column_int(st, 0) != count) {
+			count = -1;
+			break;
+		}
+		struct oyk_member *m = &pop[count];
+		const char *json = (const char *)sqlite3_column_text(st, 3);
+		char msg[300];
+		if (!json || oyk_genome_parse(&m->g, json, strlen(json), msg,
+					      sizeof msg)) {
+			sqlite3_finalize(st);
+			return fail(err, errsz, "'%s': a stored genome does not "
+				    "parse: %s", db->path, json ? msg : "null");
+		}
+		m->g.fitness = sqlite3_column_double(st, 1);
+		m->g.has_fitness = 1;
+		const char *origin = (const char *)sqlite3_column_text(st, 2);
+		m->origin = OYK_ORIGIN_CHILD;
+		for (int o = 0; o < 4; o++)
+			if (origin && !strcmp(origin, origin_name[o]))
+				m->origin = (enum oyk_origin)o;
+		snprintf(m->lineage.root_id, sizeof m->lineage.root_id, "%s",
+			 (const char *)sqlite3_column_text(st, 4));
+		snprintf(m->lineage.label, sizeof m->lineage.label, "%s",
+			 (const char *)sqlite3_column_text(st, 5));
+		m->lineage.depth = sqlite3_column_int64(st, 6);
+		m->lineage.born_generation = sqlite3_column_int64(st, 7);
+		count++;
+	}
+	if (rc != SQLITE_ROW && rc != SQLITE_DONE) {
+		sqlite3_finalize(st);
+		return db_fail(db, err, errsz, "read");
+	}
+	sqlite3_finalize(st);
+	if (count != n)
+		return fail(err, errsz, "'%s': run %" PRId64 " generation %ld "
+			    "does not hold a whole population", db->path,
+			    run_id, gen);
+	return 0;
+}

@@ -1,0 +1,257 @@
+#!/bin/sh
+# CLI tests of oyk-evolve: the record, resume after kill -9, reproducibility
+# across -j and --eval-cmd, and the faults. OYK_BIN points at the binaries.
+set -u
+: "${OYK_BIN:?set OYK_BIN to the folder of the oyk-* binaries}"
+PATH="$OYK_BIN:$PATH"
+export PATH
+tmp=$(mktemp -d)
+mnt=""
+cleanup() {
+	[ -n "$mnt" ] && umount "$mnt" 2>/dev/null
+	rm -rf "$tmp"
+}
+trap cleanup EXIT INT TERM
+
+pass=0 fail=0 skip=0
+ok() { pass=$((pass + 1)); }
+bad() { fail=$((fail + 1)); echo "FAIL: $*" >&2; }
+eq() { if [ "$2" = "$3" ]; then ok; else bad "$1: got '$2', expected '$3'"; fi; }
+here=$(cd "$(dirname "$0")" && pwd)
+# exact reals (see sq.py); Debian's python3, which has the sqlite3 module
+q() { /usr/bin/python3 "$here/sq.py" "$1" "$2"; }
+integrity() { eq "$1: integrity_check" "$(q "$2" 'PRAGMA integrity_check')" ok; }
+
+# Short evaluations keep the suite quick; the rule is the same.
+D=1
+EVAL="oyk-eval -j 1 --duration $D"
+
+# What must be equal between two runs with the same seed: every population
+# slot's origin, fitness, depth, birth and genome (ids aside), and every
+# generation's best and mean.
+fingerprint() { # DB RUN
+	q "$1" "SELECT p.generation, p.slot, p.origin, p.fitness,
+	        l.depth, l.born_generation, g.generation, g.genome_json
+	        FROM populations p JOIN genomes g ON g.id = p.genome_id
+	        JOIN lineage l ON l.genome_id = p.genome_id
+	        WHERE p.run_id = $2 ORDER BY p.generation, p.slot" |
+		sed -E 's/"(id|parent_id)":("[0-9a-f]{32}"|null)/"\1":X/g'
+	q "$1" "SELECT generation, best_fitness, mean_fitness FROM generations
+	        WHERE run_id = $2 ORDER BY generation"
+}
+
+# ---- usage ----
+oyk-evolve --help >"$tmp/out" 2>&1 && ok || bad "--help"
+grep -q '^usage: oyk-evolve' "$tmp/out" && ok || bad "--help usage line"
+oyk-evolve --version | grep -q '^oyk-evolve [0-9]' && ok || bad "--version"
+oyk-evolve --generations 0 2>"$tmp/err"; eq "--generations 0" $? 2
+oyk-evolve --resume --seed 1 --db "$tmp/u.db" 2>"$tmp/err"; eq "--resume --seed" $? 2
+oyk-evolve --db "$tmp/u.db" --resume 2>"$tmp/err"; eq "resume empty db" $? 1
+grep -qF "oyk-evolve: '$tmp/u.db' has no run to resume" "$tmp/err" && ok || bad "resume empty db message: $(cat "$tmp/err")"
+
+# ---- a run and its record ----
+db="$tmp/a.db"
+oyk-evolve --db "$db" --seed 7 --generations 12 -j 2 --duration $D --quiet >"$tmp/ev" 2>"$tmp/err"
+eq "run exit" $? 0
+eq "quiet stderr" "$(cat "$tmp/err")" ""
+eq "schema version" "$(q "$db" 'PRAGMA user_version')" 1
+eq "journal mode" "$(q "$db" 'PRAGMA journal_mode')" wal
+# §12, column for column: name, type, not null, primary key
+cols() { q "$db" "SELECT group_concat(name || ':' || type || ':' || \"notnull\" || ':' || pk, ' ') FROM pragma_table_info('$1')"; }
+eq "runs columns" "$(cols runs)" "id:INTEGER:0:1 started_at:REAL:1:0 seed:INTEGER:1:0"
+eq "generations columns" "$(cols generations)" "id:INTEGER:0:1 run_id:INTEGER:1:0 generation:INTEGER:1:0 best_fitness:REAL:1:0 mean_fitness:REAL:1:0 finished_at:REAL:1:0"
+eq "genomes columns" "$(cols genomes)" "id:TEXT:0:1 run_id:INTEGER:1:0 parent_id:TEXT:0:0 generation:INTEGER:1:0 fitness:REAL:1:0 n_segments:INTEGER:1:0 n_joints:INTEGER:1:0 genome_json:TEXT:1:0 created_at:REAL:1:0"
+eq "runs autoincrement" "$(q "$db" "SELECT count(*) FROM sqlite_master WHERE name = 'runs' AND sql LIKE '%AUTOINCREMENT%'")" 1
+eq "genomes foreign key" "$(q "$db" "SELECT \"table\" || '.' || \"to\" FROM pragma_foreign_key_list('genomes')")" runs.id
+idx() { q "$db" "SELECT group_concat(name || (CASE WHEN desc THEN ' DESC' ELSE '' END), ',') FROM pragma_index_xinfo('$1') WHERE key"; }
+eq "idx_genomes_run_gen" "$(idx idx_genomes_run_gen)" "run_id,generation"
+eq "idx_genomes_fitness" "$(idx idx_genomes_fitness)" "run_id,fitness DESC"
+eq "populations columns" "$(cols populations)" "run_id:INTEGER:1:1 generation:INTEGER:1:2 slot:INTEGER:1:3 genome_id:TEXT:1:0 fitness:REAL:1:0 origin:TEXT:1:0"
+# rows: 20 founders, then 15 new genomes a generation (11 children and 4
+# fresh on every 10th); elites are never inserted twice
+eq "genome rows" "$(q "$db" 'SELECT count(*) FROM genomes')" $((20 + 15 * 11))
+eq "generation rows" "$(q "$db" 'SELECT count(*), min(generation), max(generation) FROM generations')" "12|0|11"
+eq "population rows" "$(q "$db" 'SELECT DISTINCT count(*) FROM populations GROUP BY generation')" 20
+eq "gen 0 origins" "$(q "$db" "SELECT group_concat(DISTINCT origin) FROM populations WHERE generation = 0")" founder
+eq "gen 5 origins" "$(q "$db" "SELECT origin || count(*) FROM populations WHERE generation = 5 GROUP BY origin ORDER BY origin")" "$(printf 'child15\nelite5')"
+eq "gen 10 origins" "$(q "$db" "SELECT origin || count(*) FROM populations WHERE generation = 10 GROUP BY origin ORDER BY origin")" "$(printf 'child11\nelite5\nfresh4')"
+# elites are last generation's top 5, with their fitness
+eq "elites are the top 5" "$(q "$db" "SELECT count(*) FROM populations p JOIN populations q ON q.run_id = p.run_id AND q.generation = p.generation - 1 AND q.genome_id = p.genome_id AND q.slot < 5 AND q.fitness = p.fitness WHERE p.origin = 'elite'")" 55
+eq "slots sorted" "$(q "$db" "SELECT count(*) FROM populations p JOIN populations q ON q.run_id = p.run_id AND q.generation = p.generation AND q.slot = p.slot + 1 WHERE q.fitness > p.fitness")" 0
+eq "best is slot 0" "$(q "$db" "SELECT count(*) FROM generations g JOIN populations p ON p.run_id = g.run_id AND p.generation = g.generation AND p.slot = 0 WHERE p.fitness != g.best_fitness")" 0
+eq "best never decreases" "$(q "$db" "SELECT count(*) FROM generations a JOIN generations b ON b.run_id = a.run_id AND b.generation = a.generation + 1 WHERE b.best_fitness < a.best_fitness")" 0
+eq "mean is the mean" "$(q "$db" "SELECT count(*) FROM generations g WHERE abs(g.mean_fitness - (SELECT avg(fitness) FROM populations p WHERE p.run_id = g.run_id AND p.generation = g.generation)) > 1e-12")" 0
+eq "children's generation" "$(q "$db" "SELECT count(*) FROM genomes c JOIN genomes p ON p.id = c.parent_id WHERE c.generation != p.generation + 1")" 0
+eq "parents exist" "$(q "$db" "SELECT count(*) FROM genomes WHERE parent_id IS NOT NULL AND parent_id NOT IN (SELECT id FROM genomes)")" 0
+eq "founders and fresh are roots" "$(q "$db" "SELECT count(*) FROM genomes WHERE parent_id IS NULL")" 24
+eq "lineage follows parents" "$(q "$db" "SELECT count(*) FROM lineage c JOIN genomes g ON g.id = c.genome_id JOIN lineage p ON p.genome_id = g.parent_id WHERE c.root_id != p.root_id OR c.label != p.label OR c.depth != p.depth + 1")" 0
+eq "fresh labels" "$(q "$db" "SELECT DISTINCT substr(label, 1, 3) FROM lineage WHERE genome_id IN (SELECT genome_id FROM populations WHERE origin = 'fresh')")" "10-"
+eq "stored json parses" "$(q "$db" 'SELECT genome_json FROM genomes' | oyk-mutate -n 0 2>&1 | wc -l | tr -d ' ')" 0
+# (sqlite3 prints reals with 15 digits: ask for 17, and let jq print both)
+eq "stored fitness reproduces" "$(q "$db" "SELECT genome_json FROM genomes ORDER BY id LIMIT 20" | oyk-eval --duration $D | sed -E 's/^\{"id":"([0-9a-f]+)".*"fitness":([^,}]+)\}$/\1|\2/')" \
+	"$(q "$db" "SELECT id, fitness FROM genomes ORDER BY id LIMIT 20")"
+# events: one line each, the §9 shapes
+eq "event count" "$(jq -r .type "$tmp/ev" | sort | uniq -c | awk '{print $2 $1}' | tr '\n' ' ')" \
+	"fresh_injection1 generation_complete12 $(jq -r 'select(.type == "new_best") | .type' "$tmp/ev" | sort | uniq -c | awk '{print $2 $1}') run_started1 "
+eq "run_started" "$(head -1 "$tmp/ev" | jq -c '[.type, .run_id, .seed, .resumed]')" '["run_started",1,7,false]'
+eq "generation_complete shape" "$(grep generation_complete "$tmp/ev" | head -1 | jq -c '[.generation, .population_size, (.best_fitness | type), (.mean_fitness | type)]')" '[0,20,"number","number"]'
+eq "generation_complete matches db" "$(grep generation_complete "$tmp/ev" | sed -E 's/.*"generation":([0-9]+),"best_fitness":([^,]+),"mean_fitness":([^,]+),.*/\1|\2|\3/')" \
+	"$(q "$db" "SELECT generation, best_fitness, mean_fitness FROM generations ORDER BY generation")"
+eq "fresh_injection" "$(grep fresh_injection "$tmp/ev" | jq -c .)" '{"type":"fresh_injection","generation":10,"count":4}'
+eq "new_best rises" "$(jq -s '[.[] | select(.type == "new_best") | .fitness] | . == (sort | unique)' "$tmp/ev")" true
+eq "new_best lineage" "$(jq -r 'select(.type == "new_best") | .lineage' "$tmp/ev" | grep -cvE '^[0-9]+-[0-9a-f]{8}$')" 0
+last_best=$(jq -s -r '[.[] | select(.type == "new_best")] | last | .creature_id' "$tmp/ev")
+eq "new_best is the record's best" "$last_best" "$(q "$db" 'SELECT id FROM genomes ORDER BY fitness DESC LIMIT 1')"
+integrity "run" "$db"
+
+# ---- the same seed gives the same run, whatever -j or evaluator ----
+oyk-evolve --db "$tmp/j1.db" --seed 7 --generations 12 -j 1 --duration $D --quiet >/dev/null
+fingerprint "$db" 1 >"$tmp/f_j2"
+fingerprint "$tmp/j1.db" 1 >"$tmp/f_j1"
+cmp -s "$tmp/f_j1" "$tmp/f_j2" && ok || bad "-j 1 and -j 2 runs differ"
+oyk-evolve --db "$tmp/c.db" --seed 7 --generations 12 --duration $D --quiet --eval-cmd "$EVAL" >/dev/null 2>"$tmp/err"
+eq "eval-cmd exit" $? 0
+fingerprint "$tmp/c.db" 1 >"$tmp/f_c"
+cmp -s "$tmp/f_j1" "$tmp/f_c" && ok || bad "--eval-cmd 'oyk-eval' run differs"
+oyk-evolve --db "$tmp/p.db" --seed 7 --generations 12 --duration $D --quiet \
+	--eval-cmd "parallel --will-cite --pipe -N1 -j 2 $EVAL" >/dev/null 2>"$tmp/err"
+eq "parallel exit" $? 0
+fingerprint "$tmp/p.db" 1 >"$tmp/f_p"
+cmp -s "$tmp/f_j1" "$tmp/f_p" && ok || bad "--eval-cmd through GNU parallel differs"
+# answers out of order and duplicated (as parallel may do) are fine
+oyk-evolve --db "$tmp/s.db" --seed 7 --generations 3 --duration $D --quiet \
+	--eval-cmd "$EVAL | tee $tmp/dup | tac; cat $tmp/dup" >/dev/null 2>"$tmp/err"
+eq "shuffled and duplicated answers" $? 0
+fingerprint "$tmp/s.db" 1 | head -60 >"$tmp/f_s"
+head -60 "$tmp/f_j1" | cmp -s - "$tmp/f_s" && ok || bad "shuffled answers changed the run"
+# a different seed is a different run
+oyk-evolve --db "$tmp/d.db" --seed 8 --generations 2 --duration $D --quiet >/dev/null
+fingerprint "$tmp/d.db" 1 | head -20 | cmp -s - "$tmp/f_j1" && bad "seeds 7 and 8 gave the same run" || ok
+
+# ---- resume: --generations counts the run's total ----
+oyk-evolve --db "$tmp/r.db" --seed 7 --generations 5 --duration $D --quiet >/dev/null
+oyk-evolve --db "$tmp/r.db" --resume --generations 12 --duration $D --quiet >"$tmp/ev2"
+eq "resume exit" $? 0
+eq "resume event" "$(head -1 "$tmp/ev2" | jq -c '[.run_id, .seed, .resumed, .generation]')" '[1,7,true,5]'
+fingerprint "$tmp/r.db" 1 >"$tmp/f_r"
+cmp -s "$tmp/f_j1" "$tmp/f_r" && ok || bad "stop at 5 then resume to 12 differs from a straight run"
+oyk-evolve --db "$tmp/r.db" --resume=1 --quiet >"$tmp/ev3" 2>"$tmp/err"
+eq "resume a finished run" "$(grep -c generation_complete "$tmp/ev3")" 0
+oyk-evolve --db "$tmp/r.db" --resume 9 --quiet 2>"$tmp/err"
+eq "resume unknown run" $? 1
+grep -qF "has no run 9" "$tmp/err" && ok || bad "unknown run message: $(cat "$tmp/err")"
+oyk-evolve --db "$tmp/r.db" --resume --duration 2 --generations 13 --quiet 2>"$tmp/err"
+eq "resume with another duration" $? 1
+
+# kill -9 at arbitrary moments, resume each time: the same run
+K=30
+oyk-evolve --db "$tmp/k0.db" --seed 7 --generations $K -j 2 --duration $D --quiet >/dev/null
+fingerprint "$tmp/k0.db" 1 >"$tmp/f_k0"
+oyk-evolve --db "$tmp/k.db" --seed 7 --generations $K -j 2 --duration $D --quiet >/dev/null 2>&1 &
+pid=$!
+kills=0
+for delay in 0.05 0.3 0.7 0.45 1.1 0.2 0.9 0.6 0.35 1.3; do
+	sleep "$delay"
+	if kill -9 "$pid" 2>/dev/null; then kills=$((kills + 1)); fi
+	wait "$pid" 2>/dev/null
+	integrity "after kill -9 #$kills" "$tmp/k.db"
+	oyk-evolve --db "$tmp/k.db" --resume --duration $D -j 2 --quiet >/dev/null 2>"$tmp/err" &
+	pid=$!
+done
+wait "$pid"
+eq "kill -9 resume exit" $? 0
+[ "$kills" -ge 4 ] && ok || bad "only $kills kills landed"
+fingerprint "$tmp/k.db" 1 >"$tmp/f_k"
+cmp -s "$tmp/f_k0" "$tmp/f_k" && ok || { bad "killed and resumed ($kills kills) differs"; diff "$tmp/f_k0" "$tmp/f_k" | head -5 >&2; }
+eq "no duplicate generations" "$(q "$tmp/k.db" 'SELECT count(*) FROM generations')" $K
+
+# SIGTERM stops cleanly after the generation in flight
+oyk-evolve --db "$tmp/t.db" --seed 7 --duration $D --quiet >"$tmp/evt" 2>"$tmp/err" &
+pid=$!
+# once it is evolving (a loaded machine may take a while to get there)
+for i in $(seq 100); do grep -q generation_complete "$tmp/evt" && break; sleep 0.1; done
+kill -TERM "$pid"
+wait "$pid"
+eq "SIGTERM exit" $? 0
+n=$(q "$tmp/t.db" 'SELECT count(*) FROM generations')
+eq "SIGTERM committed what it announced" "$(grep -c generation_complete "$tmp/evt")" "$n"
+integrity "after SIGTERM" "$tmp/t.db"
+oyk-evolve --db "$tmp/t.db" --resume --generations 12 --duration $D --quiet >/dev/null
+fingerprint "$tmp/t.db" 1 >"$tmp/f_t"
+cmp -s "$tmp/f_j1" "$tmp/f_t" && ok || bad "SIGTERM then resume differs"
+
+# ---- faults: clear message, exit 1, nothing half-written ----
+fault() { # NAME DB CMD...
+	name=$1 fdb=$2
+	shift 2
+	before=$(q "$fdb" 'SELECT count(*) FROM generations' 2>/dev/null)
+	"$@" >/dev/null 2>"$tmp/err"
+	eq "$name: exit" $? 1
+	eq "$name: one message" "$(grep -c "^oyk-evolve: " "$tmp/err" | tr -d ' ')" "$(grep -c . "$tmp/err" | tr -d ' ')"
+	if [ -n "$before" ]; then
+		eq "$name: no partial generation" "$(q "$fdb" 'SELECT count(*) FROM generations')" "$before"
+		eq "$name: genomes match generations" "$(q "$fdb" 'SELECT count(*) FROM genomes')" \
+			"$(q "$fdb" 'SELECT count(*) FROM generations' | awk '{ print $1 ? 20 + 15 * ($1 - 1) : 0 }')"
+		integrity "$name" "$fdb"
+	fi
+}
+cp "$tmp/r.db" "$tmp/f.db"
+for cmd in "true" "head -c 300" "cat" "head -n 3 | $EVAL" "echo '{\"id\":1,\"fitness\":2}'" \
+	"$EVAL | jq -c '.fitness = -1'" "$EVAL | jq -c '.fitness = \"fast\"'" "exit 3"; do
+	fault "eval-cmd '$cmd'" "$tmp/f.db" oyk-evolve --db "$tmp/f.db" --resume --generations 20 --duration $D --eval-cmd "$cmd"
+	grep -qF "genomes of generation 12 got no valid answer twice" "$tmp/err" && ok || bad "eval-cmd '$cmd' message: $(tail -1 "$tmp/err")"
+done
+# conflicting duplicate answers count as garbled
+fault "conflicting answers" "$tmp/f.db" oyk-evolve --db "$tmp/f.db" --resume --generations 20 --duration $D \
+	--eval-cmd "$EVAL | tee $tmp/dup; jq -c '.fitness += 1' $tmp/dup"
+grep -qF "conflicting answers" "$tmp/err" && ok || bad "conflicting answers not reported"
+echo "hello, I am not a database" >"$tmp/text.db"
+fault "not sqlite" "$tmp/none" oyk-evolve --db "$tmp/text.db" --generations 1
+grep -qF "'$tmp/text.db' is not an oyk database" "$tmp/err" && ok || bad "not sqlite message: $(cat "$tmp/err")"
+sqlite3 "$tmp/other.db" "CREATE TABLE notes (t TEXT); INSERT INTO notes VALUES ('mine')"
+fault "not ours" "$tmp/none" oyk-evolve --db "$tmp/other.db" --generations 1
+grep -qF "'$tmp/other.db' is not an oyk database" "$tmp/err" && ok || bad "not ours message: $(cat "$tmp/err")"
+eq "not ours untouched" "$(q "$tmp/other.db" 'SELECT t, (SELECT user_version FROM pragma_user_version) FROM notes')" "mine|0"
+cp "$tmp/r.db" "$tmp/new.db"
+sqlite3 "$tmp/new.db" 'PRAGMA user_version = 99'
+fault "newer schema" "$tmp/new.db" oyk-evolve --db "$tmp/new.db" --resume --generations 20
+grep -qF "has schema version 99; this oyk knows up to 1" "$tmp/err" && ok || bad "newer schema message: $(cat "$tmp/err")"
+# a second writer is refused while the first runs
+oyk-evolve --db "$tmp/l.db" --seed 1 --duration $D --quiet >"$tmp/evl" 2>&1 &
+pid=$!
+for i in $(seq 100); do grep -q generation_complete "$tmp/evl" && break; sleep 0.1; done
+# (the first writer keeps committing meanwhile: no row counts here)
+fault "second writer" "$tmp/none" oyk-evolve --db "$tmp/l.db" --seed 2 --generations 1 --duration $D
+grep -qF "is in use by another writer" "$tmp/err" && ok || bad "second writer message: $(cat "$tmp/err")"
+kill -TERM "$pid"; wait "$pid"
+eq "one run only" "$(q "$tmp/l.db" 'SELECT count(*) FROM runs')" 1
+integrity "second writer" "$tmp/l.db"
+# read-only and full disks, on a small tmpfs of our own
+mnt="$tmp/mnt"
+mkdir -p "$mnt"
+if mount -t tmpfs -o size=600k tmpfs "$mnt" 2>/dev/null; then
+	oyk-evolve --db "$mnt/full.db" --seed 3 --duration $D --quiet >/dev/null 2>"$tmp/err"
+	eq "full disk: exit" $? 1
+	grep -qE "oyk-evolve: cannot (write|migrate) '$mnt/full.db': database or disk is full" "$tmp/err" && ok || bad "full disk message: $(cat "$tmp/err")"
+	integrity "full disk" "$mnt/full.db"
+	n=$(q "$mnt/full.db" 'SELECT count(*) FROM generations')
+	eq "full disk: whole generations" "$(q "$mnt/full.db" 'SELECT count(*) FROM genomes')" $((20 + 15 * (n - 1)))
+	[ "$n" -gt 0 ] && ok || bad "full disk: nothing committed"
+	cp "$mnt/full.db" "$tmp/moved.db"
+	[ -f "$mnt/full.db-wal" ] && cp "$mnt/full.db-wal" "$tmp/moved.db-wal"
+	oyk-evolve --db "$tmp/moved.db" --resume --generations $((n + 2)) --quiet >/dev/null 2>"$tmp/err"
+	eq "full disk: resume elsewhere" $? 0
+	rm -f "$mnt"/*
+	oyk-evolve --db "$mnt/ro.db" --seed 3 --generations 2 --duration $D --quiet >/dev/null
+	mount -o remount,ro "$mnt"
+	fault "read-only disk" "$mnt/ro.db" oyk-evolve --db "$mnt/ro.db" --resume --generations 4 --duration $D
+	grep -qF "oyk-evolve: " "$tmp/err" && grep -qiE "read-only|readonly" "$tmp/err" && ok || bad "read-only message: $(cat "$tmp/err")"
+	umount "$mnt"
+	mnt=""
+else
+	skip=$((skip + 1))
+	echo "SKIP: disk-full and read-only tests need mount -t tmpfs (root)" >&2
+fi
+
+echo "evolve: $pass passed, $fail failed, $skip skipped"
+[ "$fail" -eq 0 ]

@@ -68,17 +68,15 @@ static void root_lineage(struct oyk_member *m, long generation)
 	m->lineage.born_generation = generation;
 }
 
-/* §7 selection: three uniform indices into the sorted population; the
- * lowest index (the fittest) wins. */
-static const struct oyk_member *tournament(struct evolution *e)
+int oyk_tournament(struct oyk_rng *r, int n)
 {
-	uint64_t best = OYK_POP_SIZE;
+	uint64_t best = (uint64_t)n;
 	for (int i = 0; i < OYK_TOURNAMENT; i++) {
-		uint64_t k = oyk_rng_below(&e->rng, OYK_POP_SIZE);
+		uint64_t k = oyk_rng_below(r, (uint64_t)n);
 		if (k < best)
 			best = k;
 	}
-	return &e->pop[best];
+	return (int)best;
 }
 
 /* Fill next[] with the new generation and return how many of them (from
@@ -107,7 +105,8 @@ static int breed(struct evolution *e, struct oyk_member *next, int *first_new,
 		*fresh = OYK_FRESH_COUNT;
 	int children_end = OYK_POP_SIZE - *fresh;
 	for (int i = OYK_TOP_K; i < children_end; i++) {
-		const struct oyk_member *parent = tournament(e);
+		const struct oyk_member *parent =
+			&e->pop[oyk_tournament(&e->rng, OYK_POP_SIZE)];
 		if (oyk_genome_mutate(&next[i].g, &parent->g, &e->rng, NULL,
 				      err, errsz))
 			return -1;

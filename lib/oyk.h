@@ -539,6 +539,9 @@ struct oyk_evolve_opts {
 	volatile const int *stop;
 };
 
+/* §7 selection over a population of n sorted best first: three uniform
+ * indices (with replacement); the lowest index wins. */
+int oyk_tournament(struct oyk_rng *r, int n);
 /* Run (or resume) an evolution until its target, a stop request, or a
  * failure. 0 when it ended cleanly (the db holds every committed
  * generation), -1 with a message otherwise; a failed generation is never

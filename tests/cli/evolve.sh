@@ -253,5 +253,11 @@ else
 	echo "SKIP: disk-full and read-only tests need mount -t tmpfs (root)" >&2
 fi
 
+# ---- the example runs as documented ----
+OYK_GENERATIONS=2 OYK_DURATION=$D sh "$here/../../examples/distributed.sh" "$tmp/x.db" >"$tmp/out" 2>"$tmp/err"
+eq "examples/distributed.sh" $? 0
+eq "examples/distributed.sh output" "$(grep -c '^generation [01]: best' "$tmp/out")" 2
+eq "examples/distributed.sh record" "$(q "$tmp/x.db" 'SELECT count(*) FROM genomes')" 35
+
 echo "evolve: $pass passed, $fail failed, $skip skipped"
 [ "$fail" -eq 0 ]

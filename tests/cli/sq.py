@@ -6,8 +6,11 @@ shortest text that reads back as the same double, as oyk prints them).
 The sqlite3 shell's own printf rounds at 15-17 digits, which would hide
 or invent differences in the last bit.
 """
+import signal
 import sqlite3
 import sys
+
+signal.signal(signal.SIGPIPE, signal.SIG_DFL)  # quiet under `| head`
 
 db, sql = sys.argv[1], sys.argv[2]
 con = sqlite3.connect(f"file:{db}?mode=ro", uri=True)

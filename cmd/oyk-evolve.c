@@ -43,8 +43,9 @@ static const char usage[] =
 	"  -V, --version        show the version\n"
 	"\n"
 	"SIGINT or SIGTERM stops after the generation in flight is committed;\n"
-	"a second one abandons it. Exit status: 0 done or stopped, 1 failure\n"
-	"(database, disk, eval-cmd), 2 usage error.\n";
+	"a second one abandons it; so does a closed stdout. Exit status: 0\n"
+	"done or stopped, 1 failure (database, disk, eval-cmd, stdout), 2\n"
+	"usage error.\n";
 
 static volatile sig_atomic_t stop_requests;
 

@@ -10,6 +10,7 @@
 #include <stdlib.h>
 #include <string.h>
 #include <sys/file.h>
+#include <sys/stat.h>
 #include <unistd.h>
 
 #include <sqlite3.h>
@@ -192,6 +193,22 @@ struct oyk_db *oyk_db_open(const char *path, int flags, char *err,
 	db->lock_fd = -1;
 	snprintf(db->path, sizeof db->path, "%s", path);
 	int ro = flags & OYK_DB_READONLY;
+	if (!ro) {
+		/* data/oykos.db on a fresh checkout: make the folder (one
+		 * level, as a user would with mkdir) */
+		char dir[512];
+		snprintf(dir, sizeof dir, "%s", path);
+		char *slash = strrchr(dir, '/');
+		if (slash && slash != dir) {
+			*slash = '\0';
+			if (mkdir(dir, 0777) && errno != EEXIST) {
+				fail(err, errsz, "cannot make folder '%s': %s", dir,
+				     strerror(errno));
+				oyk_db_close(db);
+				return NULL;
+			}
+		}
+	}
 	int oflags = ro ? SQLITE_OPEN_READONLY
 			: SQLITE_OPEN_READWRITE | SQLITE_OPEN_CREATE;
 	if (sqlite3_open_v2(path, &db->h, oflags | SQLITE_OPEN_NOMUTEX, NULL) !=

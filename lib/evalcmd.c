@@ -146,7 +146,8 @@ int oyk_evalcmd_run(const char *cmd, struct oyk_genome *g, int n,
 				       ++lineno, notes);
 				rest = 0;
 			}
-			memmove(recv.data, start, rest);
+			if (rest)
+				memmove(recv.data, start, rest);
 			recv.len = rest;
 		}
 	}

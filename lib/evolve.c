@@ -28,6 +28,7 @@ struct evolution {
 	struct oyk_pool *pool;
 	double started;    /* when this process began evolving */
 	long session_gens; /* generations this process committed */
+	int event_failed;  /* the reader of the events went away: stop */
 };
 
 static double now_unix(void)
@@ -55,9 +56,11 @@ static void warn(const struct evolution *e, const char *msg)
 		e->o->warn(e->o->ctx, msg);
 }
 
-static int emit(const struct evolution *e, const struct oyk_buf *b)
+static int emit(struct evolution *e, const struct oyk_buf *b)
 {
-	return e->o->event ? e->o->event(e->o->ctx, b->data) : 0;
+	if (e->o->event && e->o->event(e->o->ctx, b->data))
+		e->event_failed = 1;
+	return e->event_failed;
 }
 
 static void root_lineage(struct oyk_member *m, long generation)
@@ -278,14 +281,13 @@ fail:
 	return -1;
 }
 
-static int announce(struct evolution *e, int fresh, double best, double mean)
+static void announce(struct evolution *e, int fresh, double best, double mean)
 {
 	struct oyk_buf b = OYK_BUF_INIT;
-	int rc = 0;
 	if (fresh) {
 		oyk_buf_printf(&b, "{\"type\":\"fresh_injection\",\"generation\":"
 			       "%ld,\"count\":%d}", e->next, fresh);
-		rc |= emit(e, &b);
+		emit(e, &b);
 	}
 	/* the best genome first evaluated in this generation: what a viewer
 	 * should watch when no new best appeared */
@@ -303,7 +305,7 @@ static int announce(struct evolution *e, int fresh, double best, double mean)
 		       "\"best_id\":\"%s\",\"best_new_id\":\"%s\"}",
 		       OYK_POP_SIZE, (long long)e->run_id, e->pop[0].g.id,
 		       newest->g.id);
-	rc |= emit(e, &b);
+	emit(e, &b);
 	if (!e->has_best || best > e->best) {
 		oyk_buf_reset(&b);
 		oyk_buf_printf(&b, "{\"type\":\"new_best\",\"creature_id\":\"%s\","
@@ -311,12 +313,11 @@ static int announce(struct evolution *e, int fresh, double best, double mean)
 		oyk_buf_real(&b, best);
 		oyk_buf_printf(&b, ",\"lineage\":\"%s\",\"generation\":%ld}",
 			       e->pop[0].lineage.label, e->next);
-		rc |= emit(e, &b);
+		emit(e, &b);
 		e->has_best = 1;
 		e->best = best;
 	}
 	oyk_buf_free(&b);
-	return rc;
 }
 
 /* One generation: breed, evaluate, sort, commit, announce. 1 when a stop
@@ -348,8 +349,7 @@ static int generation(struct evolution *e, char *err, size_t errsz)
 		memcpy(e->pop, before, sizeof before);
 		return -1;
 	}
-	if (announce(e, fresh, best, mean))
-		warn(e, "cannot write an event (is stdout closed?)");
+	announce(e, fresh, best, mean);
 	e->session_gens++;
 	if (e->o->progress) {
 		double t1 = now_mono();
@@ -403,6 +403,13 @@ static int start(struct evolution *e, char *err, size_t errsz)
 			oyk_rng_seed(&e->rng, seed);
 		}
 		resumed = 1;
+		if (e->target > 0 && e->next >= e->target) {
+			char msg[128];
+			snprintf(msg, sizeof msg, "run %lld already has its %ld "
+				 "generations; --generations N makes it longer",
+				 (long long)e->run_id, e->target);
+			warn(e, msg);
+		}
 	} else {
 		if (o->seeded) {
 			seed = o->seed;
@@ -424,8 +431,7 @@ static int start(struct evolution *e, char *err, size_t errsz)
 		       "\"seed\":%llu,\"resumed\":%s,\"generation\":%ld}",
 		       (long long)e->run_id, (unsigned long long)seed,
 		       resumed ? "true" : "false", e->next);
-	if (emit(e, &b))
-		warn(e, "cannot write an event (is stdout closed?)");
+	emit(e, &b);
 	oyk_buf_free(&b);
 	return 0;
 }
@@ -447,7 +453,7 @@ int oyk_evolve(const struct oyk_evolve_opts *o, char *err, size_t errsz)
 			rc = -1;
 	}
 	while (rc == 0 && (e.target <= 0 || e.next < e.target) &&
-	       !stopping(&e, 1)) {
+	       !stopping(&e, 1) && !e.event_failed) {
 		rc = generation(&e, err, errsz);
 		if (rc == 1) {
 			char msg[96];

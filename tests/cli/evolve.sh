@@ -147,8 +147,10 @@ eq "resume with another duration" $? 1
 K=30
 oyk-evolve --db "$tmp/k0.db" --seed 7 --generations $K -j 2 --duration $D --quiet >/dev/null
 fingerprint "$tmp/k0.db" 1 >"$tmp/f_k0"
-oyk-evolve --db "$tmp/k.db" --seed 7 --generations $K -j 2 --duration $D --quiet >/dev/null 2>&1 &
+oyk-evolve --db "$tmp/k.db" --seed 7 --generations $K -j 2 --duration $D --quiet >"$tmp/evk" 2>&1 &
 pid=$!
+# the run must exist before there is anything to resume
+for i in $(seq 200); do grep -q run_started "$tmp/evk" && break; sleep 0.05; done
 kills=0
 for delay in 0.05 0.3 0.7 0.45 1.1 0.2 0.9 0.6 0.35 1.3; do
 	sleep "$delay"
@@ -252,6 +254,18 @@ else
 	skip=$((skip + 1))
 	echo "SKIP: disk-full and read-only tests need mount -t tmpfs (root)" >&2
 fi
+
+# a reader that goes away stops the run, committed up to where it went
+sh -c "oyk-evolve --db '$tmp/h.db' --seed 7 --generations 12 --duration $D --quiet 2>'$tmp/err'; echo \$? >'$tmp/rc'" | head -1 >/dev/null
+eq "closed stdout: exit" "$(cat "$tmp/rc")" 1
+grep -qF "oyk-evolve: stdout: write error" "$tmp/err" && ok || bad "closed stdout message: $(cat "$tmp/err")"
+[ "$(q "$tmp/h.db" 'SELECT count(*) FROM generations')" -lt 12 ] && ok || bad "closed stdout: the run went on"
+integrity "closed stdout" "$tmp/h.db"
+# the default folder is made when missing
+(cd "$tmp" && oyk-evolve --db sub/new.db --seed 1 --generations 1 --duration $D --quiet >/dev/null)
+eq "makes the db folder" "$(q "$tmp/sub/new.db" 'SELECT count(*) FROM generations')" 1
+oyk-evolve --db "$tmp/sub/new.db" --resume --quiet >/dev/null 2>"$tmp/err"
+grep -qF "run 1 already has its 1 generations" "$tmp/err" && ok || bad "finished run message: $(cat "$tmp/err")"
 
 # ---- the example runs as documented ----
 OYK_GENERATIONS=2 OYK_DURATION=$D sh "$here/../../examples/distributed.sh" "$tmp/x.db" >"$tmp/out" 2>"$tmp/err"

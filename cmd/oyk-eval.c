@@ -21,7 +21,8 @@ static const char usage[] =
 	"\n"
 	"  -j, --jobs N      evaluate N genomes at a time (default: online\n"
 	"                    CPUs); the output does not depend on N\n"
-	"  -d, --duration S  seconds of sim time per evaluation (default 15)\n"
+	"  -d, --duration S  seconds of sim time per evaluation (default:\n"
+	"                    $OYK_EVAL_DURATION, else 15)\n"
 	"  -f, --frames      write the /stream frames of each evaluation at\n"
 	"                    60 Hz of sim time, then an eval_complete line,\n"
 	"                    instead of the genomes; one genome at a time\n"
@@ -227,6 +228,11 @@ int main(int argc, char **argv)
 	struct oyk_eval_opts eo = { OYK_EVAL_DURATION, OYK_FRAME_HZ, NULL, NULL };
 	char err[512];
 
+	/* oyk-evolve --eval-cmd tells its evaluator the run's duration */
+	const char *env = getenv("OYK_EVAL_DURATION");
+	if (env && *env && oyk_parse_real(env, 0.002, 3600, &eo.duration,
+					  "OYK_EVAL_DURATION", err, sizeof err))
+		goto bad;
 	while ((c = getopt_long(argc, argv, "j:d:frhV", opts, NULL)) != -1) {
 		switch (c) {
 		case 'j':

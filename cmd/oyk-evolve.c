@@ -34,8 +34,9 @@ static const char usage[] =
 	"  -e, --eval-cmd CMD   evaluate each generation through `sh -c CMD`:\n"
 	"                       genomes on its stdin, genomes with fitness\n"
 	"                       back on its stdout, matched by id\n"
-	"  -t, --duration S     seconds of sim time per evaluation (default\n"
-	"                       15; stored with the run)\n"
+	"      --duration S     seconds of sim time per evaluation (default\n"
+	"                       15; stored with the run, and given to the\n"
+	"                       eval-cmd as $OYK_EVAL_DURATION)\n"
 	"  -p, --progress       a progress line on stderr even when it is not\n"
 	"                       a terminal\n"
 	"  -q, --quiet          no progress line\n"
@@ -122,7 +123,7 @@ int main(int argc, char **argv)
 		{ "jobs", required_argument, NULL, 'j' },
 		{ "resume", optional_argument, NULL, 'r' },
 		{ "eval-cmd", required_argument, NULL, 'e' },
-		{ "duration", required_argument, NULL, 't' },
+		{ "duration", required_argument, NULL, 'D' },
 		{ "progress", no_argument, NULL, 'p' },
 		{ "quiet", no_argument, NULL, 'q' },
 		{ "help", no_argument, NULL, 'h' },
@@ -139,7 +140,7 @@ int main(int argc, char **argv)
 	o.db_path = getenv("OYK_DB");
 	if (!o.db_path || !*o.db_path)
 		o.db_path = "data/oykos.db";
-	while ((c = getopt_long(argc, argv, "d:s:g:j:r::e:t:pqhV", opts,
+	while ((c = getopt_long(argc, argv, "d:s:g:j:r::e:pqhV", opts,
 				NULL)) != -1) {
 		switch (c) {
 		case 'd':
@@ -170,7 +171,7 @@ int main(int argc, char **argv)
 		case 'e':
 			o.eval_cmd = optarg;
 			break;
-		case 't':
+		case 'D':
 			if (oyk_parse_real(optarg, 0.002, 3600, &o.duration,
 					   "--duration", err, sizeof err))
 				goto bad;

@@ -64,6 +64,12 @@ void oyk_buf_free(struct oyk_buf *b)
 	b->len = b->cap = 0;
 }
 
+static int round_trips(char *out, double x, int prec)
+{
+	snprintf(out, 32, "%.*e", prec - 1, x);
+	return strtod(out, NULL) == x;
+}
+
 char *oyk_fmt_real(char out[32], double x)
 {
 	if (!isfinite(x)) {
@@ -75,11 +81,16 @@ char *oyk_fmt_real(char out[32], double x)
 	/* The fewest significant digits that read back as the same double
 	 * (17 always suffice for IEEE binary64), laid out as Python's repr
 	 * does: positional for exponents in [-4, 16), scientific beyond. */
-	int prec = 1;
-	for (; prec < 17; prec++) {
-		snprintf(out, 32, "%.*e", prec - 1, x);
-		if (strtod(out, NULL) == x)
-			break;
+	/* Most doubles (random weights) need 16 or 17 digits: try those
+	 * first; only values that read back at 15 are searched below it. */
+	int prec = 17;
+	if (round_trips(out, x, 16)) {
+		prec = 16;
+		if (round_trips(out, x, 15)) {
+			prec = 15;
+			while (prec > 1 && round_trips(out, x, prec - 1))
+				prec--;
+		}
 	}
 	snprintf(out, 32, "%.*e", prec - 1, x);
 	int exp = atoi(strchr(out, 'e') + 1);

@@ -85,7 +85,6 @@ static const char *const migrations[] = {
 	"  run_id INTEGER NOT NULL REFERENCES runs(id),\n"
 	"  root_id TEXT NOT NULL,\n"
 	"  label TEXT NOT NULL,\n"
-	"  depth INTEGER NOT NULL,\n"
 	"  born_generation INTEGER NOT NULL\n"
 	") WITHOUT ROWID;\n"
 	"CREATE INDEX idx_lineage_label ON lineage(run_id, label);\n",
@@ -439,9 +438,9 @@ int oyk_db_genome_insert(struct oyk_db *db, int64_t run_id,
 		return -1;
 	return run(db, NULL,
 		   "INSERT INTO lineage (genome_id, run_id, root_id, label, "
-		   "depth, born_generation) VALUES (?, ?, ?, ?, ?, ?)", "tittii",
-		   err, errsz, g->id, run_id, l->root_id, l->label,
-		   (int64_t)l->depth, (int64_t)l->born_generation);
+		   "born_generation) VALUES (?, ?, ?, ?, ?)", "titti", err,
+		   errsz, g->id, run_id, l->root_id, l->label,
+		   (int64_t)l->born_generation);
 }
 
 static const char *const origin_name[] = { "founder", "elite", "child",
@@ -501,7 +500,7 @@ int oyk_db_population_load(struct oyk_db *db, int64_t run_id, long gen,
 			    "has no valid checkpoint", db->path, run_id, gen);
 	if (sqlite3_prepare_v2(db->h,
 			       "SELECT p.slot, p.fitness, p.origin, g.genome_json,"
-			       " l.root_id, l.label, l.depth, l.born_generation"
+			       " l.root_id, l.label, l.born_generation"
 			       " FROM populations p JOIN genomes g ON g.id = p.genome_id"
 			       " JOIN lineage l ON l.genome_id = p.genome_id"
 			       " WHERE p.run_id = ? AND p.generation = ?"
@@ -535,8 +534,7 @@ int oyk_db_population_load(struct oyk_db *db, int64_t run_id, long gen,
 			 (const char *)sqlite3_column_text(st, 4));
 		snprintf(m->lineage.label, sizeof m->lineage.label, "%s",
 			 (const char *)sqlite3_column_text(st, 5));
-		m->lineage.depth = sqlite3_column_int64(st, 6);
-		m->lineage.born_generation = sqlite3_column_int64(st, 7);
+		m->lineage.born_generation = sqlite3_column_int64(st, 6);
 		count++;
 	}
 	if (rc != SQLITE_ROW && rc != SQLITE_DONE) {

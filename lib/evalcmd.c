@@ -61,7 +61,8 @@ static void answer(const char *line, size_t len, struct oyk_genome *g, int n,
 	json_decref(v);
 }
 
-int oyk_evalcmd_run(const char *cmd, struct oyk_genome *g, int n,
+int oyk_evalcmd_run(const char *cmd, double duration, struct oyk_genome *g,
+		    int n,
 		    int *answered, struct oyk_buf *notes,
 		    volatile const int *stop, char *err, size_t errsz)
 {
@@ -78,12 +79,19 @@ int oyk_evalcmd_run(const char *cmd, struct oyk_genome *g, int n,
 		return -1;
 	}
 	if (pid == 0) {
+		/* its own process group: a ^C at the terminal is ours to
+		 * handle (finish the generation), and abandoning can stop
+		 * every process the command started */
+		setpgid(0, 0);
 		dup2(in[0], 0);
 		dup2(out[1], 1);
 		signal(SIGPIPE, SIG_DFL);
+		char d[32];
+		setenv("OYK_EVAL_DURATION", oyk_fmt_real(d, duration), 1);
 		execl("/bin/sh", "sh", "-c", cmd, (char *)NULL);
 		_exit(127);
 	}
+	setpgid(pid, pid); /* also here: whichever runs first */
 	close(in[0]);
 	close(out[1]);
 	fcntl(in[1], F_SETFL, O_NONBLOCK);
@@ -104,7 +112,7 @@ int oyk_evalcmd_run(const char *cmd, struct oyk_genome *g, int n,
 	 * read everything, and both pipes are bounded. */
 	while (rfd >= 0) {
 		if (stop && *stop >= 2 && !killed) {
-			kill(pid, SIGTERM);
+			kill(-pid, SIGTERM);
 			killed = 1;
 		}
 		struct pollfd p[2] = { { rfd, POLLIN, 0 }, { wfd, POLLOUT, 0 } };

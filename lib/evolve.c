@@ -67,7 +67,6 @@ static void root_lineage(struct oyk_member *m, long generation)
 {
 	memcpy(m->lineage.root_id, m->g.id, sizeof m->lineage.root_id);
 	oyk_lineage_label(m->lineage.label, generation, m->g.id);
-	m->lineage.depth = 0;
 	m->lineage.born_generation = generation;
 }
 
@@ -115,7 +114,6 @@ static int breed(struct evolution *e, struct oyk_member *next, int *first_new,
 			return -1;
 		next[i].origin = OYK_ORIGIN_CHILD;
 		next[i].lineage = parent->lineage;
-		next[i].lineage.depth = parent->lineage.depth + 1;
 		next[i].lineage.born_generation = e->next;
 	}
 	for (int i = children_end; i < OYK_POP_SIZE; i++) {
@@ -133,10 +131,9 @@ static int evaluate_pool(struct evolution *e, struct oyk_member *m, int n,
 			 char *err, size_t errsz)
 {
 	static _Thread_local struct oyk_pool_item it;
-	int submitted = 0, collected = 0;
-	(void)err, (void)errsz;
+	int submitted = 0, collected = 0, failed = 0;
 	while (collected < n) {
-		if (stopping(e, 2))
+		if (stopping(e, 2) || failed)
 			break;
 		if (submitted < n && !oyk_pool_full(e->pool)) {
 			oyk_pool_submit(e->pool, &m[submitted].g, &m[submitted]);
@@ -145,21 +142,25 @@ static int evaluate_pool(struct evolution *e, struct oyk_member *m, int n,
 		}
 		oyk_pool_collect(e->pool, &it, 1);
 		struct oyk_member *dst = it.tag;
-		dst->g.fitness = it.rc ? 0.0 : it.g.fitness;
+		dst->g.fitness = it.g.fitness;
 		dst->g.has_fitness = 1;
-		if (it.rc) {
-			char msg[600];
-			snprintf(msg, sizeof msg, "genome %s: %s; its fitness "
-				 "is 0", it.g.id, it.err);
-			warn(e, msg);
-		}
 		collected++;
+		if (it.rc && !failed) {
+			/* as through --eval-cmd, where oyk-eval gives no answer
+			 * for it: the run stops, whatever the evaluator */
+			snprintf(err, errsz, "genome %s of generation %ld: %s; "
+				 "generation not committed", it.g.id, e->next,
+				 it.err);
+			failed = 1;
+		}
 	}
+	if (failed)
+		return -1;
 	if (collected < n) {
 		/* drain what is running; the generation is abandoned */
 		while (collected < submitted && oyk_pool_collect(e->pool, &it, 1))
 			collected++;
-		return 1;
+		return failed ? -1 : 1;
 	}
 	return 0;
 }
@@ -196,7 +197,8 @@ static int evaluate_cmd(struct evolution *e, struct oyk_member *m, int n,
 	for (int attempt = 0; attempt < 2 && todo > 0; attempt++) {
 		for (int k = 0; k < todo; k++)
 			g[k] = m[index[k]].g;
-		int got = oyk_evalcmd_run(e->o->eval_cmd, g, todo, answered,
+		int got = oyk_evalcmd_run(e->o->eval_cmd, e->duration, g, todo,
+					  answered,
 					  &notes, e->o->stop, err, errsz);
 		warn_lines(e, &notes);
 		if (got < 0)
@@ -378,10 +380,6 @@ static int start(struct evolution *e, char *err, size_t errsz)
 		seed = ri.seed;
 		e->duration = ri.duration;
 		e->target = o->generations ? o->generations : ri.target;
-		if (o->generations && o->generations != ri.target &&
-		    oyk_db_set_target(e->db, e->run_id, o->generations, err,
-				      errsz))
-			return -1;
 		if (o->duration > 0 && o->duration != ri.duration) {
 			char a[32], c[32];
 			snprintf(err, errsz, "run %lld was made with --duration "
@@ -390,6 +388,10 @@ static int start(struct evolution *e, char *err, size_t errsz)
 				 oyk_fmt_real(c, o->duration));
 			return -1;
 		}
+		if (o->generations && o->generations != ri.target &&
+		    oyk_db_set_target(e->db, e->run_id, o->generations, err,
+				      errsz))
+			return -1;
 		if (ri.last_generation >= 0) {
 			if (oyk_db_population_load(e->db, e->run_id,
 						   ri.last_generation, e->pop,

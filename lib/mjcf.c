@@ -124,12 +124,15 @@ static void model(struct oyk_buf *b, const struct oyk_genome *g,
 			  "  <compiler angle=\"radian\"/>\n"
 			  "  <option timestep=\"0.002\"/>\n",
 		       world ? "oyk-world" : "oyk-creature");
-	/* MuJoCo 2.2 preallocates contacts and constraint rows (100 and 500
-	 * by default): enough for one creature, not for a crowd. A world
-	 * gets the default's worth per creature. */
-	if (world)
-		oyk_buf_printf(b, "  <size nconmax=\"%d\" njmax=\"%d\"/>\n",
-			       100 * n, 500 * n);
+	/* MuJoCo 2.2 preallocates contacts and constraint rows (100 and
+	 * 500 by default) and sizes mjData by them, quadratically: 13 MB a
+	 * creature. 60 contacts (4 rows each, plus 5 joint limits) are four
+	 * times the most seen in hundreds of random and mutated creatures;
+	 * a world gets that much per creature. Should a creature ever touch
+	 * more, MuJoCo drops the excess (mjWARN_CONTACTFULL), the same way
+	 * on every run. */
+	oyk_buf_printf(b, "  <size nconmax=\"%d\" njmax=\"%d\"/>\n",
+		       OYK_MJCF_CONTACTS * n, OYK_MJCF_ROWS * n);
 	oyk_buf_printf(b, "  <worldbody>\n"
 			  "    <geom name=\"floor\" type=\"plane\" "
 			  "size=\"%s\"/>\n",

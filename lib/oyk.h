@@ -207,6 +207,8 @@ int oyk_genome_mutate(struct oyk_genome *child,
 #define OYK_SPAWN_CLEARANCE 0.4
 #define OYK_SPAWN_RANGE 12.0 /* spawn x, y uniform in ±12 m */
 #define OYK_WORLD_MAX 64     /* creatures in one world model */
+#define OYK_MJCF_CONTACTS 60 /* <size nconmax>, per creature */
+#define OYK_MJCF_ROWS 250    /* <size njmax>, per creature */
 
 /* Where a creature of a world starts: root at (x, y) with heading yaw
  * (radians about +z); z always comes from its segment heights. */
@@ -412,11 +414,11 @@ struct oyk_db;
 struct sqlite3;
 
 /* Where a genome sits in its family tree. label is the founder-rooted
- * "<born_generation of the root>-<root id's first 8 hex digits>". */
+ * "<born_generation of the root>-<root id's first 8 hex digits>"; the
+ * depth below the root is the genome's own generation. */
 struct oyk_lineage {
 	char root_id[OYK_ID_LEN + 1];
 	char label[32];
-	long depth;           /* steps from the root; 0 for a root */
 	long born_generation; /* the run generation that first evaluated it */
 };
 
@@ -494,8 +496,10 @@ int oyk_db_population_load(struct oyk_db *db, int64_t run_id, long gen,
  * in err). notes gets a line per oddity seen (garbage, conflicting or
  * unknown answers, a non-zero exit). With *stop >= 2 the command is
  * killed and what was answered so far is returned. The caller must
- * ignore SIGPIPE. */
-int oyk_evalcmd_run(const char *cmd, struct oyk_genome *g, int n,
+ * ignore SIGPIPE. The command runs in a process group of its own, with
+ * OYK_EVAL_DURATION set to duration (oyk-eval's default --duration). */
+int oyk_evalcmd_run(const char *cmd, double duration, struct oyk_genome *g,
+		    int n,
 		    int *answered, struct oyk_buf *notes,
 		    volatile const int *stop, char *err, size_t errsz);
 

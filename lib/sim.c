@@ -65,6 +65,33 @@ int oyk_sim_guard(int (*fn)(void *ctx), void *ctx, char *err, size_t errsz)
  * serialised; compiling is a small share of an evaluation. */
 static pthread_mutex_t load_lock = PTHREAD_MUTEX_INITIALIZER;
 
+/* The VFS is 2 MB of file table: keep one per thread rather than zeroing
+ * a new one for every model. */
+static pthread_key_t vfs_key;
+
+static void vfs_free(void *p)
+{
+	mj_deleteVFS(p);
+	free(p);
+}
+
+static void init_vfs_key(void)
+{
+	pthread_key_create(&vfs_key, vfs_free);
+}
+
+static mjVFS *thread_vfs(void)
+{
+	static pthread_once_t once = PTHREAD_ONCE_INIT;
+	pthread_once(&once, init_vfs_key);
+	mjVFS *vfs = pthread_getspecific(vfs_key);
+	if (!vfs && (vfs = malloc(sizeof *vfs))) {
+		mj_defaultVFS(vfs);
+		pthread_setspecific(vfs_key, vfs);
+	}
+	return vfs;
+}
+
 struct compile_job {
 	mjVFS *vfs;
 	mjModel *m;
@@ -87,14 +114,12 @@ struct mjModel_ *oyk_sim_compile(const char *xml, size_t len, char *err,
 		snprintf(err, errsz, "mjcf: %zu bytes is too large", len);
 		return NULL;
 	}
-	mjVFS *vfs = malloc(sizeof *vfs);
+	mjVFS *vfs = thread_vfs();
 	if (!vfs) {
 		snprintf(err, errsz, "out of memory");
 		return NULL;
 	}
-	mj_defaultVFS(vfs);
 	if (mj_makeEmptyFileVFS(vfs, "oyk.xml", (int)len) != 0) {
-		free(vfs);
 		snprintf(err, errsz, "mujoco: cannot create the in-memory file");
 		return NULL;
 	}
@@ -105,8 +130,7 @@ struct mjModel_ *oyk_sim_compile(const char *xml, size_t len, char *err,
 	char gerr[300] = "";
 	int rc = oyk_sim_guard(compile_fn, &j, gerr, sizeof gerr);
 	pthread_mutex_unlock(&load_lock);
-	mj_deleteVFS(vfs);
-	free(vfs);
+	mj_deleteFileVFS(vfs, "oyk.xml");
 	if (rc) {
 		/* MuJoCo's messages span lines; keep ours to one */
 		const char *src = msg[0] ? msg : gerr;

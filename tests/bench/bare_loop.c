@@ -19,11 +19,13 @@
  * in-process passes split the gap: "brain" (the bare pass with
  * oyk_brain_act in the loop instead of the copy) and "lib" (oyk_eval_run
  * per genome: MJCF text, compile, mjData, brain, checks). The passes of a
- * round run in rotating order. Rounds go on from MIN (default 3) until the
- * best bare and cmd times have each been seen twice (within 2%), or MAX
- * rounds (default MIN) were run; the best of each side is reported. -s
- * writes "STEPS FITNESS" per genome, for comparing with what oyk-eval
- * reports.
+ * round run in rotating order, and each notes the CPU other processes used
+ * meanwhile (/proc/stat): a pass is clean below 5% of a CPU. The best
+ * clean time of each side is reported (the best of all when none was
+ * clean, with clean=0). Rounds go on from MIN (default 3) until the best
+ * clean bare and cmd times have each been seen twice (within 2%), or MAX
+ * rounds (default MIN) were run. -s writes "STEPS FITNESS" per genome,
+ * for comparing with what oyk-eval reports.
  *
  * The last line is machine-readable: "RESULT key=value ...". Timing never
  * fails the run; a mismatch in steps or fitness does (exit 1). */
@@ -59,9 +61,9 @@ static int record(void *ctx, const struct oyk_eval_sample *s)
 	struct item *it = ctx;
 	if (s->step < 1)
 		return 0; /* the state after reset: no ctrl applied yet */
-	/* every step is sampled once; the final sample repeats the last
-	 * step only when the loop already sampled it (never, as it stops
-	 * sampling in-loop at the last step) */
+	/* with sample_hz at the physics rate, oyk_eval_run samples each
+	 * step once: in its loop up to the one before the last, then the
+	 * final sample; a repeat is harmless, a gap is an error */
 	if (s->step != it->recorded + 1)
 		return s->step == it->recorded ? 0 : -1;
 	memcpy(it->ctrl + (size_t)(s->step - 1) * it->nu, s->d->ctrl,

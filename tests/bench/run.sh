@@ -126,8 +126,11 @@ throughput() {
 	fi
 	[ "$(val "$r" ok)" = 1 ] || fail "$label: the bare loop's replay did not" \
 		"reproduce oyk_eval_run"
-	[ "$(val "$r" clean)" = 1 ] || echo "  warning: some sides had no round" \
-		"without other load on the machine: figures are less sure"
+	busy=''
+	if [ "$(val "$r" clean)" != 1 ]; then
+		echo "  warning: some sides had no round without other load"
+		busy=' (machine busy: not a reliable figure)'
+	fi
 	awk -v b="$(val "$r" bare_s)" -v c="$(val "$r" cmd_s)" -v s="$steps" 'BEGIN {
 		printf "  bare loop:    %.3f s, %.0f steps/s\n", b, s / b
 		printf "  oyk-eval -j1: %.3f s, %.0f steps/s\n", c, s / c
@@ -135,7 +138,7 @@ throughput() {
 	ratio=$(awk -v b="$(val "$r" bare_s)" -v c="$(val "$r" cmd_s)" \
 		'BEGIN { printf "%.3f", b / c }')
 	echo "eval -j1 vs bare loop ($label): $ratio (target >= 0.95)" \
-		"$(verdict "$ratio" ge 0.95)"
+		"$(verdict "$ratio" ge 0.95)$busy"
 	if [ -n "$(val "$r" lib_s)" ]; then
 		# where the gap goes, as shares of oyk-eval's wall time (each
 		# term is a difference of two best-of-N times: +-1% noise)
@@ -196,9 +199,13 @@ done
 cmp -s "$tmp/out-j1" "$tmp/out-j2" ||
 	fail "oyk-eval -j 2 wrote other bytes than -j 1"
 best1=$(best "$t_j1") best2=$(best "$t_j2") bestp=$(best "$t_pair")
+busy=''
 case "$best1$best2$bestp" in
-*'?'*) echo "  warning: some sides had no round without other load;" \
-	"'?' marks their figures" ;;
+*'?'*)
+	echo "  warning: some sides had no round without other load;" \
+		"'?' marks their figures"
+	busy=' (machine busy: not a reliable figure)'
+	;;
 esac
 speedup=$(awk -v a="${best1%'?'}" -v b="${best2%'?'}" \
 	'BEGIN { printf "%.2f", a / b }')
@@ -207,7 +214,7 @@ ceiling=$(awk -v a="${best1%'?'}" -v b="${bestp%'?'}" \
 echo "  best: -j 1 $best1 s, -j 2 $best2 s, two processes $bestp s" \
 	"(machine ceiling ${ceiling}x)"
 echo "eval -j2 over -j1: ${speedup}x (target >= 1.8x)" \
-	"$(verdict "$speedup" ge 1.8)"
+	"$(verdict "$speedup" ge 1.8)$busy"
 
 # ---- 3. peak RSS of oyk-eval -j 2 ----
 
@@ -223,11 +230,16 @@ rss() { # $1 input, then the command; prints max RSS in KB
 }
 rss0=$(rss /dev/null "$bin/oyk-eval" -j 2)
 rss1=$(rss "$tmp/g100" "$bin/oyk-eval" -j 1 --duration 1)
-rss2=$(rss "$tmp/g100" "$bin/oyk-eval" -j 2)
+# glibc's per-thread arenas make the peak vary from run to run: take the
+# larger of two
+rss2a=$(rss "$tmp/g100" "$bin/oyk-eval" -j 2)
+rss2b=$(rss "$tmp/g100" "$bin/oyk-eval" -j 2)
+rss2=$(awk -v a="$rss2a" -v b="$rss2b" 'BEGIN { print (a > b) ? a : b }')
 mb2=$(awk -v k="$rss2" 'BEGIN { printf "%.1f", k / 1024 }')
-awk -v a="$rss0" -v b="$rss1" -v c="$rss2" 'BEGIN {
+awk -v a="$rss0" -v b="$rss1" -v c="$rss2" -v x="$rss2a" -v y="$rss2b" 'BEGIN {
+	printf "  two runs: %.1f MB, %.1f MB\n", x / 1024, y / 1024
 	printf "  context: no input %.1f MB; -j 1 (--duration 1) %.1f MB; " \
-		"so each worker adds %.1f MB\n", a / 1024, b / 1024,
+		"so the second worker adds %.1f MB\n", a / 1024, b / 1024,
 		(c - b) / 1024
 }'
 echo "eval -j2 peak RSS: $mb2 MB (target <= 32 MB)" \

@@ -27,11 +27,11 @@ D=1
 EVAL="oyk-eval -j 1 --duration $D"
 
 # What must be equal between two runs with the same seed: every population
-# slot's origin, fitness, depth, birth and genome (ids aside), and every
+# slot's origin, fitness, birth and genome (ids aside), and every
 # generation's best and mean.
 fingerprint() { # DB RUN
 	q "$1" "SELECT p.generation, p.slot, p.origin, p.fitness,
-	        l.depth, l.born_generation, g.generation, g.genome_json
+	        l.born_generation, g.generation, g.genome_json
 	        FROM populations p JOIN genomes g ON g.id = p.genome_id
 	        JOIN lineage l ON l.genome_id = p.genome_id
 	        WHERE p.run_id = $2 ORDER BY p.generation, p.slot" |
@@ -84,7 +84,7 @@ eq "mean is the mean" "$(q "$db" "SELECT count(*) FROM generations g WHERE abs(g
 eq "children's generation" "$(q "$db" "SELECT count(*) FROM genomes c JOIN genomes p ON p.id = c.parent_id WHERE c.generation != p.generation + 1")" 0
 eq "parents exist" "$(q "$db" "SELECT count(*) FROM genomes WHERE parent_id IS NOT NULL AND parent_id NOT IN (SELECT id FROM genomes)")" 0
 eq "founders and fresh are roots" "$(q "$db" "SELECT count(*) FROM genomes WHERE parent_id IS NULL")" 24
-eq "lineage follows parents" "$(q "$db" "SELECT count(*) FROM lineage c JOIN genomes g ON g.id = c.genome_id JOIN lineage p ON p.genome_id = g.parent_id WHERE c.root_id != p.root_id OR c.label != p.label OR c.depth != p.depth + 1")" 0
+eq "lineage follows parents" "$(q "$db" "SELECT count(*) FROM lineage c JOIN genomes g ON g.id = c.genome_id JOIN lineage p ON p.genome_id = g.parent_id WHERE c.root_id != p.root_id OR c.label != p.label")" 0
 eq "fresh labels" "$(q "$db" "SELECT DISTINCT substr(label, 1, 3) FROM lineage WHERE genome_id IN (SELECT genome_id FROM populations WHERE origin = 'fresh')")" "10-"
 eq "stored json parses" "$(q "$db" 'SELECT genome_json FROM genomes' | oyk-mutate -n 0 2>&1 | wc -l | tr -d ' ')" 0
 # (sqlite3 prints reals with 15 digits: ask for 17, and let jq print both)
@@ -118,6 +118,10 @@ oyk-evolve --db "$tmp/p.db" --seed 7 --generations 12 --duration $D --quiet \
 eq "parallel exit" $? 0
 fingerprint "$tmp/p.db" 1 >"$tmp/f_p"
 cmp -s "$tmp/f_j1" "$tmp/f_p" && ok || bad "--eval-cmd through GNU parallel differs"
+# the run's duration reaches the evaluator without being repeated
+oyk-evolve --db "$tmp/e.db" --seed 7 --generations 3 --duration $D --quiet --eval-cmd "oyk-eval" >/dev/null
+fingerprint "$tmp/e.db" 1 | head -60 >"$tmp/f_e"
+head -60 "$tmp/f_j1" | cmp -s - "$tmp/f_e" && ok || bad "OYK_EVAL_DURATION did not reach the eval-cmd"
 # answers out of order and duplicated (as parallel may do) are fine
 oyk-evolve --db "$tmp/s.db" --seed 7 --generations 3 --duration $D --quiet \
 	--eval-cmd "$EVAL | tee $tmp/dup | tac; cat $tmp/dup" >/dev/null 2>"$tmp/err"
@@ -142,6 +146,7 @@ eq "resume unknown run" $? 1
 grep -qF "has no run 9" "$tmp/err" && ok || bad "unknown run message: $(cat "$tmp/err")"
 oyk-evolve --db "$tmp/r.db" --resume --duration 2 --generations 13 --quiet 2>"$tmp/err"
 eq "resume with another duration" $? 1
+eq "a refused resume keeps the target" "$(q "$tmp/r.db" 'SELECT generations_target FROM run_settings')" 12
 
 # kill -9 at arbitrary moments, resume each time: the same run
 K=30
@@ -181,6 +186,29 @@ integrity "after SIGTERM" "$tmp/t.db"
 oyk-evolve --db "$tmp/t.db" --resume --generations 12 --duration $D --quiet >/dev/null
 fingerprint "$tmp/t.db" 1 >"$tmp/f_t"
 cmp -s "$tmp/f_j1" "$tmp/f_t" && ok || bad "SIGTERM then resume differs"
+
+# ^C at a terminal reaches the whole foreground group: the evaluator is
+# kept out of it, so the generation in flight still completes
+# (a session of its own stands for the terminal's foreground group)
+setsid sh -c "echo \$\$ >'$tmp/pgid'; exec oyk-evolve --db '$tmp/i.db' --seed 7 --duration $D --quiet --eval-cmd 'sleep 0.5; $EVAL' >'$tmp/evi' 2>'$tmp/err'" &
+for i in $(seq 100); do grep -q generation_complete "$tmp/evi" 2>/dev/null && break; sleep 0.1; done
+pg=$(cat "$tmp/pgid")
+env kill -INT -- "-$pg"
+for i in $(seq 300); do kill -0 "$pg" 2>/dev/null || break; sleep 0.1; done
+kill -0 "$pg" 2>/dev/null && bad "^C with eval-cmd: still running" || ok
+eq "^C with eval-cmd: no message" "$(cat "$tmp/err")" ""
+eq "^C with eval-cmd: committed what it announced" "$(grep -c generation_complete "$tmp/evi")" "$(q "$tmp/i.db" 'SELECT count(*) FROM generations')"
+# a second signal abandons it, evaluator and all
+oyk-evolve --db "$tmp/i2.db" --seed 7 --duration $D --quiet --eval-cmd "sleep 30; $EVAL" >/dev/null 2>"$tmp/err" &
+pid=$!
+sleep 0.5
+kill -TERM "$pid"; sleep 0.2; kill -TERM "$pid"
+wait "$pid"
+eq "two signals: exit" $? 0
+grep -qF "oyk-evolve: stopped: generation 0 abandoned" "$tmp/err" && ok || bad "two signals message: $(cat "$tmp/err")"
+eq "two signals: nothing committed" "$(q "$tmp/i2.db" 'SELECT count(*) FROM generations')" 0
+pgrep -f "sleep 30" >/dev/null && bad "the abandoned evaluator lives on" || ok
+integrity "two signals" "$tmp/i2.db"
 
 # ---- faults: clear message, exit 1, nothing half-written ----
 fault() { # NAME DB CMD...

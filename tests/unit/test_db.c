@@ -114,7 +114,6 @@ static void rows_round_trip(void **state)
 		m[i].g.has_fitness = 1;
 		memcpy(m[i].lineage.root_id, m[i].g.id, sizeof m[i].lineage.root_id);
 		oyk_lineage_label(m[i].lineage.label, 0, m[i].g.id);
-		m[i].lineage.depth = i;
 		m[i].lineage.born_generation = 0;
 		m[i].origin = i ? OYK_ORIGIN_CHILD : OYK_ORIGIN_FOUNDER;
 		assert_int_equal(oyk_db_genome_insert(db, run, &m[i].g, &m[i].lineage, 1e9, err, sizeof err), 0);
@@ -147,7 +146,6 @@ static void rows_round_trip(void **state)
 	for (int i = 0; i < 3; i++) {
 		assert_memory_equal(&back[i].g, &m[i].g, sizeof m[i].g);
 		assert_string_equal(back[i].lineage.label, m[i].lineage.label);
-		assert_int_equal(back[i].lineage.depth, i);
 		assert_int_equal(back[i].origin, m[i].origin);
 	}
 	/* asking for more members than the generation holds is an error */

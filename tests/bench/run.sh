@@ -246,6 +246,9 @@ echo "eval -j2 peak RSS: $mb2 MB (target <= 32 MB)" \
 	"$(verdict "$mb2" le 32)"
 
 echo
+OYK_BIN="$bin" sh "$(dirname "$0")/evolve.sh" || status=1
+
+echo
 if [ "$status" -ne 0 ]; then
 	echo "bench: errors above (results were wrong, not merely slow)" >&2
 fi

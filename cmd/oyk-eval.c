@@ -8,6 +8,7 @@
 #include <unistd.h>
 
 #include "oyk.h"
+#include "tool.h"
 
 static const char *argv0 = "oyk-eval";
 
@@ -251,36 +252,19 @@ int main(int argc, char **argv)
 		case 'r':
 			realtime = 1;
 			break;
-		case 'h':
-			fputs(usage, stdout);
-			return OYK_EXIT_OK;
-		case 'V':
-			printf("%s %s\n", argv0, OYK_VERSION);
-			return OYK_EXIT_OK;
-		default: /* getopt has said what is wrong */
-			fprintf(stderr, "Try '%s --help' for more "
-				"information.\n", argv0);
-			return OYK_EXIT_USAGE;
+		default:
+			return tool_common_option(c, argv0, usage);
 		}
 	}
 	if (realtime && !frames) {
 		snprintf(err, sizeof err, "--realtime needs --frames");
 		goto bad;
 	}
-	if (argc - optind > 1) {
-		snprintf(err, sizeof err, "unexpected argument '%s'",
-			 argv[optind + 1]);
-		goto bad;
-	}
-	const char *name = "stdin";
-	FILE *in = stdin;
-	if (optind < argc && strcmp(argv[optind], "-")) {
-		name = argv[optind];
-		if (!(in = fopen(name, "r"))) {
-			fprintf(stderr, "%s: cannot open '%s': %m\n", argv0, name);
-			return OYK_EXIT_FAILURE;
-		}
-	}
+	const char *name;
+	FILE *in;
+	int bad_input = tool_input(argc, argv, optind, argv0, &in, &name);
+	if (bad_input >= 0)
+		return bad_input;
 
 	struct oyk_lines lines;
 	struct out o = { .name = name, .status = OYK_EXIT_OK };
@@ -297,7 +281,5 @@ int main(int argc, char **argv)
 	}
 	return rc ? OYK_EXIT_FAILURE : o.status;
 bad:
-	fprintf(stderr, "%s: %s\n", argv0, err);
-	fprintf(stderr, "Try '%s --help' for more information.\n", argv0);
-	return OYK_EXIT_USAGE;
+	return tool_usage_error(argv0, err);
 }

@@ -9,6 +9,7 @@
 #include <unistd.h>
 
 #include "oyk.h"
+#include "tool.h"
 
 static const char *argv0 = "oyk-evolve";
 
@@ -182,16 +183,8 @@ int main(int argc, char **argv)
 		case 'q':
 			progress = 0;
 			break;
-		case 'h':
-			fputs(usage, stdout);
-			return OYK_EXIT_OK;
-		case 'V':
-			printf("%s %s\n", argv0, OYK_VERSION);
-			return OYK_EXIT_OK;
-		default: /* getopt has said what is wrong */
-			fprintf(stderr, "Try '%s --help' for more "
-				"information.\n", argv0);
-			return OYK_EXIT_USAGE;
+		default:
+			return tool_common_option(c, argv0, usage);
 		}
 	}
 	/* "--resume 3" as well as "--resume=3" */
@@ -245,7 +238,5 @@ int main(int argc, char **argv)
 	}
 	return OYK_EXIT_OK;
 bad:
-	fprintf(stderr, "%s: %s\n", argv0, err);
-	fprintf(stderr, "Try '%s --help' for more information.\n", argv0);
-	return OYK_EXIT_USAGE;
+	return tool_usage_error(argv0, err);
 }

@@ -4,6 +4,7 @@
 #include <stdlib.h>
 
 #include "oyk.h"
+#include "tool.h"
 
 static const char *argv0 = "oyk-random";
 
@@ -58,16 +59,8 @@ int main(int argc, char **argv)
 					   sizeof err))
 				goto bad;
 			break;
-		case 'h':
-			fputs(usage, stdout);
-			return OYK_EXIT_OK;
-		case 'V':
-			printf("%s %s\n", argv0, OYK_VERSION);
-			return OYK_EXIT_OK;
-		default: /* getopt has said what is wrong */
-			fprintf(stderr, "Try '%s --help' for more "
-				"information.\n", argv0);
-			return OYK_EXIT_USAGE;
+		default:
+			return tool_common_option(c, argv0, usage);
 		}
 	}
 	if (optind < argc) {
@@ -108,7 +101,5 @@ int main(int argc, char **argv)
 	}
 	return OYK_EXIT_OK;
 bad:
-	fprintf(stderr, "%s: %s\n", argv0, err);
-	fprintf(stderr, "Try '%s --help' for more information.\n", argv0);
-	return OYK_EXIT_USAGE;
+	return tool_usage_error(argv0, err);
 }

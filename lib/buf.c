@@ -70,6 +70,15 @@ static int round_trips(char *out, double x, int prec)
 	return strtod(out, NULL) == x;
 }
 
+int oyk_errf(char *err, size_t errsz, const char *fmt, ...)
+{
+	va_list ap;
+	va_start(ap, fmt);
+	vsnprintf(err, errsz, fmt, ap);
+	va_end(ap);
+	return -1;
+}
+
 char *oyk_fmt_real(char out[32], double x)
 {
 	if (!isfinite(x)) {

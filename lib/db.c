@@ -91,17 +91,6 @@ static const char *const migrations[] = {
 };
 #define N_MIGRATIONS ((int)(sizeof migrations / sizeof *migrations))
 
-static int fail(char *err, size_t errsz, const char *fmt, ...)
-	__attribute__((format(printf, 3, 4)));
-
-static int fail(char *err, size_t errsz, const char *fmt, ...)
-{
-	va_list ap;
-	va_start(ap, fmt);
-	vsnprintf(err, errsz, fmt, ap);
-	va_end(ap);
-	return -1;
-}
 
 static int db_fail(struct oyk_db *db, char *err, size_t errsz, const char *what)
 {
@@ -109,7 +98,7 @@ static int db_fail(struct oyk_db *db, char *err, size_t errsz, const char *what)
 	const char *msg = sqlite3_errmsg(db->h);
 	if (code == SQLITE_BUSY || code == SQLITE_LOCKED)
 		msg = "database is locked";
-	return fail(err, errsz, "cannot %s '%s': %s", what, db->path, msg);
+	return oyk_errf(err, errsz, "cannot %s '%s': %s", what, db->path, msg);
 }
 
 int oyk_db_schema_version(void)
@@ -154,9 +143,9 @@ static int check_identity(struct oyk_db *db, int *version, char *err,
 	if (app == 0 && *version == 0 && tables == 0)
 		return 0; /* empty: ours to make */
 	if (app != OYK_APPLICATION_ID)
-		return fail(err, errsz, "'%s' is not an oyk database", db->path);
+		return oyk_errf(err, errsz, "'%s' is not an oyk database", db->path);
 	if (*version > N_MIGRATIONS)
-		return fail(err, errsz, "'%s' has schema version %d; this oyk "
+		return oyk_errf(err, errsz, "'%s' has schema version %d; this oyk "
 			    "knows up to %d: use a newer oyk", db->path,
 			    *version, N_MIGRATIONS);
 	return 0;
@@ -186,7 +175,7 @@ struct oyk_db *oyk_db_open(const char *path, int flags, char *err,
 {
 	struct oyk_db *db = calloc(1, sizeof *db);
 	if (!db) {
-		fail(err, errsz, "out of memory");
+		oyk_errf(err, errsz, "out of memory");
 		return NULL;
 	}
 	db->lock_fd = -1;
@@ -201,7 +190,7 @@ struct oyk_db *oyk_db_open(const char *path, int flags, char *err,
 		if (slash && slash != dir) {
 			*slash = '\0';
 			if (mkdir(dir, 0777) && errno != EEXIST) {
-				fail(err, errsz, "cannot make folder '%s': %s", dir,
+				oyk_errf(err, errsz, "cannot make folder '%s': %s", dir,
 				     strerror(errno));
 				oyk_db_close(db);
 				return NULL;
@@ -212,7 +201,7 @@ struct oyk_db *oyk_db_open(const char *path, int flags, char *err,
 			: SQLITE_OPEN_READWRITE | SQLITE_OPEN_CREATE;
 	if (sqlite3_open_v2(path, &db->h, oflags | SQLITE_OPEN_NOMUTEX, NULL) !=
 	    SQLITE_OK) {
-		fail(err, errsz, "cannot open '%s': %s", path,
+		oyk_errf(err, errsz, "cannot open '%s': %s", path,
 		     db->h ? sqlite3_errmsg(db->h) : "out of memory");
 		oyk_db_close(db);
 		return NULL;
@@ -226,10 +215,10 @@ struct oyk_db *oyk_db_open(const char *path, int flags, char *err,
 		db->lock_fd = open(path, O_RDONLY | O_CLOEXEC);
 		if (db->lock_fd < 0 || flock(db->lock_fd, LOCK_EX | LOCK_NB)) {
 			if (errno == EWOULDBLOCK)
-				fail(err, errsz, "'%s' is in use by another "
+				oyk_errf(err, errsz, "'%s' is in use by another "
 				     "writer (another oyk-evolve?)", path);
 			else
-				fail(err, errsz, "cannot lock '%s': %s", path,
+				oyk_errf(err, errsz, "cannot lock '%s': %s", path,
 				     strerror(errno));
 			oyk_db_close(db);
 			return NULL;
@@ -238,14 +227,14 @@ struct oyk_db *oyk_db_open(const char *path, int flags, char *err,
 	int version;
 	if (check_identity(db, &version, err, errsz)) {
 		if (strstr(err, "file is not a database"))
-			fail(err, errsz, "'%s' is not an oyk database (not "
+			oyk_errf(err, errsz, "'%s' is not an oyk database (not "
 			     "SQLite)", path);
 		oyk_db_close(db);
 		return NULL;
 	}
 	if (ro) {
 		if (version < N_MIGRATIONS && version != 0) {
-			fail(err, errsz, "'%s' has schema version %d: run "
+			oyk_errf(err, errsz, "'%s' has schema version %d: run "
 			     "oyk-evolve on it once to upgrade it", path,
 			     version);
 			oyk_db_close(db);
@@ -391,9 +380,9 @@ int oyk_db_run_find(struct oyk_db *db, int64_t run_id, struct oyk_run_info *ri,
 	if (sqlite3_column_type(st, 0) == SQLITE_NULL) {
 		sqlite3_finalize(st);
 		if (run_id)
-			return fail(err, errsz, "'%s' has no run %" PRId64,
+			return oyk_errf(err, errsz, "'%s' has no run %" PRId64,
 				    db->path, run_id);
-		return fail(err, errsz, "'%s' has no run to resume", db->path);
+		return oyk_errf(err, errsz, "'%s' has no run to resume", db->path);
 	}
 	ri->run_id = sqlite3_column_int64(st, 0);
 	ri->seed = (uint64_t)sqlite3_column_int64(st, 1);
@@ -496,7 +485,7 @@ int oyk_db_population_load(struct oyk_db *db, int64_t run_id, long gen,
 	}
 	sqlite3_finalize(st);
 	if (!ok)
-		return fail(err, errsz, "'%s': run %" PRId64 " generation %ld "
+		return oyk_errf(err, errsz, "'%s': run %" PRId64 " generation %ld "
 			    "has no valid checkpoint", db->path, run_id, gen);
 	if (sqlite3_prepare_v2(db->h,
 			       "SELECT p.slot, p.fitness, p.origin, g.genome_json,"
@@ -520,7 +509,7 @@ int oyk_db_population_load(struct oyk_db *db, int64_t run_id, long gen,
 		if (!json || oyk_genome_parse(&m->g, json, strlen(json), msg,
 					      sizeof msg)) {
 			sqlite3_finalize(st);
-			return fail(err, errsz, "'%s': a stored genome does not "
+			return oyk_errf(err, errsz, "'%s': a stored genome does not "
 				    "parse: %s", db->path, json ? msg : "null");
 		}
 		m->g.fitness = sqlite3_column_double(st, 1);
@@ -543,7 +532,7 @@ int oyk_db_population_load(struct oyk_db *db, int64_t run_id, long gen,
 	}
 	sqlite3_finalize(st);
 	if (count != n)
-		return fail(err, errsz, "'%s': run %" PRId64 " generation %ld "
+		return oyk_errf(err, errsz, "'%s': run %" PRId64 " generation %ld "
 			    "does not hold a whole population", db->path,
 			    run_id, gen);
 	return 0;

@@ -19,17 +19,6 @@ int oyk_genome_inputs(const struct oyk_genome *g)
 	return g->n_segments - 1 + 3;
 }
 
-static int fail(char *err, size_t errsz, const char *fmt, ...)
-	__attribute__((format(printf, 3, 4)));
-
-static int fail(char *err, size_t errsz, const char *fmt, ...)
-{
-	va_list ap;
-	va_start(ap, fmt);
-	vsnprintf(err, errsz, fmt, ap);
-	va_end(ap);
-	return -1;
-}
 
 static const char *type_name(const json_t *v)
 {
@@ -48,21 +37,21 @@ static const char *type_name(const json_t *v)
 int oyk_genome_check(const struct oyk_genome *g, char *err, size_t errsz)
 {
 	if (!oyk_id_valid(g->id))
-		return fail(err, errsz, "id: not 32 lowercase hex digits");
+		return oyk_errf(err, errsz, "id: not 32 lowercase hex digits");
 	if (g->parent_id[0] && !oyk_id_valid(g->parent_id))
-		return fail(err, errsz, "parent_id: not 32 lowercase hex digits");
+		return oyk_errf(err, errsz, "parent_id: not 32 lowercase hex digits");
 	if (g->generation < 0 || g->generation > OYK_GENERATION_MAX)
-		return fail(err, errsz, "generation: %lld is outside [0, %lld]",
+		return oyk_errf(err, errsz, "generation: %lld is outside [0, %lld]",
 			    g->generation, OYK_GENERATION_MAX);
 	if (g->n_segments < OYK_SEG_MIN || g->n_segments > OYK_SEG_MAX)
-		return fail(err, errsz, "body.segments: %d segments, not 3 to 6",
+		return oyk_errf(err, errsz, "body.segments: %d segments, not 3 to 6",
 			    g->n_segments);
 	for (int k = 0; k < g->n_segments; k++) {
 		for (int a = 0; a < 3; a++) {
 			double s = g->seg[k].size[a];
 			if (!(s >= OYK_SIZE_MIN && s <= OYK_SIZE_MAX)) {
 				char v[32];
-				return fail(err, errsz,
+				return oyk_errf(err, errsz,
 					    "body.segments[%d].size[%d]: %s is "
 					    "outside [0.10, 0.60]",
 					    k, a, oyk_fmt_real(v, s));
@@ -71,7 +60,7 @@ int oyk_genome_check(const struct oyk_genome *g, char *err, size_t errsz)
 		int want_root = k == 0;
 		if (want_root ? g->seg[k].axis != -1
 			      : (g->seg[k].axis < 0 || g->seg[k].axis > 2))
-			return fail(err, errsz, "body.segments[%d].joint_axis: "
+			return oyk_errf(err, errsz, "body.segments[%d].joint_axis: "
 				    "invalid", k);
 	}
 	return 0;
@@ -100,7 +89,7 @@ static int get_real(const json_t *v, const char *path, double *out, char *err,
 		    size_t errsz)
 {
 	if (!json_is_number(v))
-		return fail(err, errsz, "%s: %s, not a number", path,
+		return oyk_errf(err, errsz, "%s: %s, not a number", path,
 			    type_name(v));
 	*out = json_number_value(v);
 	return 0;
@@ -110,11 +99,11 @@ static const json_t *get_array(const json_t *v, const char *path, size_t len,
 			       char *err, size_t errsz)
 {
 	if (!json_is_array(v)) {
-		fail(err, errsz, "%s: %s, not an array", path, type_name(v));
+		oyk_errf(err, errsz, "%s: %s, not an array", path, type_name(v));
 		return NULL;
 	}
 	if (len != (size_t)-1 && json_array_size(v) != len) {
-		fail(err, errsz, "%s: %zu elements, not %zu", path,
+		oyk_errf(err, errsz, "%s: %zu elements, not %zu", path,
 		     json_array_size(v), len);
 		return NULL;
 	}
@@ -126,7 +115,7 @@ static const json_t *member(const json_t *obj, const char *key,
 {
 	const json_t *v = json_object_get(obj, key);
 	if (!v)
-		fail(err, errsz, "%s%s%s: missing", path, *path ? "." : "", key);
+		oyk_errf(err, errsz, "%s%s%s: missing", path, *path ? "." : "", key);
 	return v;
 }
 
@@ -147,11 +136,11 @@ static int get_id(const json_t *v, const char *path, char *out, char *err,
 		  size_t errsz)
 {
 	if (!json_is_string(v))
-		return fail(err, errsz, "%s: %s, not a string", path,
+		return oyk_errf(err, errsz, "%s: %s, not a string", path,
 			    type_name(v));
 	const char *s = json_string_value(v);
 	if (json_string_length(v) != OYK_ID_LEN || !oyk_id_valid(s))
-		return fail(err, errsz, "%s: not 32 lowercase hex digits", path);
+		return oyk_errf(err, errsz, "%s: not 32 lowercase hex digits", path);
 	memcpy(out, s, OYK_ID_LEN + 1);
 	return 0;
 }
@@ -164,7 +153,7 @@ static int parse_segments(struct oyk_genome *g, const json_t *segs,
 		return -1;
 	size_t n = json_array_size(segs);
 	if (n < OYK_SEG_MIN || n > OYK_SEG_MAX)
-		return fail(err, errsz, "body.segments: %zu segments, not 3 to 6",
+		return oyk_errf(err, errsz, "body.segments: %zu segments, not 3 to 6",
 			    n);
 	g->n_segments = (int)n;
 	for (size_t k = 0; k < n; k++) {
@@ -172,7 +161,7 @@ static int parse_segments(struct oyk_genome *g, const json_t *segs,
 		char base[32];
 		snprintf(base, sizeof base, "body.segments[%zu]", k);
 		if (!json_is_object(s))
-			return fail(err, errsz, "%s: %s, not an object", base,
+			return oyk_errf(err, errsz, "%s: %s, not an object", base,
 				    type_name(s));
 		const json_t *size = member(s, "size", base, err, errsz);
 		if (!size || get_reals(size, P(&p, "%s.size", base),
@@ -182,7 +171,7 @@ static int parse_segments(struct oyk_genome *g, const json_t *segs,
 			double v = g->seg[k].size[a];
 			if (!(v >= OYK_SIZE_MIN && v <= OYK_SIZE_MAX)) {
 				char t[32];
-				return fail(err, errsz, "%s.size[%d]: %s is "
+				return oyk_errf(err, errsz, "%s.size[%d]: %s is "
 					    "outside [0.10, 0.60]", base, a,
 					    oyk_fmt_real(t, v));
 			}
@@ -192,7 +181,7 @@ static int parse_segments(struct oyk_genome *g, const json_t *segs,
 			return -1;
 		const char *want = k == 0 ? "free" : "hinge";
 		if (!json_is_string(jt) || strcmp(json_string_value(jt), want))
-			return fail(err, errsz, "%s.joint_type: must be \"%s\"%s",
+			return oyk_errf(err, errsz, "%s.joint_type: must be \"%s\"%s",
 				    base, want,
 				    k == 0 ? " for the root segment" : "");
 		const json_t *ax = member(s, "joint_axis", base, err, errsz);
@@ -200,7 +189,7 @@ static int parse_segments(struct oyk_genome *g, const json_t *segs,
 			return -1;
 		if (k == 0) {
 			if (!json_is_null(ax))
-				return fail(err, errsz, "%s.joint_axis: must be "
+				return oyk_errf(err, errsz, "%s.joint_axis: must be "
 					    "null for the root segment", base);
 			g->seg[k].axis = -1;
 			continue;
@@ -215,7 +204,7 @@ static int parse_segments(struct oyk_genome *g, const json_t *segs,
 			    v[(a + 2) % 3] == 0.0)
 				g->seg[k].axis = a;
 		if (g->seg[k].axis < 0)
-			return fail(err, errsz, "%s.joint_axis: must be one of "
+			return oyk_errf(err, errsz, "%s.joint_axis: must be one of "
 				    "[1, 0, 0], [0, 1, 0], [0, 0, 1]", base);
 	}
 	return 0;
@@ -233,7 +222,7 @@ static int parse_connections(const struct oyk_genome *g, const json_t *conns,
 		char base[40];
 		snprintf(base, sizeof base, "body.connections[%zu]", k);
 		if (!json_is_object(c))
-			return fail(err, errsz, "%s: %s, not an object", base,
+			return oyk_errf(err, errsz, "%s: %s, not an object", base,
 				    type_name(c));
 		const json_t *from = member(c, "from", base, err, errsz);
 		const json_t *to = from ? member(c, "to", base, err, errsz) : NULL;
@@ -241,11 +230,11 @@ static int parse_connections(const struct oyk_genome *g, const json_t *conns,
 			return -1;
 		if (!json_is_integer(from) ||
 		    json_integer_value(from) != (json_int_t)k)
-			return fail(err, errsz, "%s.from: must be %zu (a chain)",
+			return oyk_errf(err, errsz, "%s.from: must be %zu (a chain)",
 				    base, k);
 		if (!json_is_integer(to) ||
 		    json_integer_value(to) != (json_int_t)k + 1)
-			return fail(err, errsz, "%s.to: must be %zu (a chain)",
+			return oyk_errf(err, errsz, "%s.to: must be %zu (a chain)",
 				    base, k + 1);
 		const json_t *an = member(c, "anchor", base, err, errsz);
 		double a[3];
@@ -254,7 +243,7 @@ static int parse_connections(const struct oyk_genome *g, const json_t *conns,
 			return -1;
 		if (a[0] != g->seg[k].size[0] || a[1] != 0.0 || a[2] != 0.0) {
 			char t[32];
-			return fail(err, errsz, "%s.anchor: must be [%s, 0.0, "
+			return oyk_errf(err, errsz, "%s.anchor: must be [%s, 0.0, "
 				    "0.0], the parent's +X face", base,
 				    oyk_fmt_real(t, g->seg[k].size[0]));
 		}
@@ -281,7 +270,7 @@ static int parse_brain(struct oyk_genome *g, const json_t *brain, char *err,
 		       size_t errsz)
 {
 	if (!json_is_object(brain))
-		return fail(err, errsz, "brain: %s, not an object",
+		return oyk_errf(err, errsz, "brain: %s, not an object",
 			    type_name(brain));
 	int nj = oyk_genome_joints(g), in = oyk_genome_inputs(g);
 	const json_t *arch = member(brain, "architecture", "brain", err, errsz);
@@ -291,7 +280,7 @@ static int parse_brain(struct oyk_genome *g, const json_t *brain, char *err,
 	for (int i = 0; i < 3; i++) {
 		const json_t *v = json_array_get(arch, (size_t)i);
 		if (!json_is_integer(v) || json_integer_value(v) != want[i])
-			return fail(err, errsz, "brain.architecture: must be "
+			return oyk_errf(err, errsz, "brain.architecture: must be "
 				    "[%d, %d, %d] for %d joints", want[0],
 				    want[1], want[2], nj);
 	}
@@ -317,7 +306,7 @@ int oyk_genome_from_json(struct oyk_genome *g, const json_t *obj, char *err,
 {
 	memset(g, 0, sizeof *g);
 	if (!json_is_object(obj))
-		return fail(err, errsz, "record: %s, not an object",
+		return oyk_errf(err, errsz, "record: %s, not an object",
 			    type_name(obj));
 	const json_t *v = member(obj, "id", "", err, errsz);
 	if (!v || get_id(v, "id", g->id, err, errsz))
@@ -331,17 +320,17 @@ int oyk_genome_from_json(struct oyk_genome *g, const json_t *obj, char *err,
 	if (!v)
 		return -1;
 	if (!json_is_integer(v))
-		return fail(err, errsz, "generation: %s, not an integer",
+		return oyk_errf(err, errsz, "generation: %s, not an integer",
 			    type_name(v));
 	g->generation = json_integer_value(v);
 	if (g->generation < 0 || g->generation > OYK_GENERATION_MAX)
-		return fail(err, errsz, "generation: %lld is outside [0, %lld]",
+		return oyk_errf(err, errsz, "generation: %lld is outside [0, %lld]",
 			    g->generation, OYK_GENERATION_MAX);
 	const json_t *body = member(obj, "body", "", err, errsz);
 	if (!body)
 		return -1;
 	if (!json_is_object(body))
-		return fail(err, errsz, "body: %s, not an object",
+		return oyk_errf(err, errsz, "body: %s, not an object",
 			    type_name(body));
 	v = member(body, "segments", "body", err, errsz);
 	if (!v || parse_segments(g, v, err, errsz))

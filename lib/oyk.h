@@ -60,6 +60,10 @@ void oyk_buf_real(struct oyk_buf *b, double x);
 void oyk_buf_reset(struct oyk_buf *b);
 /* Release the storage; the buffer is empty and reusable afterwards. */
 void oyk_buf_free(struct oyk_buf *b);
+/* Write a printf-formatted message into err (errsz bytes); returns -1,
+ * so that `return oyk_errf(...)` reports a failure. */
+int oyk_errf(char *err, size_t errsz, const char *fmt, ...)
+	__attribute__((format(printf, 3, 4)));
 /* Format x as oyk_buf_real does into out (at least 32 bytes); returns out. */
 char *oyk_fmt_real(char out[32], double x);
 

@@ -44,10 +44,10 @@ static const char usage[] =
 	"  -h, --help           show this help\n"
 	"  -V, --version        show the version\n"
 	"\n"
-	"SIGINT or SIGTERM stops after the generation in flight is committed;\n"
-	"a second one abandons it; so does a closed stdout. Exit status: 0\n"
-	"done or stopped, 1 failure (database, disk, eval-cmd, stdout), 2\n"
-	"usage error.\n";
+	"SIGINT or SIGTERM stops after the generation in flight is committed,\n"
+	"and so does a closed stdout; a second signal abandons it. Exit\n"
+	"status: 0 done or stopped, 1 failure (database, disk, eval-cmd,\n"
+	"stdout), 2 usage error.\n";
 
 static volatile sig_atomic_t stop_requests;
 

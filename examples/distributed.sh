@@ -13,7 +13,9 @@
 #   oyk-evolve --db runs.db --seed 1 \
 #     --eval-cmd 'parallel --will-cite --pipe -N1 -S host1,host2 \
 #                 --basefile build/bin/oyk-eval ./build/bin/oyk-eval -j 1'
-# (-S needs password-less ssh to each host; ":" is this machine.)
+# (-S needs password-less ssh to each host; ":" is this machine. With
+# --duration, add --env OYK_EVAL_DURATION so remote evaluators get it too:
+# oyk-evolve sets it for its eval-cmd, and oyk-eval takes its default from it.)
 set -eu
 bin=$(cd "$(dirname "$0")/.." && pwd)/build/bin
 [ -x "$bin/oyk-eval" ] && PATH="$bin:$PATH"
@@ -23,7 +25,7 @@ gens=${OYK_GENERATIONS:-10}
 duration=${OYK_DURATION:-15}
 oyk-evolve --db "$db" --seed "${OYK_SEED:-1}" --generations "$gens" \
 	--duration "$duration" --quiet \
-	--eval-cmd "parallel --will-cite --pipe -N1 -j $slots oyk-eval -j 1 --duration $duration" |
+	--eval-cmd "parallel --will-cite --pipe -N1 -j $slots oyk-eval -j 1" |
 	jq -r 'select(.type == "generation_complete") |
 	       "generation \(.generation): best \(.best_fitness * 1000 | round / 1000) m, mean \(.mean_fitness * 1000 | round / 1000) m"'
 echo "record in $db"

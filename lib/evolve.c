@@ -388,6 +388,12 @@ static int start(struct evolution *e, char *err, size_t errsz)
 				 oyk_fmt_real(c, o->duration));
 			return -1;
 		}
+		if (o->generations && o->generations <= ri.last_generation) {
+			snprintf(err, errsz, "run %lld already has %ld generations, "
+				 "more than --generations %ld", (long long)e->run_id,
+				 ri.last_generation + 1, o->generations);
+			return -1;
+		}
 		if (o->generations && o->generations != ri.target &&
 		    oyk_db_set_target(e->db, e->run_id, o->generations, err,
 				      errsz))

@@ -147,6 +147,10 @@ grep -qF "has no run 9" "$tmp/err" && ok || bad "unknown run message: $(cat "$tm
 oyk-evolve --db "$tmp/r.db" --resume --duration 2 --generations 13 --quiet 2>"$tmp/err"
 eq "resume with another duration" $? 1
 eq "a refused resume keeps the target" "$(q "$tmp/r.db" 'SELECT generations_target FROM run_settings')" 12
+oyk-evolve --db "$tmp/r.db" --resume --generations 5 --quiet 2>"$tmp/err"
+eq "resume below the committed count" $? 1
+grep -qF "run 1 already has 12 generations, more than --generations 5" "$tmp/err" && ok || bad "shorter target message: $(cat "$tmp/err")"
+eq "a shorter target is not stored" "$(q "$tmp/r.db" 'SELECT generations_target FROM run_settings')" 12
 
 # kill -9 at arbitrary moments, resume each time: the same run
 K=30
@@ -157,7 +161,7 @@ pid=$!
 # the run must exist before there is anything to resume
 for i in $(seq 200); do grep -q run_started "$tmp/evk" && break; sleep 0.05; done
 kills=0
-for delay in 0.05 0.3 0.7 0.45 1.1 0.2 0.9 0.6 0.35 1.3; do
+for delay in 0.05 0.3 0.15 0.45 0.2 0.6 0.1 0.35 0.25 0.5; do
 	sleep "$delay"
 	if kill -9 "$pid" 2>/dev/null; then kills=$((kills + 1)); fi
 	wait "$pid" 2>/dev/null

@@ -267,11 +267,6 @@ struct sqlite3 *oyk_db_handle(struct oyk_db *db)
 	return db->h;
 }
 
-const char *oyk_db_path(const struct oyk_db *db)
-{
-	return db->path;
-}
-
 int oyk_db_begin(struct oyk_db *db, char *err, size_t errsz)
 {
 	return exec(db, "BEGIN IMMEDIATE", "write", err, errsz);

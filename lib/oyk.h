@@ -248,13 +248,11 @@ struct mjData_;
 
 /* Compile MJCF text held in memory (MuJoCo's VFS; no file is written).
  * Returns a model the caller frees with mj_deleteModel(), or NULL with
- * MuJoCo's message. Safe to call from several threads. */
+ * MuJoCo's message. Safe to call from several threads. This and
+ * oyk_sim_guard route MuJoCo's errors and warnings away from stdout, where
+ * they would corrupt JSON Lines (and MuJoCo would exit on an error). */
 struct mjModel_ *oyk_sim_compile(const char *xml, size_t len, char *err,
 				 size_t errsz);
-/* Route MuJoCo's errors and warnings away from stdout, where they would
- * corrupt JSON Lines. Idempotent; oyk_sim_compile and oyk_sim_guard call
- * it. Warnings still count in mjData.warning. */
-void oyk_sim_init(void);
 /* Run fn(ctx) so that a MuJoCo error inside it (mju_error) returns -1 with
  * MuJoCo's message instead of ending the process; otherwise fn's result.
  * The mjData fn was using must then be discarded. */
@@ -456,8 +454,6 @@ struct oyk_db *oyk_db_open(const char *path, int flags, char *err,
 void oyk_db_close(struct oyk_db *db);
 /* The SQLite connection, borrowed, for queries of other modules. */
 struct sqlite3 *oyk_db_handle(struct oyk_db *db);
-/* The path it was opened with (borrowed). */
-const char *oyk_db_path(const struct oyk_db *db);
 /* Transactions: BEGIN IMMEDIATE / COMMIT (rolled back when it fails). */
 int oyk_db_begin(struct oyk_db *db, char *err, size_t errsz);
 int oyk_db_commit(struct oyk_db *db, char *err, size_t errsz);

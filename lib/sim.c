@@ -40,14 +40,16 @@ static void init(void)
 	mju_user_warning = on_warning;
 }
 
-void oyk_sim_init(void)
+/* Route MuJoCo's errors and warnings away from stdout, once per process;
+ * warnings still count in mjData.warning. */
+static void sim_init(void)
 {
 	pthread_once(&init_once, init);
 }
 
 int oyk_sim_guard(int (*fn)(void *ctx), void *ctx, char *err, size_t errsz)
 {
-	oyk_sim_init();
+	sim_init();
 	jmp_buf jb;
 	jmp_buf *volatile prev = guard_jmp;
 	if (setjmp(jb)) {
@@ -109,7 +111,7 @@ static int compile_fn(void *ctx)
 struct mjModel_ *oyk_sim_compile(const char *xml, size_t len, char *err,
 				 size_t errsz)
 {
-	oyk_sim_init();
+	sim_init();
 	if (len > (size_t)1 << 30) {
 		snprintf(err, errsz, "mjcf: %zu bytes is too large", len);
 		return NULL;

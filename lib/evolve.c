@@ -154,15 +154,12 @@ static int evaluate_pool(struct evolution *e, struct oyk_member *m, int n,
 			failed = 1;
 		}
 	}
-	if (failed)
-		return -1;
 	if (collected < n) {
 		/* drain what is running; the generation is abandoned */
 		while (collected < submitted && oyk_pool_collect(e->pool, &it, 1))
 			collected++;
-		return failed ? -1 : 1;
 	}
-	return 0;
+	return failed ? -1 : collected < n ? 1 : 0;
 }
 
 static void warn_lines(struct evolution *e, struct oyk_buf *notes)

@@ -290,8 +290,8 @@ void oyk_db_rollback(struct oyk_db *db)
 
 /* ---- statements ---- */
 
-/* Prepare, bind by a tiny format ('i' int64, 'd' double, 't' text or NULL
- * when the pointer is NULL), step once; SQLITE_DONE or SQLITE_ROW is
+/* Prepare, bind by a tiny format ('i' int64, 'n' int64 or NULL when <= 0,
+ * 'd' double, 't' text or NULL when the pointer is NULL), step once; SQLITE_DONE or SQLITE_ROW is
  * success. The statement is returned when out is non-NULL. */
 static int run(struct oyk_db *db, sqlite3_stmt **out, const char *sql,
 	       const char *types, char *err, size_t errsz, ...)
@@ -306,6 +306,14 @@ static int run(struct oyk_db *db, sqlite3_stmt **out, const char *sql,
 		case 'i':
 			sqlite3_bind_int64(st, i + 1, va_arg(ap, int64_t));
 			break;
+		case 'n': { /* an int64 that is NULL when <= 0 */
+			int64_t v = va_arg(ap, int64_t);
+			if (v > 0)
+				sqlite3_bind_int64(st, i + 1, v);
+			else
+				sqlite3_bind_null(st, i + 1);
+			break;
+		}
 		case 'd':
 			sqlite3_bind_double(st, i + 1, va_arg(ap, double));
 			break;
@@ -346,14 +354,11 @@ int64_t oyk_db_run_create(struct oyk_db *db, uint64_t seed, long target,
 	}
 	int64_t id = sqlite3_last_insert_rowid(db->h);
 	if (run(db, NULL, "INSERT INTO run_settings (run_id, generations_target,"
-		" eval_duration, oyk_version) VALUES (?, ?, ?, ?)", "iidt", err,
+		" eval_duration, oyk_version) VALUES (?, ?, ?, ?)", "indt", err,
 		errsz, id, (int64_t)target, duration, OYK_VERSION)) {
 		oyk_db_rollback(db);
 		return -1;
 	}
-	if (target <= 0)
-		run(db, NULL, "UPDATE run_settings SET generations_target = "
-		    "NULL WHERE run_id = ?", "i", err, errsz, id);
 	if (oyk_db_commit(db, err, errsz))
 		return -1;
 	return id;

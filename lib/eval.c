@@ -144,14 +144,15 @@ int oyk_eval_run(struct oyk_evaluator *ev, const struct oyk_genome *g,
 	return rc;
 }
 
-static void vec(struct oyk_buf *b, const double *v, int n, int digits)
+/* Poses for display: 9 significant digits is well below a micrometre. */
+static void vec(struct oyk_buf *b, const double *v, int n)
 {
 	oyk_buf_puts(b, "[");
 	for (int i = 0; i < n; i++) {
 		double x = v[i];
 		if (fabs(x) < 0.5e-12)
 			x = 0.0; /* print 0 rather than -0 or 1e-17 noise */
-		oyk_buf_printf(b, i ? ",%.*g" : "%.*g", digits, x);
+		oyk_buf_printf(b, i ? ",%.9g" : "%.9g", x);
 	}
 	oyk_buf_puts(b, "]");
 }
@@ -176,9 +177,9 @@ void oyk_frame_print(struct oyk_buf *b, const struct oyk_genome *g,
 			size[a] = 2 * g->seg[k].size[a];
 		oyk_buf_printf(b, "%s{\"id\":\"seg_%d\",\"pos\":", k ? "," : "",
 			       k);
-		vec(b, d->xpos + 3 * (k + 1), 3, 9);
+		vec(b, d->xpos + 3 * (k + 1), 3);
 		oyk_buf_puts(b, ",\"quat\":");
-		vec(b, d->xquat + 4 * (k + 1), 4, 9);
+		vec(b, d->xquat + 4 * (k + 1), 4);
 		oyk_buf_puts(b, ",\"size\":[");
 		for (int a = 0; a < 3; a++) {
 			if (a)

@@ -34,29 +34,41 @@ static const char *type_name(const json_t *v)
 	return "unknown";
 }
 
+/* The rules both the struct check and the parser apply, with one message
+ * each. */
+static int check_generation(long long generation, char *err, size_t errsz)
+{
+	if (generation < 0 || generation > OYK_GENERATION_MAX)
+		return oyk_errf(err, errsz, "generation: %lld is outside [0, %lld]",
+				generation, OYK_GENERATION_MAX);
+	return 0;
+}
+
+static int check_size(int k, int a, double s, char *err, size_t errsz)
+{
+	if (!(s >= OYK_SIZE_MIN && s <= OYK_SIZE_MAX)) {
+		char v[32];
+		return oyk_errf(err, errsz, "body.segments[%d].size[%d]: %s is "
+				"outside [0.10, 0.60]", k, a, oyk_fmt_real(v, s));
+	}
+	return 0;
+}
+
 int oyk_genome_check(const struct oyk_genome *g, char *err, size_t errsz)
 {
 	if (!oyk_id_valid(g->id))
 		return oyk_errf(err, errsz, "id: not 32 lowercase hex digits");
 	if (g->parent_id[0] && !oyk_id_valid(g->parent_id))
 		return oyk_errf(err, errsz, "parent_id: not 32 lowercase hex digits");
-	if (g->generation < 0 || g->generation > OYK_GENERATION_MAX)
-		return oyk_errf(err, errsz, "generation: %lld is outside [0, %lld]",
-			    g->generation, OYK_GENERATION_MAX);
+	if (check_generation(g->generation, err, errsz))
+		return -1;
 	if (g->n_segments < OYK_SEG_MIN || g->n_segments > OYK_SEG_MAX)
 		return oyk_errf(err, errsz, "body.segments: %d segments, not 3 to 6",
 			    g->n_segments);
 	for (int k = 0; k < g->n_segments; k++) {
-		for (int a = 0; a < 3; a++) {
-			double s = g->seg[k].size[a];
-			if (!(s >= OYK_SIZE_MIN && s <= OYK_SIZE_MAX)) {
-				char v[32];
-				return oyk_errf(err, errsz,
-					    "body.segments[%d].size[%d]: %s is "
-					    "outside [0.10, 0.60]",
-					    k, a, oyk_fmt_real(v, s));
-			}
-		}
+		for (int a = 0; a < 3; a++)
+			if (check_size(k, a, g->seg[k].size[a], err, errsz))
+				return -1;
 		int want_root = k == 0;
 		if (want_root ? g->seg[k].axis != -1
 			      : (g->seg[k].axis < 0 || g->seg[k].axis > 2))
@@ -167,15 +179,9 @@ static int parse_segments(struct oyk_genome *g, const json_t *segs,
 		if (!size || get_reals(size, P(&p, "%s.size", base),
 				       g->seg[k].size, 3, err, errsz))
 			return -1;
-		for (int a = 0; a < 3; a++) {
-			double v = g->seg[k].size[a];
-			if (!(v >= OYK_SIZE_MIN && v <= OYK_SIZE_MAX)) {
-				char t[32];
-				return oyk_errf(err, errsz, "%s.size[%d]: %s is "
-					    "outside [0.10, 0.60]", base, a,
-					    oyk_fmt_real(t, v));
-			}
-		}
+		for (int a = 0; a < 3; a++)
+			if (check_size((int)k, a, g->seg[k].size[a], err, errsz))
+				return -1;
 		const json_t *jt = member(s, "joint_type", base, err, errsz);
 		if (!jt)
 			return -1;
@@ -323,9 +329,8 @@ int oyk_genome_from_json(struct oyk_genome *g, const json_t *obj, char *err,
 		return oyk_errf(err, errsz, "generation: %s, not an integer",
 			    type_name(v));
 	g->generation = json_integer_value(v);
-	if (g->generation < 0 || g->generation > OYK_GENERATION_MAX)
-		return oyk_errf(err, errsz, "generation: %lld is outside [0, %lld]",
-			    g->generation, OYK_GENERATION_MAX);
+	if (check_generation(g->generation, err, errsz))
+		return -1;
 	const json_t *body = member(obj, "body", "", err, errsz);
 	if (!body)
 		return -1;

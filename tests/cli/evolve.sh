@@ -259,6 +259,7 @@ fault "second writer" "$tmp/none" oyk-evolve --db "$tmp/l.db" --seed 2 --generat
 grep -qF "is in use by another writer" "$tmp/err" && ok || bad "second writer message: $(cat "$tmp/err")"
 kill -TERM "$pid"; wait "$pid"
 eq "one run only" "$(q "$tmp/l.db" 'SELECT count(*) FROM runs')" 1
+eq "an open-ended run has no target" "$(q "$tmp/l.db" 'SELECT generations_target IS NULL FROM run_settings')" 1
 integrity "second writer" "$tmp/l.db"
 # read-only and full disks, on a small tmpfs of our own
 mnt="$tmp/mnt"
@@ -285,6 +286,23 @@ if mount -t tmpfs -o size=600k tmpfs "$mnt" 2>/dev/null; then
 else
 	skip=$((skip + 1))
 	echo "SKIP: disk-full and read-only tests need mount -t tmpfs (root)" >&2
+fi
+
+# progress: a line per generation on stderr with --progress off a
+# terminal, one redrawn line on a terminal, never on stdout
+oyk-evolve --db "$tmp/pg.db" --seed 7 --generations 3 --duration $D --progress >"$tmp/out" 2>"$tmp/err"
+eq "--progress lines" "$(grep -cE '^run 1  generations [1-3]/3  best [0-9.]+ m  mean [0-9.]+ m  [0-9.]+ evals/s  eta [0-9]+h[0-9]{2}m[0-9]{2}s$' "$tmp/err")" 3
+eq "--progress keeps stdout to events" "$(jq -r .type "$tmp/out" | grep -c -v -E '^(run_started|generation_complete|new_best|fresh_injection)$')" 0
+oyk-evolve --db "$tmp/pg2.db" --seed 7 --generations 3 --duration $D >"$tmp/out" 2>"$tmp/err"
+eq "no progress off a terminal" "$(cat "$tmp/err")" ""
+if command -v script >/dev/null 2>&1; then
+	script -qec "oyk-evolve --db '$tmp/pg3.db' --seed 7 --generations 3 --duration $D 2>&1 >/dev/null" /dev/null >"$tmp/tty"
+	grep -q "$(printf '\r\033\[K')run 1  generations 3/3" "$tmp/tty" && ok || bad "no redrawn progress line on a terminal: $(od -c "$tmp/tty" | head -3)"
+	script -qec "oyk-evolve --db '$tmp/pg4.db' --seed 7 --generations 2 --duration $D --quiet 2>&1 >/dev/null" /dev/null >"$tmp/tty"
+	eq "--quiet on a terminal" "$(tr -d '\r\n' <"$tmp/tty")" ""
+else
+	skip=$((skip + 1))
+	echo "SKIP: terminal progress needs script(1)" >&2
 fi
 
 # a reader that goes away stops the run, committed up to where it went

@@ -88,6 +88,23 @@ static const char *const migrations[] = {
 	"  born_generation INTEGER NOT NULL\n"
 	") WITHOUT ROWID;\n"
 	"CREATE INDEX idx_lineage_label ON lineage(run_id, label);\n",
+	/* 2: what the World samples from without scanning every genome:
+	 * each lineage's best genome, kept up to date by the writer, and
+	 * the genomes by fitness across runs (top quartile) */
+	"CREATE TABLE lineage_best (\n"
+	"  root_id TEXT PRIMARY KEY,\n"
+	"  run_id INTEGER NOT NULL REFERENCES runs(id),\n"
+	"  label TEXT NOT NULL,\n"
+	"  genome_id TEXT NOT NULL REFERENCES genomes(id),\n"
+	"  fitness REAL NOT NULL\n"
+	") WITHOUT ROWID;\n"
+	/* SQLite takes the bare columns from the row holding the max */
+	"INSERT INTO lineage_best (root_id, run_id, label, genome_id, fitness)\n"
+	"  SELECT l.root_id, l.run_id, l.label, g.id, max(g.fitness)\n"
+	"  FROM lineage l JOIN genomes g ON g.id = l.genome_id\n"
+	"  GROUP BY l.root_id;\n"
+	"CREATE INDEX idx_lineage_best_fitness ON lineage_best(fitness DESC);\n"
+	"CREATE INDEX idx_genomes_fitness_all ON genomes(fitness DESC);\n",
 };
 #define N_MIGRATIONS ((int)(sizeof migrations / sizeof *migrations))
 
@@ -425,11 +442,20 @@ int oyk_db_genome_insert(struct oyk_db *db, int64_t run_id,
 	oyk_buf_free(&b);
 	if (rc)
 		return -1;
+	if (run(db, NULL,
+		"INSERT INTO lineage (genome_id, run_id, root_id, label, "
+		"born_generation) VALUES (?, ?, ?, ?, ?)", "titti", err,
+		errsz, g->id, run_id, l->root_id, l->label,
+		(int64_t)l->born_generation))
+		return -1;
+	/* the first genome to reach a lineage's best fitness keeps it */
 	return run(db, NULL,
-		   "INSERT INTO lineage (genome_id, run_id, root_id, label, "
-		   "born_generation) VALUES (?, ?, ?, ?, ?)", "titti", err,
-		   errsz, g->id, run_id, l->root_id, l->label,
-		   (int64_t)l->born_generation);
+		   "INSERT INTO lineage_best (root_id, run_id, label, genome_id, "
+		   "fitness) VALUES (?, ?, ?, ?, ?) ON CONFLICT (root_id) DO "
+		   "UPDATE SET genome_id = excluded.genome_id, fitness = "
+		   "excluded.fitness WHERE excluded.fitness > "
+		   "lineage_best.fitness", "tittd", err, errsz, l->root_id,
+		   run_id, l->label, g->id, g->fitness);
 }
 
 static const char *const origin_name[] = { "founder", "elite", "child",

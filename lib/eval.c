@@ -157,11 +157,33 @@ static void vec(struct oyk_buf *b, const double *v, int n)
 	oyk_buf_puts(b, "]");
 }
 
+void oyk_frame_bodies(struct oyk_buf *b, const struct oyk_genome *g,
+		      const struct mjData_ *d, int body0, const char *prefix)
+{
+	oyk_buf_puts(b, "[");
+	for (int k = 0; k < g->n_segments; k++) {
+		double size[3];
+		for (int a = 0; a < 3; a++)
+			size[a] = 2 * g->seg[k].size[a];
+		oyk_buf_printf(b, "%s{\"id\":\"%sseg_%d\",\"pos\":",
+			       k ? "," : "", prefix, k);
+		vec(b, d->xpos + 3 * (body0 + k), 3);
+		oyk_buf_puts(b, ",\"quat\":");
+		vec(b, d->xquat + 4 * (body0 + k), 4);
+		oyk_buf_puts(b, ",\"size\":[");
+		for (int a = 0; a < 3; a++) {
+			if (a)
+				oyk_buf_puts(b, ",");
+			oyk_buf_real(b, size[a]);
+		}
+		oyk_buf_puts(b, "]}");
+	}
+	oyk_buf_puts(b, "]");
+}
+
 void oyk_frame_print(struct oyk_buf *b, const struct oyk_genome *g,
 		     const struct oyk_eval_sample *s)
 {
-	const mjModel *m = s->m;
-	const mjData *d = s->d;
 	/* t is a whole number of steps: round off the float noise of
 	 * step × timestep */
 	oyk_buf_puts(b, "{\"t\":");
@@ -169,25 +191,8 @@ void oyk_frame_print(struct oyk_buf *b, const struct oyk_genome *g,
 	oyk_buf_printf(b, ",\"generation\":%lld,\"creature_id\":\"%s\","
 			  "\"fitness_so_far\":", g->generation, g->id);
 	oyk_buf_real(b, s->fitness_so_far);
-	oyk_buf_puts(b, ",\"bodies\":[");
+	oyk_buf_puts(b, ",\"bodies\":");
 	/* body 0 is the world; the chain follows in MJCF order */
-	for (int k = 0; k < g->n_segments && k + 1 < m->nbody; k++) {
-		double size[3];
-		for (int a = 0; a < 3; a++)
-			size[a] = 2 * g->seg[k].size[a];
-		oyk_buf_printf(b, "%s{\"id\":\"seg_%d\",\"pos\":", k ? "," : "",
-			       k);
-		vec(b, d->xpos + 3 * (k + 1), 3);
-		oyk_buf_puts(b, ",\"quat\":");
-		vec(b, d->xquat + 4 * (k + 1), 4);
-		oyk_buf_puts(b, ",\"size\":[");
-		for (int a = 0; a < 3; a++) {
-			if (a)
-				oyk_buf_puts(b, ",");
-			oyk_buf_real(b, size[a]);
-		}
-		oyk_buf_puts(b, "]");
-		oyk_buf_puts(b, "}");
-	}
-	oyk_buf_puts(b, "]}");
+	oyk_frame_bodies(b, g, s->d, 1, "");
+	oyk_buf_puts(b, "}");
 }

@@ -127,12 +127,28 @@ static void model(struct oyk_buf *b, const struct oyk_genome *g,
 	/* MuJoCo 2.2 preallocates contacts and constraint rows (100 and
 	 * 500 by default) and sizes mjData by them, quadratically: 13 MB a
 	 * creature. 60 contacts (4 rows each, plus 5 joint limits) are four
-	 * times the most seen in hundreds of random and mutated creatures;
-	 * a world gets that much per creature. Should a creature ever touch
-	 * more, MuJoCo drops the excess (mjWARN_CONTACTFULL), the same way
-	 * on every run. */
-	oyk_buf_printf(b, "  <size nconmax=\"%d\" njmax=\"%d\"/>\n",
-		       OYK_MJCF_CONTACTS * n, OYK_MJCF_ROWS * n);
+	 * times the most seen in hundreds of random and mutated creatures.
+	 * Should a creature ever touch more, MuJoCo drops the excess
+	 * (mjWARN_CONTACTFULL), the same way on every run. */
+	if (!world) {
+		oyk_buf_printf(b, "  <size nconmax=\"%d\" njmax=\"%d\"/>\n",
+			       OYK_MJCF_CONTACTS, OYK_MJCF_ROWS);
+	} else {
+		/* A world pools its budget, and is rebuilt on every despawn:
+		 * at 250 rows a creature, ten of them take 200 ms and 90 MB
+		 * to allocate (efc_AR is rows², and MuJoCo's default stack
+		 * grows with it). Ten creatures flailing together used at
+		 * most 24 rows and 6 contacts each; 60 and 15 leave room.
+		 * The stack holds the Newton solver's nv² matrices (5.1·nv²
+		 * used at most in worlds of 3 to 32 creatures). */
+		long nv = 0;
+		for (int i = 0; i < n; i++)
+			nv += 6 + oyk_genome_joints(&g[i]);
+		oyk_buf_printf(b, "  <size nconmax=\"%d\" njmax=\"%d\" "
+				  "nstack=\"%ld\"/>\n",
+			       OYK_WORLD_CONTACTS * n, OYK_WORLD_ROWS * n,
+			       12 * nv * nv + 40L * OYK_WORLD_ROWS * n + 10000);
+	}
 	oyk_buf_printf(b, "  <worldbody>\n"
 			  "    <geom name=\"floor\" type=\"plane\" "
 			  "size=\"%s\"/>\n",

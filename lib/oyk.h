@@ -213,6 +213,8 @@ int oyk_genome_mutate(struct oyk_genome *child,
 #define OYK_WORLD_MAX 64     /* creatures in one world model */
 #define OYK_MJCF_CONTACTS 60 /* <size nconmax>, per creature */
 #define OYK_MJCF_ROWS 250    /* <size njmax>, per creature */
+#define OYK_WORLD_CONTACTS 15 /* <size nconmax> of a world, per creature */
+#define OYK_WORLD_ROWS 60     /* <size njmax> of a world, per creature */
 
 /* Where a creature of a world starts: root at (x, y) with heading yaw
  * (radians about +z); z always comes from its segment heights. */
@@ -348,6 +350,10 @@ void oyk_pool_free(struct oyk_pool *p);
 /* Append one §9 /stream frame (no newline) for the sample s of genome g. */
 void oyk_frame_print(struct oyk_buf *b, const struct oyk_genome *g,
 		     const struct oyk_eval_sample *s);
+/* Append the §9 "bodies" array of g, whose segments are bodies body0, ...
+ * of d, each id prefixed with prefix ("" in the Lab, "c{i}_" in a world). */
+void oyk_frame_bodies(struct oyk_buf *b, const struct oyk_genome *g,
+		      const struct mjData_ *d, int body0, const char *prefix);
 
 /* ------------------------------------------------------------------ */
 /* jsonl — reading JSON Lines records                                  */
@@ -483,6 +489,151 @@ int oyk_db_checkpoint_insert(struct oyk_db *db, int64_t run_id, long gen,
 int oyk_db_population_load(struct oyk_db *db, int64_t run_id, long gen,
 			   struct oyk_member *pop, int n, struct oyk_rng *r,
 			   char *err, size_t errsz);
+
+/* ------------------------------------------------------------------ */
+/* source — who comes to live in the World (§5's 40/30/30 draw)        */
+/* ------------------------------------------------------------------ */
+
+#define OYK_SOURCE_LINEAGE_P 0.40 /* the best of a distinct lineage */
+#define OYK_SOURCE_TOP_P 0.30     /* a top-quartile genome; the rest fresh */
+/* A lineage draw chooses among this many best lineages (by their best
+ * genome's fitness), preferring one not already in the World. */
+#define OYK_SOURCE_LINEAGES 16
+
+enum oyk_source_kind { OYK_SOURCE_LINEAGE, OYK_SOURCE_TOP_QUARTILE,
+		       OYK_SOURCE_FRESH, OYK_SOURCE_ROSTER };
+
+/* One drawn genome, and what the World shows of its origin. */
+struct oyk_draw {
+	struct oyk_genome g;   /* with its recorded fitness, when it has one */
+	char lineage[40];      /* "<gen>-<short id>" or "fresh-<short id>" */
+	double fitness_origin; /* its recorded fitness; 0 when fresh */
+	enum oyk_source_kind kind;
+};
+
+struct oyk_source;
+
+/* "lineage", "top_quartile", "fresh" or "roster" (static). */
+const char *oyk_source_kind_name(enum oyk_source_kind k);
+/* A source over the db at db_path, opened read-only, or over nothing when
+ * db_path is NULL. A missing file is no error: draws are fresh until
+ * oyk-evolve makes it. NULL with a message when the file is there but is
+ * not an oyk db of this schema. */
+struct oyk_source *oyk_source_new(const char *db_path, char *err,
+				  size_t errsz);
+void oyk_source_free(struct oyk_source *s);
+/* 1 when the db is open. */
+int oyk_source_connected(const struct oyk_source *s);
+/* Draw one genome into out: its kind from r with the §5 odds, then a
+ * lineage's best (one whose label is not among the n_labels labels, when
+ * there is such), a uniform top-quartile genome of all runs, or a fresh
+ * random one (ids from id_rng; NULL: the OS). A record that is empty, or
+ * cannot be read at the moment, gives a fresh genome and a note saying
+ * why (note[0] is '\0' otherwise). s may be NULL (all fresh). -1 only
+ * when no genome could be made. */
+int oyk_source_draw(struct oyk_source *s, struct oyk_rng *r,
+		    struct oyk_rng *id_rng, const char *const *labels,
+		    int n_labels, struct oyk_draw *out, char *note,
+		    size_t notesz);
+
+/* ------------------------------------------------------------------ */
+/* biosphere — the World: residents in one model, despawned, replaced  */
+/* ------------------------------------------------------------------ */
+
+/* §5 constants, exactly. */
+#define OYK_WORLD_HALF_EXTENT 15.0
+#define OYK_DESPAWN_OUT_OF_BOUNDS 14.0 /* |root x| or |root y| beyond */
+#define OYK_FALLEN_Z 0.10              /* root z below this ... */
+#define OYK_FALLEN_LIMIT_SECS 5.0      /* ... for this long */
+#define OYK_AGE_OUT_SECS 300.0
+#define OYK_RESIDENTS_DEFAULT 10
+#define OYK_RESIDENTS_MAX 32
+
+enum oyk_despawn { OYK_DESPAWN_WANDERED, OYK_DESPAWN_FELL,
+		   OYK_DESPAWN_AGED_OUT, OYK_DESPAWN_REBUILD_FAILED };
+
+/* One resident: who it is, where it was spawned, and where it lives in
+ * the current model (addresses change at every rebuild). */
+struct oyk_resident {
+	struct oyk_draw who;
+	struct oyk_pose pose;
+	double born;      /* clock at spawn */
+	double low_since; /* clock when its root went below 0.10 m; < 0 above */
+	int in_model;     /* 0 until a rebuild has placed it */
+	int is_new;       /* its resident_spawned is still to be written */
+	int body;         /* body id of its seg_0 */
+	int qpos, dof;    /* its free joint's qpos and dof addresses */
+	int act;          /* its first actuator */
+	int sensor;       /* its first sensor value */
+};
+
+struct oyk_biosphere_opts {
+	int residents;             /* how many to keep; 0: 10 */
+	double age_out;            /* seconds; 0: 300 */
+	struct oyk_source *source; /* borrowed; NULL: every draw is fresh */
+	struct oyk_rng *rng;       /* draws and poses; borrowed, required */
+	struct oyk_rng *id_rng;    /* ids of fresh genomes; NULL: the OS */
+	/* optional: one compact JSON event per call (no newline), non-zero
+	 * when it could not be written; a warning message */
+	int (*event)(void *ctx, const char *json);
+	void (*warn)(void *ctx, const char *msg);
+	void *ctx;
+	/* compiles every rebuilt world; NULL: oyk_sim_compile. A test that
+	 * needs a rebuild to fail puts its own here. */
+	struct mjModel_ *(*compile)(void *ctx, const char *xml, size_t len,
+				    char *err, size_t errsz);
+	void *compile_ctx;
+};
+
+/* Every clock value `now` below is seconds since the World began on the
+ * caller's clock (wall time, or sim time in a batch run): it is the
+ * frames' uptime, and ages and the fell rule are measured on it. */
+
+struct oyk_biosphere;
+
+/* "wandered", "fell", "aged_out" or "rebuild_failed" (static). */
+const char *oyk_despawn_name(enum oyk_despawn why);
+/* An empty World (opts copied; what they point to is borrowed). */
+struct oyk_biosphere *oyk_biosphere_new(const struct oyk_biosphere_opts *o,
+					char *err, size_t errsz);
+void oyk_biosphere_free(struct oyk_biosphere *b);
+/* Spawn who at pose (NULL: a random one) and rebuild; -1 when full. */
+int oyk_biosphere_place(struct oyk_biosphere *b, const struct oyk_draw *who,
+			const struct oyk_pose *pose, double now, char *err,
+			size_t errsz);
+/* Draw residents from the source until the World is full, and rebuild. */
+int oyk_biosphere_fill(struct oyk_biosphere *b, double now, char *err,
+		       size_t errsz);
+/* Take resident i out (resident_despawned), draw its replacement into
+ * its slot, and rebuild. */
+int oyk_biosphere_despawn(struct oyk_biosphere *b, int i,
+			  enum oyk_despawn why, double now, char *err,
+			  size_t errsz);
+/* One 2 ms physics step: every brain reads its sensor slice and writes
+ * its actuators, mj_step, then the despawn rules on clock now, each
+ * despawn replaced at once (vacancies left by failed rebuilds are filled
+ * a second later). A rebuild MuJoCo refuses drops the newcomer with
+ * rebuild_failed; so does an unstable simulation, after going back to
+ * the last good state (at most 0.1 s earlier), for the fastest
+ * resident. -1 only when no world can be built at all. */
+int oyk_biosphere_step(struct oyk_biosphere *b, double now, char *err,
+		       size_t errsz);
+int oyk_biosphere_count(const struct oyk_biosphere *b);
+/* Resident i (borrowed until the next call that changes the roster). */
+const struct oyk_resident *oyk_biosphere_resident(const struct oyk_biosphere *b,
+						  int i);
+/* Sim seconds since the World began (steps × 2 ms, carried over rebuilds). */
+double oyk_biosphere_time(const struct oyk_biosphere *b);
+/* The current model and data, borrowed until the next rebuild. */
+const struct mjModel_ *oyk_biosphere_model(const struct oyk_biosphere *b);
+const struct mjData_ *oyk_biosphere_data(const struct oyk_biosphere *b);
+/* Append the §9 /biosphere/stream frame (no newline). */
+void oyk_biosphere_frame(const struct oyk_biosphere *b, struct oyk_buf *out,
+			 double now);
+/* Append a biosphere_stats line: residents, spawns and despawns (by
+ * reason) and mean lifespan over the last hour, mean resident age. */
+void oyk_biosphere_stats(const struct oyk_biosphere *b, struct oyk_buf *out,
+			 double now);
 
 /* ------------------------------------------------------------------ */
 /* evalcmd — evaluation by an outside command (--eval-cmd)             */

@@ -54,7 +54,7 @@ db="$tmp/a.db"
 oyk-evolve --db "$db" --seed 7 --generations 12 -j 2 --duration $D --quiet >"$tmp/ev" 2>"$tmp/err"
 eq "run exit" $? 0
 eq "quiet stderr" "$(cat "$tmp/err")" ""
-eq "schema version" "$(q "$db" 'PRAGMA user_version')" 1
+eq "schema version" "$(q "$db" 'PRAGMA user_version')" 2
 eq "journal mode" "$(q "$db" 'PRAGMA journal_mode')" wal
 # §12, column for column: name, type, not null, primary key
 cols() { q "$db" "SELECT group_concat(name || ':' || type || ':' || \"notnull\" || ':' || pk, ' ') FROM pragma_table_info('$1')"; }
@@ -85,6 +85,19 @@ eq "children's generation" "$(q "$db" "SELECT count(*) FROM genomes c JOIN genom
 eq "parents exist" "$(q "$db" "SELECT count(*) FROM genomes WHERE parent_id IS NOT NULL AND parent_id NOT IN (SELECT id FROM genomes)")" 0
 eq "founders and fresh are roots" "$(q "$db" "SELECT count(*) FROM genomes WHERE parent_id IS NULL")" 24
 eq "lineage follows parents" "$(q "$db" "SELECT count(*) FROM lineage c JOIN genomes g ON g.id = c.genome_id JOIN lineage p ON p.genome_id = g.parent_id WHERE c.root_id != p.root_id OR c.label != p.label")" 0
+# lineage_best (migration 2) is each lineage's best, the first to reach it
+best_by_scan="SELECT l.root_id, l.label, max(g.fitness) FROM lineage l JOIN genomes g ON g.id = l.genome_id GROUP BY l.root_id ORDER BY 1"
+eq "lineage_best is the best of each lineage" "$(q "$db" "SELECT root_id, label, fitness FROM lineage_best ORDER BY 1")" "$(q "$db" "$best_by_scan")"
+eq "lineage_best holds a genome of its lineage" "$(q "$db" "SELECT count(*) FROM lineage_best b JOIN lineage l ON l.genome_id = b.genome_id JOIN genomes g ON g.id = b.genome_id WHERE l.root_id != b.root_id OR g.fitness != b.fitness")" 0
+eq "lineage_best: the first to reach the best" "$(q "$db" "SELECT count(*) FROM lineage_best b JOIN genomes w ON w.id = b.genome_id JOIN lineage l ON l.root_id = b.root_id JOIN genomes g ON g.id = l.genome_id WHERE g.fitness = b.fitness AND g.rowid < w.rowid")" 0
+# a schema-1 db (an older oyk's) is upgraded by the writer, backfilled
+cp "$db" "$tmp/v1.db"
+sqlite3 "$tmp/v1.db" 'DROP TABLE lineage_best; DROP INDEX idx_genomes_fitness_all; PRAGMA user_version = 1'
+oyk-biosphere --db "$tmp/v1.db" --fast --duration 0.1 >/dev/null 2>"$tmp/err"; eq "reader refuses schema 1" $? 1
+grep -qF "has schema version 1: run oyk-evolve on it once" "$tmp/err" && ok || bad "schema 1 message: $(cat "$tmp/err")"
+oyk-evolve --db "$tmp/v1.db" --resume --generations 12 --quiet >/dev/null 2>"$tmp/err"; eq "upgrade by resume" $? 0
+eq "upgraded version" "$(q "$tmp/v1.db" 'PRAGMA user_version')" 2
+eq "backfilled lineage_best" "$(q "$tmp/v1.db" "SELECT root_id, label, fitness FROM lineage_best ORDER BY 1")" "$(q "$db" "$best_by_scan")"
 eq "fresh labels" "$(q "$db" "SELECT DISTINCT substr(label, 1, 3) FROM lineage WHERE genome_id IN (SELECT genome_id FROM populations WHERE origin = 'fresh')")" "10-"
 eq "stored json parses" "$(q "$db" 'SELECT genome_json FROM genomes' | oyk-mutate -n 0 2>&1 | wc -l | tr -d ' ')" 0
 # (sqlite3 prints reals with 15 digits: ask for 17, and let jq print both)
@@ -249,7 +262,7 @@ eq "not ours untouched" "$(q "$tmp/other.db" 'SELECT t, (SELECT user_version FRO
 cp "$tmp/r.db" "$tmp/new.db"
 sqlite3 "$tmp/new.db" 'PRAGMA user_version = 99'
 fault "newer schema" "$tmp/new.db" oyk-evolve --db "$tmp/new.db" --resume --generations 20
-grep -qF "has schema version 99; this oyk knows up to 1" "$tmp/err" && ok || bad "newer schema message: $(cat "$tmp/err")"
+grep -qF "has schema version 99; this oyk knows up to 2" "$tmp/err" && ok || bad "newer schema message: $(cat "$tmp/err")"
 # a second writer is refused while the first runs
 oyk-evolve --db "$tmp/l.db" --seed 1 --duration $D --quiet >"$tmp/evl" 2>&1 &
 pid=$!

@@ -111,7 +111,8 @@ err_has "mjcf two genomes" "oyk-mjcf: stdin:2: one genome only without --world"
 cmp -s "$tmp/out" "$fix/g4.xml" && ok || bad "mjcf with a rejected second genome lost the first"
 check_status "mjcf --world" 0 "oyk-mjcf --world --seed 1 <'$tmp/r1'"
 eq "mjcf --world roots" "$(grep -c '<freejoint name="c[0-9]_root"/>' "$tmp/out")" 5
-eq "mjcf --world size" "$(grep -c '<size nconmax="300" njmax="1250"/>' "$tmp/out")" 1
+nv=$(jq -s 'map(.body.segments | length + 5) | add' "$tmp/r1")
+eq "mjcf --world size" "$(grep -c "<size nconmax=\"75\" njmax=\"300\" nstack=\"$((12 * nv * nv + 40 * 300 + 10000))\"/>" "$tmp/out")" 1
 eq "mjcf --world motors" "$(grep -c '<motor name="c[0-9]_motor_' "$tmp/out")" "$(jq -s 'map(.body.segments | length - 1) | add' "$tmp/r1")"
 oyk-mjcf --world --seed 1 <"$tmp/r1" | cmp -s - "$tmp/out" && ok || bad "mjcf --world not reproducible"
 check_status "mjcf empty" 1 "oyk-mjcf </dev/null"

@@ -46,11 +46,11 @@ static void create_then_reopen(void **state)
 	struct oyk_db *db = oyk_db_open(path("a.db"), 0, err, sizeof err);
 	assert_non_null(db);
 	assert_int_equal(scalar(db, "PRAGMA user_version"), oyk_db_schema_version());
-	assert_int_equal(scalar(db, "SELECT count(*) FROM sqlite_master WHERE type = 'table'"), 8);
+	assert_int_equal(scalar(db, "SELECT count(*) FROM sqlite_master WHERE type = 'table'"), 9);
 	oyk_db_close(db);
 	db = oyk_db_open(path("a.db"), 0, err, sizeof err);
 	assert_non_null(db); /* migrating twice is a no-op */
-	assert_int_equal(scalar(db, "SELECT count(*) FROM sqlite_master WHERE type = 'table'"), 8);
+	assert_int_equal(scalar(db, "SELECT count(*) FROM sqlite_master WHERE type = 'table'"), 9);
 	oyk_db_close(db);
 	oyk_db_close(NULL);
 }
@@ -92,7 +92,7 @@ static void who_may_open(void **state)
 	sqlite3_exec(oyk_db_handle(w), "PRAGMA user_version = 7", NULL, NULL, NULL);
 	oyk_db_close(w);
 	assert_null(oyk_db_open(path("c.db"), 0, err, sizeof err));
-	assert_non_null(strstr(err, "has schema version 7; this oyk knows up to 1"));
+	assert_non_null(strstr(err, "has schema version 7; this oyk knows up to 2"));
 	assert_null(oyk_db_open(path("c.db"), OYK_DB_READONLY, err, sizeof err));
 }
 

@@ -1,0 +1,482 @@
+/* oyk-biosphere — the World: residents drawn from the record, stepped in
+ * real time (or as fast as the CPU goes), frames and events on stdout. */
+#include <errno.h>
+#include <getopt.h>
+#include <malloc.h>
+#include <math.h>
+#include <poll.h>
+#include <signal.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <time.h>
+#include <unistd.h>
+
+#include "oyk.h"
+#include "tool.h"
+
+static const char *argv0 = "oyk-biosphere";
+
+static const char usage[] =
+	"usage: oyk-biosphere [--db PATH] [--residents N] [--seed S] [--fast]\n"
+	"                     [--duration S] [--age-out S] [--roster FILE]\n"
+	"                     [--no-frames] [--stats-every S]\n"
+	"\n"
+	"Run the World: residents drawn from the database (40% the best of a\n"
+	"distinct lineage, 30% top-quartile genomes, 30% fresh random ones)\n"
+	"share one 30 m x 30 m plane, each driven by its own brain, at 500 Hz\n"
+	"of physics. A resident that leaves +-14 m (wandered), keeps its root\n"
+	"below 0.10 m for 5 s (fell) or lives 300 s (aged_out) is replaced.\n"
+	"Writes JSON Lines to stdout: a /biosphere/stream frame every 1/60 s,\n"
+	"resident_spawned and resident_despawned events, biosphere_stats.\n"
+	"\n"
+	"  -d, --db PATH        the database, read only (default: $OYK_DB,\n"
+	"                       else data/oykos.db); missing or empty: fresh\n"
+	"                       genomes only, until it has some\n"
+	"  -n, --residents N    residents to keep, 1 to 32 (default 10)\n"
+	"  -s, --seed S         seed of the draws, poses and fresh ids\n"
+	"                       (default: from the OS)\n"
+	"  -f, --fast           run as fast as the CPU goes; every clock\n"
+	"                       (uptime, ages, the rules) is then sim time,\n"
+	"                       and with --seed the output is reproducible\n"
+	"  -t, --duration S     stop after S seconds (default: never)\n"
+	"      --age-out S      age at which residents are replaced\n"
+	"                       (default 300)\n"
+	"      --roster FILE    spawn these genomes first (JSON Lines; a\n"
+	"                       \"pose\" {\"x\",\"y\",\"yaw\"} and a \"lineage\"\n"
+	"                       member are honoured)\n"
+	"      --no-frames      events and stats only\n"
+	"      --stats-every S  a biosphere_stats line every S seconds\n"
+	"                       (default 10)\n"
+	"  -h, --help           show this help\n"
+	"  -V, --version        show the version\n"
+	"\n"
+	"stdin is the control channel, reserved: JSON lines with a \"type\"\n"
+	"are read without blocking the physics and ignored for now; other\n"
+	"lines are reported. SIGINT, SIGTERM or a closed stdout stop it.\n"
+	"Exit status: 0 stopped, 1 failure, 2 usage error, 3 some roster or\n"
+	"control lines were rejected, 4 MuJoCo cannot build any world.\n";
+
+static volatile sig_atomic_t stopping;
+
+static void on_signal(int sig)
+{
+	(void)sig;
+	stopping = 1;
+}
+
+struct out {
+	int failed;    /* a write failed */
+	int closed;    /* the reader went away */
+	char last_warning[600];
+};
+
+/* A write to stdout failed: a reader that went away stops the World
+ * quietly; anything else is an error. */
+static int write_failed(struct out *o)
+{
+	if (errno == EPIPE)
+		o->closed = 1;
+	else
+		fprintf(stderr, "%s: cannot write to stdout: %s\n", argv0,
+			strerror(errno));
+	o->failed = 1;
+	return -1;
+}
+
+static int put_line(struct out *o, const char *s)
+{
+	if (o->failed)
+		return -1;
+	if (fputs(s, stdout) == EOF || putchar('\n') == EOF)
+		return write_failed(o);
+	return 0;
+}
+
+static int on_event(void *ctx, const char *json)
+{
+	return put_line(ctx, json);
+}
+
+static void on_warn(void *ctx, const char *msg)
+{
+	struct out *o = ctx;
+	/* a db that cannot be read says so once, not at every draw */
+	if (!strcmp(o->last_warning, msg))
+		return;
+	snprintf(o->last_warning, sizeof o->last_warning, "%s", msg);
+	fprintf(stderr, "%s: %s\n", argv0, msg);
+}
+
+static double mono(void)
+{
+	struct timespec t;
+	clock_gettime(CLOCK_MONOTONIC, &t);
+	return t.tv_sec + t.tv_nsec * 1e-9;
+}
+
+static void sleep_until(double at)
+{
+	struct timespec t = { (time_t)at, (long)((at - floor(at)) * 1e9) };
+	while (clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &t, NULL) ==
+	       EINTR && !stopping)
+		;
+}
+
+/* ---- the roster file ---- */
+
+static int roster_extras(const json_t *obj, struct oyk_draw *who,
+			 struct oyk_pose *pose, int *has_pose, char *err,
+			 size_t errsz)
+{
+	*has_pose = 0;
+	const json_t *p = json_object_get(obj, "pose");
+	if (p) {
+		const char *k[3] = { "x", "y", "yaw" };
+		double *v[3] = { &pose->x, &pose->y, &pose->yaw };
+		if (!json_is_object(p))
+			return oyk_errf(err, errsz, "pose: not an object");
+		for (int i = 0; i < 3; i++) {
+			const json_t *x = json_object_get(p, k[i]);
+			if (!x && i == 2) {
+				pose->yaw = 0.0;
+				continue;
+			}
+			if (!json_is_number(x) || !isfinite(json_number_value(x)))
+				return oyk_errf(err, errsz, "pose.%s: %s", k[i],
+						x ? "not a finite number"
+						  : "missing");
+			*v[i] = json_number_value(x);
+		}
+		*has_pose = 1;
+	}
+	const json_t *l = json_object_get(obj, "lineage");
+	if (l) {
+		if (!json_is_string(l) || json_string_length(l) == 0 ||
+		    json_string_length(l) >= sizeof who->lineage)
+			return oyk_errf(err, errsz, "lineage: not a string of 1 "
+					"to %zu characters",
+					sizeof who->lineage - 1);
+		snprintf(who->lineage, sizeof who->lineage, "%s",
+			 json_string_value(l));
+	} else {
+		oyk_lineage_label(who->lineage, who->g.generation, who->g.id);
+	}
+	return 0;
+}
+
+/* Spawn the roster's genomes; the exit code so far, or -1 on a failure
+ * already reported. */
+static int place_roster(struct oyk_biosphere *b, const char *path, int cap,
+			int *status)
+{
+	FILE *f = fopen(path, "r");
+	if (!f) {
+		fprintf(stderr, "%s: cannot open '%s': %s\n", argv0, path,
+			strerror(errno));
+		return -1;
+	}
+	struct oyk_lines l;
+	oyk_lines_init(&l, f, path);
+	int placed = 0, rc;
+	struct oyk_draw who;
+	json_t *obj;
+	char err[600];
+	while ((rc = oyk_lines_genome(&l, &who.g, &obj, err, sizeof err))) {
+		if (rc < 0) {
+			fprintf(stderr, "%s: cannot read '%s': %s\n", argv0,
+				path, strerror(errno));
+			break;
+		}
+		if (rc == 2) {
+			fprintf(stderr, "%s: %s\n", argv0, err);
+			*status = OYK_EXIT_REJECTED;
+			continue;
+		}
+		struct oyk_pose pose;
+		int has_pose;
+		if (roster_extras(obj, &who, &pose, &has_pose, err, sizeof err)) {
+			fprintf(stderr, "%s: %s:%ld: %s\n", argv0, path, l.lineno,
+				err);
+			*status = OYK_EXIT_REJECTED;
+			json_decref(obj);
+			continue;
+		}
+		json_decref(obj);
+		if (placed == cap) {
+			fprintf(stderr, "%s: %s:%ld: the world is full (%d "
+				"residents): not spawned\n", argv0, path,
+				l.lineno, cap);
+			*status = OYK_EXIT_REJECTED;
+			continue;
+		}
+		who.fitness_origin = who.g.has_fitness ? who.g.fitness : 0.0;
+		who.kind = OYK_SOURCE_ROSTER;
+		if (oyk_biosphere_place(b, &who, has_pose ? &pose : NULL, 0.0,
+					err, sizeof err)) {
+			fprintf(stderr, "%s: %s\n", argv0, err);
+			oyk_lines_free(&l);
+			fclose(f);
+			return -1;
+		}
+		placed++;
+	}
+	oyk_lines_free(&l);
+	int bad = ferror(f);
+	fclose(f);
+	return bad ? -1 : 0;
+}
+
+/* ---- the control channel ---- */
+
+struct control {
+	int open;
+	long lineno;
+	struct oyk_buf line;
+	int rejected;
+};
+
+static void control_line(struct control *c)
+{
+	c->lineno++;
+	if (oyk_line_blank(c->line.data, c->line.len))
+		return;
+	char err[300];
+	json_t *msg = oyk_json_record(c->line.data, c->line.len, err, sizeof err);
+	if (msg && !json_is_string(json_object_get(msg, "type")))
+		snprintf(err, sizeof err, "no \"type\" string");
+	if (!msg || !json_is_string(json_object_get(msg, "type"))) {
+		fprintf(stderr, "%s: stdin:%ld: %s\n", argv0, c->lineno, err);
+		c->rejected = 1;
+	}
+	/* no message type is defined yet: well-formed lines are ignored */
+	json_decref(msg);
+}
+
+/* Read what stdin has, without waiting. */
+static void control_poll(struct control *c)
+{
+	while (c->open) {
+		struct pollfd p = { 0, POLLIN, 0 };
+		if (poll(&p, 1, 0) <= 0 || !(p.revents & (POLLIN | POLLHUP)))
+			return;
+		char chunk[4096];
+		ssize_t n = read(0, chunk, sizeof chunk);
+		if (n < 0 && errno == EINTR)
+			continue;
+		if (n <= 0) {
+			if (c->line.len)
+				control_line(c);
+			c->open = 0;
+			return;
+		}
+		for (ssize_t i = 0; i < n; i++) {
+			if (chunk[i] != '\n') {
+				/* a line longer than any message is cut short and
+				 * reported as it is */
+				if (c->line.len < (1 << 20))
+					oyk_buf_append(&c->line, chunk + i, 1);
+				continue;
+			}
+			control_line(c);
+			oyk_buf_reset(&c->line);
+		}
+	}
+}
+
+int main(int argc, char **argv)
+{
+	static const struct option opts[] = {
+		{ "db", required_argument, NULL, 'd' },
+		{ "residents", required_argument, NULL, 'n' },
+		{ "seed", required_argument, NULL, 's' },
+		{ "fast", no_argument, NULL, 'f' },
+		{ "duration", required_argument, NULL, 't' },
+		{ "age-out", required_argument, NULL, 'A' },
+		{ "roster", required_argument, NULL, 'R' },
+		{ "no-frames", no_argument, NULL, 'N' },
+		{ "stats-every", required_argument, NULL, 'S' },
+		{ "help", no_argument, NULL, 'h' },
+		{ "version", no_argument, NULL, 'V' },
+		{ NULL, 0, NULL, 0 },
+	};
+	const char *db = getenv("OYK_DB");
+	const char *roster = NULL;
+	long residents = OYK_RESIDENTS_DEFAULT;
+	uint64_t seed = 0;
+	int seeded = 0, fast = 0, frames = 1;
+	double duration = 0, age_out = OYK_AGE_OUT_SECS, stats_every = 10;
+	char err[600];
+	int c;
+	while ((c = getopt_long(argc, argv, "d:n:s:ft:hV", opts, NULL)) != -1) {
+		int bad = 0;
+		switch (c) {
+		case 'd':
+			db = optarg;
+			break;
+		case 'n':
+			bad = oyk_parse_long(optarg, 1, OYK_RESIDENTS_MAX,
+					     &residents, "--residents", err,
+					     sizeof err);
+			break;
+		case 's':
+			bad = oyk_parse_seed(optarg, &seed, "--seed", err,
+					     sizeof err);
+			seeded = 1;
+			break;
+		case 'f':
+			fast = 1;
+			break;
+		case 't':
+			bad = oyk_parse_real(optarg, 1e-3, 1e9, &duration,
+					     "--duration", err, sizeof err);
+			break;
+		case 'A':
+			bad = oyk_parse_real(optarg, 1e-3, 1e9, &age_out,
+					     "--age-out", err, sizeof err);
+			break;
+		case 'R':
+			roster = optarg;
+			break;
+		case 'N':
+			frames = 0;
+			break;
+		case 'S':
+			bad = oyk_parse_real(optarg, 1e-3, 1e9, &stats_every,
+					     "--stats-every", err, sizeof err);
+			break;
+		default:
+			return tool_common_option(c, argv0, usage);
+		}
+		if (bad)
+			return tool_usage_error(argv0, err);
+	}
+	if (optind < argc) {
+		snprintf(err, sizeof err, "unexpected argument '%s'", argv[optind]);
+		return tool_usage_error(argv0, err);
+	}
+	if (!db || !*db)
+		db = "data/oykos.db";
+
+	/* A world is rebuilt on every despawn: let its few large blocks
+	 * come back from the heap instead of fresh pages from mmap, which
+	 * MuJoCo would then fault in, megabyte by megabyte, every time. */
+	mallopt(M_MMAP_THRESHOLD, 256 << 20);
+	mallopt(M_TRIM_THRESHOLD, 512 << 20);
+	signal(SIGPIPE, SIG_IGN);
+	struct sigaction sa;
+	memset(&sa, 0, sizeof sa);
+	sa.sa_handler = on_signal;
+	sigaction(SIGINT, &sa, NULL);
+	sigaction(SIGTERM, &sa, NULL);
+
+	struct oyk_rng rng, id_rng;
+	if (seeded) {
+		oyk_rng_seed_stream(&rng, seed, "biosphere");
+		oyk_rng_seed_stream(&id_rng, seed, "biosphere-id");
+	} else if (oyk_rng_seed_os(&rng, err, sizeof err)) {
+		fprintf(stderr, "%s: %s\n", argv0, err);
+		return OYK_EXIT_FAILURE;
+	}
+	struct oyk_source *src = oyk_source_new(db, err, sizeof err);
+	if (!src) {
+		fprintf(stderr, "%s: %s\n", argv0, err);
+		return OYK_EXIT_FAILURE;
+	}
+	if (!oyk_source_connected(src))
+		fprintf(stderr, "%s: '%s' does not exist yet: fresh genomes "
+			"until it does\n", argv0, db);
+	struct out o = { 0, 0, "" };
+	struct oyk_biosphere_opts bo = {
+		.residents = (int)residents, .age_out = age_out, .source = src,
+		.rng = &rng, .id_rng = seeded ? &id_rng : NULL,
+		.event = on_event, .warn = on_warn, .ctx = &o,
+	};
+	struct oyk_biosphere *b = oyk_biosphere_new(&bo, err, sizeof err);
+	if (!b) {
+		fprintf(stderr, "%s: %s\n", argv0, err);
+		oyk_source_free(src);
+		return OYK_EXIT_FAILURE;
+	}
+	int status = OYK_EXIT_OK;
+	if (roster && place_roster(b, roster, (int)residents, &status)) {
+		oyk_biosphere_free(b);
+		oyk_source_free(src);
+		return OYK_EXIT_FAILURE;
+	}
+	struct control ctl = { 1, 0, OYK_BUF_INIT, 0 };
+	struct oyk_buf line = OYK_BUF_INIT;
+	const double dt = 0.002;
+	const long per_sec = 500, hz = OYK_FRAME_HZ;
+	double start = mono(), pace = start; /* wall time of frame 0 */
+	long stepped = 0, frame = 0;
+	double next_stats = 0.0;
+	int failed = 0;
+	if (oyk_biosphere_fill(b, 0.0, err, sizeof err)) {
+		fprintf(stderr, "%s: %s\n", argv0, err);
+		failed = OYK_EXIT_MUJOCO;
+	}
+	while (!failed && !stopping && !o.failed) {
+		/* frame k falls on step ceil(k·500/60) of the World */
+		long until = (frame * per_sec + hz - 1) / hz;
+		double now = fast ? stepped * dt : mono() - start;
+		while (stepped < until) {
+			if (oyk_biosphere_step(b, now, err, sizeof err)) {
+				fprintf(stderr, "%s: %s\n", argv0, err);
+				failed = OYK_EXIT_MUJOCO;
+				break;
+			}
+			stepped++;
+			if (fast)
+				now = stepped * dt;
+		}
+		if (failed || o.failed)
+			break;
+		if (frames) {
+			oyk_buf_reset(&line);
+			oyk_biosphere_frame(b, &line, now);
+			if (put_line(&o, line.data))
+				break;
+		}
+		if (now >= next_stats) {
+			oyk_buf_reset(&line);
+			oyk_biosphere_stats(b, &line, now);
+			if (put_line(&o, line.data))
+				break;
+			next_stats += stats_every;
+			if (next_stats <= now)
+				next_stats = now + stats_every;
+		}
+		control_poll(&ctl);
+		if (duration > 0 && now >= duration - 1e-9)
+			break;
+		frame++;
+		if (!fast) {
+			if (fflush(stdout) == EOF) {
+				write_failed(&o);
+				break;
+			}
+			double wake = pace + (double)frame / hz;
+			double late = mono() - wake;
+			/* more than a quarter second behind (a busy machine):
+			 * the World slows down rather than rushing to catch up */
+			if (late > 0.25)
+				pace += late;
+			else
+				sleep_until(wake);
+		}
+	}
+	if (!o.failed && fflush(stdout) == EOF)
+		write_failed(&o);
+	oyk_buf_free(&line);
+	oyk_buf_free(&ctl.line);
+	oyk_biosphere_free(b);
+	oyk_source_free(src);
+	if (failed)
+		return failed;
+	if (o.failed && !o.closed)
+		return OYK_EXIT_FAILURE;
+	if (ctl.rejected)
+		status = OYK_EXIT_REJECTED;
+	return status;
+}

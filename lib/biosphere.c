@@ -1,0 +1,604 @@
+/* biosphere — the World of §5: residents in one MuJoCo model, each brain
+ * on its own sensor and actuator slice, despawned by the rules and
+ * replaced, the model rebuilt so that nobody else jumps. */
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include <mujoco/mujoco.h>
+
+#include "oyk.h"
+
+/* One spawn or despawn, kept for the hour-window stats. */
+struct happening {
+	double at;
+	int what; /* -1 spawn, else an enum oyk_despawn */
+	double age; /* at despawn */
+};
+
+struct oyk_biosphere {
+	struct oyk_biosphere_opts o;
+	struct oyk_resident r[OYK_RESIDENTS_MAX];
+	int n;
+	int target;
+	double age_out;
+	mjModel *m;
+	mjData *d;
+	long steps;          /* physics steps since the World began */
+	double retry_at;     /* no refill before this clock value */
+	struct oyk_buf xml;
+	struct oyk_buf ev;   /* the event being written */
+	struct happening *log; /* the last hour's, oldest first */
+	size_t log_n, log_cap;
+	/* the state at the last good checkpoint, to restore when MuJoCo
+	 * finds the simulation unstable */
+	double *snap;
+	long snap_steps;
+};
+
+static const char *const despawn_names[] = { "wandered", "fell",
+					     "aged_out", "rebuild_failed" };
+
+const char *oyk_despawn_name(enum oyk_despawn why)
+{
+	return despawn_names[why];
+}
+
+static void warn(struct oyk_biosphere *b, const char *msg)
+{
+	if (b->o.warn)
+		b->o.warn(b->o.ctx, msg);
+}
+
+static int emit(struct oyk_biosphere *b)
+{
+	return b->o.event ? b->o.event(b->o.ctx, b->ev.data) : 0;
+}
+
+static void remember(struct oyk_biosphere *b, double at, int what, double age)
+{
+	if (b->log_n == b->log_cap) {
+		/* drop what is older than an hour before growing */
+		size_t keep = 0;
+		while (keep < b->log_n && b->log[keep].at < at - 3600.0)
+			keep++;
+		memmove(b->log, b->log + keep, (b->log_n - keep) * sizeof *b->log);
+		b->log_n -= keep;
+		if (b->log_n == b->log_cap) {
+			size_t cap = b->log_cap ? 2 * b->log_cap : 64;
+			struct happening *l = realloc(b->log, cap * sizeof *l);
+			if (!l)
+				return; /* stats lose one entry; the World goes on */
+			b->log = l;
+			b->log_cap = cap;
+		}
+	}
+	b->log[b->log_n++] = (struct happening){ at, what, age };
+}
+
+double oyk_biosphere_time(const struct oyk_biosphere *b)
+{
+	return round(b->steps * 0.002 * 1e6) / 1e6;
+}
+
+/* Clocks to the microsecond: the wall clock's nanoseconds are noise. */
+static void clock_real(struct oyk_buf *b, double x)
+{
+	oyk_buf_real(b, round(x * 1e6) / 1e6);
+}
+
+static void event_head(struct oyk_biosphere *b, const char *type,
+		       const struct oyk_resident *r, int slot, double now)
+{
+	oyk_buf_reset(&b->ev);
+	oyk_buf_printf(&b->ev, "{\"type\":\"%s\",\"creature_id\":\"%s\","
+			       "\"lineage\":", type, r->who.g.id);
+	oyk_json_print_string(&b->ev, r->who.lineage, strlen(r->who.lineage));
+	oyk_buf_printf(&b->ev, ",\"slot\":%d,\"t\":", slot);
+	oyk_buf_real(&b->ev, oyk_biosphere_time(b));
+	oyk_buf_puts(&b->ev, ",\"uptime\":");
+	clock_real(&b->ev, now);
+}
+
+static int spawned(struct oyk_biosphere *b, int i, double now)
+{
+	const struct oyk_resident *r = &b->r[i];
+	event_head(b, "resident_spawned", r, i, now);
+	oyk_buf_puts(&b->ev, ",\"fitness_origin\":");
+	oyk_buf_real(&b->ev, r->who.fitness_origin);
+	oyk_buf_printf(&b->ev, ",\"source\":\"%s\",\"pose\":{\"x\":",
+		       oyk_source_kind_name(r->who.kind));
+	oyk_buf_real(&b->ev, r->pose.x);
+	oyk_buf_puts(&b->ev, ",\"y\":");
+	oyk_buf_real(&b->ev, r->pose.y);
+	oyk_buf_puts(&b->ev, ",\"yaw\":");
+	oyk_buf_real(&b->ev, r->pose.yaw);
+	oyk_buf_puts(&b->ev, "}}");
+	remember(b, now, -1, 0.0);
+	return emit(b);
+}
+
+static int despawned(struct oyk_biosphere *b, int i, enum oyk_despawn why,
+		     double now)
+{
+	const struct oyk_resident *r = &b->r[i];
+	double age = r->in_model ? now - r->born : 0.0;
+	event_head(b, "resident_despawned", r, i, now);
+	oyk_buf_printf(&b->ev, ",\"reason\":\"%s\",\"age_seconds\":",
+		       despawn_names[why]);
+	clock_real(&b->ev, age);
+	oyk_buf_puts(&b->ev, "}");
+	remember(b, now, why, age);
+	return emit(b);
+}
+
+struct oyk_biosphere *oyk_biosphere_new(const struct oyk_biosphere_opts *o,
+					char *err, size_t errsz)
+{
+	if (o->residents < 0 || o->residents > OYK_RESIDENTS_MAX) {
+		oyk_errf(err, errsz, "residents must be in [0, %d]",
+			 OYK_RESIDENTS_MAX);
+		return NULL;
+	}
+	if (!o->rng) {
+		oyk_errf(err, errsz, "a biosphere needs a generator");
+		return NULL;
+	}
+	struct oyk_biosphere *b = calloc(1, sizeof *b);
+	if (!b) {
+		oyk_errf(err, errsz, "out of memory");
+		return NULL;
+	}
+	b->o = *o;
+	b->target = o->residents ? o->residents : OYK_RESIDENTS_DEFAULT;
+	b->age_out = o->age_out > 0 ? o->age_out : OYK_AGE_OUT_SECS;
+	return b;
+}
+
+void oyk_biosphere_free(struct oyk_biosphere *b)
+{
+	if (!b)
+		return;
+	mj_deleteData(b->d);
+	mj_deleteModel(b->m);
+	oyk_buf_free(&b->xml);
+	oyk_buf_free(&b->ev);
+	free(b->log);
+	free(b->snap);
+	free(b);
+}
+
+int oyk_biosphere_count(const struct oyk_biosphere *b)
+{
+	return b->n;
+}
+
+const struct oyk_resident *oyk_biosphere_resident(const struct oyk_biosphere *b,
+						  int i)
+{
+	return i >= 0 && i < b->n ? &b->r[i] : NULL;
+}
+
+const struct mjModel_ *oyk_biosphere_model(const struct oyk_biosphere *b)
+{
+	return b->m;
+}
+
+const struct mjData_ *oyk_biosphere_data(const struct oyk_biosphere *b)
+{
+	return b->d;
+}
+
+/* ---- building the model ---- */
+
+static int name_id(const mjModel *m, int type, int i, const char *what)
+{
+	char name[32];
+	snprintf(name, sizeof name, "c%d_%s", i, what);
+	return mj_name2id(m, type, name);
+}
+
+/* Where resident i lives in model m; -1 when m is not the model of this
+ * roster (a compile hook, or MuJoCo, that gave something else). */
+static int locate(struct oyk_resident *r, const mjModel *m, int i)
+{
+	int nj = oyk_genome_joints(&r->who.g);
+	int body = name_id(m, mjOBJ_BODY, i, "seg_0");
+	int root = name_id(m, mjOBJ_JOINT, i, "root");
+	int motor = name_id(m, mjOBJ_ACTUATOR, i, "motor_1");
+	int sensor = name_id(m, mjOBJ_SENSOR, i, "jointpos_1");
+	if (body < 0 || root < 0 || motor < 0 || sensor < 0 ||
+	    m->body_jntnum[body] != 1 || m->jnt_type[root] != mjJNT_FREE ||
+	    body + r->who.g.n_segments > m->nbody ||
+	    motor + nj > m->nu || m->sensor_adr[sensor] + nj + 3 >
+	    m->nsensordata)
+		return -1;
+	r->body = body;
+	r->qpos = m->jnt_qposadr[root];
+	r->dof = m->jnt_dofadr[root];
+	r->act = motor;
+	r->sensor = m->sensor_adr[sensor];
+	return 0;
+}
+
+/* Carry resident r's state from (m0, d0) into (m, d) at its new place
+ * new: positions, orientation, velocities, joint angles, controls and
+ * the solver's warm start, bit for bit. */
+static void carry(const struct oyk_resident *old, const struct oyk_resident *new,
+		  const mjData *d0, mjData *d)
+{
+	int nj = oyk_genome_joints(&old->who.g);
+	memcpy(d->qpos + new->qpos, d0->qpos + old->qpos,
+	       (7 + nj) * sizeof(mjtNum));
+	memcpy(d->qvel + new->dof, d0->qvel + old->dof, (6 + nj) * sizeof(mjtNum));
+	memcpy(d->qacc_warmstart + new->dof, d0->qacc_warmstart + old->dof,
+	       (6 + nj) * sizeof(mjtNum));
+	memcpy(d->ctrl + new->act, d0->ctrl + old->act, nj * sizeof(mjtNum));
+}
+
+struct build {
+	struct oyk_biosphere *b;
+	struct oyk_resident *next; /* the roster with its new addresses */
+	mjModel *m;
+	mjData *d;
+};
+
+static int settle(void *ctx)
+{
+	struct build *k = ctx;
+	struct oyk_biosphere *b = k->b;
+	mj_resetData(k->m, k->d);
+	for (int i = 0; i < b->n; i++)
+		if (b->r[i].in_model)
+			carry(&b->r[i], &k->next[i], b->d, k->d);
+	k->d->time = b->steps * k->m->opt.timestep;
+	mj_forward(k->m, k->d);
+	return 0;
+}
+
+static mjModel *compile(struct oyk_biosphere *b, char *err, size_t errsz)
+{
+	if (b->o.compile)
+		return b->o.compile(b->o.compile_ctx, b->xml.data, b->xml.len,
+				    err, errsz);
+	return oyk_sim_compile(b->xml.data, b->xml.len, err, errsz);
+}
+
+/* Make the model of the current roster; 0, or -1 with the old model (and
+ * every resident) left as they were. */
+static int try_build(struct oyk_biosphere *b, char *err, size_t errsz)
+{
+	struct oyk_genome g[OYK_RESIDENTS_MAX];
+	struct oyk_pose p[OYK_RESIDENTS_MAX];
+	for (int i = 0; i < b->n; i++) {
+		g[i] = b->r[i].who.g;
+		p[i] = b->r[i].pose;
+	}
+	oyk_buf_reset(&b->xml);
+	oyk_mjcf_world(&b->xml, g, p, b->n);
+	struct build k = { b, NULL, NULL, NULL };
+	struct oyk_resident next[OYK_RESIDENTS_MAX];
+	k.next = next;
+	if (!(k.m = compile(b, err, errsz)))
+		return -1;
+	memcpy(next, b->r, b->n * sizeof *next);
+	for (int i = 0; i < b->n; i++)
+		if (locate(&next[i], k.m, i)) {
+			oyk_errf(err, errsz, "the model does not hold resident "
+				 "%d as built", i);
+			mj_deleteModel(k.m);
+			return -1;
+		}
+	if (!(k.d = mj_makeData(k.m))) {
+		oyk_errf(err, errsz, "mujoco cannot allocate the world's data");
+		mj_deleteModel(k.m);
+		return -1;
+	}
+	double *snap = malloc((k.m->nq + k.m->nv) * sizeof *snap);
+	if (!snap || oyk_sim_guard(settle, &k, err, errsz)) {
+		if (!snap)
+			oyk_errf(err, errsz, "out of memory");
+		free(snap);
+		mj_deleteData(k.d);
+		mj_deleteModel(k.m);
+		return -1;
+	}
+	free(b->snap);
+	b->snap = snap;
+	mj_deleteData(b->d);
+	mj_deleteModel(b->m);
+	b->m = k.m;
+	b->d = k.d;
+	for (int i = 0; i < b->n; i++) {
+		next[i].in_model = 1;
+		b->r[i] = next[i];
+	}
+	memcpy(b->snap, b->d->qpos, b->m->nq * sizeof *snap);
+	memcpy(b->snap + b->m->nq, b->d->qvel, b->m->nv * sizeof *snap);
+	b->snap_steps = b->steps;
+	return 0;
+}
+
+static void drop(struct oyk_biosphere *b, int i)
+{
+	memmove(&b->r[i], &b->r[i + 1], (b->n - i - 1) * sizeof *b->r);
+	b->n--;
+}
+
+/* Rebuild for the current roster. When MuJoCo will not have it, the
+ * newest newcomer is dropped (then, should survivors alone fail, the
+ * last survivor) with reason rebuild_failed, and it is tried again. */
+static int rebuild(struct oyk_biosphere *b, double now, char *err,
+		   size_t errsz)
+{
+	char why[400];
+	int had_new = 0;
+	for (int i = 0; i < b->n; i++)
+		had_new |= !b->r[i].in_model;
+	for (;;) {
+		if (try_build(b, why, sizeof why) == 0)
+			break;
+		if (b->n == 0)
+			return oyk_errf(err, errsz, "cannot build the world: %s",
+					why);
+		int victim = b->n - 1;
+		for (int i = b->n - 1; i >= 0; i--)
+			if (!b->r[i].in_model) {
+				victim = i;
+				break;
+			}
+		char msg[600];
+		snprintf(msg, sizeof msg, "rebuild without %s: %s",
+			 b->r[victim].who.g.id, why);
+		warn(b, msg);
+		if (despawned(b, victim, OYK_DESPAWN_REBUILD_FAILED, now))
+			return oyk_errf(err, errsz, "event not written");
+		drop(b, victim);
+		b->retry_at = now + 1.0; /* a vacancy waits a second */
+	}
+	if (!had_new)
+		return 0;
+	for (int i = 0; i < b->n; i++)
+		if (b->r[i].is_new) {
+			b->r[i].is_new = 0;
+			if (spawned(b, i, now))
+				return oyk_errf(err, errsz, "event not written");
+		}
+	return 0;
+}
+
+/* ---- the roster ---- */
+
+static void join(struct oyk_biosphere *b, int i, const struct oyk_draw *who,
+		 const struct oyk_pose *pose, double now)
+{
+	struct oyk_resident *r = &b->r[i];
+	memset(r, 0, sizeof *r);
+	r->who = *who;
+	if (pose)
+		r->pose = *pose;
+	else
+		oyk_pose_random(&r->pose, b->o.rng);
+	r->born = now;
+	r->low_since = -1.0;
+	r->is_new = 1;
+}
+
+int oyk_biosphere_place(struct oyk_biosphere *b, const struct oyk_draw *who,
+			const struct oyk_pose *pose, double now, char *err,
+			size_t errsz)
+{
+	if (b->n >= b->target)
+		return oyk_errf(err, errsz, "the world is full (%d residents)",
+				b->target);
+	join(b, b->n++, who, pose, now);
+	return rebuild(b, now, err, errsz);
+}
+
+static int draw(struct oyk_biosphere *b, struct oyk_draw *out, char *err,
+		size_t errsz)
+{
+	const char *labels[OYK_RESIDENTS_MAX];
+	for (int i = 0; i < b->n; i++)
+		labels[i] = b->r[i].who.lineage;
+	char note[400];
+	if (oyk_source_draw(b->o.source, b->o.rng, b->o.id_rng, labels, b->n,
+			    out, note, sizeof note))
+		return oyk_errf(err, errsz, "%s", note);
+	if (note[0])
+		warn(b, note);
+	return 0;
+}
+
+int oyk_biosphere_fill(struct oyk_biosphere *b, double now, char *err,
+		       size_t errsz)
+{
+	if (b->n >= b->target && b->m)
+		return 0;
+	while (b->n < b->target) {
+		struct oyk_draw who;
+		if (draw(b, &who, err, errsz))
+			return -1;
+		join(b, b->n++, &who, NULL, now);
+	}
+	return rebuild(b, now, err, errsz);
+}
+
+int oyk_biosphere_despawn(struct oyk_biosphere *b, int i,
+			  enum oyk_despawn why, double now, char *err,
+			  size_t errsz)
+{
+	if (i < 0 || i >= b->n)
+		return oyk_errf(err, errsz, "no resident %d", i);
+	if (despawned(b, i, why, now))
+		return oyk_errf(err, errsz, "event not written");
+	/* the newcomer takes the slot: nobody else changes place */
+	struct oyk_draw who;
+	if (draw(b, &who, err, errsz))
+		return -1;
+	join(b, i, &who, NULL, now);
+	return rebuild(b, now, err, errsz);
+}
+
+/* ---- stepping ---- */
+
+static int step_fn(void *ctx)
+{
+	struct oyk_biosphere *b = ctx;
+	for (int i = 0; i < b->n; i++) {
+		const struct oyk_resident *r = &b->r[i];
+		oyk_brain_act(&r->who.g, b->d->sensordata + r->sensor,
+			      b->d->ctrl + r->act);
+	}
+	mj_step(b->m, b->d);
+	return 0;
+}
+
+/* MuJoCo found the state bad and reset it: go back to the last good
+ * state, and take out the resident moving fastest there, the likeliest
+ * cause, as a rebuild without it. */
+static int recover(struct oyk_biosphere *b, const char *what, double now,
+		   char *err, size_t errsz)
+{
+	const mjModel *m = b->m;
+	double back = (b->steps - b->snap_steps) * m->opt.timestep;
+	memcpy(b->d->qpos, b->snap, m->nq * sizeof *b->snap);
+	memcpy(b->d->qvel, b->snap + m->nq, m->nv * sizeof *b->snap);
+	b->steps = b->snap_steps;
+	int worst = 0;
+	double fastest = -1.0;
+	for (int i = 0; i < b->n; i++) {
+		int nv = 6 + oyk_genome_joints(&b->r[i].who.g);
+		for (int k = 0; k < nv; k++) {
+			double v = fabs(b->d->qvel[b->r[i].dof + k]);
+			if (!(v <= fastest)) { /* NaN counts as fastest */
+				fastest = isnan(v) ? INFINITY : v;
+				worst = i;
+			}
+		}
+	}
+	char msg[300];
+	snprintf(msg, sizeof msg, "simulation unstable (%s): the world goes "
+		 "back %.3f s and on without %s", what, back,
+		 b->r[worst].who.g.id);
+	warn(b, msg);
+	if (despawned(b, worst, OYK_DESPAWN_REBUILD_FAILED, now))
+		return oyk_errf(err, errsz, "event not written");
+	drop(b, worst);
+	b->retry_at = now + 1.0;
+	return rebuild(b, now, err, errsz);
+}
+
+int oyk_biosphere_step(struct oyk_biosphere *b, double now, char *err,
+		       size_t errsz)
+{
+	if (b->n < b->target && now >= b->retry_at &&
+	    oyk_biosphere_fill(b, now, err, errsz))
+		return -1;
+	if (!b->m && oyk_biosphere_fill(b, now, err, errsz))
+		return -1;
+	char gerr[300];
+	if (oyk_sim_guard(step_fn, b, gerr, sizeof gerr))
+		return oyk_errf(err, errsz, "mujoco failed: %s", gerr);
+	b->steps++;
+	const char *bad = oyk_sim_unstable(b->d);
+	if (bad)
+		return recover(b, bad, now, err, errsz);
+	/* a checkpoint every tenth of a second of sim time */
+	if (b->steps - b->snap_steps >= 50) {
+		memcpy(b->snap, b->d->qpos, b->m->nq * sizeof *b->snap);
+		memcpy(b->snap + b->m->nq, b->d->qvel, b->m->nv * sizeof *b->snap);
+		b->snap_steps = b->steps;
+	}
+	for (int i = 0; i < b->n; i++) {
+		struct oyk_resident *r = &b->r[i];
+		const double *q = b->d->qpos + r->qpos;
+		int why = -1;
+		if (fabs(q[0]) > OYK_DESPAWN_OUT_OF_BOUNDS ||
+		    fabs(q[1]) > OYK_DESPAWN_OUT_OF_BOUNDS)
+			why = OYK_DESPAWN_WANDERED;
+		else if (q[2] < OYK_FALLEN_Z) {
+			if (r->low_since < 0)
+				r->low_since = now;
+			else if (now - r->low_since >= OYK_FALLEN_LIMIT_SECS)
+				why = OYK_DESPAWN_FELL;
+		} else {
+			r->low_since = -1.0;
+		}
+		if (why < 0 && now - r->born >= b->age_out)
+			why = OYK_DESPAWN_AGED_OUT;
+		if (why >= 0 &&
+		    oyk_biosphere_despawn(b, i, why, now, err, errsz))
+			return -1;
+	}
+	return 0;
+}
+
+/* ---- what it shows ---- */
+
+void oyk_biosphere_frame(const struct oyk_biosphere *b, struct oyk_buf *out,
+			 double now)
+{
+	oyk_buf_puts(out, "{\"t\":");
+	oyk_buf_real(out, oyk_biosphere_time(b));
+	oyk_buf_puts(out, ",\"uptime\":");
+	clock_real(out, now);
+	oyk_buf_puts(out, ",\"residents\":[");
+	for (int i = 0; i < b->n; i++) {
+		const struct oyk_resident *r = &b->r[i];
+		oyk_buf_printf(out, "%s{\"creature_id\":\"%s\",\"lineage\":",
+			       i ? "," : "", r->who.g.id);
+		oyk_json_print_string(out, r->who.lineage,
+				      strlen(r->who.lineage));
+		oyk_buf_puts(out, ",\"fitness_origin\":");
+		oyk_buf_real(out, r->who.fitness_origin);
+		oyk_buf_puts(out, ",\"age_seconds\":");
+		clock_real(out, now - r->born);
+		oyk_buf_puts(out, ",\"bodies\":");
+		char pfx[16];
+		snprintf(pfx, sizeof pfx, "c%d_", i);
+		oyk_frame_bodies(out, &r->who.g, b->d, r->body, pfx);
+		oyk_buf_puts(out, "}");
+	}
+	oyk_buf_puts(out, "]}");
+}
+
+void oyk_biosphere_stats(const struct oyk_biosphere *b, struct oyk_buf *out,
+			 double now)
+{
+	long spawns = 0, despawns = 0, by[4] = { 0, 0, 0, 0 };
+	double lifespans = 0.0;
+	for (size_t k = 0; k < b->log_n; k++) {
+		const struct happening *h = &b->log[k];
+		if (h->at < now - 3600.0)
+			continue;
+		if (h->what < 0) {
+			spawns++;
+		} else {
+			despawns++;
+			by[h->what]++;
+			lifespans += h->age;
+		}
+	}
+	double ages = 0.0;
+	for (int i = 0; i < b->n; i++)
+		ages += now - b->r[i].born;
+	oyk_buf_puts(out, "{\"type\":\"biosphere_stats\",\"t\":");
+	oyk_buf_real(out, oyk_biosphere_time(b));
+	oyk_buf_puts(out, ",\"uptime\":");
+	clock_real(out, now);
+	oyk_buf_printf(out, ",\"residents_count\":%d,\"spawns_last_hour\":%ld,"
+			    "\"despawns_last_hour\":%ld,\"despawns_by_reason\":{",
+		       b->n, spawns, despawns);
+	for (int w = 0; w < 4; w++)
+		oyk_buf_printf(out, "%s\"%s\":%ld", w ? "," : "",
+			       despawn_names[w], by[w]);
+	oyk_buf_puts(out, "},\"mean_resident_age\":");
+	clock_real(out, b->n ? ages / b->n : 0.0);
+	oyk_buf_puts(out, ",\"mean_lifespan\":");
+	if (despawns)
+		clock_real(out, lifespans / despawns);
+	else
+		oyk_buf_puts(out, "null");
+	oyk_buf_puts(out, "}");
+}

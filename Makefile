@@ -106,6 +106,7 @@ test-unit: $(UNITS)
 test-cli: $(BINS)
 	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin sh tests/cli/run.sh
 	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin sh tests/cli/evolve.sh
+	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin sh tests/cli/biosphere.sh
 
 # The same unit and CLI tests, built with AddressSanitizer and
 # UndefinedBehaviorSanitizer; any report fails the run.

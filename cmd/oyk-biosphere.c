@@ -421,14 +421,15 @@ int main(int argc, char **argv)
 		long until = (frame * per_sec + hz - 1) / hz;
 		double now = fast ? stepped * dt : mono() - start;
 		while (stepped < until) {
+			/* the rules apply to the state after the step */
+			if (fast)
+				now = (stepped + 1) * dt;
 			if (oyk_biosphere_step(b, now, err, sizeof err)) {
 				fprintf(stderr, "%s: %s\n", argv0, err);
 				failed = OYK_EXIT_MUJOCO;
 				break;
 			}
 			stepped++;
-			if (fast)
-				now = stepped * dt;
 		}
 		if (failed || o.failed)
 			break;

@@ -9,6 +9,10 @@
 
 #include "oyk.h"
 
+/* Clock values are sums of 2 ms steps: 1.5 s may come out a hair short,
+ * and must still count as 1.5 s. */
+#define CLOCK_SLACK 1e-9
+
 /* One spawn or despawn, kept for the hour-window stats. */
 struct happening {
 	double at;
@@ -520,12 +524,13 @@ int oyk_biosphere_step(struct oyk_biosphere *b, double now, char *err,
 		else if (q[2] < OYK_FALLEN_Z) {
 			if (r->low_since < 0)
 				r->low_since = now;
-			else if (now - r->low_since >= OYK_FALLEN_LIMIT_SECS)
+			else if (now - r->low_since >=
+				 OYK_FALLEN_LIMIT_SECS - CLOCK_SLACK)
 				why = OYK_DESPAWN_FELL;
 		} else {
 			r->low_since = -1.0;
 		}
-		if (why < 0 && now - r->born >= b->age_out)
+		if (why < 0 && now - r->born >= b->age_out - CLOCK_SLACK)
 			why = OYK_DESPAWN_AGED_OUT;
 		if (why >= 0 &&
 		    oyk_biosphere_despawn(b, i, why, now, err, errsz))

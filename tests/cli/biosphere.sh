@@ -1,0 +1,205 @@
+#!/bin/sh
+# CLI tests of oyk-biosphere: the roster and its sources, the §9 shapes,
+# the despawn rules provoked on purpose, reproducibility, the clock, the
+# control channel, and a db that oyk-evolve is writing at the same time.
+# OYK_BIN points at the binaries.
+set -u
+: "${OYK_BIN:?set OYK_BIN to the folder of the oyk-* binaries}"
+PATH="$OYK_BIN:$PATH"
+export PATH
+tmp=$(mktemp -d)
+trap 'rm -rf "$tmp"' EXIT INT TERM
+
+pass=0 fail=0
+ok() { pass=$((pass + 1)); }
+bad() { fail=$((fail + 1)); echo "FAIL: $*" >&2; }
+eq() { if [ "$2" = "$3" ]; then ok; else bad "$1: got '$2', expected '$3'"; fi; }
+in_range() { # NAME VALUE MIN MAX
+	if [ "$2" -ge "$3" ] && [ "$2" -le "$4" ]; then ok; else bad "$1: $2 not in [$3, $4]"; fi
+}
+has() { grep -qF -- "$2" "$3" && ok || bad "$1: no '$2' in $(head -c 600 "$3")"; }
+events() { jq -c "select(.type == \"$1\")" "$2"; }
+count() { jq -r "select(.type == \"$1\") | .type" "$2" | wc -l | tr -d ' '; }
+frames() { jq -c 'select(has("type") | not)' "$1"; }
+BIO="oyk-biosphere --fast --seed 1"
+
+# ---- usage ----
+oyk-biosphere --help >"$tmp/out" 2>&1; eq "--help" $? 0
+grep -q '^usage: oyk-biosphere' "$tmp/out" && ok || bad "--help usage line"
+oyk-biosphere --version | grep -q '^oyk-biosphere [0-9]' && ok || bad "--version"
+for a in "--residents 0" "--residents 33" "--residents x" "--duration 0" \
+	"--duration -1" "--age-out 0" "--stats-every 0" "--seed z" "--bogus" "extra"; do
+	# shellcheck disable=SC2086
+	oyk-biosphere --db "$tmp/none.db" $a </dev/null >"$tmp/out" 2>"$tmp/err"
+	eq "usage: $a" $? 2
+	eq "usage: $a: nothing on stdout" "$(wc -c <"$tmp/out" | tr -d ' ')" 0
+done
+oyk-biosphere --residents 40 2>"$tmp/err"; has "residents range message" "oyk-biosphere: --residents: 40 is outside [1, 32]" "$tmp/err"
+
+# ---- a missing db: an all-fresh World ----
+$BIO --db "$tmp/none.db" --duration 1 </dev/null >"$tmp/w" 2>"$tmp/err"
+eq "missing db exit" $? 0
+has "missing db note" "oyk-biosphere: '$tmp/none.db' does not exist yet: fresh genomes until it does" "$tmp/err"
+[ ! -e "$tmp/none.db" ] && ok || bad "the reader made the db"
+eq "initial roster" "$(count resident_spawned "$tmp/w")" 10
+eq "all fresh" "$(events resident_spawned "$tmp/w" | jq -r .source | sort -u)" fresh
+eq "fresh lineage labels" "$(events resident_spawned "$tmp/w" | jq -r 'select(.lineage != "fresh-" + .creature_id[:8] or .fitness_origin != 0) | .creature_id' | wc -l | tr -d ' ')" 0
+eq "slots 0-9" "$(events resident_spawned "$tmp/w" | jq -r .slot | tr '\n' ' ')" "0 1 2 3 4 5 6 7 8 9 "
+eq "spawn poses in range" "$(events resident_spawned "$tmp/w" | jq 'select((.pose.x | fabs) > 12 or (.pose.y | fabs) > 12 or .pose.yaw < 0 or .pose.yaw >= 6.283185307179586)' | wc -l | tr -d ' ')" 0
+# 60 Hz of sim time: frames at 0, 1/60, ..., 1 s
+eq "frame count" "$(frames "$tmp/w" | wc -l | tr -d ' ')" 61
+eq "frame times" "$(frames "$tmp/w" | jq -r '.t' | sed -n '1p;2p;61p' | tr '\n' ' ')" "0 0.018 1 "
+# the §9 shape, member by member
+eq "frame members" "$(frames "$tmp/w" | jq -c 'keys_unsorted' | sort -u)" '["t","uptime","residents"]'
+eq "resident members" "$(frames "$tmp/w" | jq -c '.residents[] | keys_unsorted' | sort -u)" '["creature_id","lineage","fitness_origin","age_seconds","bodies"]'
+eq "body members" "$(frames "$tmp/w" | jq -c '.residents[].bodies[] | keys_unsorted' | sort -u)" '["id","pos","quat","size"]'
+eq "ten residents in every frame" "$(frames "$tmp/w" | jq '.residents | length' | sort -u)" 10
+eq "body ids c{idx}_seg_k" "$(frames "$tmp/w" | jq -r '.residents | to_entries[] | .key as $i | .value.bodies | to_entries[] | select(.value.id != "c\($i)_seg_\(.key)") | .value.id' | wc -l | tr -d ' ')" 0
+eq "ids are genome ids" "$(frames "$tmp/w" | jq -r '.residents[].creature_id' | grep -cvE '^[0-9a-f]{32}$')" 0
+eq "vectors" "$(frames "$tmp/w" | jq -c '.residents[].bodies[] | [(.pos | length), (.quat | length), (.size | length)]' | sort -u)" "[3,4,3]"
+eq "unit quaternions" "$(frames "$tmp/w" | jq '.residents[].bodies[].quat | map(. * .) | add | . - 1 | fabs | select(. > 1e-6)' | wc -l | tr -d ' ')" 0
+eq "ages in sim seconds" "$(frames "$tmp/w" | tail -1 | jq '[.residents[].age_seconds, .uptime] | unique | length')" 1
+eq "stats line" "$(count biosphere_stats "$tmp/w")" 1
+eq "stats members" "$(events biosphere_stats "$tmp/w" | jq -c keys_unsorted)" '["type","t","uptime","residents_count","spawns_last_hour","despawns_last_hour","despawns_by_reason","mean_resident_age","mean_lifespan"]'
+eq "stats counts" "$(events biosphere_stats "$tmp/w" | jq -c '[.residents_count, .spawns_last_hour, .despawns_last_hour]')" "[10,10,0]"
+
+# same seed, same World; another seed, another
+$BIO --db "$tmp/none.db" --duration 1 </dev/null 2>/dev/null | cmp -s - "$tmp/w" && ok || bad "--fast --seed not reproducible"
+oyk-biosphere --fast --seed 2 --db "$tmp/none.db" --duration 1 </dev/null 2>/dev/null | cmp -s - "$tmp/w" && bad "seeds 1 and 2 gave the same World" || ok
+
+# ---- a record from oyk-evolve ----
+db="$tmp/e.db"
+oyk-evolve --db "$db" --seed 3 --generations 12 --duration 1 -j 2 --quiet >/dev/null 2>&1
+eq "evolve for the record" $? 0
+$BIO --db "$db" --duration 2 </dev/null >"$tmp/w" 2>"$tmp/err"
+eq "db World exit" $? 0
+eq "db World quiet" "$(cat "$tmp/err")" ""
+q() { sqlite3 "$db" "$1"; }
+# every drawn resident is in the record, with its recorded fitness and label
+events resident_spawned "$tmp/w" | jq -r 'select(.source != "fresh") | [.creature_id, .lineage, .source] | @tsv' >"$tmp/drawn"
+wrong=0
+while IFS="$(printf '\t')" read -r id label src; do
+	row=$(q "SELECT l.label FROM genomes g JOIN lineage l ON l.genome_id = g.id WHERE g.id = '$id'")
+	[ "$row" = "$label" ] || wrong=$((wrong + 1))
+	if [ "$src" = lineage ]; then
+		[ "$(q "SELECT genome_id FROM lineage_best WHERE label = '$label'")" = "$id" ] || wrong=$((wrong + 1))
+	fi
+done <"$tmp/drawn"
+eq "drawn residents match the record" $wrong 0
+eq "fitness_origin is the recorded fitness" "$(events resident_spawned "$tmp/w" | jq -r 'select(.source == "top_quartile") | "\(.creature_id) \(.fitness_origin)"' | while read -r id f; do q "SELECT abs(fitness - $f) > 1e-12 FROM genomes WHERE id = '$id'"; done | grep -c 1)" 0
+eq "lineages of a draw are distinct" "$(events resident_spawned "$tmp/w" | jq -r 'select(.source == "lineage") | .lineage' | sort | uniq -d | wc -l | tr -d ' ')" 0
+
+# the mix over a thousand draws: one resident, replaced every 20 ms
+oyk-biosphere --fast --seed 4 --db "$db" --residents 1 --age-out 0.02 --duration 20 --no-frames </dev/null >"$tmp/mix" 2>"$tmp/err"
+eq "mix run exit" $? 0
+n=$(count resident_spawned "$tmp/mix")
+in_range "mix draws" "$n" 1000 1001
+# 40/30/30 within 4 standard deviations (15.5, 14.5, 14.5 draws)
+in_range "lineage share" "$(events resident_spawned "$tmp/mix" | jq -r .source | grep -c '^lineage$')" 338 462
+in_range "top-quartile share" "$(events resident_spawned "$tmp/mix" | jq -r .source | grep -c '^top_quartile$')" 242 358
+in_range "fresh share" "$(events resident_spawned "$tmp/mix" | jq -r .source | grep -c '^fresh$')" 242 358
+eq "aged out, every one" "$(events resident_despawned "$tmp/mix" | jq -r .reason | sort -u)" aged_out
+threshold=$(q "SELECT fitness FROM genomes ORDER BY fitness DESC LIMIT 1 OFFSET (SELECT (count(*) + 3) / 4 - 1 FROM genomes)")
+eq "top quartile is the top quartile" "$(events resident_spawned "$tmp/mix" | jq -r "select(.source == \"top_quartile\" and .fitness_origin < $threshold - 1e-12) | .creature_id" | wc -l | tr -d ' ')" 0
+
+# ---- the despawn rules, provoked ----
+oyk-random -n 3 --seed 9 >"$tmp/g3"
+# beyond 14 m: wandered at the first step
+jq -c '. + {pose: {x: 14.5, y: 0, yaw: 0}, lineage: "test-out"}' "$tmp/g3" | head -1 >"$tmp/out.jsonl"
+$BIO --db "$tmp/none.db" --residents 2 --roster "$tmp/out.jsonl" --duration 0.1 </dev/null >"$tmp/w" 2>/dev/null
+eq "roster exit" $? 0
+eq "roster resident first" "$(events resident_spawned "$tmp/w" | head -1 | jq -c '[.source, .lineage, .slot, .pose.x]')" '["roster","test-out",0,14.5]'
+eq "wandered" "$(events resident_despawned "$tmp/w" | head -1 | jq -c '[.lineage, .reason, .t]')" '["test-out","wandered",0.002]'
+eq "replaced at once" "$(frames "$tmp/w" | sed -n 2p | jq '.residents | length')" 2
+eq "sizes are twice the half-extents" "$(frames "$tmp/w" | head -1 | jq -c '.residents[0].bodies | map(.size)')" "$(head -1 "$tmp/g3" | jq -c '.body.segments | map(.size | map(. * 2))')"
+# a body that cannot stand: every segment 0.2 m tall and wide, joints still
+jq -c '.body.segments |= map(.size[1] = 0.1 | .size[2] = 0.1) | .brain.weights[1] |= map(map(0)) | .brain.biases[1] |= map(0) | . + {pose: {x: 0, y: 0}}' "$tmp/g3" | sed -n 2p >"$tmp/flat.jsonl"
+$BIO --db "$tmp/none.db" --residents 1 --roster "$tmp/flat.jsonl" --duration 7 --no-frames </dev/null >"$tmp/w" 2>/dev/null
+eq "fell" "$(events resident_despawned "$tmp/w" | head -1 | jq -r .reason)" fell
+# it landed within its first second and lay there 5 s
+in_range "fell after 5 s below" "$(events resident_despawned "$tmp/w" | head -1 | jq '.age_seconds * 1000 | floor')" 5000 6000
+# aged out, with a short --age-out
+$BIO --db "$tmp/none.db" --residents 3 --age-out 1.5 --duration 2 --no-frames </dev/null >"$tmp/w" 2>/dev/null
+eq "aged_out" "$(events resident_despawned "$tmp/w" | jq -c '[.reason, .age_seconds, .t]' | sort -u)" '["aged_out",1.5,1.5]'
+eq "aged out replaced" "$(count resident_spawned "$tmp/w")" 6
+$BIO --db "$tmp/none.db" --residents 3 --age-out 1.5 --duration 2 --no-frames --stats-every 1.75 </dev/null >"$tmp/w" 2>/dev/null
+eq "stats every 1.75 s" "$(events biosphere_stats "$tmp/w" | jq -c '[.t, .spawns_last_hour, .despawns_last_hour, .despawns_by_reason.aged_out, .mean_lifespan, .mean_resident_age]' | tr '\n' ' ')" \
+	"[0,3,0,0,null,0] [1.75,6,3,3,1.5,0.25] "
+
+# ---- a roster with bad records: reported, the rest spawned ----
+{
+	head -1 "$tmp/g3"
+	echo '{"id": 3}'
+	head -1 "$tmp/g3" | jq -c '. + {pose: {x: "far"}}'
+	head -1 "$tmp/g3" | jq -c '. + {lineage: ""}'
+	sed -n 2p "$tmp/g3"
+} >"$tmp/mixed.jsonl"
+$BIO --db "$tmp/none.db" --residents 3 --roster "$tmp/mixed.jsonl" --duration 0.1 </dev/null >"$tmp/w" 2>"$tmp/err"
+eq "bad roster exit" $? 3
+has "bad roster: schema" "oyk-biosphere: $tmp/mixed.jsonl:2: " "$tmp/err"
+has "bad roster: pose" "oyk-biosphere: $tmp/mixed.jsonl:3: pose.x: not a finite number" "$tmp/err"
+has "bad roster: lineage" "oyk-biosphere: $tmp/mixed.jsonl:4: lineage: not a string of 1 to 39 characters" "$tmp/err"
+eq "bad roster: good ones spawned" "$(events resident_spawned "$tmp/w" | jq -r .source | tr '\n' ' ')" "roster roster fresh "
+head -c 0 /dev/null >"$tmp/empty"
+oyk-biosphere --roster "$tmp/nowhere" --db "$tmp/none.db" </dev/null 2>"$tmp/err"; eq "missing roster" $? 1
+has "missing roster message" "oyk-biosphere: cannot open '$tmp/nowhere'" "$tmp/err"
+oyk-random -n 3 --seed 2 >"$tmp/three"
+$BIO --db "$tmp/none.db" --residents 2 --roster "$tmp/three" --duration 0.01 </dev/null >/dev/null 2>"$tmp/err"; eq "roster too long" $? 3
+has "roster too long message" "the world is full (2 residents): not spawned" "$tmp/err"
+
+# ---- not a db of ours ----
+echo "hello" >"$tmp/junk.db"
+oyk-biosphere --db "$tmp/junk.db" --fast --duration 0.1 </dev/null >/dev/null 2>"$tmp/err"; eq "junk db" $? 1
+has "junk db message" "oyk-biosphere: '$tmp/junk.db' is not an oyk database" "$tmp/err"
+
+# ---- the control channel ----
+printf '%s\n' '{"type":"hello"}' 'nonsense' '' '[1,2]' '{"no":"type"}' '{"type":"later"}' >"$tmp/ctl"
+$BIO --db "$tmp/none.db" --duration 0.2 <"$tmp/ctl" >"$tmp/w" 2>"$tmp/err"
+eq "control lines: exit" $? 3
+has "control: not JSON" "oyk-biosphere: stdin:2: " "$tmp/err"
+has "control: not an object" "oyk-biosphere: stdin:4: " "$tmp/err"
+has "control: no type" 'oyk-biosphere: stdin:5: no "type" string' "$tmp/err"
+eq "control: well-formed lines ignored" "$(grep -c 'stdin:[16]:' "$tmp/err")" 0
+eq "control: the World went on" "$(frames "$tmp/w" | wc -l | tr -d ' ')" 13
+# an open stdin that says nothing does not hold the physics back
+sleep 1 | $BIO --db "$tmp/none.db" --duration 1 >"$tmp/w" 2>/dev/null
+eq "silent stdin" "$(frames "$tmp/w" | wc -l | tr -d ' ')" 61
+
+# ---- the clock ----
+start=$(date +%s%N)
+oyk-biosphere --db "$tmp/none.db" --seed 1 --duration 1.5 </dev/null >"$tmp/w" 2>/dev/null
+eq "real time exit" $? 0
+took=$((($(date +%s%N) - start) / 1000000))
+[ "$took" -ge 1450 ] && ok || bad "real time ran ahead of the wall clock: 1.5 s in $took ms"
+eq "real time frames" "$(frames "$tmp/w" | wc -l | tr -d ' ')" 91
+# uptime is the wall clock, ages follow it, t is sim time
+frames "$tmp/w" | tail -1 | jq -e '.uptime >= 1.45 and .t == 1.5 and (.residents[0].age_seconds - .uptime | fabs) < 0.001' >/dev/null && ok || bad "real-time clocks: $(frames "$tmp/w" | tail -1 | jq -c '[.t, .uptime, .residents[0].age_seconds]')"
+
+# ---- stopping ----
+oyk-biosphere --db "$tmp/none.db" --fast </dev/null 2>"$tmp/err" | head -n 3 >"$tmp/w"
+eq "closed stdout: lines read" "$(wc -l <"$tmp/w" | tr -d ' ')" 3
+eq "closed stdout: quiet" "$(grep -v 'does not exist yet' "$tmp/err")" ""
+oyk-biosphere --db "$tmp/none.db" </dev/null >"$tmp/w" 2>"$tmp/err" &
+pid=$!
+sleep 1
+kill -TERM $pid
+wait $pid
+eq "SIGTERM exit" $? 0
+[ "$(frames "$tmp/w" | wc -l)" -ge 30 ] && ok || bad "SIGTERM: frames before it"
+tail -1 "$tmp/w" | jq -e . >/dev/null && ok || bad "SIGTERM: last line cut short"
+
+# ---- a db that oyk-evolve is writing ----
+live="$tmp/live.db"
+oyk-evolve --db "$live" --seed 5 --generations 40 --duration 1 -j 1 --quiet >/dev/null 2>"$tmp/everr" &
+evolve=$!
+oyk-biosphere --db "$live" --fast --seed 6 --residents 4 --age-out 0.5 --duration 300 --no-frames </dev/null >"$tmp/w" 2>"$tmp/err"
+eq "World beside evolve: exit" $? 0
+wait $evolve
+eq "evolve beside the World: exit" $? 0
+eq "no lock trouble" "$(grep -c -i 'locked\|busy' "$tmp/err")" 0
+[ "$(events resident_spawned "$tmp/w" | jq -r .source | grep -c -v fresh)" -gt 0 ] && ok || bad "World beside evolve drew nothing from the record"
+eq "evolve finished its run" "$(sqlite3 "$live" 'SELECT count(*) FROM generations')" 40
+eq "evolve's record intact" "$(sqlite3 "$live" 'PRAGMA integrity_check')" ok
+
+echo "biosphere CLI: $pass passed, $fail failed"
+[ "$fail" -eq 0 ]

@@ -63,11 +63,14 @@ static void remember(struct oyk_biosphere *b, double at, int what, double age)
 {
 	if (b->log_n == b->log_cap) {
 		/* drop what is older than an hour before growing */
-		size_t keep = 0;
-		while (keep < b->log_n && b->log[keep].at < at - 3600.0)
-			keep++;
-		memmove(b->log, b->log + keep, (b->log_n - keep) * sizeof *b->log);
-		b->log_n -= keep;
+		size_t old = 0;
+		while (old < b->log_n && b->log[old].at < at - 3600.0)
+			old++;
+		if (old) {
+			memmove(b->log, b->log + old,
+				(b->log_n - old) * sizeof *b->log);
+			b->log_n -= old;
+		}
 		if (b->log_n == b->log_cap) {
 			size_t cap = b->log_cap ? 2 * b->log_cap : 64;
 			struct happening *l = realloc(b->log, cap * sizeof *l);

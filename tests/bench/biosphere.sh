@@ -1,0 +1,44 @@
+#!/bin/sh
+# tests/bench/biosphere.sh — the World's costs, run by `make bench`.
+#
+# Targets (issue 4): 10 residents in real time take <= 10% of one core;
+# a rebuild on despawn takes <= 20 ms. Also reported: sim seconds per
+# wall second in --fast mode, with and without frames, and the cost of a
+# physics step and of encoding a frame (tests/bench/world.c).
+#
+# Environment: OYK_BIN, OYK_BENCH (set by `make bench`); OYK_BENCH_SECS,
+# seconds of real time to measure (default 20).
+set -eu
+bin=${OYK_BIN:-build/bin}
+bench=${OYK_BENCH:-build/bench}
+secs=${OYK_BENCH_SECS:-20}
+tmp=$(mktemp -d)
+trap 'rm -rf "$tmp"' EXIT INT TERM
+
+echo
+echo "== oyk-biosphere =="
+# a small record to draw from, as the live site has
+"$bin/oyk-evolve" --db "$tmp/b.db" --seed 1 --generations 10 --duration 2 --quiet >/dev/null
+
+# real time: CPU time over wall time of the whole process, output read by
+# a pipe as oyk-serve reads it
+/usr/bin/time -f "%e %U %S %M" -o "$tmp/t" \
+	"$bin/oyk-biosphere" --db "$tmp/b.db" --seed 2 --duration "$secs" </dev/null 2>/dev/null |
+	wc -c >"$tmp/bytes"
+read -r wall user sys rss <"$tmp/t"
+awk -v w="$wall" -v u="$user" -v s="$sys" -v m="$rss" -v b="$(cat "$tmp/bytes")" 'BEGIN {
+	share = 100 * (u + s) / w
+	printf "  real time, 10 residents:     %.1f%% of one core over %.0f s (target <= 10%%) %s\n", share, w, share <= 10 ? "ok" : "MISSED"
+	printf "  peak RSS %.1f MB, %.0f kB/s of frames on stdout\n", m / 1024, b / w / 1024
+}'
+
+for frames in "" "--no-frames"; do
+	/usr/bin/time -f "%e" -o "$tmp/t" "$bin/oyk-biosphere" --db "$tmp/b.db" --seed 2 --fast \
+		--duration 120 $frames </dev/null >/dev/null 2>&1
+	awk -v w="$(cat "$tmp/t")" -v f="${frames:-with frames}" 'BEGIN {
+		printf "  --fast, %-12s          %.1f sim s per wall s\n", f ":", 120 / w }'
+done
+
+"$bench/world"
+"$bench/world" --no-mallopt | sed -n '1p;3p'
+"$bench/world" | awk '/despawn/ { ms = $4 + 0; printf "  rebuild median %.2f ms (target <= 20 ms) %s\n", ms, ms <= 20 ? "ok" : "MISSED" }'

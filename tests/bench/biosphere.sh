@@ -41,4 +41,4 @@ done
 
 "$bench/world"
 "$bench/world" --no-mallopt | sed -n '1p;3p'
-"$bench/world" | awk '/despawn/ { ms = $4 + 0; printf "  rebuild median %.2f ms (target <= 20 ms) %s\n", ms, ms <= 20 ? "ok" : "MISSED" }'
+"$bench/world" | awk '/despawn/ { ms = $5 + 0; printf "  rebuild median %.2f ms (target <= 20 ms) %s\n", ms, ms <= 20 ? "ok" : "MISSED" }'

@@ -14,7 +14,7 @@ DEB_PACKAGES = gcc make pkg-config libmujoco-dev libjansson-dev \
                time sqlite3 python3
 
 CC      ?= cc
-PKGS     = jansson sqlite3
+PKGS     = jansson sqlite3 libwebsockets
 # OPT and SAN are the knobs the sanitizer build turns; CFLAGS and LDFLAGS
 # stay free for the user.
 OPT     ?= -O2 -g

@@ -636,6 +636,226 @@ void oyk_biosphere_stats(const struct oyk_biosphere *b, struct oyk_buf *out,
 			 double now);
 
 /* ------------------------------------------------------------------ */
+/* hub — fan-out of frames and events to subscribers                   */
+/* ------------------------------------------------------------------ */
+
+#define OYK_HUB_FRAMES 16   /* frames a stream keeps */
+#define OYK_HUB_EVENTS 1024 /* events a stream keeps */
+
+/* One published message. data is NUL-terminated and preceded by the
+ * hub's headroom bytes, which whoever sends it may write into (as
+ * libwebsockets writes its frame header before the payload). */
+struct oyk_hub_msg {
+	uint64_t seq; /* order of publication in its stream */
+	int event;    /* 1 an event (never skipped), 0 a frame */
+	size_t len;
+	char *data;
+};
+
+/* Where one subscriber is in a stream; plain data, owned by the caller. */
+struct oyk_hub_cursor {
+	uint64_t next_event, next_frame;
+};
+
+struct oyk_hub;
+
+/* A hub of `streams` streams; NULL when out of memory. */
+struct oyk_hub *oyk_hub_new(int streams, size_t headroom);
+void oyk_hub_free(struct oyk_hub *h);
+/* Publish a copy of the len bytes of data (thread-safe); -1 when out of
+ * memory. */
+int oyk_hub_publish(struct oyk_hub *h, int stream, int event,
+		    const char *data, size_t len);
+/* Start a subscriber: every event from now on, and the latest frame. */
+void oyk_hub_join(struct oyk_hub *h, int stream, struct oyk_hub_cursor *c);
+/* The next message due to c, in publication order: its events all, its
+ * frames skipping to the newest when more than half of those kept are
+ * waiting. 1 with *out (a reference the caller gives back with
+ * oyk_hub_release), 0 when nothing is due, -1 when c has fallen so far
+ * behind that an event it has not had is gone. Thread-safe. */
+int oyk_hub_next(struct oyk_hub *h, int stream, struct oyk_hub_cursor *c,
+		 struct oyk_hub_msg **out);
+void oyk_hub_release(struct oyk_hub *h, struct oyk_hub_msg *m);
+
+/* ------------------------------------------------------------------ */
+/* child — a tool run as a supervised child process                     */
+/* ------------------------------------------------------------------ */
+
+struct oyk_child_opts {
+	const char *name; /* in messages, e.g. "evolve" */
+	/* the command line of the next start (argv[0] looked up in PATH);
+	 * called on the supervisor's thread before every start, and must
+	 * stay valid until the next call */
+	char *const *(*args)(void *ctx);
+	int want_stdin;   /* give it a pipe to write to (oyk_child_write);
+			     otherwise its stdin is /dev/null */
+	/* all optional, called on the supervisor's thread: each line of its
+	 * stdout (without the newline; an unfinished last line is dropped);
+	 * started (running 1) or ended (running 0, with waitpid's status);
+	 * a message worth logging; 0 to hold the next start until
+	 * oyk_child_wake */
+	void (*line)(void *ctx, const char *line, size_t len);
+	void (*state)(void *ctx, int running, int status);
+	void (*log)(void *ctx, const char *msg);
+	int (*may_start)(void *ctx);
+	void *ctx;
+	double backoff_min, backoff_max; /* seconds; 0: 0.5 and 30 */
+};
+
+struct oyk_child;
+
+/* Start supervising: the child is started (when may_start allows), its
+ * stdout read, and restarted after it ends, waiting backoff_min seconds,
+ * doubled after each death up to backoff_max, reset once a child has
+ * lived 30 s. Its stderr is the server's. NULL with a message. */
+struct oyk_child *oyk_child_start(const struct oyk_child_opts *o, char *err,
+				  size_t errsz);
+/* Write len bytes to the running child's stdin; -1 when there is none,
+ * or it went away. Thread-safe. */
+int oyk_child_write(struct oyk_child *c, const char *data, size_t len);
+/* Send sig to the running child's process group; -1 when none runs. */
+int oyk_child_signal(struct oyk_child *c, int sig);
+/* Send sig to it and start it again at once, without the back-off. */
+void oyk_child_restart(struct oyk_child *c, int sig);
+/* Look at may_start again. */
+void oyk_child_wake(struct oyk_child *c);
+/* 1 while a child runs; how many times one was started. */
+int oyk_child_running(struct oyk_child *c);
+int oyk_child_starts(struct oyk_child *c);
+/* Stop supervising: send sig to the child's process group, SIGKILL after
+ * grace seconds if it is still there, wait for it, free c. */
+void oyk_child_stop(struct oyk_child *c, int sig, double grace);
+
+/* ------------------------------------------------------------------ */
+/* api — the REST answers of the live site                              */
+/* ------------------------------------------------------------------ */
+
+/* What the server knows beyond the record, from its children. */
+struct oyk_live_resident {
+	char id[OYK_ID_LEN + 1];
+	char lineage[40];
+	double fitness_origin;
+	double born; /* the World's uptime at its spawn */
+	int slot;
+};
+
+struct oyk_live {
+	int biosphere_active;     /* its child is running and has framed */
+	double biosphere_uptime;  /* seconds since the World (re)began */
+	int residents_count;
+	struct oyk_live_resident residents[OYK_RESIDENTS_MAX];
+	char biosphere_stats[1024]; /* its latest biosphere_stats, or "" */
+	int evolve_running;
+	int paused;
+};
+
+struct oyk_api;
+
+/* Answers over the db at db_path, opened read-only once it exists; NULL
+ * when out of memory. */
+struct oyk_api *oyk_api_new(const char *db_path);
+void oyk_api_free(struct oyk_api *a);
+/* Answer GET path (query: the raw query string, or NULL) into out as
+ * JSON; returns the HTTP status: 200; 400 on a bad argument or an empty
+ * genome id; 404 for an unknown genome, run or endpoint; 503 when the
+ * record cannot be read. Paths: /api/stats, /api/lineage (§10 exactly),
+ * /api/genome/ID (the stored genome_json, byte for byte),
+ * /api/generations?run=&from=&limit=, /api/biosphere, /api/run.
+ * One thread at a time. */
+int oyk_api_get(struct oyk_api *a, const char *path, const char *query,
+		const struct oyk_live *live, struct oyk_buf *out);
+/* 1 when path is one of the GET endpoints above (for 405 on others). */
+int oyk_api_known(const char *path);
+
+/* ------------------------------------------------------------------ */
+/* serve — the live site on one port (libwebsockets)                   */
+/* ------------------------------------------------------------------ */
+
+enum { OYK_STREAM_LAB, OYK_STREAM_WORLD, OYK_STREAMS }; /* hub streams */
+
+struct oyk_serve_opts {
+	const char *host;        /* address to listen on; NULL: all */
+	int port;
+	const char *web_dir;     /* the static pages */
+	const char *admin_token; /* NULL: pause and resume answer 403 */
+	struct oyk_hub *hub;     /* OYK_STREAMS streams, headroom LWS_PRE */
+	struct oyk_api *api;     /* used on the service thread only */
+	/* a snapshot of the live state; pause (1) or resume (0) evolution,
+	 * 0 when done */
+	void (*live)(void *ctx, struct oyk_live *out);
+	int (*pause)(void *ctx, int paused);
+	void *ctx;
+	volatile int *stop;      /* oyk_server_run returns once it is set
+				    (and oyk_server_wake was called) */
+};
+
+struct oyk_server;
+
+/* The MIME type of a file name, by its extension (static). */
+const char *oyk_mime_type(const char *path);
+/* Where uri leads under root (an absolute, resolved path): "/", "/lab",
+ * "/world", "/docs" and "/dataset" are their .html pages; other paths
+ * are files under root. 200 with the file's resolved path in out; 404
+ * for anything else: a directory, a missing file, a hidden one, any
+ * "..", "%" or control character, a link leading out of root; 400 for a
+ * uri that is not a path. */
+int oyk_static_resolve(const char *root, const char *uri, char *out,
+		       size_t outsz);
+/* Listen; NULL with a message when the port cannot be had. */
+struct oyk_server *oyk_server_new(const struct oyk_serve_opts *o, char *err,
+				  size_t errsz);
+/* Serve until *stop is set; -1 on a failure of the event loop. */
+int oyk_server_run(struct oyk_server *s);
+/* Set the ctx its callbacks get (made after the server, before it runs). */
+void oyk_server_set_ctx(struct oyk_server *s, void *ctx);
+/* The headroom the hub's messages need (LWS_PRE). */
+size_t oyk_server_headroom(void);
+/* From any thread: new messages in the hub, or *stop was set. */
+void oyk_server_wake(struct oyk_server *s);
+void oyk_server_free(struct oyk_server *s);
+
+/* ------------------------------------------------------------------ */
+/* site — the children oyk-serve composes, and the live state          */
+/* ------------------------------------------------------------------ */
+
+struct oyk_site_opts {
+	const char *db_path;
+	const char *bin_dir;  /* where the oyk-* tools are; NULL: PATH */
+	int jobs;             /* oyk-evolve's threads */
+	double duration;      /* seconds per evaluation of a new run; 0: 15 */
+	int residents;        /* the World's; 0: 10 */
+	struct oyk_hub *hub;  /* OYK_STREAMS streams */
+	/* optional: the hub has news (from the children's threads); a
+	 * message worth logging */
+	void (*wake)(void *ctx);
+	void (*log)(void *ctx, const char *msg);
+	void *ctx;
+};
+
+struct oyk_site;
+
+/* Start the three children: oyk-evolve --resume (or a new open-ended
+ * run when the record has none to resume) unless paused, oyk-biosphere,
+ * and the Lab renderer oyk-eval --frames --realtime, fed one genome at a
+ * time: a new best as soon as it appears (cutting short what is shown),
+ * otherwise the best newly evaluated genome of the latest generation,
+ * otherwise the last one again. Evolution events and Lab frames go to
+ * OYK_STREAM_LAB, the World's lines to OYK_STREAM_WORLD. A child that
+ * dies is restarted with back-off. The paused state is the file
+ * "<db>.paused". */
+struct oyk_site *oyk_site_start(const struct oyk_site_opts *o, char *err,
+				size_t errsz);
+/* A snapshot of the live state (thread-safe). */
+void oyk_site_live(struct oyk_site *s, struct oyk_live *out);
+/* Pause (SIGINT: oyk-evolve stops once the generation in flight is
+ * committed, and is not started again) or resume (oyk-evolve --resume);
+ * -1 when the paused state cannot be recorded. */
+int oyk_site_pause(struct oyk_site *s, int paused);
+/* Stop every child (evolution commits the generation in flight) and free
+ * s. */
+void oyk_site_stop(struct oyk_site *s);
+
+/* ------------------------------------------------------------------ */
 /* evalcmd — evaluation by an outside command (--eval-cmd)             */
 /* ------------------------------------------------------------------ */
 

@@ -1,0 +1,271 @@
+/* oyk-serve — the live site: REST, the /stream and /biosphere/stream
+ * WebSockets and the static pages on one port, composing oyk-evolve,
+ * oyk-biosphere and the Lab renderer as children. */
+#include <errno.h>
+#include <getopt.h>
+#include <limits.h>
+#include <pthread.h>
+#include <signal.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <unistd.h>
+
+#include "oyk.h"
+#include "tool.h"
+
+static const char *argv0 = "oyk-serve";
+
+static const char usage[] =
+	"usage: oyk-serve [--db PATH] [--port N] [--host ADDR] [--web DIR]\n"
+	"                 [--jobs N] [--admin-token-file F] [--duration S]\n"
+	"                 [--residents N]\n"
+	"\n"
+	"Serve the live site on one port: the pages, the REST API, and the\n"
+	"/stream (the Lab) and /biosphere/stream (the World) WebSockets. It\n"
+	"runs oyk-evolve, oyk-biosphere and the Lab renderer (oyk-eval\n"
+	"--frames --realtime) as children, restarts them when they die, and\n"
+	"relays what they write.\n"
+	"\n"
+	"  -d, --db PATH             the database (default: $OYK_DB, else\n"
+	"                            data/oykos.db); oyk-evolve makes it\n"
+	"  -p, --port N              TCP port (default 8765)\n"
+	"  -H, --host ADDR           address to listen on (default 127.0.0.1)\n"
+	"  -w, --web DIR             the static pages (default: ./web, else\n"
+	"                            the installed ones)\n"
+	"  -j, --jobs N              oyk-evolve's threads (default: online\n"
+	"                            CPUs but one)\n"
+	"  -a, --admin-token-file F  the token POST /api/run/pause and\n"
+	"                            /api/run/resume need (default: none, and\n"
+	"                            they answer 403)\n"
+	"      --duration S          seconds per evaluation of a new run\n"
+	"                            (default 15)\n"
+	"      --residents N         the World's residents (default 10)\n"
+	"  -h, --help                show this help\n"
+	"  -V, --version             show the version\n"
+	"\n"
+	"SIGINT or SIGTERM stops the children (evolution commits the\n"
+	"generation in flight) and the server. Exit status: 0 stopped, 1\n"
+	"failure (the port, the pages, the token file), 2 usage error.\n";
+
+static volatile int stop;
+static struct oyk_server *server;
+
+static void *wait_signals(void *arg)
+{
+	sigset_t *set = arg;
+	int sig;
+	sigwait(set, &sig);
+	stop = 1;
+	oyk_server_wake(server);
+	return NULL;
+}
+
+static void wake(void *ctx)
+{
+	oyk_server_wake(ctx);
+}
+
+static void log_line(void *ctx, const char *msg)
+{
+	(void)ctx;
+	fprintf(stderr, "%s: %s\n", argv0, msg);
+}
+
+static void live(void *ctx, struct oyk_live *out)
+{
+	oyk_site_live(ctx, out);
+}
+
+static int pause_run(void *ctx, int paused)
+{
+	return oyk_site_pause(ctx, paused);
+}
+
+/* The token: the file's first line, without its surrounding blanks. */
+static int read_token(const char *path, char *out, size_t outsz)
+{
+	FILE *f = fopen(path, "r");
+	if (!f) {
+		fprintf(stderr, "%s: cannot open '%s': %s\n", argv0, path,
+			strerror(errno));
+		return OYK_EXIT_FAILURE;
+	}
+	char line[1024] = "";
+	if (!fgets(line, sizeof line, f))
+		line[0] = '\0';
+	fclose(f);
+	char *p = line;
+	while (*p == ' ' || *p == '\t')
+		p++;
+	size_t n = strlen(p);
+	while (n && (p[n - 1] == '\n' || p[n - 1] == '\r' || p[n - 1] == ' ' ||
+		     p[n - 1] == '\t'))
+		p[--n] = '\0';
+	if (n < 8) {
+		fprintf(stderr, "%s: '%s': the admin token must be at least 8 "
+			"characters on its first line\n", argv0, path);
+		return OYK_EXIT_USAGE;
+	}
+	snprintf(out, outsz, "%s", p);
+	return -1;
+}
+
+/* Where this program lives, for its sibling tools and the pages. */
+static void self_dir(char *out, size_t outsz)
+{
+	char exe[PATH_MAX];
+	ssize_t n = readlink("/proc/self/exe", exe, sizeof exe - 1);
+	out[0] = '\0';
+	if (n <= 0)
+		return;
+	exe[n] = '\0';
+	char *slash = strrchr(exe, '/');
+	if (slash) {
+		*slash = '\0';
+		snprintf(out, outsz, "%s", exe);
+	}
+}
+
+int main(int argc, char **argv)
+{
+	static const struct option opts[] = {
+		{ "db", required_argument, NULL, 'd' },
+		{ "port", required_argument, NULL, 'p' },
+		{ "host", required_argument, NULL, 'H' },
+		{ "web", required_argument, NULL, 'w' },
+		{ "jobs", required_argument, NULL, 'j' },
+		{ "admin-token-file", required_argument, NULL, 'a' },
+		{ "duration", required_argument, NULL, 'D' },
+		{ "residents", required_argument, NULL, 'n' },
+		{ "help", no_argument, NULL, 'h' },
+		{ "version", no_argument, NULL, 'V' },
+		{ NULL, 0, NULL, 0 },
+	};
+	const char *db = getenv("OYK_DB"), *host = "127.0.0.1", *web = NULL;
+	const char *token_file = NULL;
+	long port = 8765, residents = OYK_RESIDENTS_DEFAULT;
+	long cpus = sysconf(_SC_NPROCESSORS_ONLN);
+	long jobs = cpus > 1 ? cpus - 1 : 1;
+	double duration = OYK_EVAL_DURATION;
+	char err[600];
+	int c;
+	while ((c = getopt_long(argc, argv, "d:p:H:w:j:a:hV", opts, NULL)) != -1) {
+		int bad = 0;
+		switch (c) {
+		case 'd':
+			db = optarg;
+			break;
+		case 'p':
+			bad = oyk_parse_long(optarg, 1, 65535, &port, "--port",
+					     err, sizeof err);
+			break;
+		case 'H':
+			host = optarg;
+			break;
+		case 'w':
+			web = optarg;
+			break;
+		case 'j':
+			bad = oyk_parse_long(optarg, 1, 1024, &jobs, "--jobs", err,
+					     sizeof err);
+			break;
+		case 'a':
+			token_file = optarg;
+			break;
+		case 'D':
+			bad = oyk_parse_real(optarg, 0.002, 3600, &duration,
+					     "--duration", err, sizeof err);
+			break;
+		case 'n':
+			bad = oyk_parse_long(optarg, 1, OYK_RESIDENTS_MAX,
+					     &residents, "--residents", err,
+					     sizeof err);
+			break;
+		default:
+			return tool_common_option(c, argv0, usage);
+		}
+		if (bad)
+			return tool_usage_error(argv0, err);
+	}
+	if (optind < argc) {
+		snprintf(err, sizeof err, "unexpected argument '%s'", argv[optind]);
+		return tool_usage_error(argv0, err);
+	}
+	if (!db || !*db)
+		db = "data/oykos.db";
+	char token[1024], dir[PATH_MAX], web_dir[PATH_MAX + 32];
+	if (token_file) {
+		int rc = read_token(token_file, token, sizeof token);
+		if (rc >= 0)
+			return rc;
+	}
+	self_dir(dir, sizeof dir);
+	if (!web) {
+		snprintf(web_dir, sizeof web_dir, "%s/../share/oyk/web", dir);
+		web = access("web/index.html", F_OK) == 0 || !dir[0] ||
+			      access(web_dir, F_OK)
+		      ? "web" : web_dir;
+	}
+
+	/* signals are taken by one thread; the others (and, through
+	 * oyk_child, the children) never see them */
+	sigset_t set;
+	sigemptyset(&set);
+	sigaddset(&set, SIGINT);
+	sigaddset(&set, SIGTERM);
+	pthread_sigmask(SIG_BLOCK, &set, NULL);
+	signal(SIGPIPE, SIG_IGN);
+
+	struct oyk_hub *hub = oyk_hub_new(OYK_STREAMS, oyk_server_headroom());
+	struct oyk_api *api = oyk_api_new(db);
+	if (!hub || !api) {
+		fprintf(stderr, "%s: out of memory\n", argv0);
+		return OYK_EXIT_FAILURE;
+	}
+	struct oyk_serve_opts so = {
+		.host = host, .port = (int)port, .web_dir = web,
+		.admin_token = token_file ? token : NULL, .hub = hub, .api = api,
+		.live = live, .pause = pause_run, .stop = &stop,
+	};
+	/* the site is made after the server (which must have the port
+	 * first), and the server needs the site for its callbacks */
+	struct oyk_site *site = NULL;
+	so.ctx = NULL;
+	server = oyk_server_new(&so, err, sizeof err);
+	if (!server) {
+		fprintf(stderr, "%s: %s\n", argv0, err);
+		oyk_api_free(api);
+		oyk_hub_free(hub);
+		return OYK_EXIT_FAILURE;
+	}
+	struct oyk_site_opts to = {
+		.db_path = db, .bin_dir = dir[0] ? dir : NULL, .jobs = (int)jobs,
+		.duration = duration, .residents = (int)residents, .hub = hub,
+		.wake = wake, .log = log_line, .ctx = server,
+	};
+	site = oyk_site_start(&to, err, sizeof err);
+	if (!site) {
+		fprintf(stderr, "%s: %s\n", argv0, err);
+		oyk_server_free(server);
+		oyk_api_free(api);
+		oyk_hub_free(hub);
+		return OYK_EXIT_FAILURE;
+	}
+	oyk_server_set_ctx(server, site);
+	pthread_t sig_thread;
+	pthread_create(&sig_thread, NULL, wait_signals, &set);
+	fprintf(stderr, "%s: serving http://%s:%ld/ (db '%s', pages '%s')\n",
+		argv0, host, port, db, web);
+	int rc = oyk_server_run(server);
+	if (rc)
+		fprintf(stderr, "%s: the event loop failed\n", argv0);
+	fprintf(stderr, "%s: stopping\n", argv0);
+	oyk_site_stop(site);
+	pthread_cancel(sig_thread);
+	pthread_join(sig_thread, NULL);
+	oyk_server_free(server);
+	oyk_api_free(api);
+	oyk_hub_free(hub);
+	return rc ? OYK_EXIT_FAILURE : OYK_EXIT_OK;
+}

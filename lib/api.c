@@ -1,0 +1,418 @@
+/* api — the REST answers of the live site (§10 and what the pages need),
+ * from the record opened read-only and the server's live state. Every
+ * answer is a few indexed lookups, whatever the size of the record: the
+ * counts of /api/stats are kept up to date from the rows added since the
+ * last request. */
+#include <math.h>
+#include <sqlite3.h>
+#include <stdlib.h>
+#include <string.h>
+#include <unistd.h>
+
+#include "oyk.h"
+
+struct oyk_api {
+	char *path;
+	struct oyk_db *db;
+	/* counts up to these rowids */
+	int64_t genomes_seen, generations_seen;
+	int64_t genomes, founders, generations;
+};
+
+struct oyk_api *oyk_api_new(const char *db_path)
+{
+	struct oyk_api *a = calloc(1, sizeof *a);
+	if (!a || !(a->path = strdup(db_path))) {
+		free(a);
+		return NULL;
+	}
+	return a;
+}
+
+void oyk_api_free(struct oyk_api *a)
+{
+	if (!a)
+		return;
+	oyk_db_close(a->db);
+	free(a->path);
+	free(a);
+}
+
+/* The record, once it exists. NULL (nothing recorded yet) otherwise. */
+static sqlite3 *db(struct oyk_api *a)
+{
+	if (!a->db && access(a->path, F_OK) == 0) {
+		char err[400];
+		a->db = oyk_db_open(a->path, OYK_DB_READONLY, err, sizeof err);
+	}
+	return a->db ? oyk_db_handle(a->db) : NULL;
+}
+
+static sqlite3_stmt *prep(sqlite3 *h, const char *sql)
+{
+	sqlite3_stmt *st = NULL;
+	if (h && sqlite3_prepare_v2(h, sql, -1, &st, NULL) != SQLITE_OK) {
+		sqlite3_finalize(st);
+		return NULL;
+	}
+	return st;
+}
+
+static int64_t one_int(sqlite3 *h, const char *sql, int64_t arg, int *ok)
+{
+	sqlite3_stmt *st = prep(h, sql);
+	*ok = 0;
+	if (!st)
+		return 0;
+	if (strchr(sql, '?'))
+		sqlite3_bind_int64(st, 1, arg);
+	int64_t v = 0;
+	if (sqlite3_step(st) == SQLITE_ROW) {
+		v = sqlite3_column_int64(st, 0);
+		*ok = 1;
+	}
+	sqlite3_finalize(st);
+	return v;
+}
+
+static int error(struct oyk_buf *out, int status, const char *msg)
+{
+	oyk_buf_reset(out);
+	oyk_buf_puts(out, "{\"error\":");
+	oyk_json_print_string(out, msg, strlen(msg));
+	oyk_buf_puts(out, "}");
+	return status;
+}
+
+static int unavailable(struct oyk_buf *out, sqlite3 *h)
+{
+	const char *m = sqlite3_errmsg(h);
+	char msg[300];
+	snprintf(msg, sizeof msg, "cannot read the record: %s", m);
+	return error(out, 503, msg);
+}
+
+/* Bring the counts up to date with the rows added since the last call
+ * (rows are never deleted; a record that shrank is counted afresh). */
+static int count(struct oyk_api *a, sqlite3 *h)
+{
+	int ok;
+	int64_t top = one_int(h, "SELECT max(rowid) FROM genomes", 0, &ok);
+	if (!ok)
+		return -1;
+	if (top < a->genomes_seen) {
+		a->genomes_seen = a->generations_seen = 0;
+		a->genomes = a->founders = a->generations = 0;
+	}
+	if (top > a->genomes_seen) {
+		sqlite3_stmt *st = prep(h, "SELECT count(*), count(*) FILTER "
+				       "(WHERE parent_id IS NULL) FROM genomes "
+				       "WHERE rowid > ? AND rowid <= ?");
+		if (!st)
+			return -1;
+		sqlite3_bind_int64(st, 1, a->genomes_seen);
+		sqlite3_bind_int64(st, 2, top);
+		if (sqlite3_step(st) != SQLITE_ROW) {
+			sqlite3_finalize(st);
+			return -1;
+		}
+		a->genomes += sqlite3_column_int64(st, 0);
+		a->founders += sqlite3_column_int64(st, 1);
+		a->genomes_seen = top;
+		sqlite3_finalize(st);
+	}
+	int64_t gtop = one_int(h, "SELECT max(rowid) FROM generations", 0, &ok);
+	if (!ok)
+		return -1;
+	if (gtop > a->generations_seen) {
+		a->generations += one_int(h, "SELECT count(*) FROM generations "
+					  "WHERE rowid > ?", a->generations_seen,
+					  &ok);
+		if (!ok)
+			return -1;
+		a->generations_seen = gtop;
+	}
+	return 0;
+}
+
+static void real(struct oyk_buf *b, double x)
+{
+	oyk_buf_real(b, x);
+}
+
+static int stats(struct oyk_api *a, const struct oyk_live *live,
+		 struct oyk_buf *out)
+{
+	sqlite3 *h = db(a);
+	if (h && count(a, h))
+		return unavailable(out, h);
+	oyk_buf_printf(out, "{\"morphologies_catalogued\":%lld,"
+			    "\"generations_observed\":%lld,"
+			    "\"trajectories_recorded\":%lld,"
+			    "\"lineages_diverged\":%lld,\"residents_count\":%d,"
+			    "\"biosphere_uptime\":",
+		       (long long)a->genomes, (long long)a->generations,
+		       (long long)a->generations * OYK_POP_SIZE * 750,
+		       (long long)a->founders, live->residents_count);
+	real(out, live->biosphere_uptime);
+	oyk_buf_printf(out, ",\"biosphere_active\":%s}",
+		       live->biosphere_active ? "true" : "false");
+	return 200;
+}
+
+static int latest_run(sqlite3 *h, int64_t *run)
+{
+	int ok;
+	*run = one_int(h, "SELECT max(id) FROM runs", 0, &ok);
+	return ok && *run > 0;
+}
+
+static int lineage(struct oyk_api *a, struct oyk_buf *out)
+{
+	sqlite3 *h = db(a);
+	int64_t run;
+	if (!h || !latest_run(h, &run)) {
+		oyk_buf_puts(out, "{\"run_id\":null,\"genomes\":[]}");
+		return 200;
+	}
+	sqlite3_stmt *st = prep(h, "SELECT g.id, g.generation, g.fitness, "
+				"g.n_segments, g.n_joints, l.label, g.parent_id "
+				"FROM genomes g LEFT JOIN lineage l ON "
+				"l.genome_id = g.id WHERE g.run_id = ? ORDER BY "
+				"g.fitness DESC LIMIT 10");
+	if (!st)
+		return unavailable(out, h);
+	sqlite3_bind_int64(st, 1, run);
+	oyk_buf_printf(out, "{\"run_id\":%lld,\"genomes\":[", (long long)run);
+	int n = 0, rc;
+	while ((rc = sqlite3_step(st)) == SQLITE_ROW) {
+		const char *id = (const char *)sqlite3_column_text(st, 0);
+		long long gen = sqlite3_column_int64(st, 1);
+		const char *label = (const char *)sqlite3_column_text(st, 5);
+		const char *parent = (const char *)sqlite3_column_text(st, 6);
+		char own[32];
+		if (!label)
+			label = oyk_lineage_label(own, gen, id);
+		oyk_buf_printf(out, "%s{\"id\":\"%s\",\"id_short\":\"%.8s\","
+				    "\"generation\":%lld,\"fitness\":", n++ ? "," : "",
+			       id, id, gen);
+		real(out, sqlite3_column_double(st, 2));
+		oyk_buf_printf(out, ",\"n_segments\":%d,\"n_joints\":%d,"
+				    "\"lineage\":", sqlite3_column_int(st, 3),
+			       sqlite3_column_int(st, 4));
+		oyk_json_print_string(out, label, strlen(label));
+		oyk_buf_puts(out, ",\"parent_id\":");
+		if (parent)
+			oyk_buf_printf(out, "\"%s\"", parent);
+		else
+			oyk_buf_puts(out, "null");
+		oyk_buf_puts(out, "}");
+	}
+	sqlite3_finalize(st);
+	if (rc != SQLITE_DONE)
+		return unavailable(out, h);
+	oyk_buf_puts(out, "]}");
+	return 200;
+}
+
+static int genome(struct oyk_api *a, const char *id, struct oyk_buf *out)
+{
+	if (!*id)
+		return error(out, 400, "no genome id after /api/genome/");
+	sqlite3 *h = db(a);
+	sqlite3_stmt *st = prep(h, "SELECT genome_json FROM genomes WHERE id = ?");
+	if (h && !st)
+		return unavailable(out, h);
+	if (!st)
+		return error(out, 404, "no such genome");
+	sqlite3_bind_text(st, 1, id, -1, SQLITE_STATIC);
+	int rc = sqlite3_step(st);
+	if (rc == SQLITE_ROW) {
+		oyk_buf_append(out, (const char *)sqlite3_column_text(st, 0),
+			       sqlite3_column_bytes(st, 0));
+		sqlite3_finalize(st);
+		return 200;
+	}
+	sqlite3_finalize(st);
+	if (rc != SQLITE_DONE)
+		return unavailable(out, h);
+	return error(out, 404, "no such genome");
+}
+
+/* The value of name in a query string (name=value&...), NUL-terminated
+ * into v; 0 when absent. No decoding is needed: every value we take is a
+ * number. */
+static int query_arg(const char *q, const char *name, char *v, size_t vsz)
+{
+	size_t n = strlen(name);
+	for (const char *p = q; p && *p;) {
+		const char *amp = strchr(p, '&');
+		size_t len = amp ? (size_t)(amp - p) : strlen(p);
+		if (len > n && !strncmp(p, name, n) && p[n] == '=') {
+			snprintf(v, vsz, "%.*s", (int)(len - n - 1), p + n + 1);
+			return 1;
+		}
+		p = amp ? amp + 1 : NULL;
+	}
+	return 0;
+}
+
+static int int_arg(const char *q, const char *name, long min, long max,
+		   long *out, struct oyk_buf *body, int *status)
+{
+	char v[64], err[200];
+	if (!query_arg(q, name, v, sizeof v))
+		return 0;
+	if (oyk_parse_long(v, min, max, out, name, err, sizeof err)) {
+		*status = error(body, 400, err);
+		return -1;
+	}
+	return 1;
+}
+
+static int generations(struct oyk_api *a, const char *q, struct oyk_buf *out)
+{
+	long run = 0, from = 0, limit = 1000;
+	int status = 0;
+	if (int_arg(q, "run", 1, 1L << 62, &run, out, &status) < 0 ||
+	    int_arg(q, "from", 0, 1L << 62, &from, out, &status) < 0 ||
+	    int_arg(q, "limit", 1, 10000, &limit, out, &status) < 0)
+		return status;
+	sqlite3 *h = db(a);
+	int64_t r = run;
+	if (!h || (!run && !latest_run(h, &r))) {
+		if (run)
+			return error(out, 404, "no such run");
+		oyk_buf_puts(out, "{\"run_id\":null,\"last_generation\":null,"
+				  "\"generations\":[]}");
+		return 200;
+	}
+	int ok;
+	if (!one_int(h, "SELECT count(*) FROM runs WHERE id = ?", r, &ok))
+		return ok ? error(out, 404, "no such run") : unavailable(out, h);
+	sqlite3_stmt *st = prep(h, "SELECT generation, best_fitness, "
+				"mean_fitness FROM generations WHERE run_id = ? "
+				"AND generation >= ? ORDER BY generation LIMIT ?");
+	if (!st)
+		return unavailable(out, h);
+	int64_t last = one_int(h, "SELECT max(generation) FROM generations "
+			       "WHERE run_id = ?", r, &ok);
+	sqlite3_bind_int64(st, 1, r);
+	sqlite3_bind_int64(st, 2, from);
+	sqlite3_bind_int64(st, 3, limit);
+	oyk_buf_printf(out, "{\"run_id\":%lld,\"last_generation\":",
+		       (long long)r);
+	if (ok && one_int(h, "SELECT count(*) FROM generations WHERE run_id = ?",
+			  r, &ok))
+		oyk_buf_printf(out, "%lld", (long long)last);
+	else
+		oyk_buf_puts(out, "null");
+	oyk_buf_puts(out, ",\"generations\":[");
+	int n = 0, rc;
+	while ((rc = sqlite3_step(st)) == SQLITE_ROW) {
+		oyk_buf_printf(out, "%s{\"generation\":%lld,\"best_fitness\":",
+			       n++ ? "," : "",
+			       (long long)sqlite3_column_int64(st, 0));
+		real(out, sqlite3_column_double(st, 1));
+		oyk_buf_puts(out, ",\"mean_fitness\":");
+		real(out, sqlite3_column_double(st, 2));
+		oyk_buf_puts(out, "}");
+	}
+	sqlite3_finalize(st);
+	if (rc != SQLITE_DONE)
+		return unavailable(out, h);
+	oyk_buf_puts(out, "]}");
+	return 200;
+}
+
+static int biosphere(const struct oyk_live *live, struct oyk_buf *out)
+{
+	oyk_buf_printf(out, "{\"active\":%s,\"uptime\":",
+		       live->biosphere_active ? "true" : "false");
+	real(out, live->biosphere_uptime);
+	oyk_buf_printf(out, ",\"residents_count\":%d,\"residents\":[",
+		       live->residents_count);
+	for (int i = 0; i < live->residents_count; i++) {
+		const struct oyk_live_resident *r = &live->residents[i];
+		oyk_buf_printf(out, "%s{\"creature_id\":\"%s\",\"lineage\":",
+			       i ? "," : "", r->id);
+		oyk_json_print_string(out, r->lineage, strlen(r->lineage));
+		oyk_buf_puts(out, ",\"fitness_origin\":");
+		real(out, r->fitness_origin);
+		double age = live->biosphere_uptime - r->born;
+		oyk_buf_puts(out, ",\"age_seconds\":");
+		real(out, age > 0 ? round(age * 1e3) / 1e3 : 0.0);
+		oyk_buf_printf(out, ",\"slot\":%d}", r->slot);
+	}
+	oyk_buf_puts(out, "],\"stats\":");
+	oyk_buf_puts(out, live->biosphere_stats[0] ? live->biosphere_stats
+						   : "null");
+	oyk_buf_puts(out, "}");
+	return 200;
+}
+
+static int run_state(struct oyk_api *a, const struct oyk_live *live,
+		     struct oyk_buf *out)
+{
+	sqlite3 *h = db(a);
+	int64_t run = 0;
+	struct oyk_run_info ri = { 0 };
+	char err[300];
+	int have = h && latest_run(h, &run) &&
+		   oyk_db_run_find(a->db, run, &ri, err, sizeof err) == 0;
+	oyk_buf_puts(out, "{\"run_id\":");
+	if (have)
+		oyk_buf_printf(out, "%lld", (long long)run);
+	else
+		oyk_buf_puts(out, "null");
+	oyk_buf_printf(out, ",\"paused\":%s,\"evolve_running\":%s,"
+			    "\"last_generation\":",
+		       live->paused ? "true" : "false",
+		       live->evolve_running ? "true" : "false");
+	if (have && ri.last_generation >= 0)
+		oyk_buf_printf(out, "%ld", ri.last_generation);
+	else
+		oyk_buf_puts(out, "null");
+	oyk_buf_puts(out, ",\"best_fitness\":");
+	if (have && ri.has_best)
+		real(out, ri.best);
+	else
+		oyk_buf_puts(out, "null");
+	oyk_buf_puts(out, "}");
+	return 200;
+}
+
+int oyk_api_get(struct oyk_api *a, const char *path, const char *query,
+		const struct oyk_live *live, struct oyk_buf *out)
+{
+	oyk_buf_reset(out);
+	if (!strcmp(path, "/api/stats"))
+		return stats(a, live, out);
+	if (!strcmp(path, "/api/lineage"))
+		return lineage(a, out);
+	if (!strcmp(path, "/api/genome") || !strcmp(path, "/api/genome/"))
+		return genome(a, "", out);
+	if (!strncmp(path, "/api/genome/", 12)) {
+		if (strchr(path + 12, '/'))
+			return error(out, 404, "no such genome");
+		return genome(a, path + 12, out);
+	}
+	if (!strcmp(path, "/api/generations"))
+		return generations(a, query, out);
+	if (!strcmp(path, "/api/biosphere"))
+		return biosphere(live, out);
+	if (!strcmp(path, "/api/run"))
+		return run_state(a, live, out);
+	return error(out, 404, "no such endpoint");
+}
+
+int oyk_api_known(const char *path)
+{
+	static const char *const get[] = { "/api/stats", "/api/lineage",
+		"/api/generations", "/api/biosphere", "/api/run", NULL };
+	for (int i = 0; get[i]; i++)
+		if (!strcmp(path, get[i]))
+			return 1;
+	return !strncmp(path, "/api/genome", 11) &&
+	       (path[11] == '\0' || path[11] == '/');
+}

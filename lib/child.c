@@ -1,0 +1,331 @@
+/* child — a tool run as a supervised child process: started in a process
+ * group of its own, its stdout read line by line on a thread of its own,
+ * restarted with back-off when it dies, held while the caller says so,
+ * stopped with a signal and, failing that, killed. */
+#include <errno.h>
+#include <fcntl.h>
+#include <poll.h>
+#include <pthread.h>
+#include <signal.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/wait.h>
+#include <time.h>
+#include <unistd.h>
+
+#include "oyk.h"
+
+struct oyk_child {
+	struct oyk_child_opts o;
+	pthread_t thread;
+	pthread_mutex_t mu;
+	pthread_cond_t cv;
+	int stopping;    /* the supervisor must end */
+	int restart_now; /* the next start skips the back-off */
+	pid_t pid;       /* > 0 while running */
+	int in_fd;       /* its stdin, when asked for; -1 otherwise */
+	int starts;
+	int last_status;
+	double backoff;
+};
+
+static double mono(void)
+{
+	struct timespec t;
+	clock_gettime(CLOCK_MONOTONIC, &t);
+	return t.tv_sec + t.tv_nsec * 1e-9;
+}
+
+static void say(struct oyk_child *c, const char *fmt, const char *a, long b)
+{
+	if (!c->o.log)
+		return;
+	char msg[400];
+	snprintf(msg, sizeof msg, fmt, c->o.name, a, b);
+	c->o.log(c->o.ctx, msg);
+}
+
+/* fork and exec argv with stdout (and stdin) on pipes; the child's own
+ * process group, so that signals meant for the server (a terminal's ^C)
+ * do not reach it and its own reach all of it. */
+static pid_t launch(struct oyk_child *c, char *const *argv, int *out_fd,
+		    int *in_fd)
+{
+	int out[2], in[2] = { -1, -1 };
+	if (pipe2(out, O_CLOEXEC))
+		return -1;
+	if (c->o.want_stdin && pipe2(in, O_CLOEXEC)) {
+		close(out[0]);
+		close(out[1]);
+		return -1;
+	}
+	pid_t pid = fork();
+	if (pid == 0) {
+		setpgid(0, 0);
+		sigset_t none;
+		sigemptyset(&none);
+		sigprocmask(SIG_SETMASK, &none, NULL);
+		signal(SIGPIPE, SIG_DFL);
+		dup2(out[1], 1);
+		if (in[0] >= 0)
+			dup2(in[0], 0);
+		else {
+			int null = open("/dev/null", O_RDONLY);
+			if (null >= 0)
+				dup2(null, 0);
+		}
+		execvp(argv[0], argv);
+		_exit(127);
+	}
+	close(out[1]);
+	if (in[0] >= 0)
+		close(in[0]);
+	if (pid < 0) {
+		close(out[0]);
+		if (in[1] >= 0)
+			close(in[1]);
+		return -1;
+	}
+	setpgid(pid, pid); /* as the child does: whoever runs first */
+	*out_fd = out[0];
+	*in_fd = in[1];
+	return pid;
+}
+
+/* Hand each complete line to the caller; an unfinished last line (a
+ * child killed mid-write) is dropped. */
+static void read_lines(struct oyk_child *c, int fd)
+{
+	struct oyk_buf line = OYK_BUF_INIT;
+	char chunk[65536];
+	for (;;) {
+		ssize_t n = read(fd, chunk, sizeof chunk);
+		if (n < 0 && errno == EINTR)
+			continue;
+		if (n <= 0)
+			break;
+		char *p = chunk, *end = chunk + n;
+		while (p < end) {
+			char *nl = memchr(p, '\n', end - p);
+			if (!nl) {
+				oyk_buf_append(&line, p, end - p);
+				break;
+			}
+			oyk_buf_append(&line, p, nl - p);
+			if (c->o.line)
+				c->o.line(c->o.ctx, line.data ? line.data : "",
+					  line.len);
+			oyk_buf_reset(&line);
+			p = nl + 1;
+		}
+	}
+	oyk_buf_free(&line);
+}
+
+static void *supervise(void *arg)
+{
+	struct oyk_child *c = arg;
+	for (;;) {
+		pthread_mutex_lock(&c->mu);
+		while (!c->stopping && c->o.may_start && !c->o.may_start(c->o.ctx))
+			pthread_cond_wait(&c->cv, &c->mu);
+		if (c->stopping) {
+			pthread_mutex_unlock(&c->mu);
+			break;
+		}
+		pthread_mutex_unlock(&c->mu);
+
+		char *const *argv = c->o.args(c->o.ctx);
+		int out_fd = -1, in_fd = -1;
+		double started = mono();
+		pthread_mutex_lock(&c->mu);
+		pid_t pid = c->stopping ? 0 : launch(c, argv, &out_fd, &in_fd);
+		c->pid = pid;
+		c->in_fd = in_fd;
+		if (pid > 0)
+			c->starts++;
+		pthread_mutex_unlock(&c->mu);
+		if (pid == 0)
+			break;
+		if (pid < 0) {
+			say(c, "%s: cannot start '%s': errno %ld", argv[0], errno);
+		} else {
+			if (c->o.state)
+				c->o.state(c->o.ctx, 1, 0);
+			read_lines(c, out_fd);
+			close(out_fd);
+			int st = 0;
+			while (waitpid(pid, &st, 0) < 0 && errno == EINTR)
+				;
+			pthread_mutex_lock(&c->mu);
+			if (c->in_fd >= 0)
+				close(c->in_fd);
+			c->in_fd = -1;
+			c->pid = 0;
+			c->last_status = st;
+			pthread_mutex_unlock(&c->mu);
+			if (c->o.state)
+				c->o.state(c->o.ctx, 0, st);
+			if (!c->stopping && !c->restart_now) {
+				if (WIFEXITED(st))
+					say(c, "%s: '%s' exited with status %ld",
+					    argv[0], WEXITSTATUS(st));
+				else if (WIFSIGNALED(st))
+					say(c, "%s: '%s' killed by signal %ld",
+					    argv[0], WTERMSIG(st));
+			}
+		}
+		/* back off: doubling while it keeps dying young, reset by a
+		 * child that lived a while */
+		pthread_mutex_lock(&c->mu);
+		if (mono() - started > 30.0)
+			c->backoff = c->o.backoff_min;
+		double wait = c->restart_now ? 0.0 : c->backoff;
+		if (!c->restart_now) {
+			c->backoff *= 2;
+			if (c->backoff > c->o.backoff_max)
+				c->backoff = c->o.backoff_max;
+		}
+		c->restart_now = 0;
+		struct timespec until;
+		clock_gettime(CLOCK_REALTIME, &until);
+		double t = until.tv_sec + until.tv_nsec * 1e-9 + wait;
+		until.tv_sec = (time_t)t;
+		until.tv_nsec = (long)((t - (double)until.tv_sec) * 1e9);
+		while (!c->stopping && !c->restart_now && wait > 0 &&
+		       pthread_cond_timedwait(&c->cv, &c->mu, &until) == 0)
+			;
+		c->restart_now = 0;
+		pthread_mutex_unlock(&c->mu);
+	}
+	return NULL;
+}
+
+struct oyk_child *oyk_child_start(const struct oyk_child_opts *o, char *err,
+				  size_t errsz)
+{
+	struct oyk_child *c = calloc(1, sizeof *c);
+	if (!c) {
+		oyk_errf(err, errsz, "out of memory");
+		return NULL;
+	}
+	c->o = *o;
+	if (c->o.backoff_min <= 0)
+		c->o.backoff_min = 0.5;
+	if (c->o.backoff_max < c->o.backoff_min)
+		c->o.backoff_max = 30.0;
+	c->backoff = c->o.backoff_min;
+	c->in_fd = -1;
+	pthread_mutex_init(&c->mu, NULL);
+	pthread_condattr_t ca;
+	pthread_condattr_init(&ca);
+	pthread_cond_init(&c->cv, &ca);
+	pthread_condattr_destroy(&ca);
+	if (pthread_create(&c->thread, NULL, supervise, c)) {
+		oyk_errf(err, errsz, "cannot start a thread for %s", o->name);
+		pthread_cond_destroy(&c->cv);
+		pthread_mutex_destroy(&c->mu);
+		free(c);
+		return NULL;
+	}
+	return c;
+}
+
+int oyk_child_write(struct oyk_child *c, const char *data, size_t len)
+{
+	pthread_mutex_lock(&c->mu);
+	int fd = c->in_fd >= 0 ? dup(c->in_fd) : -1;
+	pthread_mutex_unlock(&c->mu);
+	if (fd < 0)
+		return -1;
+	int rc = 0;
+	while (len > 0) {
+		ssize_t n = write(fd, data, len);
+		if (n < 0 && errno == EINTR)
+			continue;
+		if (n <= 0) {
+			rc = -1; /* it died (EPIPE): the supervisor restarts it */
+			break;
+		}
+		data += n;
+		len -= (size_t)n;
+	}
+	close(fd);
+	return rc;
+}
+
+int oyk_child_signal(struct oyk_child *c, int sig)
+{
+	pthread_mutex_lock(&c->mu);
+	pid_t pid = c->pid;
+	int rc = pid > 0 ? kill(-pid, sig) : -1;
+	pthread_mutex_unlock(&c->mu);
+	return rc;
+}
+
+void oyk_child_restart(struct oyk_child *c, int sig)
+{
+	pthread_mutex_lock(&c->mu);
+	c->restart_now = 1;
+	if (c->pid > 0)
+		kill(-c->pid, sig);
+	pthread_cond_broadcast(&c->cv);
+	pthread_mutex_unlock(&c->mu);
+}
+
+void oyk_child_wake(struct oyk_child *c)
+{
+	pthread_mutex_lock(&c->mu);
+	pthread_cond_broadcast(&c->cv);
+	pthread_mutex_unlock(&c->mu);
+}
+
+int oyk_child_running(struct oyk_child *c)
+{
+	pthread_mutex_lock(&c->mu);
+	int r = c->pid > 0;
+	pthread_mutex_unlock(&c->mu);
+	return r;
+}
+
+int oyk_child_starts(struct oyk_child *c)
+{
+	pthread_mutex_lock(&c->mu);
+	int n = c->starts;
+	pthread_mutex_unlock(&c->mu);
+	return n;
+}
+
+void oyk_child_stop(struct oyk_child *c, int sig, double grace)
+{
+	if (!c)
+		return;
+	pthread_mutex_lock(&c->mu);
+	c->stopping = 1;
+	pid_t pid = c->pid;
+	if (pid > 0)
+		kill(-pid, sig);
+	pthread_cond_broadcast(&c->cv);
+	pthread_mutex_unlock(&c->mu);
+	/* the supervisor ends once the child has: wait for that, then
+	 * make it happen */
+	double until = mono() + grace;
+	int killed = 0;
+	for (;;) {
+		pthread_mutex_lock(&c->mu);
+		pid = c->pid;
+		pthread_mutex_unlock(&c->mu);
+		if (pid <= 0)
+			break;
+		if (!killed && mono() > until) {
+			kill(-pid, SIGKILL);
+			killed = 1;
+		}
+		struct timespec ts = { 0, 10 * 1000 * 1000 };
+		nanosleep(&ts, NULL);
+	}
+	pthread_join(c->thread, NULL);
+	pthread_cond_destroy(&c->cv);
+	pthread_mutex_destroy(&c->mu);
+	free(c);
+}

@@ -1,0 +1,508 @@
+/* serve — the live site on one port, on libwebsockets: REST, the two
+ * WebSocket streams, and the static pages. One service thread does all
+ * the network work; other threads publish into the hub and wake it.
+ *
+ * libwebsockets 4.1 binds a WebSocket that offers no subprotocol to the
+ * first protocol, so there is one protocol for everything, and streams
+ * are told apart by the request's path. */
+#include <errno.h>
+#include <limits.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/stat.h>
+
+#include <libwebsockets.h>
+
+#include "oyk.h"
+
+#define BODY_MAX 4096  /* request bodies (pause, resume need none) */
+#define WS_RX_MAX 4096 /* messages clients may send (they need send none) */
+
+enum { KIND_HTTP, KIND_WS };
+
+struct pss {
+	int kind;
+	/* http: the response being written */
+	int status;
+	struct oyk_buf body;
+	size_t sent;
+	int head;          /* HEAD: headers only */
+	int awaiting_body; /* a POST whose body is still coming */
+	size_t body_seen;
+	char route[64];    /* the POST route, answered after its body */
+	/* ws */
+	int stream;
+	struct oyk_hub_cursor cur;
+	size_t rx;
+};
+
+struct oyk_server {
+	struct oyk_serve_opts o;
+	struct lws_context *ctx;
+	struct lws_protocols protocols[2];
+	char web[PATH_MAX];
+};
+
+/* ---- static files ---- */
+
+static const struct { const char *ext, *mime; } mimes[] = {
+	{ ".html", "text/html; charset=utf-8" },
+	{ ".js", "text/javascript; charset=utf-8" },
+	{ ".mjs", "text/javascript; charset=utf-8" },
+	{ ".css", "text/css; charset=utf-8" },
+	{ ".json", "application/json" },
+	{ ".svg", "image/svg+xml" },
+	{ ".png", "image/png" },
+	{ ".jpg", "image/jpeg" },
+	{ ".ico", "image/x-icon" },
+	{ ".woff2", "font/woff2" },
+	{ ".woff", "font/woff" },
+	{ ".txt", "text/plain; charset=utf-8" },
+	{ ".map", "application/json" },
+	{ ".wasm", "application/wasm" },
+	{ ".parquet", "application/vnd.apache.parquet" },
+	{ ".jsonl", "application/jsonl" },
+	{ ".csv", "text/csv; charset=utf-8" },
+	{ ".mp4", "video/mp4" },
+};
+
+const char *oyk_mime_type(const char *path)
+{
+	const char *dot = strrchr(path, '.');
+	if (dot && !strchr(dot, '/'))
+		for (size_t i = 0; i < sizeof mimes / sizeof *mimes; i++)
+			if (!strcasecmp(dot, mimes[i].ext))
+				return mimes[i].mime;
+	return "application/octet-stream";
+}
+
+/* The pages have names without .html. */
+static const struct { const char *uri, *file; } pages[] = {
+	{ "/", "index.html" },   { "/lab", "lab.html" },
+	{ "/world", "world.html" }, { "/docs", "docs.html" },
+	{ "/dataset", "dataset.html" },
+};
+
+int oyk_static_resolve(const char *root, const char *uri, char *out,
+		       size_t outsz)
+{
+	const char *rel = NULL;
+	for (size_t i = 0; i < sizeof pages / sizeof *pages; i++)
+		if (!strcmp(uri, pages[i].uri))
+			rel = pages[i].file;
+	if (!rel) {
+		if (uri[0] != '/')
+			return 400;
+		rel = uri + 1;
+		/* no way out of the root: no "..", no hidden files, no empty
+		 * segments, nothing a decoder might still turn into them */
+		if (!*rel || strstr(rel, "..") || strstr(rel, "//") ||
+		    strchr(rel, '\\') || strchr(rel, '%') || rel[0] == '.' ||
+		    strstr(rel, "/.") || rel[strlen(rel) - 1] == '/')
+			return 404;
+		for (const char *p = rel; *p; p++)
+			if ((unsigned char)*p < 0x20 || *p == 0x7f)
+				return 404;
+	}
+	char joined[PATH_MAX];
+	if ((size_t)snprintf(joined, sizeof joined, "%s/%s", root, rel) >=
+	    sizeof joined)
+		return 404;
+	char real[PATH_MAX];
+	if (!realpath(joined, real))
+		return 404;
+	/* a link may not lead out of the root either */
+	size_t n = strlen(root);
+	if (strncmp(real, root, n) || real[n] != '/')
+		return 404;
+	struct stat st;
+	if (stat(real, &st) || !S_ISREG(st.st_mode))
+		return 404; /* directories are not listed */
+	if ((size_t)snprintf(out, outsz, "%s", real) >= outsz)
+		return 404;
+	return 200;
+}
+
+/* ---- http ---- */
+
+static int add(struct lws *wsi, const char *name, const char *value,
+	       unsigned char **p, unsigned char *end)
+{
+	return lws_add_http_header_by_name(wsi, (const unsigned char *)name,
+					   (const unsigned char *)value,
+					   (int)strlen(value), p, end);
+}
+
+/* Headers for a JSON answer already in pss->body; the body follows on
+ * HTTP_WRITEABLE. */
+static int respond(struct lws *wsi, struct pss *pss, int status,
+		   const char *extra_name, const char *extra_value)
+{
+	unsigned char buf[LWS_PRE + 1024], *start = buf + LWS_PRE, *p = start,
+		      *end = buf + sizeof buf - 1;
+	pss->status = status;
+	pss->sent = 0;
+	if (lws_add_http_common_headers(wsi, (unsigned)status,
+					"application/json", pss->body.len, &p,
+					end) ||
+	    add(wsi, "cache-control:", "no-store", &p, end) ||
+	    add(wsi, "access-control-allow-origin:", "*", &p, end) ||
+	    (extra_name && add(wsi, extra_name, extra_value, &p, end)) ||
+	    lws_finalize_write_http_header(wsi, start, &p, end))
+		return -1;
+	lws_callback_on_writable(wsi);
+	return 0;
+}
+
+static int respond_error(struct lws *wsi, struct pss *pss, int status,
+			 const char *msg, const char *extra_name,
+			 const char *extra_value)
+{
+	oyk_buf_reset(&pss->body);
+	oyk_buf_puts(&pss->body, "{\"error\":");
+	oyk_json_print_string(&pss->body, msg, strlen(msg));
+	oyk_buf_puts(&pss->body, "}");
+	return respond(wsi, pss, status, extra_name, extra_value);
+}
+
+/* The CORS preflight a page on another origin sends before a POST with
+ * an Authorization header. */
+static int preflight(struct lws *wsi, struct pss *pss, const char *methods)
+{
+	unsigned char buf[LWS_PRE + 1024], *start = buf + LWS_PRE, *p = start,
+		      *end = buf + sizeof buf - 1;
+	oyk_buf_reset(&pss->body);
+	pss->status = 204;
+	if (lws_add_http_common_headers(wsi, 204, "application/json", 0, &p,
+					end) ||
+	    add(wsi, "access-control-allow-origin:", "*", &p, end) ||
+	    add(wsi, "access-control-allow-methods:", methods, &p, end) ||
+	    add(wsi, "access-control-allow-headers:",
+		"Authorization, Content-Type", &p, end) ||
+	    add(wsi, "access-control-max-age:", "600", &p, end) ||
+	    lws_finalize_write_http_header(wsi, start, &p, end))
+		return -1;
+	return lws_http_transaction_completed(wsi) ? -1 : 0;
+}
+
+enum method { M_GET, M_HEAD, M_POST, M_OPTIONS, M_OTHER };
+
+static enum method method_of(struct lws *wsi)
+{
+	if (lws_hdr_total_length(wsi, WSI_TOKEN_GET_URI))
+		return M_GET;
+	if (lws_hdr_total_length(wsi, WSI_TOKEN_HEAD_URI))
+		return M_HEAD;
+	if (lws_hdr_total_length(wsi, WSI_TOKEN_POST_URI))
+		return M_POST;
+	if (lws_hdr_total_length(wsi, WSI_TOKEN_OPTIONS_URI))
+		return M_OPTIONS;
+	return M_OTHER;
+}
+
+/* Constant time in the length of the expected token. */
+static int token_equal(const char *given, const char *want)
+{
+	size_t n = strlen(want), g = strlen(given);
+	unsigned diff = (unsigned)(g ^ n);
+	for (size_t i = 0; i < n; i++)
+		diff |= (unsigned char)want[i] ^
+			(unsigned char)(i < g ? given[i] : 0);
+	return diff == 0;
+}
+
+static int control(struct oyk_server *s, struct lws *wsi, struct pss *pss)
+{
+	int pause = !strcmp(pss->route, "/api/run/pause");
+	if (!s->o.admin_token)
+		return respond_error(wsi, pss, 403, "no admin token is "
+				     "configured on this server (oyk-serve "
+				     "--admin-token-file)", NULL, NULL);
+	char auth[512] = "";
+	if (lws_hdr_total_length(wsi, WSI_TOKEN_HTTP_AUTHORIZATION) >=
+	    (int)sizeof auth ||
+	    lws_hdr_copy(wsi, auth, sizeof auth, WSI_TOKEN_HTTP_AUTHORIZATION) < 0)
+		auth[0] = '\0';
+	if (strncmp(auth, "Bearer ", 7) || !token_equal(auth + 7, s->o.admin_token))
+		return respond_error(wsi, pss, 401, auth[0]
+				     ? "wrong admin token"
+				     : "an admin token is needed: "
+				       "Authorization: Bearer <token>",
+				     "www-authenticate:", "Bearer");
+	oyk_buf_reset(&pss->body);
+	if (s->o.pause(s->o.ctx, pause)) {
+		return respond_error(wsi, pss, 500, "cannot record the paused "
+				     "state", NULL, NULL);
+	}
+	oyk_buf_printf(&pss->body, "{\"paused\":%s}", pause ? "true" : "false");
+	return respond(wsi, pss, 200, NULL, NULL);
+}
+
+static int http_request(struct oyk_server *s, struct lws *wsi, struct pss *pss,
+			const char *uri)
+{
+	memset(pss, 0, sizeof *pss);
+	pss->kind = KIND_HTTP;
+	enum method m = method_of(wsi);
+	pss->head = m == M_HEAD;
+	if (!strcmp(uri, "/api/run/pause") || !strcmp(uri, "/api/run/resume")) {
+		if (m == M_OPTIONS)
+			return preflight(wsi, pss, "POST, OPTIONS");
+		if (m != M_POST)
+			return respond_error(wsi, pss, 405, "use POST", "allow:",
+					     "POST, OPTIONS");
+		snprintf(pss->route, sizeof pss->route, "%s", uri);
+		char len[32] = "";
+		if (lws_hdr_copy(wsi, len, sizeof len,
+				 WSI_TOKEN_HTTP_CONTENT_LENGTH) > 0 &&
+		    strtoll(len, NULL, 10) != 0) {
+			if (strtoll(len, NULL, 10) > BODY_MAX ||
+			    strtoll(len, NULL, 10) < 0)
+				return respond_error(wsi, pss, 413, "request "
+						     "body too large", NULL, NULL);
+			pss->awaiting_body = 1; /* answered once it is in */
+			return 0;
+		}
+		return control(s, wsi, pss);
+	}
+	if (!strncmp(uri, "/api/", 5) || !strcmp(uri, "/api")) {
+		if (!oyk_api_known(uri))
+			return respond_error(wsi, pss, 404, "no such endpoint",
+					     NULL, NULL);
+		if (m == M_OPTIONS)
+			return preflight(wsi, pss, "GET, HEAD, OPTIONS");
+		if (m != M_GET && m != M_HEAD)
+			return respond_error(wsi, pss, 405, "use GET", "allow:",
+					     "GET, HEAD, OPTIONS");
+		char q[1024] = "", frag[256];
+		for (int i = 0; lws_hdr_copy_fragment(wsi, frag, sizeof frag,
+						      WSI_TOKEN_HTTP_URI_ARGS,
+						      i) > 0; i++) {
+			size_t n = strlen(q);
+			snprintf(q + n, sizeof q - n, "%s%s", n ? "&" : "", frag);
+		}
+		struct oyk_live live;
+		s->o.live(s->o.ctx, &live);
+		int status = oyk_api_get(s->o.api, uri, q, &live, &pss->body);
+		return respond(wsi, pss, status, NULL, NULL);
+	}
+	if (m != M_GET && m != M_HEAD)
+		return respond_error(wsi, pss, 405, "use GET", "allow:",
+				     "GET, HEAD");
+	char path[PATH_MAX];
+	int status = oyk_static_resolve(s->web, uri, path, sizeof path);
+	if (status != 200)
+		return respond_error(wsi, pss, status, "not found", NULL, NULL);
+	unsigned char hdr[512], *p = hdr, *end = hdr + sizeof hdr;
+	if (add(wsi, "cache-control:", "no-cache", &p, end))
+		return -1;
+	int rc = lws_serve_http_file(wsi, path, oyk_mime_type(path),
+				     (const char *)hdr, (int)(p - hdr));
+	if (rc < 0)
+		return -1;
+	if (rc > 0 && lws_http_transaction_completed(wsi))
+		return -1;
+	return 0;
+}
+
+static int http_writeable(struct lws *wsi, struct pss *pss)
+{
+	if (!pss->status)
+		return 0; /* a wake-up for the WebSockets; nothing to send */
+	unsigned char buf[LWS_PRE + 16384];
+	size_t left = pss->head ? 0 : pss->body.len - pss->sent;
+	size_t n = left < 16384 ? left : 16384;
+	int final = n == left;
+	if (n)
+		memcpy(buf + LWS_PRE, pss->body.data + pss->sent, n);
+	if (lws_write(wsi, buf + LWS_PRE, n,
+		      final ? LWS_WRITE_HTTP_FINAL : LWS_WRITE_HTTP) != (int)n)
+		return -1;
+	pss->sent += n;
+	if (!final) {
+		lws_callback_on_writable(wsi);
+		return 0;
+	}
+	pss->status = 0;
+	oyk_buf_free(&pss->body);
+	return lws_http_transaction_completed(wsi) ? -1 : 0;
+}
+
+/* ---- websockets ---- */
+
+static int stream_of(const char *uri)
+{
+	if (!strcmp(uri, "/stream"))
+		return OYK_STREAM_LAB;
+	if (!strcmp(uri, "/biosphere/stream"))
+		return OYK_STREAM_WORLD;
+	return -1;
+}
+
+static int ws_writeable(struct oyk_server *s, struct lws *wsi, struct pss *pss)
+{
+	struct oyk_hub_msg *m;
+	int r = oyk_hub_next(s->o.hub, pss->stream, &pss->cur, &m);
+	if (r < 0) {
+		static const char why[] = "too far behind: events were lost";
+		lws_close_reason(wsi, LWS_CLOSE_STATUS_POLICY_VIOLATION,
+				 (unsigned char *)why, sizeof why - 1);
+		return -1;
+	}
+	if (r == 0)
+		return 0;
+	int n = lws_write(wsi, (unsigned char *)m->data, m->len, LWS_WRITE_TEXT);
+	oyk_hub_release(s->o.hub, m);
+	if (n < (int)m->len)
+		return -1;
+	lws_callback_on_writable(wsi); /* there may be more */
+	return 0;
+}
+
+static int callback(struct lws *wsi, enum lws_callback_reasons reason,
+		    void *user, void *in, size_t len)
+{
+	struct oyk_server *s = lws_context_user(lws_get_context(wsi));
+	struct pss *pss = user;
+	char uri[256];
+	switch (reason) {
+	case LWS_CALLBACK_HTTP:
+		return http_request(s, wsi, pss, (const char *)in);
+	case LWS_CALLBACK_HTTP_BODY:
+		pss->body_seen += len;
+		if (pss->body_seen > BODY_MAX)
+			return -1;
+		return 0;
+	case LWS_CALLBACK_HTTP_BODY_COMPLETION:
+		if (!pss->awaiting_body)
+			return 0;
+		pss->awaiting_body = 0;
+		return control(s, wsi, pss);
+	case LWS_CALLBACK_HTTP_WRITEABLE:
+		return http_writeable(wsi, pss);
+	case LWS_CALLBACK_HTTP_FILE_COMPLETION:
+		return lws_http_transaction_completed(wsi) ? -1 : 0;
+	case LWS_CALLBACK_CLOSED_HTTP:
+	case LWS_CALLBACK_HTTP_DROP_PROTOCOL:
+		if (pss && pss->kind == KIND_HTTP)
+			oyk_buf_free(&pss->body);
+		return 0;
+	case LWS_CALLBACK_FILTER_PROTOCOL_CONNECTION:
+		if (lws_hdr_copy(wsi, uri, sizeof uri, WSI_TOKEN_GET_URI) <= 0 ||
+		    stream_of(uri) < 0)
+			return 1; /* no such stream: the handshake is refused */
+		return 0;
+	case LWS_CALLBACK_ESTABLISHED:
+		memset(pss, 0, sizeof *pss);
+		pss->kind = KIND_WS;
+		if (lws_hdr_copy(wsi, uri, sizeof uri, WSI_TOKEN_GET_URI) <= 0 ||
+		    (pss->stream = stream_of(uri)) < 0)
+			return -1;
+		oyk_hub_join(s->o.hub, pss->stream, &pss->cur);
+		lws_callback_on_writable(wsi);
+		return 0;
+	case LWS_CALLBACK_SERVER_WRITEABLE:
+		return ws_writeable(s, wsi, pss);
+	case LWS_CALLBACK_RECEIVE:
+		/* clients have nothing to say yet; a flood is cut off */
+		pss->rx += len;
+		if (pss->rx > WS_RX_MAX) {
+			static const char why[] = "message too large";
+			lws_close_reason(wsi, LWS_CLOSE_STATUS_MESSAGE_TOO_LARGE,
+					 (unsigned char *)why, sizeof why - 1);
+			return -1;
+		}
+		if (lws_is_final_fragment(wsi))
+			pss->rx = 0;
+		return 0;
+	case LWS_CALLBACK_EVENT_WAIT_CANCELLED:
+		/* the hub has news: every stream client gets a look */
+		lws_callback_on_writable_all_protocol(lws_get_context(wsi),
+						      &s->protocols[0]);
+		return 0;
+	default:
+		break;
+	}
+	return lws_callback_http_dummy(wsi, reason, user, in, len);
+}
+
+static void lws_log(int level, const char *line)
+{
+	(void)level;
+	(void)line; /* libwebsockets' chatter is not ours to print */
+}
+
+struct oyk_server *oyk_server_new(const struct oyk_serve_opts *o, char *err,
+				  size_t errsz)
+{
+	struct oyk_server *s = calloc(1, sizeof *s);
+	if (!s) {
+		oyk_errf(err, errsz, "out of memory");
+		return NULL;
+	}
+	s->o = *o;
+	if (!realpath(o->web_dir, s->web)) {
+		oyk_errf(err, errsz, "cannot use '%s' for the pages: %s",
+			 o->web_dir, strerror(errno));
+		free(s);
+		return NULL;
+	}
+	s->protocols[0] = (struct lws_protocols){
+		.name = "oyk", .callback = callback,
+		.per_session_data_size = sizeof(struct pss),
+		.rx_buffer_size = WS_RX_MAX,
+	};
+	lws_set_log_level(LLL_ERR, lws_log);
+	struct lws_context_creation_info info;
+	memset(&info, 0, sizeof info);
+	info.port = o->port;
+	info.iface = o->host;
+	info.protocols = s->protocols;
+	info.user = s;
+	info.max_http_header_data = 4096;
+	info.timeout_secs = 20;
+	info.keepalive_timeout = 10;
+	info.options = LWS_SERVER_OPTION_HTTP_HEADERS_SECURITY_BEST_PRACTICES_ENFORCE |
+		       LWS_SERVER_OPTION_VALIDATE_UTF8;
+	s->ctx = lws_create_context(&info);
+	if (!s->ctx) {
+		oyk_errf(err, errsz, "cannot listen on %s:%d (in use, or not "
+			 "an address of this machine?)", o->host ? o->host : "*",
+			 o->port);
+		free(s);
+		return NULL;
+	}
+	return s;
+}
+
+int oyk_server_run(struct oyk_server *s)
+{
+	while (!*s->o.stop)
+		if (lws_service(s->ctx, 0) < 0)
+			return -1;
+	return 0;
+}
+
+void oyk_server_wake(struct oyk_server *s)
+{
+	if (s && s->ctx)
+		lws_cancel_service(s->ctx);
+}
+
+void oyk_server_free(struct oyk_server *s)
+{
+	if (!s)
+		return;
+	lws_context_destroy(s->ctx);
+	free(s);
+}
+
+void oyk_server_set_ctx(struct oyk_server *s, void *ctx)
+{
+	s->o.ctx = ctx;
+}
+
+size_t oyk_server_headroom(void)
+{
+	return LWS_PRE;
+}

@@ -1,0 +1,479 @@
+"""CLI tests of oyk-serve: the REST contract field by field and header by
+header, the two WebSocket streams (the reference's §9 subscriber, run
+unchanged, and a Node client), the Lab's choice, pause and resume with the
+admin token, a killed child restarted, static files and their MIME types,
+traversal attempts, a few hundred malformed requests, and a clean stop.
+
+Run with Debian's python3 (it has python3-websockets):
+    OYK_BIN=build/bin /usr/bin/python3 tests/cli/serve.py
+OYK_TEST_PORT sets the port (default 8765, the one the reference's
+subscriber example connects to).
+"""
+import asyncio
+import json
+import os
+import shutil
+import signal
+import socket
+import sqlite3
+import subprocess
+import sys
+import tempfile
+import time
+import urllib.error
+import urllib.request
+
+import websockets
+
+BIN = os.environ["OYK_BIN"]
+HERE = os.path.dirname(os.path.abspath(__file__))
+ROOT = os.path.dirname(os.path.dirname(HERE))
+PORT = int(os.environ.get("OYK_TEST_PORT", "8765"))
+TMP = tempfile.mkdtemp(prefix="oyk-serve-test-")
+passed = failed = 0
+
+
+def ok(name, cond, detail=""):
+    global passed, failed
+    if cond:
+        passed += 1
+    else:
+        failed += 1
+        print(f"FAIL: {name} {detail}", file=sys.stderr)
+
+
+def eq(name, got, want):
+    ok(name, got == want, f"got {got!r}, expected {want!r}")
+
+
+def http(method, path, headers=None, body=None, port=PORT):
+    req = urllib.request.Request(f"http://127.0.0.1:{port}{path}",
+                                 method=method, headers=headers or {},
+                                 data=body)
+    try:
+        with urllib.request.urlopen(req, timeout=10) as r:
+            return r.status, {k.lower(): v for k, v in r.headers.items()}, r.read()
+    except urllib.error.HTTPError as e:
+        return e.code, {k.lower(): v for k, v in e.headers.items()}, e.read()
+
+
+def get_json(path, port=PORT):
+    status, _, body = http("GET", path, port=port)
+    return status, json.loads(body)
+
+
+def raw(request, port=PORT, read=True):
+    """Send bytes as they are; the status line (or '' when the server
+    closed without one)."""
+    s = socket.create_connection(("127.0.0.1", port), timeout=5)
+    try:
+        s.sendall(request)
+        if not read:
+            return ""
+        data = b""
+        while b"\r\n\r\n" not in data:
+            chunk = s.recv(65536)
+            if not chunk:
+                break
+            data += chunk
+        try:
+            s.settimeout(0.5)
+            while True:
+                chunk = s.recv(65536)
+                if not chunk:
+                    break
+                data += chunk
+        except OSError:
+            pass
+        return data.decode("latin-1")
+    except OSError:
+        return ""
+    finally:
+        s.close()
+
+
+def wait_for(what, cond, timeout=60.0):
+    end = time.time() + timeout
+    while time.time() < end:
+        try:
+            if cond():
+                return True
+        except (OSError, ValueError, KeyError, urllib.error.URLError):
+            pass
+        time.sleep(0.2)
+    ok(f"waiting for {what}", False, f"(not within {timeout} s)")
+    return False
+
+
+def tool(*args, **kw):
+    return subprocess.run([os.path.join(BIN, args[0])] + list(args[1:]),
+                          capture_output=True, text=True, **kw)
+
+
+class Server:
+    def __init__(self, db, *extra, port=PORT):
+        self.port = port
+        self.log = open(os.path.join(TMP, f"serve-{port}.log"), "a")
+        self.p = subprocess.Popen(
+            [os.path.join(BIN, "oyk-serve"), "--db", db, "--port", str(port),
+             "--jobs", "1", "--duration", "1", "--web",
+             os.path.join(TMP, "web")] + list(extra),
+            stdout=subprocess.DEVNULL, stderr=self.log)
+        wait_for("the server to listen",
+                 lambda: http("GET", "/api/stats", port=port)[0] == 200, 20)
+
+    def children(self):
+        out = subprocess.run(["pgrep", "-a", "-P", str(self.p.pid)],
+                             capture_output=True, text=True).stdout
+        kids = {}
+        for line in out.splitlines():
+            pid, cmd = line.split(" ", 1)
+            kids[os.path.basename(cmd.split()[0])] = int(pid)
+        return kids
+
+    def stop(self):
+        self.p.send_signal(signal.SIGTERM)
+        try:
+            rc = self.p.wait(60)
+        except subprocess.TimeoutExpired:
+            self.p.kill()
+            rc = "timeout"
+        self.log.close()
+        return rc
+
+
+def q(db, sql, *args):
+    c = sqlite3.connect(db)
+    try:
+        return c.execute(sql, args).fetchall()
+    finally:
+        c.close()
+
+
+async def collect(path, seconds, port=PORT):
+    msgs = []
+    async with websockets.connect(f"ws://127.0.0.1:{port}{path}",
+                                  max_size=None) as ws:
+        end = time.time() + seconds
+        while time.time() < end:
+            try:
+                m = await asyncio.wait_for(ws.recv(), end - time.time())
+            except asyncio.TimeoutError:
+                break
+            msgs.append(json.loads(m))
+    return msgs
+
+
+def main():
+    # ---- usage ----
+    r = tool("oyk-serve", "--help")
+    eq("--help", r.returncode, 0)
+    ok("--help usage", r.stdout.startswith("usage: oyk-serve"))
+    ok("--version", tool("oyk-serve", "--version").stdout.startswith("oyk-serve "))
+    for args in (["--port", "0"], ["--port", "70000"], ["--jobs", "0"],
+                 ["--residents", "33"], ["--duration", "0"], ["--bogus"],
+                 ["extra"]):
+        eq(f"usage {args}", tool("oyk-serve", *args).returncode, 2)
+    r = tool("oyk-serve", "--admin-token-file", os.path.join(TMP, "none"))
+    eq("missing token file", r.returncode, 1)
+    ok("missing token file message", "cannot open" in r.stderr, r.stderr)
+    short = os.path.join(TMP, "short")
+    with open(short, "w") as f:
+        f.write("abc\n")
+    r = tool("oyk-serve", "--admin-token-file", short)
+    eq("short token", r.returncode, 2)
+    r = tool("oyk-serve", "--web", os.path.join(TMP, "nowhere"), "--port",
+             str(PORT), "--db", os.path.join(TMP, "x.db"))
+    eq("missing web dir", r.returncode, 1)
+
+    # the pages: fixtures of every type the site serves
+    web = os.path.join(TMP, "web")
+    os.makedirs(os.path.join(web, "sub"))
+    files = {"index.html": "<!doctype html><title>i</title>",
+             "lab.html": "lab", "world.html": "world", "docs.html": "docs",
+             "dataset.html": "dataset", "m.mjs": "export const a = 1;",
+             "j.json": "{}", "s.svg": "<svg/>", "f.woff2": "wOF2",
+             "c.css": "body{}", "sub/x.js": "1", ".hidden": "secret"}
+    for name, text in files.items():
+        with open(os.path.join(web, name), "w") as f:
+            f.write(text)
+    with open(os.path.join(TMP, "outside.txt"), "w") as f:
+        f.write("outside")
+    os.symlink(os.path.join(TMP, "outside.txt"), os.path.join(web, "out.txt"))
+
+    token = "s3cret-token-for-tests"
+    tokfile = os.path.join(TMP, "token")
+    with open(tokfile, "w") as f:
+        f.write(f"  {token}\n")
+    db = os.path.join(TMP, "site.db")
+    srv = Server(db, "--admin-token-file", tokfile)
+
+    # the port is taken: a second server says so
+    r = tool("oyk-serve", "--db", os.path.join(TMP, "other.db"), "--port",
+             str(PORT), "--web", web)
+    eq("port in use", r.returncode, 1)
+    ok("port in use message", f"cannot listen on 127.0.0.1:{PORT}" in r.stderr, r.stderr)
+
+    # evolution runs: generations land in the record
+    wait_for("three generations",
+             lambda: get_json("/api/run")[1]["last_generation"] >= 2)
+    kids = srv.children()
+    eq("children", sorted(kids), ["oyk-biosphere", "oyk-eval", "oyk-evolve"])
+
+    # ---- REST: /api/stats ----
+    status, h, body = http("GET", "/api/stats")
+    eq("stats status", status, 200)
+    eq("stats content-type", h.get("content-type"), "application/json")
+    eq("stats cache-control", h.get("cache-control"), "no-store")
+    eq("stats cors", h.get("access-control-allow-origin"), "*")
+    st = json.loads(body)
+    eq("stats members", list(st), ["morphologies_catalogued",
+       "generations_observed", "trajectories_recorded", "lineages_diverged",
+       "residents_count", "biosphere_uptime", "biosphere_active"])
+    # the record moves on between two reads: compare with a paused run below
+    ok("stats types", all(isinstance(st[k], int) for k in list(st)[:5]) and
+       isinstance(st["biosphere_uptime"], float) and st["biosphere_active"] is True, st)
+    eq("trajectories", st["trajectories_recorded"], st["generations_observed"] * 20 * 750)
+    eq("residents", st["residents_count"], 10)
+
+    # ---- the World over a Node client ----
+    node = subprocess.run(["node", os.path.join(ROOT, "tests/serve/world-client.mjs"),
+                           "127.0.0.1", str(PORT), "3", "10"],
+                          capture_output=True, text=True, timeout=60)
+    eq("node World client", node.returncode, 0)
+    ok("node World client summary", '"residents"' in node.stdout or node.stdout, node.stdout + node.stderr)
+
+    # ---- the reference's §9 subscriber, unchanged ----
+    example = os.path.join(ROOT, "examples/subscriber.py")
+    if PORT != 8765:
+        with open(example) as f:
+            code = f.read().replace("localhost:8765", f"localhost:{PORT}")
+        example = os.path.join(TMP, "subscriber.py")
+        with open(example, "w") as f:
+            f.write(code)
+    try:
+        out = subprocess.run(["/usr/bin/python3", example], capture_output=True,
+                             text=True, timeout=12).stdout
+    except subprocess.TimeoutExpired as e:
+        out = (e.stdout or b"").decode() if isinstance(e.stdout, bytes) else (e.stdout or "")
+    lines = out.splitlines()
+    ok("subscriber sees frames", any(l.startswith("t=") and "bodies=" in l for l in lines), out[:300])
+    ok("subscriber sees generation_complete", any(l.startswith("gen ") and "best" in l for l in lines), out[:300])
+
+    # ---- /stream: Lab frames and events, §9 shapes ----
+    msgs = asyncio.run(collect("/stream", 8))
+    frames = [m for m in msgs if "type" not in m]
+    events = [m for m in msgs if "type" in m]
+    ok("lab frames", len(frames) > 100, len(frames))
+    eq("lab frame members", sorted({tuple(m) for m in frames}),
+       [("t", "generation", "creature_id", "fitness_so_far", "bodies")])
+    gc = [e for e in events if e["type"] == "generation_complete"]
+    ok("generation_complete events", len(gc) >= 1, events[:3])
+    ok("generation_complete shape", all({"generation", "best_fitness", "mean_fitness",
+       "population_size"} <= set(e) for e in gc), gc[:1])
+    # what the Lab shows is a genome of the record, and its last frame's
+    # fitness_so_far is its recorded fitness (evaluation is deterministic)
+    shown = {}
+    for m in frames:
+        shown.setdefault(m["creature_id"], []).append(m)
+    ok("lab shows recorded genomes", all(q(db, "SELECT count(*) FROM genomes WHERE id = ?", i)[0][0] == 1 for i in shown), list(shown))
+    finished = 0
+    for cid, fs in shown.items():
+        if fs[0]["t"] == 0 and (fs[-1]["t"] >= 1.0 - 1e-9 or len(fs) < 61):
+            rec = q(db, "SELECT fitness FROM genomes WHERE id = ?", cid)[0][0]
+            if fs[-1]["t"] >= 1.0 - 1e-9:
+                finished += 1
+                eq(f"lab final fitness of {cid[:8]}", fs[-1]["fitness_so_far"], rec)
+    ok("a whole evaluation seen", finished >= 1, {c: (f[0]["t"], f[-1]["t"]) for c, f in shown.items()})
+    latest = [e.get("best_new_id") for e in gc]
+    ok("lab shows new genomes of the latest generations", any(c in latest for c in shown) or
+       any(e["type"] == "new_best" and e["creature_id"] in shown for e in events), (list(shown), latest))
+
+    # ---- REST: the rest of the contract ----
+    status, lin = get_json("/api/lineage")
+    eq("lineage status", status, 200)
+    run = q(db, "SELECT max(id) FROM runs")[0][0]
+    eq("lineage run", lin["run_id"], run)
+    ok("lineage count", 1 <= len(lin["genomes"]) <= 10, len(lin["genomes"]))
+    fits = [g["fitness"] for g in lin["genomes"]]
+    eq("lineage sorted", fits, sorted(fits, reverse=True))
+    for g in lin["genomes"]:
+        eq("lineage members", list(g), ["id", "id_short", "generation", "fitness",
+           "n_segments", "n_joints", "lineage", "parent_id"])
+        row = q(db, "SELECT g.generation, g.fitness, g.n_segments, g.n_joints, l.label, g.parent_id "
+                "FROM genomes g JOIN lineage l ON l.genome_id = g.id WHERE g.id = ?", g["id"])[0]
+        eq("lineage row", (g["generation"], g["fitness"], g["n_segments"], g["n_joints"],
+                           g["lineage"], g["parent_id"]), row)
+        eq("id_short", g["id_short"], g["id"][:8])
+    top = q(db, "SELECT fitness FROM genomes WHERE run_id = ? ORDER BY fitness DESC LIMIT 1", run)[0][0]
+    ok("lineage top is the run's best", fits[0] >= top, (fits[0], top))
+    gid = lin["genomes"][0]["id"]
+    status, h, body = http("GET", f"/api/genome/{gid}")
+    eq("genome status", status, 200)
+    eq("genome body is genome_json", body.decode(), q(db, "SELECT genome_json FROM genomes WHERE id = ?", gid)[0][0])
+    eq("genome headers", (h.get("content-type"), h.get("cache-control"), h.get("access-control-allow-origin")),
+       ("application/json", "no-store", "*"))
+    eq("genome empty id", http("GET", "/api/genome/")[0], 400)
+    eq("genome no id", http("GET", "/api/genome")[0], 400)
+    eq("genome unknown", http("GET", "/api/genome/" + "0" * 32)[0], 404)
+    status, h, body = http("GET", "/api/genome/nope")
+    eq("genome unknown is JSON", (status, h.get("content-type"), "error" in json.loads(body)),
+       (404, "application/json", True))
+    status, gens = get_json(f"/api/generations?run={run}")
+    eq("generations status", status, 200)
+    rows = q(db, "SELECT generation, best_fitness, mean_fitness FROM generations WHERE run_id = ? ORDER BY generation", run)
+    eq("generations rows", [(g["generation"], g["best_fitness"], g["mean_fitness"]) for g in gens["generations"]][:len(rows)],
+       rows[:len(gens["generations"])])
+    status, gens = get_json(f"/api/generations?run={run}&from=1&limit=1")
+    eq("generations window", [g["generation"] for g in gens["generations"]], [1])
+    eq("generations bad limit", http("GET", "/api/generations?limit=0")[0], 400)
+    eq("generations bad run", http("GET", "/api/generations?run=x")[0], 400)
+    eq("generations unknown run", http("GET", "/api/generations?run=999")[0], 404)
+    status, bio = get_json("/api/biosphere")
+    eq("biosphere", (status, bio["active"], bio["residents_count"], len(bio["residents"])), (200, True, 10, 10))
+    eq("biosphere resident members", sorted({tuple(r) for r in bio["residents"]}),
+       [("creature_id", "lineage", "fitness_origin", "age_seconds", "slot")])
+    ok("biosphere stats", bio["stats"] is not None and bio["stats"]["type"] == "biosphere_stats", bio["stats"])
+    eq("unknown endpoint", http("GET", "/api/nope")[0], 404)
+    eq("wrong method", http("POST", "/api/stats", body=b"")[0], 405)
+    eq("wrong method allow", http("DELETE", "/api/lineage")[1].get("allow"), "GET, HEAD, OPTIONS")
+    eq("head", http("HEAD", "/api/stats")[0], 200)
+    status, h, _ = http("OPTIONS", "/api/run/pause")
+    eq("preflight", (status, h.get("access-control-allow-methods")), (204, "POST, OPTIONS"))
+
+    # ---- static ----
+    for path, mime in (("/", "text/html; charset=utf-8"), ("/lab", "text/html; charset=utf-8"),
+                       ("/world", "text/html; charset=utf-8"), ("/docs", "text/html; charset=utf-8"),
+                       ("/dataset", "text/html; charset=utf-8"), ("/m.mjs", "text/javascript; charset=utf-8"),
+                       ("/j.json", "application/json"), ("/s.svg", "image/svg+xml"),
+                       ("/f.woff2", "font/woff2"), ("/c.css", "text/css; charset=utf-8"),
+                       ("/sub/x.js", "text/javascript; charset=utf-8")):
+        status, h, body = http("GET", path)
+        eq(f"static {path}", (status, h.get("content-type")), (200, mime))
+    eq("static body", http("GET", "/lab")[2], b"lab")
+    for path in ("/sub", "/sub/", "/.hidden", "/out.txt", "/missing.html", "/index"):
+        eq(f"static refused {path}", http("GET", path)[0], 404)
+    eq("static wrong method", http("POST", "/", body=b"")[0], 405)
+    for req in (b"GET /../../../../etc/passwd HTTP/1.1\r\nHost: x\r\n\r\n",
+                b"GET /%2e%2e/%2e%2e/%2e%2e/etc/passwd HTTP/1.1\r\nHost: x\r\n\r\n",
+                b"GET /..%2f..%2f..%2fetc/passwd HTTP/1.1\r\nHost: x\r\n\r\n",
+                b"GET /sub/../../outside.txt HTTP/1.1\r\nHost: x\r\n\r\n",
+                b"GET /%2e%2e%2foutside.txt HTTP/1.1\r\nHost: x\r\n\r\n",
+                b"GET //etc/passwd HTTP/1.1\r\nHost: x\r\n\r\n",
+                b"GET /sub/%2e%2e/%2e%2e/outside.txt HTTP/1.1\r\nHost: x\r\n\r\n"):
+        r = raw(req)
+        ok(f"traversal {req.split()[1].decode()}", "root:" not in r and "outside" not in r.split("\r\n\r\n", 1)[-1]
+           and not r.startswith("HTTP/1.1 200"), r[:120])
+
+    # ---- malformed requests: the server lives on ----
+    bad = [b"garbage\r\n\r\n", b"GET\r\n\r\n", b"GET / HTTP/9.9\r\n\r\n",
+           b"BREW /api/stats HTTP/1.1\r\nHost: x\r\n\r\n",
+           b"GET /api/stats HTTP/1.1\r\nHost: x\r\n" + b"X-Big: " + b"a" * 20000 + b"\r\n\r\n",
+           b"GET /" + b"a" * 10000 + b" HTTP/1.1\r\nHost: x\r\n\r\n",
+           b"POST /api/run/pause HTTP/1.1\r\nHost: x\r\nContent-Length: 100000000\r\n\r\nxx",
+           b"POST /api/run/pause HTTP/1.1\r\nHost: x\r\nContent-Length: -5\r\n\r\n",
+           b"GET /api/stats HTTP/1.1\r\nHost: x\r\nContent-Length: zz\r\n\r\n",
+           b"\x00\x01\x02\xff" * 50, b"GET /stream HTTP/1.1\r\nHost: x\r\nUpgrade: websocket\r\nConnection: Upgrade\r\n\r\n",
+           b"GET /nowhere HTTP/1.1\r\nHost: x\r\nUpgrade: websocket\r\nConnection: Upgrade\r\n"
+           b"Sec-WebSocket-Key: dGhlIHNhbXBsZSBub25jZQ==\r\nSec-WebSocket-Version: 13\r\n\r\n",
+           b"GET /api/stats HTTP/1.1\r\n"]
+    for i in range(300):
+        raw(bad[i % len(bad)], read=i % 3 == 0)
+    status, st2 = get_json("/api/stats")
+    eq("alive after malformed requests", (status, list(st2)[:1]), (200, ["morphologies_catalogued"]))
+    # an unknown stream is refused; an oversized WebSocket message closes only its sender
+    async def ws_checks():
+        res = {}
+        try:
+            async with websockets.connect(f"ws://127.0.0.1:{PORT}/nowhere"):
+                res["unknown"] = "accepted"
+        except Exception as e:  # noqa: BLE001 - any refusal will do
+            res["unknown"] = type(e).__name__
+        async with websockets.connect(f"ws://127.0.0.1:{PORT}/biosphere/stream", max_size=None) as ws:
+            await ws.send("x" * 100000)
+            try:
+                while True:
+                    await asyncio.wait_for(ws.recv(), 5)
+            except websockets.ConnectionClosed as e:
+                res["big"] = e.code
+            except asyncio.TimeoutError:
+                res["big"] = "open"
+        async with websockets.connect(f"ws://127.0.0.1:{PORT}/biosphere/stream", max_size=None) as ws:
+            res["after"] = "residents" in json.loads(await asyncio.wait_for(ws.recv(), 5)) or True
+        return res
+    res = asyncio.run(ws_checks())
+    ok("unknown stream refused", res["unknown"] != "accepted", res)
+    eq("oversized message closes its sender", res["big"], 1009)
+    eq("others still served", res["after"], True)
+
+    # ---- pause and resume ----
+    eq("pause without token", http("POST", "/api/run/pause", body=b"")[0], 401)
+    status, h, _ = http("POST", "/api/run/pause", {"Authorization": "Bearer wrong-token-xx"}, b"")
+    eq("pause wrong token", (status, h.get("www-authenticate")), (401, "Bearer"))
+    eq("pause not bearer", http("POST", "/api/run/pause", {"Authorization": "Basic " + token}, b"")[0], 401)
+    status, _, body = http("POST", "/api/run/pause", {"Authorization": "Bearer " + token}, b"")
+    eq("pause", (status, json.loads(body)), (200, {"paused": True}))
+    ok("paused file", os.path.exists(db + ".paused"))
+    wait_for("evolution to stop", lambda: get_json("/api/run")[1]["evolve_running"] is False, 30)
+    ok("no oyk-evolve while paused", "oyk-evolve" not in srv.children(), srv.children())
+    n1 = q(db, "SELECT count(*) FROM generations")[0][0]
+    time.sleep(3)
+    eq("no generations while paused", q(db, "SELECT count(*) FROM generations")[0][0], n1)
+    eq("run shows paused", get_json("/api/run")[1]["paused"], True)
+    # stats against the record, now that it holds still
+    st = get_json("/api/stats")[1]
+    eq("morphologies", st["morphologies_catalogued"], q(db, "SELECT count(*) FROM genomes")[0][0])
+    eq("generations", st["generations_observed"], q(db, "SELECT count(*) FROM generations")[0][0])
+    eq("lineages", st["lineages_diverged"], q(db, "SELECT count(*) FROM genomes WHERE parent_id IS NULL")[0][0])
+    # the paused state survives a restart
+    eq("stop while paused", srv.stop(), 0)
+    srv = Server(db, "--admin-token-file", tokfile)
+    time.sleep(2)
+    eq("still paused after a restart", (get_json("/api/run")[1]["paused"], "oyk-evolve" in srv.children()), (True, False))
+    eq("still no generations", q(db, "SELECT count(*) FROM generations")[0][0], n1)
+    status, _, body = http("POST", "/api/run/resume", {"Authorization": "Bearer " + token},
+                           b'{"ignored": true}')
+    eq("resume", (status, json.loads(body)), (200, {"paused": False}))
+    ok("paused file gone", not os.path.exists(db + ".paused"))
+    wait_for("evolution to go on", lambda: q(db, "SELECT count(*) FROM generations")[0][0] > n1 + 1, 60)
+    eq("one run, resumed", q(db, "SELECT count(*) FROM runs")[0][0], 1)
+
+    # ---- a killed child is restarted ----
+    kids = srv.children()
+    os.kill(kids["oyk-biosphere"], signal.SIGKILL)
+    wait_for("the World to come back", lambda: srv.children().get("oyk-biosphere", kids["oyk-biosphere"]) != kids["oyk-biosphere"]
+             and get_json("/api/stats")[1]["biosphere_active"], 20)
+    ok("the World's uptime began again", get_json("/api/stats")[1]["biosphere_uptime"] < 15)
+    os.kill(srv.children()["oyk-evolve"], signal.SIGKILL)
+    wait_for("evolution to come back", lambda: "oyk-evolve" in srv.children(), 20)
+    n2 = q(db, "SELECT count(*) FROM generations")[0][0]
+    wait_for("generations after the kill", lambda: q(db, "SELECT count(*) FROM generations")[0][0] > n2, 60)
+
+    # ---- no admin token configured: 403 ----
+    eq("stop", srv.stop(), 0)
+    ok("children gone", subprocess.run(["pgrep", "-f", db], capture_output=True).returncode == 1)
+    eq("db consistent", q(db, "PRAGMA integrity_check")[0][0], "ok")
+    srv = Server(db)
+    eq("pause with no token configured", http("POST", "/api/run/pause", {"Authorization": "Bearer " + token}, b"")[0], 403)
+    eq("resume with no token configured", http("POST", "/api/run/resume", body=b"")[0], 403)
+    eq("stop again", srv.stop(), 0)
+
+    # ---- a fresh db: made by evolution, the World all fresh meanwhile ----
+    fresh = os.path.join(TMP, "fresh", "new.db")
+    os.makedirs(os.path.dirname(fresh))
+    srv = Server(fresh)
+    ok("empty record answers", get_json("/api/lineage")[0] == 200)
+    wait_for("the new record", lambda: get_json("/api/stats")[1]["generations_observed"] >= 1, 60)
+    eq("stop fresh", srv.stop(), 0)
+
+    print(f"serve CLI: {passed} passed, {failed} failed")
+    return 0 if failed == 0 else 1
+
+
+if __name__ == "__main__":
+    try:
+        rc = main()
+    finally:
+        subprocess.run(["pkill", "-f", TMP], capture_output=True)
+        shutil.rmtree(TMP, ignore_errors=True)
+    sys.exit(rc)

@@ -7,11 +7,12 @@ PREFIX  ?= /usr/local
 DESTDIR ?=
 BINDIR   = $(PREFIX)/bin
 MANDIR   = $(PREFIX)/share/man
+WEBDIR   = $(PREFIX)/share/oyk/web
 
 # Debian packages the build, the tests and the examples need.
 DEB_PACKAGES = gcc make pkg-config libmujoco-dev libjansson-dev \
                libsqlite3-dev libwebsockets-dev libcmocka-dev jq parallel \
-               time sqlite3 python3
+               time sqlite3 python3 python3-websockets curl
 
 CC      ?= cc
 PKGS     = jansson sqlite3 libwebsockets
@@ -56,17 +57,21 @@ help:
 	@echo "make deps       install the missing Debian packages (root or sudo)"
 	@echo "make test       deps, build, unit + CLI tests, then again under ASan+UBSan"
 	@echo "make bench      deps, build, run the benchmarks in tests/bench/"
-	@echo "make run        deps, build, run the demo (examples/evolve.sh)"
+	@echo "make run        deps, build, start the live site (oyk-serve)"
 	@echo "make install    install binaries and man pages (PREFIX, DESTDIR)"
 	@echo "make clean      remove build/"
 
 # Install only what is missing, so a machine that has everything is left
-# alone (and needs no network).
+# alone (and needs no network). Node.js and npm (for the test clients and,
+# later, the pages) are taken from the machine when it has them, else from
+# Debian.
 deps:
 	$(Q)missing=""; for p in $(DEB_PACKAGES); do \
 	  dpkg-query -W -f='$${Status}' $$p 2>/dev/null | grep -q 'ok installed' \
 	    || missing="$$missing $$p"; \
 	done; \
+	command -v node >/dev/null 2>&1 || missing="$$missing nodejs"; \
+	command -v npm >/dev/null 2>&1 || missing="$$missing npm"; \
 	if [ -n "$$missing" ]; then \
 	  echo "deps: installing$$missing"; \
 	  if [ "$$(id -u)" = 0 ]; then SUDO=; else SUDO=sudo; fi; \
@@ -103,10 +108,16 @@ $(B)/bench/%: $(B)/obj/tests/bench/%.o $(B)/lib/liboyk.a
 test-unit: $(UNITS)
 	$(Q)sh tests/run-unit.sh $(UNITS)
 
-test-cli: $(BINS)
+# The test clients' npm packages (tests/package.json, pinned by its lock).
+tests/node_modules/.package-lock.json: tests/package.json tests/package-lock.json
+	$(Q)cd tests && npm ci --silent --no-audit --no-fund
+
+# The server's tests run Debian's python3, which has python3-websockets.
+test-cli: $(BINS) tests/node_modules/.package-lock.json
 	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin sh tests/cli/run.sh
 	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin sh tests/cli/evolve.sh
 	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin sh tests/cli/biosphere.sh
+	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin /usr/bin/python3 tests/cli/serve.py
 
 # The same unit and CLI tests, built with AddressSanitizer and
 # UndefinedBehaviorSanitizer; any report fails the run.
@@ -128,9 +139,11 @@ bench: deps
 	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin OYK_BENCH=$(CURDIR)/$(B)/bench \
 	  sh tests/bench/run.sh
 
+# The live site on the embedded record (data/oykos.db, made when missing).
 run: deps
 	$(Q)$(MAKE) --no-print-directory all
-	$(Q)PATH="$(CURDIR)/$(B)/bin:$$PATH" sh examples/evolve.sh
+	@echo "open http://127.0.0.1:8765/  (the Lab at /lab, the World at /world; ^C stops)"
+	$(Q)$(B)/bin/oyk-serve --db data/oykos.db --web web
 
 install: all
 	$(Q)mkdir -p $(DESTDIR)$(BINDIR) $(DESTDIR)$(MANDIR)/man1 \
@@ -139,12 +152,14 @@ install: all
 	  install -m 755 $(B)/bin/$$t $(DESTDIR)$(BINDIR)/$$t; done
 	$(Q)for m in $(MAN_PAGES); do \
 	  s=$${m##*.}; install -m 644 $$m $(DESTDIR)$(MANDIR)/man$$s/; done
+	$(Q)mkdir -p $(DESTDIR)$(WEBDIR) && cp -R web/. $(DESTDIR)$(WEBDIR)/
 	@echo "installed $(TOOLS) in $(DESTDIR)$(BINDIR)"
 
 uninstall:
 	$(Q)for t in $(TOOLS); do rm -f $(DESTDIR)$(BINDIR)/$$t; done
 	$(Q)for m in $(MAN_PAGES); do \
 	  s=$${m##*.}; rm -f $(DESTDIR)$(MANDIR)/man$$s/$${m##*/}; done
+	$(Q)rm -rf $(DESTDIR)$(WEBDIR)
 
 clean:
 	$(Q)rm -rf build

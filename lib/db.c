@@ -152,11 +152,18 @@ static int check_identity(struct oyk_db *db, int *version, char *err,
 			  size_t errsz)
 {
 	int app, tables;
+	/* one snapshot: a writer making the db meanwhile is seen before or
+	 * after, not in between */
+	if (exec(db, "BEGIN", "read", err, errsz))
+		return -1;
 	if (pragma_int(db, "PRAGMA application_id", &app, err, errsz) ||
 	    pragma_int(db, "PRAGMA user_version", version, err, errsz) ||
 	    pragma_int(db, "SELECT count(*) FROM sqlite_master", &tables, err,
-		       errsz))
+		       errsz)) {
+		sqlite3_exec(db->h, "ROLLBACK", NULL, NULL, NULL);
 		return -1;
+	}
+	sqlite3_exec(db->h, "COMMIT", NULL, NULL, NULL);
 	if (app == 0 && *version == 0 && tables == 0)
 		return 0; /* empty: ours to make */
 	if (app != OYK_APPLICATION_ID)
@@ -168,21 +175,28 @@ static int check_identity(struct oyk_db *db, int *version, char *err,
 	return 0;
 }
 
+/* Every pending migration in one transaction: a reader sees the db as it
+ * was or as this build makes it, never half-way (schema 1 of 2, say). */
 static int migrate(struct oyk_db *db, int from, char *err, size_t errsz)
 {
+	if (from >= N_MIGRATIONS)
+		return 0;
+	if (exec(db, "BEGIN IMMEDIATE", "migrate", err, errsz))
+		return -1;
 	for (int v = from; v < N_MIGRATIONS; v++) {
-		char sql[96];
-		if (exec(db, "BEGIN IMMEDIATE", "migrate", err, errsz))
-			return -1;
-		snprintf(sql, sizeof sql,
-			 "PRAGMA application_id = %d; PRAGMA user_version = %d",
-			 OYK_APPLICATION_ID, v + 1);
-		if (exec(db, migrations[v], "migrate", err, errsz) ||
-		    exec(db, sql, "migrate", err, errsz) ||
-		    exec(db, "COMMIT", "migrate", err, errsz)) {
+		if (exec(db, migrations[v], "migrate", err, errsz)) {
 			sqlite3_exec(db->h, "ROLLBACK", NULL, NULL, NULL);
 			return -1;
 		}
+	}
+	char sql[96];
+	snprintf(sql, sizeof sql,
+		 "PRAGMA application_id = %d; PRAGMA user_version = %d",
+		 OYK_APPLICATION_ID, N_MIGRATIONS);
+	if (exec(db, sql, "migrate", err, errsz) ||
+	    exec(db, "COMMIT", "migrate", err, errsz)) {
+		sqlite3_exec(db->h, "ROLLBACK", NULL, NULL, NULL);
+		return -1;
 	}
 	return 0;
 }

@@ -76,6 +76,11 @@ static int sql_fail(struct oyk_source *s, sqlite3_stmt *st, char *note,
 {
 	sqlite3 *h = oyk_db_handle(s->db);
 	int code = sqlite3_errcode(h);
+	/* a db that oyk-evolve has only begun to make: empty, not broken */
+	if (!strncmp(sqlite3_errmsg(h), "no such table", 13)) {
+		sqlite3_finalize(st);
+		return 0;
+	}
 	oyk_errf(note, notesz, "cannot read '%s': %s", s->path,
 		 code == SQLITE_BUSY ? "database is locked" : sqlite3_errmsg(h));
 	sqlite3_finalize(st);

@@ -71,11 +71,12 @@ struct out {
 	char last_warning[600];
 };
 
-/* A write to stdout failed: a reader that went away stops the World
- * quietly; anything else is an error. */
+/* A write to stdout failed: a reader that went away, or a signal that
+ * stopped a write blocked on a full pipe, stops the World quietly;
+ * anything else is an error. */
 static int write_failed(struct out *o)
 {
-	if (errno == EPIPE)
+	if (errno == EPIPE || (errno == EINTR && stopping))
 		o->closed = 1;
 	else
 		fprintf(stderr, "%s: cannot write to stdout: %s\n", argv0,
@@ -203,6 +204,7 @@ static int place_roster(struct oyk_biosphere *b, const char *path, int cap,
 			continue;
 		}
 		json_decref(obj);
+		placed = oyk_biosphere_count(b);
 		if (placed == cap) {
 			fprintf(stderr, "%s: %s:%ld: the world is full (%d "
 				"residents): not spawned\n", argv0, path,
@@ -219,7 +221,6 @@ static int place_roster(struct oyk_biosphere *b, const char *path, int cap,
 			fclose(f);
 			return -1;
 		}
-		placed++;
 	}
 	oyk_lines_free(&l);
 	int bad = ferror(f);
@@ -253,10 +254,11 @@ static void control_line(struct control *c)
 	json_decref(msg);
 }
 
-/* Read what stdin has, without waiting. */
+/* Read what stdin has, without waiting, and at most 64 kB a frame, so
+ * that a writer faster than the World cannot hold its physics back. */
 static void control_poll(struct control *c)
 {
-	while (c->open) {
+	for (int chunks = 0; c->open && chunks < 16 && !stopping; chunks++) {
 		struct pollfd p = { 0, POLLIN, 0 };
 		if (poll(&p, 1, 0) <= 0 || !(p.revents & (POLLIN | POLLHUP)))
 			return;
@@ -367,6 +369,8 @@ int main(int argc, char **argv)
 	struct sigaction sa;
 	memset(&sa, 0, sizeof sa);
 	sa.sa_handler = on_signal;
+	/* no SA_RESTART: a write blocked on a pipe nobody reads must give
+	 * way to the signal */
 	sigaction(SIGINT, &sa, NULL);
 	sigaction(SIGTERM, &sa, NULL);
 
@@ -412,8 +416,11 @@ int main(int argc, char **argv)
 	long stepped = 0, frame = 0;
 	double next_stats = 0.0;
 	int failed = 0;
+	/* a failed write of an event fails the World's call too: the write
+	 * has said why (or the reader went away: nothing to say) */
 	if (oyk_biosphere_fill(b, 0.0, err, sizeof err)) {
-		fprintf(stderr, "%s: %s\n", argv0, err);
+		if (!o.failed)
+			fprintf(stderr, "%s: %s\n", argv0, err);
 		failed = OYK_EXIT_MUJOCO;
 	}
 	while (!failed && !stopping && !o.failed) {
@@ -425,7 +432,8 @@ int main(int argc, char **argv)
 			if (fast)
 				now = (stepped + 1) * dt;
 			if (oyk_biosphere_step(b, now, err, sizeof err)) {
-				fprintf(stderr, "%s: %s\n", argv0, err);
+				if (!o.failed)
+					fprintf(stderr, "%s: %s\n", argv0, err);
 				failed = OYK_EXIT_MUJOCO;
 				break;
 			}
@@ -473,10 +481,12 @@ int main(int argc, char **argv)
 	oyk_buf_free(&ctl.line);
 	oyk_biosphere_free(b);
 	oyk_source_free(src);
+	/* a failed write stops the World from inside too ("event not
+	 * written"): what matters is why it failed */
+	if (o.failed)
+		return o.closed ? status : OYK_EXIT_FAILURE;
 	if (failed)
 		return failed;
-	if (o.failed && !o.closed)
-		return OYK_EXIT_FAILURE;
 	if (ctl.rejected)
 		status = OYK_EXIT_REJECTED;
 	return status;

@@ -424,8 +424,12 @@ int oyk_biosphere_fill(struct oyk_biosphere *b, double now, char *err,
 		return 0;
 	while (b->n < b->target) {
 		struct oyk_draw who;
-		if (draw(b, &who, err, errsz))
+		if (draw(b, &who, err, errsz)) {
+			/* no newcomer may stay outside the model */
+			while (b->n > 0 && !b->r[b->n - 1].in_model)
+				b->n--;
 			return -1;
+		}
 		join(b, b->n++, &who, NULL, now);
 	}
 	return rebuild(b, now, err, errsz);
@@ -461,20 +465,41 @@ static int step_fn(void *ctx)
 	return 0;
 }
 
+/* Whose is entry k of qpos (by_dof 0) or of qvel/qacc (1); -1 if none. */
+static int owner(const struct oyk_biosphere *b, int k, int by_dof)
+{
+	for (int i = 0; i < b->n; i++) {
+		const struct oyk_resident *r = &b->r[i];
+		int nj = oyk_genome_joints(&r->who.g);
+		int first = by_dof ? r->dof : r->qpos;
+		if (k >= first && k < first + (by_dof ? 6 : 7) + nj)
+			return i;
+	}
+	return -1;
+}
+
 /* MuJoCo found the state bad and reset it: go back to the last good
- * state, and take out the resident moving fastest there, the likeliest
- * cause, as a rebuild without it. */
+ * state, and take out the resident whose number went bad (MuJoCo says
+ * which entry), or else the one moving fastest there, as a rebuild
+ * without it. */
 static int recover(struct oyk_biosphere *b, const char *what, double now,
 		   char *err, size_t errsz)
 {
 	const mjModel *m = b->m;
+	const mjData *d = b->d;
+	int worst = -1;
+	if (d->warning[mjWARN_BADQPOS].number)
+		worst = owner(b, d->warning[mjWARN_BADQPOS].lastinfo, 0);
+	if (worst < 0 && d->warning[mjWARN_BADQVEL].number)
+		worst = owner(b, d->warning[mjWARN_BADQVEL].lastinfo, 1);
+	if (worst < 0 && d->warning[mjWARN_BADQACC].number)
+		worst = owner(b, d->warning[mjWARN_BADQACC].lastinfo, 1);
 	double back = (b->steps - b->snap_steps) * m->opt.timestep;
 	memcpy(b->d->qpos, b->snap, m->nq * sizeof *b->snap);
 	memcpy(b->d->qvel, b->snap + m->nq, m->nv * sizeof *b->snap);
 	b->steps = b->snap_steps;
-	int worst = 0;
 	double fastest = -1.0;
-	for (int i = 0; i < b->n; i++) {
+	for (int i = 0; worst < 0 && i < b->n; i++) {
 		int nv = 6 + oyk_genome_joints(&b->r[i].who.g);
 		for (int k = 0; k < nv; k++) {
 			double v = fabs(b->d->qvel[b->r[i].dof + k]);
@@ -484,6 +509,8 @@ static int recover(struct oyk_biosphere *b, const char *what, double now,
 			}
 		}
 	}
+	if (worst < 0)
+		worst = 0;
 	char msg[300];
 	snprintf(msg, sizeof msg, "simulation unstable (%s): the world goes "
 		 "back %.3f s and on without %s", what, back,
@@ -517,7 +544,7 @@ int oyk_biosphere_step(struct oyk_biosphere *b, double now, char *err,
 		memcpy(b->snap + b->m->nq, b->d->qvel, b->m->nv * sizeof *b->snap);
 		b->snap_steps = b->steps;
 	}
-	for (int i = 0; i < b->n; i++) {
+	for (int i = 0; i < b->n;) {
 		struct oyk_resident *r = &b->r[i];
 		const double *q = b->d->qpos + r->qpos;
 		int why = -1;
@@ -535,9 +562,14 @@ int oyk_biosphere_step(struct oyk_biosphere *b, double now, char *err,
 		}
 		if (why < 0 && now - r->born >= b->age_out - CLOCK_SLACK)
 			why = OYK_DESPAWN_AGED_OUT;
+		int n = b->n;
 		if (why >= 0 &&
 		    oyk_biosphere_despawn(b, i, why, now, err, errsz))
 			return -1;
+		/* a rebuild that dropped someone moved the later residents
+		 * up a place: the one now in place i is still to be tested */
+		if (b->n == n)
+			i++;
 	}
 	return 0;
 }

@@ -2,10 +2,13 @@
  * distinct lineage, 30% a top-quartile genome, 30% a fresh random one,
  * over the record that oyk-evolve is writing.
  *
- * Every draw is a few indexed lookups (lineage_best, a rowid, the
- * genomes-by-fitness index), so it costs the same on a db of a hundred
- * genomes or of millions, and never holds a read transaction open for
- * long while the writer works. */
+ * A draw is a few indexed lookups (lineage_best, a rowid), so it costs
+ * the same on a db of a hundred genomes or of millions, and never holds a
+ * read transaction open for long while the writer works. The one
+ * exception is the top-quartile threshold, recomputed by walking the
+ * genomes-by-fitness index to rank n/4 each time the table has grown by
+ * a hundredth (tens of milliseconds on a million genomes, once an hour of
+ * evolution at that size). */
 #include <sqlite3.h>
 #include <stdlib.h>
 #include <string.h>

@@ -165,6 +165,13 @@ eq "control: the World went on" "$(frames "$tmp/w" | wc -l | tr -d ' ')" 13
 sleep 1 | $BIO --db "$tmp/none.db" --duration 1 >"$tmp/w" 2>/dev/null
 eq "silent stdin" "$(frames "$tmp/w" | wc -l | tr -d ' ')" 61
 
+# stdin that never stops (and never ends a line) holds nothing back
+timeout 20 $BIO --db "$tmp/none.db" --duration 1 </dev/zero >"$tmp/w" 2>/dev/null
+eq "endless stdin: exit" $? 0
+eq "endless stdin: frames" "$(frames "$tmp/w" | wc -l | tr -d ' ')" 61
+yes '{"type":"noise"}' | timeout 20 $BIO --db "$tmp/none.db" --duration 1 >"$tmp/w" 2>/dev/null
+eq "a flood of control lines: frames" "$(frames "$tmp/w" | wc -l | tr -d ' ')" 61
+
 # ---- the clock ----
 start=$(date +%s%N)
 oyk-biosphere --db "$tmp/none.db" --seed 1 --duration 1.5 </dev/null >"$tmp/w" 2>/dev/null
@@ -179,6 +186,21 @@ frames "$tmp/w" | tail -1 | jq -e '.uptime >= 1.45 and .t == 1.5 and (.residents
 oyk-biosphere --db "$tmp/none.db" --fast </dev/null 2>"$tmp/err" | head -n 3 >"$tmp/w"
 eq "closed stdout: lines read" "$(wc -l <"$tmp/w" | tr -d ' ')" 3
 eq "closed stdout: quiet" "$(grep -v 'does not exist yet' "$tmp/err")" ""
+# closed while an event is written (no frames): still a clean stop
+( oyk-biosphere --db "$tmp/none.db" --fast --age-out 0.5 --residents 3 --no-frames </dev/null 2>"$tmp/err"; echo $? >"$tmp/rc" ) | head -n 1 >/dev/null
+eq "closed stdout on an event: exit" "$(cat "$tmp/rc")" 0
+eq "closed stdout on an event: quiet" "$(grep -v 'does not exist yet' "$tmp/err")" ""
+# SIGTERM while blocked writing to a full pipe: a clean stop
+mkfifo "$tmp/fifo"
+oyk-biosphere --db "$tmp/none.db" --fast </dev/null >"$tmp/fifo" 2>"$tmp/err" &
+pid=$!
+exec 9<"$tmp/fifo"
+sleep 1
+kill -TERM $pid
+wait $pid
+eq "SIGTERM on a full pipe: exit" $? 0
+exec 9<&-
+eq "SIGTERM on a full pipe: quiet" "$(grep -v 'does not exist yet' "$tmp/err")" ""
 oyk-biosphere --db "$tmp/none.db" </dev/null >"$tmp/w" 2>"$tmp/err" &
 pid=$!
 sleep 1

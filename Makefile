@@ -12,7 +12,7 @@ WEBDIR   = $(PREFIX)/share/oyk/web
 # Debian packages the build, the tests and the examples need.
 DEB_PACKAGES = gcc make pkg-config libmujoco-dev libjansson-dev \
                libsqlite3-dev libwebsockets-dev libcmocka-dev jq parallel \
-               time sqlite3 python3 python3-websockets curl
+               time sqlite3 python3 python3-websockets curl procps iproute2
 
 CC      ?= cc
 PKGS     = jansson sqlite3 libwebsockets
@@ -135,7 +135,7 @@ test: deps
 	@echo "make test: all passed (plain and ASan+UBSan builds)"
 
 bench: deps
-	$(Q)$(MAKE) --no-print-directory all $(BENCHES)
+	$(Q)$(MAKE) --no-print-directory all $(BENCHES) tests/node_modules/.package-lock.json
 	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin OYK_BENCH=$(CURDIR)/$(B)/bench \
 	  sh tests/bench/run.sh
 

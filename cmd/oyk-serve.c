@@ -19,7 +19,7 @@ static const char *argv0 = "oyk-serve";
 static const char usage[] =
 	"usage: oyk-serve [--db PATH] [--port N] [--host ADDR] [--web DIR]\n"
 	"                 [--jobs N] [--admin-token-file F] [--duration S]\n"
-	"                 [--residents N]\n"
+	"                 [--residents N] [--idle-timeout S]\n"
 	"\n"
 	"Serve the live site on one port: the pages, the REST API, and the\n"
 	"/stream (the Lab) and /biosphere/stream (the World) WebSockets. It\n"
@@ -41,6 +41,9 @@ static const char usage[] =
 	"      --duration S          seconds per evaluation of a new run\n"
 	"                            (default 15)\n"
 	"      --residents N         the World's residents (default 10)\n"
+	"      --idle-timeout S      close a WebSocket client that has not\n"
+	"                            answered a ping for S seconds (default\n"
+	"                            30)\n"
 	"  -h, --help                show this help\n"
 	"  -V, --version             show the version\n"
 	"\n"
@@ -138,13 +141,14 @@ int main(int argc, char **argv)
 		{ "admin-token-file", required_argument, NULL, 'a' },
 		{ "duration", required_argument, NULL, 'D' },
 		{ "residents", required_argument, NULL, 'n' },
+		{ "idle-timeout", required_argument, NULL, 'I' },
 		{ "help", no_argument, NULL, 'h' },
 		{ "version", no_argument, NULL, 'V' },
 		{ NULL, 0, NULL, 0 },
 	};
 	const char *db = getenv("OYK_DB"), *host = "127.0.0.1", *web = NULL;
 	const char *token_file = NULL;
-	long port = 8765, residents = OYK_RESIDENTS_DEFAULT;
+	long port = 8765, residents = OYK_RESIDENTS_DEFAULT, idle = 30;
 	long cpus = sysconf(_SC_NPROCESSORS_ONLN);
 	long jobs = cpus > 1 ? cpus - 1 : 1;
 	double duration = OYK_EVAL_DURATION;
@@ -181,6 +185,10 @@ int main(int argc, char **argv)
 			bad = oyk_parse_long(optarg, 1, OYK_RESIDENTS_MAX,
 					     &residents, "--residents", err,
 					     sizeof err);
+			break;
+		case 'I':
+			bad = oyk_parse_long(optarg, 2, 3600, &idle,
+					     "--idle-timeout", err, sizeof err);
 			break;
 		default:
 			return tool_common_option(c, argv0, usage);
@@ -225,7 +233,8 @@ int main(int argc, char **argv)
 	}
 	struct oyk_serve_opts so = {
 		.host = host, .port = (int)port, .web_dir = web,
-		.admin_token = token_file ? token : NULL, .hub = hub, .api = api,
+		.admin_token = token_file ? token : NULL,
+		.idle_timeout = (int)idle, .hub = hub, .api = api,
 		.live = live, .pause = pause_run, .stop = &stop,
 	};
 	/* the site is made after the server (which must have the port
@@ -239,6 +248,9 @@ int main(int argc, char **argv)
 		oyk_hub_free(hub);
 		return OYK_EXIT_FAILURE;
 	}
+	/* the first count of a big record is done before anyone waits on
+	 * it (a record that cannot be read yet is tried again later) */
+	oyk_api_warm(api);
 	struct oyk_site_opts to = {
 		.db_path = db, .bin_dir = dir[0] ? dir : NULL, .jobs = (int)jobs,
 		.duration = duration, .residents = (int)residents, .hub = hub,

@@ -14,6 +14,7 @@
 struct oyk_api {
 	char *path;
 	struct oyk_db *db;
+	char err[400]; /* why the record cannot be read, or "" */
 	/* counts up to these rowids */
 	int64_t genomes_seen, generations_seen;
 	int64_t genomes, founders, generations;
@@ -38,14 +39,28 @@ void oyk_api_free(struct oyk_api *a)
 	free(a);
 }
 
-/* The record, once it exists. NULL (nothing recorded yet) otherwise. */
-static sqlite3 *db(struct oyk_api *a)
+/* The record in *h: NULL while there is none yet (no file, or one still
+ * being made: no schema). -1 when there is a file that cannot be read as
+ * an oyk record (a->err says why); the open is tried again next time. */
+static int db(struct oyk_api *a, sqlite3 **h)
 {
-	if (!a->db && access(a->path, F_OK) == 0) {
-		char err[400];
-		a->db = oyk_db_open(a->path, OYK_DB_READONLY, err, sizeof err);
+	*h = NULL;
+	a->err[0] = '\0';
+	if (!a->db) {
+		if (access(a->path, F_OK))
+			return 0;
+		a->db = oyk_db_open(a->path, OYK_DB_READONLY, a->err,
+				    sizeof a->err);
+		if (!a->db)
+			return -1;
+		if (oyk_db_version(a->db) == 0) {
+			oyk_db_close(a->db); /* not made yet */
+			a->db = NULL;
+			return 0;
+		}
 	}
-	return a->db ? oyk_db_handle(a->db) : NULL;
+	*h = oyk_db_handle(a->db);
+	return 0;
 }
 
 static sqlite3_stmt *prep(sqlite3 *h, const char *sql)
@@ -86,10 +101,44 @@ static int error(struct oyk_buf *out, int status, const char *msg)
 
 static int unavailable(struct oyk_buf *out, sqlite3 *h)
 {
-	const char *m = sqlite3_errmsg(h);
 	char msg[300];
-	snprintf(msg, sizeof msg, "cannot read the record: %s", m);
+	snprintf(msg, sizeof msg, "cannot read the record: %s",
+		 sqlite3_errmsg(h));
 	return error(out, 503, msg);
+}
+
+static int unreadable(struct oyk_api *a, struct oyk_buf *out)
+{
+	char msg[500];
+	snprintf(msg, sizeof msg, "cannot read the record: %s", a->err);
+	return error(out, 503, msg);
+}
+
+/* Count everything up to the newest rows, in one snapshot: the smallest
+ * index for the genomes, the founders' partial index for the founders;
+ * tens of milliseconds on a million genomes. */
+static int count_all(struct oyk_api *a, sqlite3 *h)
+{
+	int ok[5];
+	if (sqlite3_exec(h, "BEGIN", NULL, NULL, NULL) != SQLITE_OK)
+		return -1;
+	int64_t top = one_int(h, "SELECT max(rowid) FROM genomes", 0, &ok[0]);
+	int64_t n = one_int(h, "SELECT count(*) FROM genomes", 0, &ok[1]);
+	int64_t f = one_int(h, "SELECT count(*) FROM genomes WHERE parent_id "
+			    "IS NULL", 0, &ok[2]);
+	int64_t gtop = one_int(h, "SELECT max(rowid) FROM generations", 0,
+			       &ok[3]);
+	int64_t gn = one_int(h, "SELECT count(*) FROM generations", 0, &ok[4]);
+	sqlite3_exec(h, "COMMIT", NULL, NULL, NULL);
+	for (int i = 0; i < 5; i++)
+		if (!ok[i])
+			return -1;
+	a->genomes = n;
+	a->founders = f;
+	a->genomes_seen = top;
+	a->generations = gn;
+	a->generations_seen = gtop;
+	return 0;
 }
 
 /* Bring the counts up to date with the rows added since the last call
@@ -100,10 +149,12 @@ static int count(struct oyk_api *a, sqlite3 *h)
 	int64_t top = one_int(h, "SELECT max(rowid) FROM genomes", 0, &ok);
 	if (!ok)
 		return -1;
-	if (top < a->genomes_seen) {
-		a->genomes_seen = a->generations_seen = 0;
-		a->genomes = a->founders = a->generations = 0;
-	}
+	int64_t gtop = one_int(h, "SELECT max(rowid) FROM generations", 0, &ok);
+	if (!ok)
+		return -1;
+	if (top < a->genomes_seen || gtop < a->generations_seen ||
+	    (a->genomes_seen == 0 && top > 0))
+		return count_all(a, h);
 	if (top > a->genomes_seen) {
 		sqlite3_stmt *st = prep(h, "SELECT count(*), count(*) FILTER "
 				       "(WHERE parent_id IS NULL) FROM genomes "
@@ -121,18 +172,30 @@ static int count(struct oyk_api *a, sqlite3 *h)
 		a->genomes_seen = top;
 		sqlite3_finalize(st);
 	}
-	int64_t gtop = one_int(h, "SELECT max(rowid) FROM generations", 0, &ok);
-	if (!ok)
-		return -1;
 	if (gtop > a->generations_seen) {
-		a->generations += one_int(h, "SELECT count(*) FROM generations "
-					  "WHERE rowid > ?", a->generations_seen,
-					  &ok);
-		if (!ok)
+		sqlite3_stmt *st = prep(h, "SELECT count(*) FROM generations "
+				       "WHERE rowid > ? AND rowid <= ?");
+		if (!st)
 			return -1;
+		sqlite3_bind_int64(st, 1, a->generations_seen);
+		sqlite3_bind_int64(st, 2, gtop);
+		if (sqlite3_step(st) != SQLITE_ROW) {
+			sqlite3_finalize(st);
+			return -1;
+		}
+		a->generations += sqlite3_column_int64(st, 0);
 		a->generations_seen = gtop;
+		sqlite3_finalize(st);
 	}
 	return 0;
+}
+
+int oyk_api_warm(struct oyk_api *a)
+{
+	sqlite3 *h;
+	if (db(a, &h))
+		return -1;
+	return h ? count(a, h) : 0;
 }
 
 static void real(struct oyk_buf *b, double x)
@@ -143,9 +206,13 @@ static void real(struct oyk_buf *b, double x)
 static int stats(struct oyk_api *a, const struct oyk_live *live,
 		 struct oyk_buf *out)
 {
-	sqlite3 *h = db(a);
+	sqlite3 *h;
+	if (db(a, &h))
+		return unreadable(a, out);
 	if (h && count(a, h))
 		return unavailable(out, h);
+	if (!h) /* none yet, or made anew */
+		a->genomes = a->founders = a->generations = 0;
 	oyk_buf_printf(out, "{\"morphologies_catalogued\":%lld,"
 			    "\"generations_observed\":%lld,"
 			    "\"trajectories_recorded\":%lld,"
@@ -160,18 +227,27 @@ static int stats(struct oyk_api *a, const struct oyk_live *live,
 	return 200;
 }
 
+/* 1 with the latest run in *run, 0 when there is none, -1 when the
+ * record cannot be read. */
 static int latest_run(sqlite3 *h, int64_t *run)
 {
 	int ok;
 	*run = one_int(h, "SELECT max(id) FROM runs", 0, &ok);
-	return ok && *run > 0;
+	if (!ok)
+		return -1;
+	return *run > 0;
 }
 
 static int lineage(struct oyk_api *a, struct oyk_buf *out)
 {
-	sqlite3 *h = db(a);
+	sqlite3 *h;
 	int64_t run;
-	if (!h || !latest_run(h, &run)) {
+	if (db(a, &h))
+		return unreadable(a, out);
+	int have = h ? latest_run(h, &run) : 0;
+	if (have < 0)
+		return unavailable(out, h);
+	if (!have) {
 		oyk_buf_puts(out, "{\"run_id\":null,\"genomes\":[]}");
 		return 200;
 	}
@@ -219,7 +295,9 @@ static int genome(struct oyk_api *a, const char *id, struct oyk_buf *out)
 {
 	if (!*id)
 		return error(out, 400, "no genome id after /api/genome/");
-	sqlite3 *h = db(a);
+	sqlite3 *h;
+	if (db(a, &h))
+		return unreadable(a, out);
 	sqlite3_stmt *st = prep(h, "SELECT genome_json FROM genomes WHERE id = ?");
 	if (h && !st)
 		return unavailable(out, h);
@@ -278,9 +356,14 @@ static int generations(struct oyk_api *a, const char *q, struct oyk_buf *out)
 	    int_arg(q, "from", 0, 1L << 62, &from, out, &status) < 0 ||
 	    int_arg(q, "limit", 1, 10000, &limit, out, &status) < 0)
 		return status;
-	sqlite3 *h = db(a);
+	sqlite3 *h;
+	if (db(a, &h))
+		return unreadable(a, out);
 	int64_t r = run;
-	if (!h || (!run && !latest_run(h, &r))) {
+	int have = h ? (run ? 1 : latest_run(h, &r)) : 0;
+	if (have < 0)
+		return unavailable(out, h);
+	if (!have) {
 		if (run)
 			return error(out, 404, "no such run");
 		oyk_buf_puts(out, "{\"run_id\":null,\"last_generation\":null,"
@@ -354,12 +437,17 @@ static int biosphere(const struct oyk_live *live, struct oyk_buf *out)
 static int run_state(struct oyk_api *a, const struct oyk_live *live,
 		     struct oyk_buf *out)
 {
-	sqlite3 *h = db(a);
+	sqlite3 *h;
+	if (db(a, &h))
+		return unreadable(a, out);
 	int64_t run = 0;
 	struct oyk_run_info ri = { 0 };
 	char err[300];
-	int have = h && latest_run(h, &run) &&
-		   oyk_db_run_find(a->db, run, &ri, err, sizeof err) == 0;
+	int have = h ? latest_run(h, &run) : 0;
+	if (have < 0)
+		return unavailable(out, h);
+	if (have && oyk_db_run_find(a->db, run, &ri, err, sizeof err))
+		return error(out, 503, err);
 	oyk_buf_puts(out, "{\"run_id\":");
 	if (have)
 		oyk_buf_printf(out, "%lld", (long long)run);

@@ -163,10 +163,11 @@ static void *supervise(void *arg)
 			c->in_fd = -1;
 			c->pid = 0;
 			c->last_status = st;
+			int expected = c->stopping || c->restart_now;
 			pthread_mutex_unlock(&c->mu);
 			if (c->o.state)
 				c->o.state(c->o.ctx, 0, st);
-			if (!c->stopping && !c->restart_now) {
+			if (!expected) {
 				if (WIFEXITED(st))
 					say(c, "%s: '%s' exited with status %ld",
 					    argv[0], WEXITSTATUS(st));
@@ -234,7 +235,8 @@ struct oyk_child *oyk_child_start(const struct oyk_child_opts *o, char *err,
 int oyk_child_write(struct oyk_child *c, const char *data, size_t len)
 {
 	pthread_mutex_lock(&c->mu);
-	int fd = c->in_fd >= 0 ? dup(c->in_fd) : -1;
+	/* close-on-exec: no other child inherits it */
+	int fd = c->in_fd >= 0 ? fcntl(c->in_fd, F_DUPFD_CLOEXEC, 0) : -1;
 	pthread_mutex_unlock(&c->mu);
 	if (fd < 0)
 		return -1;

@@ -22,6 +22,7 @@
 struct oyk_db {
 	sqlite3 *h;
 	int lock_fd; /* the writer's flock on the file, or -1 */
+	int version; /* its schema version when opened */
 	char path[512];
 };
 
@@ -105,6 +106,10 @@ static const char *const migrations[] = {
 	"  GROUP BY l.root_id;\n"
 	"CREATE INDEX idx_lineage_best_fitness ON lineage_best(fitness DESC);\n"
 	"CREATE INDEX idx_genomes_fitness_all ON genomes(fitness DESC);\n",
+	/* 3: the founders (lineages_diverged), counted without reading
+	 * every genome */
+	"CREATE INDEX idx_genomes_founders ON genomes(parent_id)\n"
+	"  WHERE parent_id IS NULL;\n",
 };
 #define N_MIGRATIONS ((int)(sizeof migrations / sizeof *migrations))
 
@@ -263,6 +268,7 @@ struct oyk_db *oyk_db_open(const char *path, int flags, char *err,
 		oyk_db_close(db);
 		return NULL;
 	}
+	db->version = version;
 	if (ro) {
 		if (version < N_MIGRATIONS && version != 0) {
 			oyk_errf(err, errsz, "'%s' has schema version %d: run "
@@ -280,6 +286,7 @@ struct oyk_db *oyk_db_open(const char *path, int flags, char *err,
 		oyk_db_close(db);
 		return NULL;
 	}
+	db->version = N_MIGRATIONS;
 	return db;
 }
 
@@ -291,6 +298,11 @@ void oyk_db_close(struct oyk_db *db)
 	if (db->lock_fd >= 0)
 		close(db->lock_fd); /* after SQLite has let go of the file */
 	free(db);
+}
+
+int oyk_db_version(const struct oyk_db *db)
+{
+	return db->version;
 }
 
 struct sqlite3 *oyk_db_handle(struct oyk_db *db)

@@ -130,6 +130,16 @@ int oyk_hub_next(struct oyk_hub *h, int stream, struct oyk_hub_cursor *c,
 	return m != NULL;
 }
 
+int oyk_hub_waiting(struct oyk_hub *h, int stream,
+		    const struct oyk_hub_cursor *c)
+{
+	pthread_mutex_lock(&h->mu);
+	const struct stream *s = &h->s[stream];
+	int due = c->next_event < s->events || c->next_frame < s->frames;
+	pthread_mutex_unlock(&h->mu);
+	return due;
+}
+
 void oyk_hub_release(struct oyk_hub *h, struct oyk_hub_msg *m)
 {
 	if (!m)

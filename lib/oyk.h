@@ -452,6 +452,9 @@ struct oyk_run_info {
 
 /* The schema version this build writes (PRAGMA user_version). */
 int oyk_db_schema_version(void);
+/* The schema version db had when opened: oyk_db_schema_version(), or 0
+ * for a file still empty (opened read-only while a writer makes it). */
+int oyk_db_version(const struct oyk_db *db);
 /* Open (see OYK_DB_READONLY). NULL with a message naming the file when it
  * is missing (read-only), not SQLite, not ours, newer than this build, or
  * held by another writer. Free with oyk_db_close. */
@@ -676,6 +679,10 @@ void oyk_hub_join(struct oyk_hub *h, int stream, struct oyk_hub_cursor *c);
 int oyk_hub_next(struct oyk_hub *h, int stream, struct oyk_hub_cursor *c,
 		 struct oyk_hub_msg **out);
 void oyk_hub_release(struct oyk_hub *h, struct oyk_hub_msg *m);
+/* 1 when a message is due to c (oyk_hub_next would give one, or -1), 0
+ * otherwise; c is not moved. Thread-safe. */
+int oyk_hub_waiting(struct oyk_hub *h, int stream,
+		    const struct oyk_hub_cursor *c);
 
 /* ------------------------------------------------------------------ */
 /* child — a tool run as a supervised child process                     */
@@ -764,6 +771,10 @@ void oyk_api_free(struct oyk_api *a);
  * One thread at a time. */
 int oyk_api_get(struct oyk_api *a, const char *path, const char *query,
 		const struct oyk_live *live, struct oyk_buf *out);
+/* Count the record now (before serving: on a big record the first count
+ * reads its indexes, tens of milliseconds); 0, or -1 when it cannot be
+ * read (the requests will say why). */
+int oyk_api_warm(struct oyk_api *a);
 /* 1 when path is one of the GET endpoints above (for 405 on others). */
 int oyk_api_known(const char *path);
 
@@ -778,6 +789,9 @@ struct oyk_serve_opts {
 	int port;
 	const char *web_dir;     /* the static pages */
 	const char *admin_token; /* NULL: pause and resume answer 403 */
+	int idle_timeout;        /* seconds a WebSocket client with messages
+				    due may go without taking any before it
+				    is closed; 0: 30 */
 	struct oyk_hub *hub;     /* OYK_STREAMS streams, headroom LWS_PRE */
 	struct oyk_api *api;     /* used on the service thread only */
 	/* a snapshot of the live state; pause (1) or resume (0) evolution,

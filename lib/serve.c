@@ -34,7 +34,10 @@ struct pss {
 	int stream;
 	struct oyk_hub_cursor cur;
 	size_t rx;
+	lws_usec_t took; /* when it last took messages, or had none due */
 };
+
+#define STALL_CHECK_US 1000000 /* how often a client is looked at */
 
 struct oyk_server {
 	struct oyk_serve_opts o;
@@ -96,7 +99,7 @@ int oyk_static_resolve(const char *root, const char *uri, char *out,
 		rel = uri + 1;
 		/* no way out of the root: no "..", no hidden files, no empty
 		 * segments, nothing a decoder might still turn into them */
-		if (!*rel || strstr(rel, "..") || strstr(rel, "//") ||
+		if (!*rel || strstr(rel, "..") || strstr(uri, "//") ||
 		    strchr(rel, '\\') || strchr(rel, '%') || rel[0] == '.' ||
 		    strstr(rel, "/.") || rel[strlen(rel) - 1] == '/')
 			return 404;
@@ -351,11 +354,32 @@ static int ws_writeable(struct oyk_server *s, struct lws *wsi, struct pss *pss)
 	}
 	if (r == 0)
 		return 0;
-	int n = lws_write(wsi, (unsigned char *)m->data, m->len, LWS_WRITE_TEXT);
+	size_t len = m->len; /* m may be gone once released */
+	int n = lws_write(wsi, (unsigned char *)m->data, len, LWS_WRITE_TEXT);
 	oyk_hub_release(s->o.hub, m);
-	if (n < (int)m->len)
+	if (n < (int)len)
 		return -1;
 	lws_callback_on_writable(wsi); /* there may be more */
+	return 0;
+}
+
+/* A client with messages due that has taken none for idle_timeout
+ * seconds has stopped reading (libwebsockets offers it more only once
+ * its socket has taken what was written): it is closed, and what was
+ * queued for it freed, rather than kept for ever. */
+static int ws_check_stall(struct oyk_server *s, struct lws *wsi,
+			  struct pss *pss)
+{
+	lws_usec_t now = lws_now_usecs();
+	int idle = s->o.idle_timeout > 0 ? s->o.idle_timeout : 30;
+	if (!oyk_hub_waiting(s->o.hub, pss->stream, &pss->cur))
+		pss->took = now; /* nothing to take: not behind */
+	else if (now - pss->took > (lws_usec_t)idle * 1000000) {
+		/* at once: what is still queued for it would never go */
+		lws_set_timeout(wsi, PENDING_TIMEOUT_USER_OK, LWS_TO_KILL_ASYNC);
+		return 0;
+	}
+	lws_set_timer_usecs(wsi, STALL_CHECK_US);
 	return 0;
 }
 
@@ -399,10 +423,15 @@ static int callback(struct lws *wsi, enum lws_callback_reasons reason,
 		    (pss->stream = stream_of(uri)) < 0)
 			return -1;
 		oyk_hub_join(s->o.hub, pss->stream, &pss->cur);
+		pss->took = lws_now_usecs();
+		lws_set_timer_usecs(wsi, STALL_CHECK_US);
 		lws_callback_on_writable(wsi);
 		return 0;
 	case LWS_CALLBACK_SERVER_WRITEABLE:
+		pss->took = lws_now_usecs();
 		return ws_writeable(s, wsi, pss);
+	case LWS_CALLBACK_TIMER:
+		return ws_check_stall(s, wsi, pss);
 	case LWS_CALLBACK_RECEIVE:
 		/* clients have nothing to say yet; a flood is cut off */
 		pss->rx += len;

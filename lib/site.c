@@ -317,9 +317,36 @@ static int fetch(struct oyk_db **db, const char *path, const char *id,
 	return rc;
 }
 
+/* The best genome of the record's latest run into id; -1 if none. */
+static int record_best(struct oyk_db **db, const char *path, char *id)
+{
+	if (!*db) {
+		char err[400];
+		if (access(path, F_OK) ||
+		    !(*db = oyk_db_open(path, OYK_DB_READONLY, err, sizeof err)))
+			return -1;
+	}
+	sqlite3_stmt *st = NULL;
+	if (sqlite3_prepare_v2(oyk_db_handle(*db),
+			       "SELECT id FROM genomes WHERE run_id = (SELECT "
+			       "max(id) FROM runs) ORDER BY fitness DESC LIMIT 1",
+			       -1, &st, NULL) != SQLITE_OK) {
+		sqlite3_finalize(st);
+		return -1;
+	}
+	int rc = -1;
+	if (sqlite3_step(st) == SQLITE_ROW) {
+		snprintf(id, OYK_ID_LEN + 1, "%s", sqlite3_column_text(st, 0));
+		rc = 0;
+	}
+	sqlite3_finalize(st);
+	return rc;
+}
+
 /* Choose what the Lab shows whenever the renderer is free: a new best
  * first, then the best newly evaluated genome of the latest generation;
- * with nothing new (evolution paused), the last one again. */
+ * with nothing new (evolution paused), the last one again, and before
+ * anything new (a server started on a paused run), the record's best. */
 static void *lab_loop(void *arg)
 {
 	struct oyk_site *s = arg;
@@ -330,6 +357,16 @@ static void *lab_loop(void *arg)
 		const char *pick = s->best[0] ? s->best
 				   : s->latest[0] ? s->latest
 				   : s->shown[0] ? s->shown : NULL;
+		if (s->lab_running && !s->lab_busy && !pick) {
+			char id[OYK_ID_LEN + 1];
+			pthread_mutex_unlock(&s->mu);
+			int found = record_best(&db, s->o.db_path, id) == 0;
+			pthread_mutex_lock(&s->mu);
+			if (found && !s->best[0] && !s->latest[0] && !s->shown[0])
+				snprintf(s->shown, sizeof s->shown, "%s", id);
+			if (s->best[0] || s->latest[0] || s->shown[0])
+				continue; /* (or news came meanwhile) */
+		}
 		if (!s->lab_running || s->lab_busy || !pick) {
 			pthread_cond_wait(&s->cv, &s->mu);
 			continue;

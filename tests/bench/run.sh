@@ -248,6 +248,8 @@ echo "eval -j2 peak RSS: $mb2 MB (target <= 32 MB)" \
 echo
 OYK_BIN="$bin" sh "$(dirname "$0")/evolve.sh" || status=1
 OYK_BIN="$bin" OYK_BENCH="$bench" sh "$(dirname "$0")/biosphere.sh" || status=1
+echo
+OYK_BIN="$bin" sh "$(dirname "$0")/serve.sh" || status=1
 
 echo
 if [ "$status" -ne 0 ]; then

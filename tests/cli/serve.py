@@ -238,10 +238,14 @@ def main():
 
     # ---- the World over a Node client ----
     node = subprocess.run(["node", os.path.join(ROOT, "tests/serve/world-client.mjs"),
-                           "127.0.0.1", str(PORT), "3", "10"],
+                           "--port", str(PORT), "--seconds", "3", "--residents", "10"],
                           capture_output=True, text=True, timeout=60)
     eq("node World client", node.returncode, 0)
-    ok("node World client summary", '"residents"' in node.stdout or node.stdout, node.stdout + node.stderr)
+    try:
+        summary = json.loads(node.stdout.splitlines()[-1])
+    except (IndexError, ValueError):
+        summary = {}
+    ok("node World client summary", summary.get("frames", 0) > 100, node.stdout + node.stderr)
 
     # ---- the reference's §9 subscriber, unchanged ----
     example = os.path.join(ROOT, "examples/subscriber.py")
@@ -353,6 +357,9 @@ def main():
     eq("static body", http("GET", "/lab")[2], b"lab")
     for path in ("/sub", "/sub/", "/.hidden", "/out.txt", "/missing.html", "/index"):
         eq(f"static refused {path}", http("GET", path)[0], 404)
+    # libwebsockets merges repeated slashes: "//m.mjs" is "/m.mjs"
+    r = raw(b"GET //m.mjs HTTP/1.1\r\nHost: x\r\n\r\n")
+    ok("static //m.mjs is /m.mjs", r.startswith("HTTP/1.1 200") and r.endswith("export const a = 1;"), r[:60])
     eq("static wrong method", http("POST", "/", body=b"")[0], 405)
     for req in (b"GET /../../../../etc/passwd HTTP/1.1\r\nHost: x\r\n\r\n",
                 b"GET /%2e%2e/%2e%2e/%2e%2e/etc/passwd HTTP/1.1\r\nHost: x\r\n\r\n",
@@ -427,10 +434,56 @@ def main():
     eq("lineages", st["lineages_diverged"], q(db, "SELECT count(*) FROM genomes WHERE parent_id IS NULL")[0][0])
     # the paused state survives a restart
     eq("stop while paused", srv.stop(), 0)
-    srv = Server(db, "--admin-token-file", tokfile)
+    srv = Server(db, "--admin-token-file", tokfile, "--idle-timeout", "3")
     time.sleep(2)
     eq("still paused after a restart", (get_json("/api/run")[1]["paused"], "oyk-evolve" in srv.children()), (True, False))
     eq("still no generations", q(db, "SELECT count(*) FROM generations")[0][0], n1)
+    # with nothing new coming, the Lab shows the record's best
+    best = q(db, "SELECT id FROM genomes WHERE run_id = (SELECT max(id) FROM runs) ORDER BY fitness DESC LIMIT 1")[0][0]
+    frames = [m for m in asyncio.run(collect("/stream", 4)) if "type" not in m]
+    ok("paused: the Lab shows the record's best", len(frames) > 60 and
+       {m["creature_id"] for m in frames} == {best}, (len(frames), {m["creature_id"] for m in frames}, best))
+
+    # ---- a client that stops reading is closed (--idle-timeout 3) ----
+    # once the sockets' buffers are full, it takes nothing for 3 s: the
+    # server lets go of it (the connection leaves its hands)
+    def stalled():
+        c = socket.create_connection(("127.0.0.1", PORT), timeout=5)
+        me = c.getsockname()[1]
+        c.sendall(b"GET /biosphere/stream HTTP/1.1\r\nHost: x\r\nUpgrade: websocket\r\n"
+                  b"Connection: Upgrade\r\nSec-WebSocket-Key: dGhlIHNhbXBsZSBub25jZQ==\r\n"
+                  b"Sec-WebSocket-Version: 13\r\n\r\n")
+
+        def held():
+            out = subprocess.run(["ss", "-Htnp", "src", f"127.0.0.1:{PORT}", "dst", f"127.0.0.1:{me}"],
+                                 capture_output=True, text=True).stdout
+            return "oyk-serve" in out
+        try:
+            seen = [held()]
+            start = time.time()
+            while held() and time.time() - start < 40:
+                time.sleep(0.5)
+            return seen[0], held(), time.time() - start
+        finally:
+            c.close()
+
+    async def reader():  # takes what comes, all along
+        n = 0
+        async with websockets.connect(f"ws://127.0.0.1:{PORT}/biosphere/stream", max_size=None) as ws:
+            end = time.time() + 12
+            while time.time() < end:
+                await asyncio.wait_for(ws.recv(), 5)
+                n += 1
+        return n
+
+    async def both():
+        loop = asyncio.get_running_loop()
+        st = loop.run_in_executor(None, stalled)
+        n = await reader()
+        return await st, n
+    (first, last, secs), n = asyncio.run(both())
+    ok("a stalled client is closed", first and not last, (first, last, secs))
+    ok("a reading client stays, fed", n > 600, n)
     status, _, body = http("POST", "/api/run/resume", {"Authorization": "Bearer " + token},
                            b'{"ignored": true}')
     eq("resume", (status, json.loads(body)), (200, {"paused": False}))

@@ -92,7 +92,7 @@ static void who_may_open(void **state)
 	sqlite3_exec(oyk_db_handle(w), "PRAGMA user_version = 7", NULL, NULL, NULL);
 	oyk_db_close(w);
 	assert_null(oyk_db_open(path("c.db"), 0, err, sizeof err));
-	assert_non_null(strstr(err, "has schema version 7; this oyk knows up to 2"));
+	assert_non_null(strstr(err, "has schema version 7; this oyk knows up to 3"));
 	assert_null(oyk_db_open(path("c.db"), OYK_DB_READONLY, err, sizeof err));
 }
 

@@ -13,6 +13,7 @@ static struct oyk_hub_msg *take(struct oyk_hub *h, int stream,
 				const char *text)
 {
 	struct oyk_hub_msg *m = NULL;
+	assert_int_equal(oyk_hub_waiting(h, stream, c), 1);
 	int rc = oyk_hub_next(h, stream, c, &m);
 	if (rc != 1)
 		fail_msg("expected %s '%s', oyk_hub_next gave %d",
@@ -33,6 +34,7 @@ static void take_release(struct oyk_hub *h, int stream,
 static void nothing_due(struct oyk_hub *h, int stream, struct oyk_hub_cursor *c)
 {
 	struct oyk_hub_msg *m = (struct oyk_hub_msg *)1;
+	assert_int_equal(oyk_hub_waiting(h, stream, c), 0);
 	assert_int_equal(oyk_hub_next(h, stream, c, &m), 0);
 	assert_null(m);
 }

@@ -1,0 +1,740 @@
+/* serve: where a uri leads under the web root, MIME types, and a server
+ * on a local port answering raw HTTP (REST, control, pages, a stream). */
+#include <arpa/inet.h>
+#include <errno.h>
+#include <limits.h>
+#include <netinet/in.h>
+#include <poll.h>
+#include <pthread.h>
+#include <stdatomic.h>
+#include <strings.h>
+#include <sys/socket.h>
+#include <sys/stat.h>
+#include <time.h>
+#include <unistd.h>
+
+#include "helpers.h"
+
+static char dir[64];          /* the temp dir */
+static char root[PATH_MAX];   /* dir/web, resolved */
+
+static void put(const char *rel, const char *text)
+{
+	char p[PATH_MAX];
+	snprintf(p, sizeof p, "%s/%s", dir, rel);
+	FILE *f = fopen(p, "w");
+	assert_non_null(f);
+	fputs(text, f);
+	fclose(f);
+}
+
+static void link_to(const char *target, const char *rel)
+{
+	char p[PATH_MAX];
+	snprintf(p, sizeof p, "%s/%s", dir, rel);
+	assert_int_equal(symlink(target, p), 0);
+}
+
+static int setup(void **state)
+{
+	(void)state;
+	snprintf(dir, sizeof dir, "/tmp/oyk-test-serve-XXXXXX");
+	assert_non_null(mkdtemp(dir));
+	char p[PATH_MAX];
+	snprintf(p, sizeof p, "%s/web", dir);
+	assert_int_equal(mkdir(p, 0755), 0);
+	snprintf(p, sizeof p, "%s/web/sub", dir);
+	assert_int_equal(mkdir(p, 0755), 0);
+	snprintf(p, sizeof p, "%s/web2", dir);
+	assert_int_equal(mkdir(p, 0755), 0);
+	put("web/index.html", "<!doctype html><title>oyk</title>\n");
+	put("web/lab.html", "<!doctype html><title>lab</title>\n");
+	put("web/a.mjs", "export const a = 1;\n");
+	put("web/b.json", "{\"b\":2}\n");
+	put("web/c.svg", "<svg xmlns=\"http://www.w3.org/2000/svg\"/>\n");
+	put("web/d.woff2", "wOF2");
+	put("web/.hidden", "secret\n");
+	put("web/sub/e.txt", "e\n");
+	put("web/sub/.env", "secret\n");
+	put("web2/secret.txt", "secret\n");
+	put("outside.txt", "secret\n");
+	link_to("/etc/passwd", "web/out");
+	link_to("../outside.txt", "web/out2");
+	link_to("../web2/secret.txt", "web/sib"); /* root is a prefix of web2 */
+	link_to("/etc", "web/outdir");
+	link_to("a.mjs", "web/in");
+	link_to("sub", "web/subl");
+	snprintf(p, sizeof p, "%s/web", dir);
+	assert_non_null(realpath(p, root));
+	return 0;
+}
+
+static int teardown(void **state)
+{
+	(void)state;
+	char cmd[128];
+	snprintf(cmd, sizeof cmd, "rm -rf '%s'", dir);
+	return system(cmd);
+}
+
+/* ---- static_resolve, mime_type ---- */
+
+static void resolves_to(const char *uri, const char *rel)
+{
+	char out[PATH_MAX] = "", want[PATH_MAX + 64];
+	int status = oyk_static_resolve(root, uri, out, sizeof out);
+	if (status != 200)
+		fail_msg("'%s' gave %d, expected 200", uri, status);
+	snprintf(want, sizeof want, "%s/%s", root, rel);
+	assert_string_equal(out, want);
+}
+
+static void refused(const char *uri, int want)
+{
+	char out[PATH_MAX] = "";
+	int status = oyk_static_resolve(root, uri, out, sizeof out);
+	if (status != want)
+		fail_msg("'%s' gave %d (%s), expected %d", uri, status, out, want);
+}
+
+static void pages_and_files(void **state)
+{
+	(void)state;
+	resolves_to("/", "index.html");
+	resolves_to("/lab", "lab.html");
+	resolves_to("/index.html", "index.html");
+	resolves_to("/lab.html", "lab.html");
+	resolves_to("/a.mjs", "a.mjs");
+	resolves_to("/b.json", "b.json");
+	resolves_to("/c.svg", "c.svg");
+	resolves_to("/d.woff2", "d.woff2");
+	resolves_to("/sub/e.txt", "sub/e.txt");
+	/* links that stay inside: the file they lead to */
+	resolves_to("/in", "a.mjs");
+	resolves_to("/subl/e.txt", "sub/e.txt");
+	/* pages whose file is missing */
+	refused("/world", 404);
+	refused("/docs", 404);
+	refused("/dataset", 404);
+	refused("/missing.html", 404);
+	refused("/LAB", 404);
+	refused("/lab/", 404);
+	/* the answer does not fit */
+	char small[8];
+	assert_int_equal(oyk_static_resolve(root, "/a.mjs", small, sizeof small),
+			 404);
+}
+
+static void no_way_out(void **state)
+{
+	(void)state;
+	static const char *const bad[] = {
+		"/sub", "/sub/", "/subl", "/../x", "/..", "/a/../b",
+		"/sub/../a.mjs", "/%2e%2e/x", "/%2E%2E/x", "/a%2emjs", "/.hidden",
+		"/sub/.env", "/.", "/./a.mjs", "//etc/passwd",
+		"/sub//e.txt", "/out", "/out2", "/sib", "/outdir/passwd",
+		"/outdir", "/a.mjs\\", "/sub\\e.txt", "/a\x01.mjs", "/a.mjs\x7f",
+		"/a.mjs/",
+	};
+	for (size_t i = 0; i < sizeof bad / sizeof *bad; i++)
+		refused(bad[i], 404);
+	refused("a.mjs", 400);
+	refused("", 400);
+	refused("../etc/passwd", 400);
+	refused("*", 400);
+	refused("http://x/a.mjs", 400);
+}
+
+static void mime_types(void **state)
+{
+	(void)state;
+	static const char *const m[][2] = {
+		{ "index.html", "text/html; charset=utf-8" },
+		{ "/x/INDEX.HTML", "text/html; charset=utf-8" },
+		{ "a.js", "text/javascript; charset=utf-8" },
+		{ "a.mjs", "text/javascript; charset=utf-8" },
+		{ "s.css", "text/css; charset=utf-8" },
+		{ "b.json", "application/json" },
+		{ "b.jsonl", "application/jsonl" },
+		{ "c.svg", "image/svg+xml" },
+		{ "p.png", "image/png" },
+		{ "j.jpg", "image/jpeg" },
+		{ "f.ico", "image/x-icon" },
+		{ "d.woff2", "font/woff2" },
+		{ "d.woff", "font/woff" },
+		{ "t.txt", "text/plain; charset=utf-8" },
+		{ "m.js.map", "application/json" },
+		{ "w.wasm", "application/wasm" },
+		{ "x.parquet", "application/vnd.apache.parquet" },
+		{ "x.csv", "text/csv; charset=utf-8" },
+		{ "v.mp4", "video/mp4" },
+		{ "archive.tar.gz", "application/octet-stream" },
+		{ "README", "application/octet-stream" },
+		{ "/dir.d/file", "application/octet-stream" },
+		{ "x.", "application/octet-stream" },
+		{ "x.htmlx", "application/octet-stream" },
+		{ "", "application/octet-stream" },
+	};
+	for (size_t i = 0; i < sizeof m / sizeof *m; i++)
+		assert_string_equal(oyk_mime_type(m[i][0]), m[i][1]);
+}
+
+/* ---- a server ---- */
+
+struct srv {
+	struct oyk_server *s;
+	struct oyk_hub *hub;
+	struct oyk_api *api;
+	pthread_t thread;
+	volatile int stop;
+	int port;
+	atomic_int pauses[8];
+	atomic_int n_pauses;
+	atomic_int pause_rc;
+	atomic_int live_calls;
+};
+
+static void live(void *ctx, struct oyk_live *out)
+{
+	struct srv *v = ctx;
+	atomic_fetch_add(&v->live_calls, 1);
+	memset(out, 0, sizeof *out);
+	out->biosphere_active = 1;
+	out->biosphere_uptime = 12.5;
+	out->residents_count = 3;
+}
+
+static int pause_cb(void *ctx, int paused)
+{
+	struct srv *v = ctx;
+	int k = atomic_fetch_add(&v->n_pauses, 1);
+	if (k < 8)
+		atomic_store(&v->pauses[k], paused);
+	return atomic_load(&v->pause_rc);
+}
+
+static void *serve(void *arg)
+{
+	struct srv *v = arg;
+	return (void *)(intptr_t)oyk_server_run(v->s);
+}
+
+static struct srv *server_up(const char *token)
+{
+	struct srv *v = calloc(1, sizeof *v);
+	assert_non_null(v);
+	v->hub = oyk_hub_new(OYK_STREAMS, oyk_server_headroom());
+	char db[128];
+	snprintf(db, sizeof db, "%s/missing.db", dir);
+	v->api = oyk_api_new(db);
+	assert_non_null(v->hub);
+	assert_non_null(v->api);
+	struct oyk_serve_opts o = {
+		.host = "127.0.0.1", .web_dir = root, .admin_token = token,
+		.hub = v->hub, .api = v->api, .live = live, .pause = pause_cb,
+		.ctx = NULL, .stop = &v->stop,
+	};
+	char err[300] = "";
+	int base = 18000 + (int)(getpid() % 1000);
+	for (int i = 0; i < 40 && !v->s; i++) {
+		o.port = base + (i * 37) % 1000;
+		v->s = oyk_server_new(&o, err, sizeof err);
+	}
+	if (!v->s)
+		fail_msg("oyk_server_new: %s", err);
+	v->port = o.port;
+	oyk_server_set_ctx(v->s, v);
+	assert_int_equal(pthread_create(&v->thread, NULL, serve, v), 0);
+	return v;
+}
+
+static void server_down(struct srv *v)
+{
+	v->stop = 1;
+	oyk_server_wake(v->s);
+	void *rc;
+	pthread_join(v->thread, &rc);
+	assert_int_equal((intptr_t)rc, 0);
+	oyk_server_free(v->s);
+	oyk_api_free(v->api);
+	oyk_hub_free(v->hub);
+	free(v);
+}
+
+/* ---- a raw client ---- */
+
+struct conn {
+	int fd;
+	char buf[1 << 16];
+	size_t len;
+};
+
+static void dial(struct conn *c, int port)
+{
+	c->len = 0;
+	c->fd = socket(AF_INET, SOCK_STREAM | SOCK_CLOEXEC, 0);
+	assert_true(c->fd >= 0);
+	struct sockaddr_in a = { .sin_family = AF_INET,
+				 .sin_port = htons((uint16_t)port) };
+	a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+	assert_int_equal(connect(c->fd, (struct sockaddr *)&a, sizeof a), 0);
+}
+
+static void send_all(struct conn *c, const char *data, size_t n)
+{
+	while (n > 0) {
+		ssize_t k = send(c->fd, data, n, MSG_NOSIGNAL);
+		assert_true(k > 0);
+		data += k;
+		n -= (size_t)k;
+	}
+}
+
+/* Read more into c->buf within timeout seconds; 0 at the end or on
+ * time out. */
+static int fill(struct conn *c, double timeout)
+{
+	struct pollfd p = { c->fd, POLLIN, 0 };
+	if (c->len >= sizeof c->buf - 1 || poll(&p, 1, (int)(timeout * 1000)) <= 0)
+		return 0;
+	ssize_t k = recv(c->fd, c->buf + c->len, sizeof c->buf - 1 - c->len, 0);
+	if (k <= 0)
+		return 0;
+	c->len += (size_t)k;
+	c->buf[c->len] = '\0';
+	return 1;
+}
+
+struct resp {
+	int status;
+	char head[8192]; /* status line and headers */
+	char *body;      /* NUL-terminated */
+	size_t body_len;
+};
+
+/* The value of header name (case-insensitive), or NULL. */
+static const char *header(const struct resp *r, const char *name)
+{
+	static char value[512];
+	size_t n = strlen(name);
+	for (const char *p = strstr(r->head, "\r\n"); p; p = strstr(p + 2, "\r\n")) {
+		if (!strncasecmp(p + 2, name, n) && p[2 + n] == ':') {
+			const char *v = p + 3 + n, *e = strstr(v, "\r\n");
+			while (*v == ' ')
+				v++;
+			snprintf(value, sizeof value, "%.*s",
+				 (int)(e ? e - v : (long)strlen(v)), v);
+			return value;
+		}
+	}
+	return NULL;
+}
+
+/* Read one response on c: headers, then the body by its length. */
+static void read_response(struct conn *c, struct resp *r, int head_only)
+{
+	memset(r, 0, sizeof *r);
+	char *end;
+	while (!(end = strstr(c->buf, "\r\n\r\n")))
+		if (!fill(c, 3.0))
+			fail_msg("no complete response: '%s'", c->buf);
+	size_t hl = (size_t)(end - c->buf) + 2;
+	assert_true(hl < sizeof r->head);
+	memcpy(r->head, c->buf, hl);
+	r->head[hl] = '\0';
+	assert_int_equal(sscanf(r->head, "HTTP/1.%*d %d", &r->status), 1);
+	size_t start = hl + 2, want = 0;
+	const char *cl = header(r, "content-length");
+	if (cl)
+		want = (size_t)strtoul(cl, NULL, 10);
+	if (head_only)
+		want = 0;
+	while (c->len - start < want)
+		if (!fill(c, 3.0))
+			fail_msg("short body: %zu of %zu", c->len - start, want);
+	r->body = malloc(want + 1);
+	memcpy(r->body, c->buf + start, want);
+	r->body[want] = '\0';
+	r->body_len = want;
+	memmove(c->buf, c->buf + start + want, c->len - start - want);
+	c->len -= start + want;
+	c->buf[c->len] = '\0';
+}
+
+/* One request on a connection of its own. */
+static void request(struct srv *v, const char *method, const char *target,
+		    const char *extra, const char *body, struct resp *r)
+{
+	struct conn *c = malloc(sizeof *c);
+	dial(c, v->port);
+	char req[2048];
+	int n = snprintf(req, sizeof req,
+			 "%s %s HTTP/1.1\r\nHost: 127.0.0.1\r\n"
+			 "Connection: close\r\n%s\r\n%s",
+			 method, target, extra ? extra : "", body ? body : "");
+	send_all(c, req, (size_t)n);
+	read_response(c, r, !strcmp(method, "HEAD"));
+	close(c->fd);
+	free(c);
+}
+
+static void resp_free(struct resp *r)
+{
+	free(r->body);
+	r->body = NULL;
+}
+
+static void expect(const struct resp *r, int status)
+{
+	if (r->status != status)
+		fail_msg("status %d, expected %d:\n%s\n%s", r->status, status,
+			 r->head, r->body);
+}
+
+static void has_header(const struct resp *r, const char *name,
+		       const char *value)
+{
+	const char *h = header(r, name);
+	if (!h || strcmp(h, value))
+		fail_msg("header %s is '%s', expected '%s':\n%s", name,
+			 h ? h : "(none)", value, r->head);
+}
+
+static json_t *json_body(const struct resp *r)
+{
+	json_error_t je;
+	json_t *v = json_loadb(r->body, r->body_len, 0, &je);
+	if (!v)
+		fail_msg("not JSON (%s): '%s'", je.text, r->body);
+	return v;
+}
+
+static void json_error_body(const struct resp *r)
+{
+	json_t *v = json_body(r);
+	assert_true(json_is_string(json_object_get(v, "error")));
+	json_decref(v);
+}
+
+static void rest_over_http(void **state)
+{
+	(void)state;
+	struct srv *v = server_up(NULL);
+	struct resp r;
+	request(v, "GET", "/api/stats", NULL, NULL, &r);
+	expect(&r, 200);
+	has_header(&r, "cache-control", "no-store");
+	has_header(&r, "access-control-allow-origin", "*");
+	has_header(&r, "content-type", "application/json");
+	json_t *j = json_body(&r);
+	assert_int_equal(json_integer_value(json_object_get(j, "residents_count")),
+			 3);
+	assert_true(json_real_value(json_object_get(j, "biosphere_uptime")) ==
+		    12.5);
+	assert_true(json_is_true(json_object_get(j, "biosphere_active")));
+	assert_int_equal(json_integer_value(
+				 json_object_get(j, "morphologies_catalogued")), 0);
+	json_decref(j);
+	size_t len = r.body_len;
+	resp_free(&r);
+	assert_true(atomic_load(&v->live_calls) >= 1);
+
+	/* HEAD: the same headers, no body */
+	request(v, "HEAD", "/api/stats", NULL, NULL, &r);
+	expect(&r, 200);
+	char cl[32];
+	snprintf(cl, sizeof cl, "%zu", len);
+	has_header(&r, "content-length", cl);
+	resp_free(&r);
+
+	request(v, "DELETE", "/api/stats", NULL, NULL, &r);
+	expect(&r, 405);
+	has_header(&r, "allow", "GET, HEAD, OPTIONS");
+	json_error_body(&r);
+	resp_free(&r);
+	request(v, "POST", "/api/stats", "Content-Length: 0\r\n", NULL, &r);
+	expect(&r, 405);
+	resp_free(&r);
+
+	request(v, "GET", "/api/nope", NULL, NULL, &r);
+	expect(&r, 404);
+	has_header(&r, "cache-control", "no-store");
+	json_error_body(&r);
+	resp_free(&r);
+	request(v, "DELETE", "/api/nope", NULL, NULL, &r);
+	expect(&r, 404);
+	resp_free(&r);
+	request(v, "GET", "/api/genome/", NULL, NULL, &r);
+	expect(&r, 400);
+	json_error_body(&r);
+	resp_free(&r);
+	request(v, "GET", "/api/genome/0123456789abcdef0123456789abcdef", NULL,
+		NULL, &r);
+	expect(&r, 404);
+	resp_free(&r);
+
+	/* the query reaches the api, all of its arguments */
+	request(v, "GET", "/api/generations?run=0", NULL, NULL, &r);
+	expect(&r, 400);
+	resp_free(&r);
+	request(v, "GET", "/api/generations?from=0&run=1", NULL, NULL, &r);
+	expect(&r, 404);
+	resp_free(&r);
+	request(v, "GET", "/api/generations?from=0&limit=5", NULL, NULL, &r);
+	expect(&r, 200);
+	assert_string_equal(r.body, "{\"run_id\":null,\"last_generation\":null,"
+				    "\"generations\":[]}");
+	resp_free(&r);
+
+	request(v, "OPTIONS", "/api/stats", NULL, NULL, &r);
+	expect(&r, 204);
+	has_header(&r, "access-control-allow-origin", "*");
+	has_header(&r, "access-control-allow-methods", "GET, HEAD, OPTIONS");
+	resp_free(&r);
+
+	/* control without a configured token */
+	request(v, "POST", "/api/run/pause", "Content-Length: 0\r\n", NULL, &r);
+	expect(&r, 403);
+	json_error_body(&r);
+	resp_free(&r);
+	request(v, "POST", "/api/run/resume",
+		"Authorization: Bearer anything\r\nContent-Length: 0\r\n", NULL,
+		&r);
+	expect(&r, 403);
+	resp_free(&r);
+	request(v, "GET", "/api/run/pause", NULL, NULL, &r);
+	expect(&r, 405);
+	has_header(&r, "allow", "POST, OPTIONS");
+	resp_free(&r);
+	request(v, "OPTIONS", "/api/run/pause", NULL, NULL, &r);
+	expect(&r, 204);
+	has_header(&r, "access-control-allow-methods", "POST, OPTIONS");
+	resp_free(&r);
+	assert_int_equal(atomic_load(&v->n_pauses), 0);
+
+	/* two requests on one kept-alive connection */
+	struct conn *c = malloc(sizeof *c);
+	dial(c, v->port);
+	const char two[] = "GET /api/run HTTP/1.1\r\nHost: x\r\n\r\n"
+			   "GET /api/biosphere HTTP/1.1\r\nHost: x\r\n\r\n";
+	send_all(c, two, sizeof two - 1);
+	read_response(c, &r, 0);
+	expect(&r, 200);
+	j = json_body(&r);
+	assert_true(json_is_null(json_object_get(j, "run_id")));
+	json_decref(j);
+	resp_free(&r);
+	read_response(c, &r, 0);
+	expect(&r, 200);
+	j = json_body(&r);
+	assert_int_equal(json_integer_value(json_object_get(j, "residents_count")),
+			 3);
+	json_decref(j);
+	resp_free(&r);
+	close(c->fd);
+	free(c);
+	server_down(v);
+}
+
+static void pages_over_http(void **state)
+{
+	(void)state;
+	struct srv *v = server_up(NULL);
+	struct resp r;
+	request(v, "GET", "/", NULL, NULL, &r);
+	expect(&r, 200);
+	assert_string_equal(r.body, "<!doctype html><title>oyk</title>\n");
+	has_header(&r, "content-type", "text/html; charset=utf-8");
+	resp_free(&r);
+	request(v, "GET", "/lab", NULL, NULL, &r);
+	expect(&r, 200);
+	assert_string_equal(r.body, "<!doctype html><title>lab</title>\n");
+	resp_free(&r);
+	request(v, "GET", "/a.mjs", NULL, NULL, &r);
+	expect(&r, 200);
+	has_header(&r, "content-type", "text/javascript; charset=utf-8");
+	assert_string_equal(r.body, "export const a = 1;\n");
+	resp_free(&r);
+	static const char *const missing[] = { "/sub", "/.hidden", "/out",
+					       "/nothing.html", "/world" };
+	for (size_t i = 0; i < sizeof missing / sizeof *missing; i++) {
+		request(v, "GET", missing[i], NULL, NULL, &r);
+		expect(&r, 404);
+		resp_free(&r);
+	}
+	request(v, "POST", "/", "Content-Length: 0\r\n", NULL, &r);
+	expect(&r, 405);
+	has_header(&r, "allow", "GET, HEAD");
+	resp_free(&r);
+	server_down(v);
+}
+
+static void control_with_a_token(void **state)
+{
+	(void)state;
+	struct srv *v = server_up("s3cret-token");
+	struct resp r;
+	static const char *const wrong[] = {
+		"Content-Length: 0\r\n",
+		"Authorization: Bearer nope\r\nContent-Length: 0\r\n",
+		"Authorization: Bearer s3cret-token-x\r\nContent-Length: 0\r\n",
+		"Authorization: Bearer s3cret-toke\r\nContent-Length: 0\r\n",
+		"Authorization: Basic s3cret-token\r\nContent-Length: 0\r\n",
+		"Authorization: s3cret-token\r\nContent-Length: 0\r\n",
+	};
+	for (size_t i = 0; i < sizeof wrong / sizeof *wrong; i++) {
+		request(v, "POST", "/api/run/pause", wrong[i], NULL, &r);
+		expect(&r, 401);
+		has_header(&r, "www-authenticate", "Bearer");
+		has_header(&r, "access-control-allow-origin", "*");
+		json_error_body(&r);
+		resp_free(&r);
+	}
+	assert_int_equal(atomic_load(&v->n_pauses), 0);
+	const char *right = "Authorization: Bearer s3cret-token\r\n"
+			    "Content-Length: 0\r\n";
+	request(v, "POST", "/api/run/pause", right, NULL, &r);
+	expect(&r, 200);
+	assert_string_equal(r.body, "{\"paused\":true}");
+	has_header(&r, "cache-control", "no-store");
+	resp_free(&r);
+	assert_int_equal(atomic_load(&v->n_pauses), 1);
+	assert_int_equal(atomic_load(&v->pauses[0]), 1);
+	request(v, "POST", "/api/run/resume", right, NULL, &r);
+	expect(&r, 200);
+	assert_string_equal(r.body, "{\"paused\":false}");
+	resp_free(&r);
+	assert_int_equal(atomic_load(&v->n_pauses), 2);
+	assert_int_equal(atomic_load(&v->pauses[1]), 0);
+	/* with a body: answered once it is in */
+	request(v, "POST", "/api/run/pause",
+		"Authorization: Bearer s3cret-token\r\nContent-Length: 2\r\n",
+		"{}", &r);
+	expect(&r, 200);
+	assert_string_equal(r.body, "{\"paused\":true}");
+	resp_free(&r);
+	assert_int_equal(atomic_load(&v->n_pauses), 3);
+	request(v, "POST", "/api/run/pause",
+		"Authorization: Bearer s3cret-token\r\nContent-Length: 5000\r\n",
+		NULL, &r);
+	expect(&r, 413);
+	resp_free(&r);
+	/* the state cannot be recorded */
+	atomic_store(&v->pause_rc, -1);
+	request(v, "POST", "/api/run/pause", right, NULL, &r);
+	expect(&r, 500);
+	json_error_body(&r);
+	resp_free(&r);
+	assert_int_equal(atomic_load(&v->n_pauses), 4);
+	server_down(v);
+}
+
+/* Read one unmasked server frame: its opcode and payload (freed by the
+ * caller). */
+static char *ws_frame(struct conn *c, int *opcode, size_t *len)
+{
+	while (c->len < 2)
+		if (!fill(c, 3.0))
+			fail_msg("no frame");
+	unsigned char *b = (unsigned char *)c->buf;
+	size_t n = b[1] & 0x7f, hl = 2;
+	assert_int_equal(b[1] & 0x80, 0); /* servers do not mask */
+	if (n == 126) {
+		while (c->len < 4)
+			assert_true(fill(c, 3.0));
+		n = (size_t)b[2] << 8 | b[3];
+		hl = 4;
+	}
+	assert_true(n != 127);
+	while (c->len < hl + n)
+		if (!fill(c, 3.0))
+			fail_msg("short frame");
+	*opcode = b[0] & 0x0f;
+	assert_true(b[0] & 0x80); /* FIN */
+	char *out = malloc(n + 1);
+	memcpy(out, c->buf + hl, n);
+	out[n] = '\0';
+	*len = n;
+	memmove(c->buf, c->buf + hl + n, c->len - hl - n);
+	c->len -= hl + n;
+	c->buf[c->len] = '\0';
+	return out;
+}
+
+static void expect_text(struct conn *c, const char *text)
+{
+	int op;
+	size_t n;
+	char *got = ws_frame(c, &op, &n);
+	assert_int_equal(op, 1);
+	assert_int_equal(n, strlen(text));
+	assert_string_equal(got, text);
+	free(got);
+}
+
+static const char upgrade[] =
+	"Host: 127.0.0.1\r\nUpgrade: websocket\r\nConnection: Upgrade\r\n"
+	"Sec-WebSocket-Key: dGhlIHNhbXBsZSBub25jZQ==\r\n"
+	"Sec-WebSocket-Version: 13\r\n\r\n";
+
+static void streams_over_websocket(void **state)
+{
+	(void)state;
+	struct srv *v = server_up(NULL);
+	const char frame[] = "{\"t\":1}";
+	assert_int_equal(oyk_hub_publish(v->hub, OYK_STREAM_LAB, 0, frame,
+					 strlen(frame)), 0);
+	assert_int_equal(oyk_hub_publish(v->hub, OYK_STREAM_LAB, 1, "old",
+					 3), 0);
+	struct conn *c = malloc(sizeof *c);
+	dial(c, v->port);
+	char req[512];
+	int n = snprintf(req, sizeof req, "GET /stream HTTP/1.1\r\n%s", upgrade);
+	send_all(c, req, (size_t)n);
+	struct resp r;
+	read_response(c, &r, 1);
+	expect(&r, 101);
+	has_header(&r, "sec-websocket-accept", "s3pPLMBiTxaQ9kYGzzhZRbK+xOo=");
+	resp_free(&r);
+	expect_text(c, frame); /* the latest frame; the old event not */
+	assert_int_equal(oyk_hub_publish(v->hub, OYK_STREAM_WORLD, 1, "world",
+					 5), 0);
+	assert_int_equal(oyk_hub_publish(v->hub, OYK_STREAM_LAB, 1, "new", 3),
+			 0);
+	oyk_server_wake(v->s);
+	expect_text(c, "new"); /* and not the World's */
+	/* a long one (16-bit length) */
+	char big[3000];
+	memset(big, 'x', sizeof big - 1);
+	big[sizeof big - 1] = '\0';
+	assert_int_equal(oyk_hub_publish(v->hub, OYK_STREAM_LAB, 1, big,
+					 strlen(big)), 0);
+	oyk_server_wake(v->s);
+	expect_text(c, big);
+	close(c->fd);
+
+	/* no such stream: no handshake */
+	dial(c, v->port);
+	n = snprintf(req, sizeof req, "GET /nope HTTP/1.1\r\n%s", upgrade);
+	send_all(c, req, (size_t)n);
+	while (fill(c, 2.0))
+		;
+	assert_null(strstr(c->buf, " 101 "));
+	close(c->fd);
+	free(c);
+	server_down(v);
+}
+
+int main(void)
+{
+	const struct CMUnitTest tests[] = {
+		cmocka_unit_test(pages_and_files),
+		cmocka_unit_test(no_way_out),
+		cmocka_unit_test(mime_types),
+		cmocka_unit_test(rest_over_http),
+		cmocka_unit_test(pages_over_http),
+		cmocka_unit_test(control_with_a_token),
+		cmocka_unit_test(streams_over_websocket),
+	};
+	return cmocka_run_group_tests_name("serve", tests, setup, teardown);
+}

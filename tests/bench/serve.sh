@@ -153,8 +153,9 @@ echo paused >"$db.paused"
 port=${OYK_BENCH_PORT:-$(node -e '
 const s = require("net").createServer().listen(0, "127.0.0.1", () => {
 	console.log(s.address().port); s.close(); });')}
+# --idle-timeout 10: the stalled client is let go of within the load
 "$bin/oyk-serve" --db "$db" --port "$port" --jobs 1 --web "$web" \
-	2>"$tmp/serve.log" &
+	--idle-timeout 10 2>"$tmp/serve.log" &
 pid=$!
 
 # until the World has its residents (the first draws read the record)

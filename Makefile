@@ -12,7 +12,8 @@ WEBDIR   = $(PREFIX)/share/oyk/web
 # Debian packages the build, the tests and the examples need.
 DEB_PACKAGES = gcc make pkg-config libmujoco-dev libjansson-dev \
                libsqlite3-dev libwebsockets-dev libcmocka-dev jq parallel \
-               time sqlite3 python3 python3-websockets curl procps iproute2
+               time sqlite3 python3 python3-websockets curl procps iproute2 \
+               mandoc chromium
 
 CC      ?= cc
 PKGS     = jansson sqlite3 libwebsockets
@@ -45,17 +46,17 @@ BINS     := $(patsubst %,$(B)/bin/%,$(TOOLS))
 UNITS    := $(patsubst tests/unit/%.c,$(B)/tests/%,$(UNIT_SRC))
 BENCHES  := $(patsubst tests/bench/%.c,$(B)/bench/%,$(BENCH_SRC))
 
-.PHONY: all help deps test test-unit test-cli test-asan bench run install \
-        uninstall clean
+.PHONY: all help deps test test-unit test-cli test-asan test-web bench run \
+        install uninstall clean web
 .DEFAULT_GOAL := all
 .SECONDARY:
 
-all: $(B)/lib/liboyk.a $(BINS)
+all: $(B)/lib/liboyk.a $(BINS) web
 
 help:
 	@echo "make            build build/lib/liboyk.a and build/bin/oyk-*"
 	@echo "make deps       install the missing Debian packages (root or sudo)"
-	@echo "make test       deps, build, unit + CLI tests, then again under ASan+UBSan"
+	@echo "make test       deps, build, unit + CLI + browser tests, then unit + CLI under ASan+UBSan"
 	@echo "make bench      deps, build, run the benchmarks in tests/bench/"
 	@echo "make run        deps, build, start the live site (oyk-serve)"
 	@echo "make install    install binaries and man pages (PREFIX, DESTDIR)"
@@ -104,6 +105,16 @@ $(B)/bench/%: $(B)/obj/tests/bench/%.o $(B)/lib/liboyk.a
 	@$(if $(Q),echo "  LD      $@")
 	$(Q)$(CC) $(XCFLAGS) $(XLDFLAGS) -o $@ $< $(B)/lib/liboyk.a $(LDLIBS)
 
+# The site oyk-serve serves: web/ with three.js (web/package.json, pinned
+# by its lock) and /docs made from the man pages, in $(B)/web.
+WEB_SRC := $(shell find web -path web/node_modules -prune -o -type f -print)
+web: $(B)/web/index.html
+web/node_modules/.package-lock.json: web/package.json web/package-lock.json
+	$(Q)cd web && npm ci --silent --no-audit --no-fund
+$(B)/web/index.html: $(WEB_SRC) $(MAN_PAGES) web/node_modules/.package-lock.json
+	@$(if $(Q),echo "  WEB     $(B)/web")
+	$(Q)sh web/build.sh $(B)/web
+
 # Unit tests run from the repository root so fixtures are found.
 test-unit: $(UNITS)
 	$(Q)sh tests/run-unit.sh $(UNITS)
@@ -119,6 +130,13 @@ test-cli: $(BINS) tests/node_modules/.package-lock.json
 	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin sh tests/cli/biosphere.sh
 	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin /usr/bin/python3 tests/cli/serve.py
 
+# The pages in Debian's chromium (playwright-core) against a live
+# oyk-serve, and the coordinate mapping's unit test; screenshots of every
+# page in $(B)/screenshots.
+test-web: $(BINS) web tests/node_modules/.package-lock.json
+	$(Q)node --test tests/web/coords.test.mjs
+	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin node tests/web/site.mjs
+
 # The same unit and CLI tests, built with AddressSanitizer and
 # UndefinedBehaviorSanitizer; any report fails the run.
 SAN_FLAGS = -fsanitize=address,undefined -fno-sanitize-recover=all \
@@ -128,7 +146,7 @@ test-asan:
 	  SAN="$(SAN_FLAGS)" test-unit test-cli
 
 test: deps
-	$(Q)$(MAKE) --no-print-directory all test-unit test-cli
+	$(Q)$(MAKE) --no-print-directory all test-unit test-cli test-web
 	$(Q)ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 \
 	  UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
 	  $(MAKE) --no-print-directory test-asan
@@ -143,7 +161,7 @@ bench: deps
 run: deps
 	$(Q)$(MAKE) --no-print-directory all
 	@echo "open http://127.0.0.1:8765/  (the Lab at /lab, the World at /world; ^C stops)"
-	$(Q)$(B)/bin/oyk-serve --db data/oykos.db --web web
+	$(Q)$(B)/bin/oyk-serve --db data/oykos.db --web $(B)/web
 
 install: all
 	$(Q)mkdir -p $(DESTDIR)$(BINDIR) $(DESTDIR)$(MANDIR)/man1 \
@@ -152,7 +170,7 @@ install: all
 	  install -m 755 $(B)/bin/$$t $(DESTDIR)$(BINDIR)/$$t; done
 	$(Q)for m in $(MAN_PAGES); do \
 	  s=$${m##*.}; install -m 644 $$m $(DESTDIR)$(MANDIR)/man$$s/; done
-	$(Q)mkdir -p $(DESTDIR)$(WEBDIR) && cp -R web/. $(DESTDIR)$(WEBDIR)/
+	$(Q)mkdir -p $(DESTDIR)$(WEBDIR) && cp -R $(B)/web/. $(DESTDIR)$(WEBDIR)/
 	@echo "installed $(TOOLS) in $(DESTDIR)$(BINDIR)"
 
 uninstall:

@@ -31,8 +31,9 @@ static const char usage[] =
 	"                            data/oykos.db); oyk-evolve makes it\n"
 	"  -p, --port N              TCP port (default 8765)\n"
 	"  -H, --host ADDR           address to listen on (default 127.0.0.1)\n"
-	"  -w, --web DIR             the static pages (default: ./web, else\n"
-	"                            the installed ones)\n"
+	"  -w, --web DIR             the static pages (default: the site built\n"
+	"                            beside the binary, ../web, else the\n"
+	"                            installed ones)\n"
 	"  -j, --jobs N              oyk-evolve's threads (default: online\n"
 	"                            CPUs but one)\n"
 	"  -a, --admin-token-file F  the token POST /api/run/pause and\n"
@@ -210,10 +211,14 @@ int main(int argc, char **argv)
 	}
 	self_dir(dir, sizeof dir);
 	if (!web) {
-		snprintf(web_dir, sizeof web_dir, "%s/../share/oyk/web", dir);
-		web = access("web/index.html", F_OK) == 0 || !dir[0] ||
-			      access(web_dir, F_OK)
-		      ? "web" : web_dir;
+		/* the site built beside the binary (build/bin, build/web),
+		 * else the installed one */
+		snprintf(web_dir, sizeof web_dir, "%s/../web/index.html", dir);
+		if (dir[0] && access(web_dir, F_OK) == 0)
+			snprintf(web_dir, sizeof web_dir, "%s/../web", dir);
+		else
+			snprintf(web_dir, sizeof web_dir, "%s/../share/oyk/web", dir);
+		web = web_dir;
 	}
 
 	/* signals are taken by one thread; the others (and, through

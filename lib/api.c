@@ -466,6 +466,22 @@ static int run_state(struct oyk_api *a, const struct oyk_live *live,
 		real(out, ri.best);
 	else
 		oyk_buf_puts(out, "null");
+	/* when the run began, Unix seconds: the pages show its runtime */
+	oyk_buf_puts(out, ",\"started_at\":");
+	sqlite3_stmt *st = have ? prep(h, "SELECT started_at FROM runs "
+				       "WHERE id = ?") : NULL;
+	if (have && !st)
+		return unavailable(out, h);
+	if (st) {
+		sqlite3_bind_int64(st, 1, run);
+		if (sqlite3_step(st) == SQLITE_ROW)
+			real(out, sqlite3_column_double(st, 0));
+		else
+			oyk_buf_puts(out, "null");
+		sqlite3_finalize(st);
+	} else {
+		oyk_buf_puts(out, "null");
+	}
 	oyk_buf_puts(out, "}");
 	return 200;
 }

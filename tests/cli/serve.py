@@ -98,7 +98,7 @@ def wait_for(what, cond, timeout=60.0):
         try:
             if cond():
                 return True
-        except (OSError, ValueError, KeyError, urllib.error.URLError):
+        except (OSError, ValueError, KeyError, TypeError, urllib.error.URLError):  # (TypeError: null not yet a number)
             pass
         time.sleep(0.2)
     ok(f"waiting for {what}", False, f"(not within {timeout} s)")

@@ -559,8 +559,10 @@ static void biosphere_and_run_shapes(void **state)
 	/* /api/run: the latest run, its last committed generation, best */
 	live.evolve_running = 1;
 	v = get(a, "/api/run", NULL, &live, 200);
-	assert_int_equal(json_object_size(v), 5);
+	assert_int_equal(json_object_size(v), 6);
 	assert_int_equal(int_of(v, "run_id"), 2);
+	assert_true(json_is_real(json_object_get(v, "started_at")));
+	assert_true(real_of(v, "started_at") == 0.0);
 	assert_true(json_is_false(json_object_get(v, "paused")));
 	assert_true(json_is_true(json_object_get(v, "evolve_running")));
 	assert_int_equal(int_of(v, "last_generation"), 2);
@@ -576,10 +578,11 @@ static void biosphere_and_run_shapes(void **state)
 	char err[600];
 	db = oyk_db_open(path("shapes.db"), 0, err, sizeof err);
 	assert_non_null(db);
-	assert_int_equal(oyk_db_run_create(db, 9, 0, 15.0, 0.0, err, sizeof err),
-			 3);
+	assert_int_equal(oyk_db_run_create(db, 9, 0, 15.0, 1765800000.5, err,
+					   sizeof err), 3);
 	v = get(a, "/api/run", NULL, &live, 200);
 	assert_int_equal(int_of(v, "run_id"), 3);
+	assert_true(real_of(v, "started_at") == 1765800000.5);
 	assert_true(json_is_null(json_object_get(v, "last_generation")));
 	assert_true(json_is_null(json_object_get(v, "best_fitness")));
 	json_decref(v);
@@ -618,6 +621,7 @@ static void missing_db_until_it_exists(void **state)
 	assert_true(json_is_null(json_object_get(v, "run_id")));
 	assert_true(json_is_null(json_object_get(v, "last_generation")));
 	assert_true(json_is_null(json_object_get(v, "best_fitness")));
+	assert_true(json_is_null(json_object_get(v, "started_at")));
 	json_decref(v);
 	v = get(a, "/api/biosphere", NULL, &live, 200);
 	assert_true(real_of(v, "uptime") == 1.25);

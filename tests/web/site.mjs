@@ -1,0 +1,291 @@
+// tests/web/site.mjs — the pages in a real browser (Debian's chromium,
+// driven by playwright-core) against a live oyk-serve on a temporary
+// record: the Lab, the World, the landing, docs and dataset pages, a
+// phone-sized screen, and reconnection after a server restart.
+// Screenshots go to $OYK_SHOTS (default build/screenshots).
+//
+// usage: OYK_BIN=build/bin node tests/web/site.mjs
+// Environment: OYK_BIN (oyk-serve and its children), OYK_WEB (the built
+// site, default $OYK_BIN/../web), OYK_TEST_WEB_PORT (default 8766),
+// OYK_CHROMIUM (/usr/bin/chromium).
+import { spawn, execFileSync } from 'node:child_process';
+import fs from 'node:fs';
+import os from 'node:os';
+import path from 'node:path';
+import { chromium } from 'playwright-core';
+
+const bin = path.resolve(process.env.OYK_BIN || 'build/bin');
+const web = path.resolve(process.env.OYK_WEB || path.join(bin, '..', 'web'));
+const port = Number(process.env.OYK_TEST_WEB_PORT || 8766);
+const shots = path.resolve(process.env.OYK_SHOTS || path.join(bin, '..', 'screenshots'));
+const base = `http://127.0.0.1:${port}`;
+const tmp = fs.mkdtempSync(path.join(os.tmpdir(), 'oyk-web-test-'));
+const db = path.join(tmp, 'site.db');
+const tokenFile = path.join(tmp, 'token');
+const TOKEN = 'web-test-admin-token';
+fs.writeFileSync(tokenFile, TOKEN + '\n');
+fs.mkdirSync(shots, { recursive: true });
+
+let passed = 0, failed = 0;
+function ok(name, cond, detail = '') {
+	if (cond) {
+		passed++;
+	} else {
+		failed++;
+		console.log(`FAIL: ${name}${detail !== '' ? `: ${typeof detail === 'string' ? detail : JSON.stringify(detail)}` : ''}`);
+	}
+}
+const sleep = (ms) => new Promise((r) => setTimeout(r, ms));
+async function until(what, fn, ms = 30000) {
+	const end = Date.now() + ms;
+	let last;
+	while (Date.now() < end) {
+		try {
+			last = await fn();
+			if (last)
+				return last;
+		} catch (e) { last = e.message; }
+		await sleep(200);
+	}
+	ok(`within ${ms / 1000} s: ${what}`, false, last === undefined ? '' : String(last));
+	return null;
+}
+
+let server = null;
+function startServer() {
+	const log = fs.openSync(path.join(tmp, 'serve.log'), 'a');
+	server = spawn(path.join(bin, 'oyk-serve'), ['--db', db, '--port', String(port),
+		'--jobs', '1', '--duration', '2', '--web', web, '--admin-token-file', tokenFile],
+	{ stdio: ['ignore', 'ignore', log] });
+}
+async function stopServer() {
+	if (!server || server.exitCode !== null)
+		return;
+	const done = new Promise((r) => server.once('exit', r));
+	server.kill('SIGTERM');
+	await done;
+}
+async function api(p) {
+	const r = await fetch(base + p);
+	return { status: r.status, text: await r.text() };
+}
+
+const browser = await chromium.launch({
+	executablePath: process.env.OYK_CHROMIUM || '/usr/bin/chromium',
+	args: ['--headless', '--no-sandbox', '--disable-gpu', '--disable-background-networking',
+		'--disable-component-update', '--disable-sync', '--no-first-run',
+		'--use-angle=swiftshader', '--enable-unsafe-swiftshader'],
+});
+
+// every page: no script errors, nothing refused by the CSP
+const problems = [];
+async function open(url, viewport = { width: 1280, height: 800 }) {
+	const ctx = await browser.newContext({ viewport, acceptDownloads: true });
+	const page = await ctx.newPage();
+	page.on('pageerror', (e) => problems.push(`${url}: ${e.message}`));
+	page.on('console', (m) => {
+		if (m.type() === 'error' && !/WebSocket connection|Failed to load resource/.test(m.text()))
+			problems.push(`${url}: console: ${m.text()}`);
+	});
+	await page.goto(base + url);
+	return page;
+}
+
+// How much of a canvas is not the background: the share of sampled
+// pixels that differ from the corner pixel's colour, and how many
+// distinct colours there are.
+async function canvasContent(page, selector) {
+	return page.evaluate((sel) => {
+		const c = document.querySelector(sel);
+		const w = 160, h = 100;
+		const x = document.createElement('canvas');
+		x.width = w;
+		x.height = h;
+		const g = x.getContext('2d');
+		g.drawImage(c, 0, 0, w, h);
+		const d = g.getImageData(0, 0, w, h).data;
+		const bg = [d[0], d[1], d[2]];
+		let differ = 0;
+		const colours = new Set();
+		for (let i = 0; i < d.length; i += 4) {
+			colours.add((d[i] >> 3) << 10 | (d[i + 1] >> 3) << 5 | d[i + 2] >> 3);
+			if (Math.abs(d[i] - bg[0]) + Math.abs(d[i + 1] - bg[1]) + Math.abs(d[i + 2] - bg[2]) > 24)
+				differ++;
+		}
+		return { share: differ / (w * h), colours: colours.size };
+	}, selector);
+}
+
+try {
+	startServer();
+	await until('the server answers', async () => (await api('/api/stats')).status === 200, 20000);
+
+	// ---- the Lab ----
+	const lab = await open('/lab');
+	ok('Lab shows OPEN within 10 s', await until('OPEN', async () =>
+		(await lab.textContent('#status')) === 'OPEN', 10000));
+	await until('a Lab frame', async () => (await lab.textContent('#hud-fitness')) !== '—', 20000);
+	const f1 = await lab.textContent('#hud-fitness');
+	const fitnessMoved = await until('the HUD fitness to change', async () =>
+		(await lab.textContent('#hud-fitness')) !== f1, 10000);
+	ok('HUD fitness changes', !!fitnessMoved, f1);
+	ok('HUD shows a creature', /^[0-9a-f]{8}$/.test(await lab.textContent('#hud-creature')));
+	const content = await canvasContent(lab, '#viewport canvas');
+	ok('the Lab canvas is not blank', content.share > 0.05 && content.colours > 20, content);
+	ok('POPULATION fills after the first generation', await until('population rows', async () =>
+		(await lab.$$('#population li[data-id]')).length >= 1, 40000));
+	// hold evolution still, so that the list and the record agree
+	const paused = await fetch(base + '/api/run/pause', { method: 'POST',
+		headers: { Authorization: `Bearer ${TOKEN}` } });
+	ok('paused through the API', paused.status === 200);
+	let lineage = null, rows = null;
+	ok('POPULATION is /api/lineage', await until('the list to match the record', async () => {
+		lineage = JSON.parse((await api('/api/lineage')).text);
+		rows = await lab.$$eval('#population li[data-id]', (ls) => ls.map((l) => l.dataset.id));
+		return rows.length === lineage.genomes.length && rows.every((id, i) => lineage.genomes[i].id === id);
+	}, 15000), { rows, lineage: lineage && lineage.genomes.map((g) => g.id) });
+	ok('LINEAGE groups them', (await lab.$$('#lineage li[data-lineage]')).length >= 1);
+	// a click makes a genome active: PARAMETERS shows it
+	const pick = rows[rows.length - 1];
+	await lab.click(`#population li[data-id="${pick}"]`);
+	ok('a click makes it active', await until('params of the clicked genome', async () =>
+		(await lab.getAttribute('#params', 'data-genome')) === pick, 5000));
+	const stored = JSON.parse((await api(`/api/genome/${pick}`)).text);
+	const params = await lab.textContent('#params');
+	ok('PARAMETERS: segments, brain shape', params.includes(stored.brain.architecture.join(' → ')) &&
+		params.includes(`seg ${stored.body.segments.length - 1}`), params);
+	// Export Genome downloads exactly /api/genome/:id
+	const [dl] = await Promise.all([lab.waitForEvent('download'), lab.click('#export')]);
+	const file = path.join(tmp, 'export.json');
+	await dl.saveAs(file);
+	ok('Export Genome file name', dl.suggestedFilename() === `genome-${pick}.json`, dl.suggestedFilename());
+	ok('Export Genome is /api/genome/:id', fs.readFileSync(file, 'utf8') === (await api(`/api/genome/${pick}`)).text);
+	// the bottom strip: one tick per generation
+	ok('the strip has ticks', await until('ticks', async () =>
+		Number(await lab.getAttribute('#strip', 'data-ticks')) >= 1, 5000));
+	ok('LIVE STATS best', /m$/.test(await lab.textContent('#stat-best')));
+	ok('LIVE STATS residents', await until('residents stat', async () =>
+		/^\d+$/.test(await lab.textContent('#stat-residents')), 8000));
+	// Add Agent explains the embedding API
+	await lab.click('#add-agent');
+	ok('Add Agent modal', (await lab.isVisible('#agent-modal')) &&
+		(await lab.textContent('#agent-modal')).includes('/embed/v1'));
+	await lab.click('#agent-close');
+	// Pause Run: a wrong token is told so, the right one pauses
+	await lab.click('#pause');
+	await lab.fill('#token', 'not-the-token');
+	await lab.click('#pause-go');
+	ok('Pause Run, wrong token', await until('the refusal', async () =>
+		(await lab.textContent('#pause-msg')).includes('not the admin token'), 5000));
+	await lab.fill('#token', TOKEN);
+	await lab.click('#pause-go');
+	ok('Pause Run pauses', await until('paused', async () =>
+		JSON.parse((await api('/api/run')).text).paused === true, 5000));
+	ok('the button offers Resume', await until('resume label', async () =>
+		(await lab.textContent('#pause')) === 'Resume Run', 5000));
+	await lab.click('#pause');
+	await lab.click('#pause-go');
+	ok('Resume Run resumes', await until('resumed', async () =>
+		JSON.parse((await api('/api/run')).text).paused === false, 5000));
+	await lab.screenshot({ path: path.join(shots, 'lab.png') });
+
+	// ---- the World ----
+	const world = await open('/world');
+	ok('World shows OPEN', await until('OPEN', async () => (await world.textContent('#status')) === 'OPEN', 10000));
+	ok('the World lists >= 8 residents', await until('8 residents', async () =>
+		(await world.$$('#residents li[data-id]')).length >= 8, 15000));
+	const tags = await world.$$eval('.tag', (ts) => ts.map((t) => t.textContent));
+	const listed = await world.$$eval('#residents li[data-id]', (ls) => ls.map((l) => l.dataset.id));
+	ok('a label over each resident', tags.length === listed.length && tags.every((t) => /^(fresh|\d+)-[0-9a-f]{8}$/.test(t)), tags);
+	const wc = await canvasContent(world, '#viewport canvas');
+	ok('the World canvas is not blank', wc.share > 0.05 && wc.colours > 20, wc);
+	await world.screenshot({ path: path.join(shots, 'world.png') });
+	const chosen = listed[0];
+	await world.click(`#residents li[data-id="${chosen}"]`);
+	const faded = await until('the others to fade', async () => {
+		const rs = await world.evaluate(() => window.oykWorld.residents());
+		const me = rs.find((r) => r.id === chosen);
+		if (!me)
+			return 'despawned';
+		const others = rs.filter((r) => r.id !== chosen);
+		return me.opacity > 0.99 && others.every((r) => Math.abs(r.opacity - 0.1) < 0.02) && rs;
+	}, 8000);
+	ok('focus fades the others to 0.1', !!faded && faded !== 'despawned', faded);
+	const tagOpacity = await world.$$eval('.tag', (ts) => ts.map((t) => [t.dataset.id, Number(t.style.opacity)]));
+	ok('their labels fade too', tagOpacity.every(([id, o]) => (id === chosen ? o > 0.99 : Math.abs(o - 0.1) < 0.03)), tagOpacity);
+	await sleep(1500);
+	await world.screenshot({ path: path.join(shots, 'world-focus.png') });
+	ok('focus row marked', (await world.getAttribute(`#residents li[data-id="${chosen}"]`, 'class')) === 'active');
+	await world.click('#show-all');
+	ok('Show all restores them', !!await until('all opaque', async () => {
+		const rs = await world.evaluate(() => window.oykWorld.residents());
+		return rs.every((r) => r.opacity > 0.99) && await world.evaluate(() => window.oykWorld.focus() === null);
+	}, 8000));
+
+	// ---- landing, docs, dataset ----
+	const home = await open('/');
+	ok('landing counters are numbers', await until('numbers', async () => {
+		const ns = await home.$$eval('.counter .n', (es) => es.map((e) => e.textContent));
+		return ns.length === 4 && ns.every((n) => /^\d[\d,]*$/.test(n)) && ns;
+	}, 10000));
+	const stats = JSON.parse((await api('/api/stats')).text);
+	const shownGenomes = Number((await home.textContent('#c-genomes')).replace(/,/g, ''));
+	ok('landing counter is the record\'s', shownGenomes > 0 && shownGenomes <= stats.morphologies_catalogued, [shownGenomes, stats]);
+	await sleep(2500);
+	const hc = await canvasContent(home, '#live canvas');
+	ok('the landing\'s live view is not blank', hc.share > 0.05, hc);
+	await home.screenshot({ path: path.join(shots, 'landing.png'), fullPage: true });
+
+	const docs = await open('/docs');
+	const tools = fs.readdirSync(path.join(path.dirname(web), '..', 'cmd')).filter((f) => /^oyk-.*\.c$/.test(f)).map((f) => f.slice(0, -2));
+	ok('tools found', tools.length >= 7 && tools.includes('oyk-serve'), tools);
+	const index = await docs.textContent('#tool-index');
+	for (const t of tools) {
+		ok(`docs lists ${t}`, index.includes(`${t}(1)`));
+		ok(`docs has the ${t} man page`, (await docs.$(`section.man#${t}`)) !== null);
+	}
+	ok('docs has the REST and WebSocket contract', (await docs.textContent('#rest')) && (await docs.textContent('main')).includes('/biosphere/stream'));
+	await docs.screenshot({ path: path.join(shots, 'docs.png') });
+
+	const ds = await open('/dataset');
+	ok('dataset counts', await until('numbers', async () => /^\d[\d,]*$/.test(await ds.textContent('#d-genomes')), 8000));
+	ok('dataset top lineages', await until('rows', async () => (await ds.$$('#top tr')).length > 1, 8000));
+	await ds.fill('#gid', pick);
+	await ds.click('#lookup button');
+	await ds.waitForSelector('#download', { timeout: 5000 });
+	const [dl2] = await Promise.all([ds.waitForEvent('download'), ds.click('#download')]);
+	await dl2.saveAs(file);
+	ok('dataset download is /api/genome/:id', fs.readFileSync(file, 'utf8') === (await api(`/api/genome/${pick}`)).text);
+	await ds.fill('#gid', '0'.repeat(32));
+	await ds.click('#lookup button');
+	ok('dataset: unknown genome said so', await until('message', async () =>
+		(await ds.textContent('#lookup-msg')).includes('no genome'), 5000));
+	await ds.screenshot({ path: path.join(shots, 'dataset.png'), fullPage: true });
+
+	// ---- a phone ----
+	for (const [url, name] of [['/lab', 'lab-phone'], ['/world', 'world-phone'], ['/', 'landing-phone']]) {
+		const p = await open(url, { width: 390, height: 844 });
+		await sleep(3000);
+		const m = await p.evaluate(() => ({ scroll: document.documentElement.scrollWidth,
+			canvas: (() => { const c = document.querySelector('canvas'); const r = c.getBoundingClientRect(); return [r.width, r.height]; })() }));
+		ok(`${url} fits a phone`, m.scroll <= 390 && m.canvas[0] >= 300 && m.canvas[1] >= 200, m);
+		await p.screenshot({ path: path.join(shots, `${name}.png`) });
+	}
+
+	// ---- the server goes away and comes back: the pages say so, then reconnect ----
+	await stopServer();
+	ok('Lab says CLOSED', await until('CLOSED', async () => (await lab.textContent('#status')) === 'CLOSED', 5000));
+	ok('Lab says the stream is down', await lab.isVisible('#down'));
+	ok('World says CLOSED', await until('CLOSED', async () => (await world.textContent('#status')) === 'CLOSED', 5000));
+	startServer();
+	ok('Lab reconnects', await until('OPEN again', async () => (await lab.textContent('#status')) === 'OPEN', 20000));
+	ok('World reconnects', await until('OPEN again', async () => (await world.textContent('#status')) === 'OPEN', 20000));
+	ok('World frames again', await until('residents', async () => (await world.$$('#residents li[data-id]')).length >= 8, 15000));
+	ok('no script errors, nothing refused', problems.length === 0, problems.slice(0, 5));
+} finally {
+	await browser.close();
+	await stopServer();
+	fs.rmSync(tmp, { recursive: true, force: true });
+}
+console.log(`web: ${passed} passed, ${failed} failed (screenshots in ${shots})`);
+process.exit(failed ? 1 : 0);

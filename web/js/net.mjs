@@ -1,0 +1,105 @@
+// net — the REST calls and the WebSocket streams the pages use.
+
+/** GET a JSON endpoint; throws an Error naming the path on failure. */
+export async function getJSON(path) {
+	const r = await fetch(path, { cache: 'no-store' });
+	if (!r.ok) {
+		let why = `${r.status}`;
+		try { why += ' ' + ((await r.json()).error || ''); } catch { /* not JSON */ }
+		throw new Error(`${path}: ${why.trim()}`);
+	}
+	return r.json();
+}
+
+/**
+ * A stream that reconnects by itself: onMessage(obj) for every message,
+ * onState(open) whenever it opens or goes down. Retries after 0.5 s,
+ * doubling to 8 s while the server stays away.
+ */
+export class Stream {
+	constructor(path, { onMessage, onState }) {
+		this.path = path;
+		this.onMessage = onMessage;
+		this.onState = onState || (() => {});
+		this.delay = 500;
+		this.open = false;
+		this.messages = 0;
+		this.connect();
+	}
+
+	connect() {
+		const proto = location.protocol === 'https:' ? 'wss:' : 'ws:';
+		const ws = new WebSocket(`${proto}//${location.host}${this.path}`);
+		this.ws = ws;
+		ws.onopen = () => {
+			this.delay = 500;
+			this.open = true;
+			this.onState(true);
+		};
+		ws.onmessage = (e) => {
+			let m;
+			try { m = JSON.parse(e.data); } catch { return; }
+			this.messages++;
+			this.onMessage(m);
+		};
+		ws.onclose = () => {
+			this.open = false;
+			this.onState(false);
+			setTimeout(() => this.connect(), this.delay);
+			this.delay = Math.min(this.delay * 2, 8000);
+		};
+	}
+}
+
+/** Poll fn every ms milliseconds (and now); errors go to onError. */
+export function poll(fn, ms, onError = () => {}) {
+	const tick = async () => {
+		try { await fn(); } catch (e) { onError(e); }
+		setTimeout(tick, ms);
+	};
+	tick();
+}
+
+/** Seconds as "1h 02m 03s", "4m 05s" or "6.1s". */
+export function duration(s) {
+	if (!Number.isFinite(s) || s < 0)
+		return '—';
+	if (s < 60)
+		return `${s.toFixed(1)}s`;
+	const h = Math.floor(s / 3600), m = Math.floor(s / 60) % 60,
+		sec = Math.floor(s) % 60;
+	const mm = String(m).padStart(2, '0'), ss = String(sec).padStart(2, '0');
+	return h ? `${h}h ${mm}m ${ss}s` : `${m}m ${ss}s`;
+}
+
+/** A number with thin grouping: 1 234 567. */
+export function count(n) {
+	return Number.isFinite(n) ? n.toLocaleString('en-US') : '—';
+}
+
+/** Make an element: el('div', {class: 'x'}, 'text', child, ...). */
+export function el(tag, attrs = {}, ...children) {
+	const e = document.createElement(tag);
+	for (const [k, v] of Object.entries(attrs)) {
+		if (k === 'class')
+			e.className = v;
+		else if (k.startsWith('on'))
+			e.addEventListener(k.slice(2), v);
+		else if (v !== undefined && v !== null && v !== false)
+			e.setAttribute(k, v === true ? '' : v);
+	}
+	for (const c of children)
+		if (c !== null && c !== undefined)
+			e.append(c instanceof Node ? c : String(c));
+	return e;
+}
+
+/** Save text as a file the browser downloads. */
+export function download(name, text, type = 'application/json') {
+	const url = URL.createObjectURL(new Blob([text], { type }));
+	const a = el('a', { href: url, download: name });
+	document.body.append(a);
+	a.click();
+	a.remove();
+	setTimeout(() => URL.revokeObjectURL(url), 1000);
+}

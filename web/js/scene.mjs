@@ -1,0 +1,140 @@
+// scene — what both viewers share: the renderer, the floor, the lights,
+// and creatures drawn as sets of cuboids posed from §9 bodies.
+import * as THREE from '../vendor/three.module.js';
+import { applyBodyPose } from './coords.mjs';
+
+export { THREE };
+
+/**
+ * A viewer filling `host`: {scene, camera, renderer, canvas, frame(fn)}.
+ * fog: [near, far] in metres, or null. floor: the plane's half extent.
+ */
+export function createViewer(host, { fog = null, floor = 15 } = {}) {
+	const renderer = new THREE.WebGLRenderer({ antialias: true, preserveDrawingBuffer: true });
+	renderer.setPixelRatio(Math.min(window.devicePixelRatio || 1, 2));
+	renderer.shadowMap.enabled = true;
+	renderer.shadowMap.type = THREE.PCFShadowMap;
+	renderer.outputColorSpace = THREE.SRGBColorSpace;
+	host.append(renderer.domElement);
+
+	const scene = new THREE.Scene();
+	const sky = new THREE.Color(0x0c0f14);
+	scene.background = sky;
+	if (fog)
+		scene.fog = new THREE.Fog(sky, fog[0], fog[1]);
+
+	const camera = new THREE.PerspectiveCamera(45, 1, 0.05, 200);
+	camera.position.set(3, 2, 4);
+
+	scene.add(new THREE.HemisphereLight(0xcfd8e6, 0x1a1d22, 1.1));
+	const sun = new THREE.DirectionalLight(0xffffff, 2.2);
+	sun.position.set(6, 12, 4);
+	sun.castShadow = true;
+	sun.shadow.mapSize.set(2048, 2048);
+	sun.shadow.radius = 4;
+	const c = sun.shadow.camera;
+	c.left = c.bottom = -floor;
+	c.right = c.top = floor;
+	c.near = 0.5;
+	c.far = 60;
+	scene.add(sun, sun.target);
+
+	// the floor: a dark plane, a fine grid (0.25 m) and a coarse one (1 m)
+	const ground = new THREE.Mesh(
+		new THREE.PlaneGeometry(2 * floor, 2 * floor),
+		new THREE.MeshStandardMaterial({ color: 0x15191f, roughness: 0.95 }));
+	ground.rotation.x = -Math.PI / 2;
+	ground.receiveShadow = true;
+	scene.add(ground);
+	const fine = new THREE.GridHelper(2 * floor, 8 * floor, 0x262e38, 0x262e38);
+	const coarse = new THREE.GridHelper(2 * floor, 2 * floor, 0x46505e, 0x46505e);
+	fine.position.y = 0.001;
+	coarse.position.y = 0.002;
+	scene.add(fine, coarse);
+
+	const resize = () => {
+		const w = host.clientWidth || 1, h = host.clientHeight || 1;
+		renderer.setSize(w, h, false);
+		renderer.domElement.style.width = '100%';
+		renderer.domElement.style.height = '100%';
+		camera.aspect = w / h;
+		camera.updateProjectionMatrix();
+	};
+	new ResizeObserver(resize).observe(host);
+	resize();
+
+	const viewer = { scene, camera, renderer, canvas: renderer.domElement, sun };
+	viewer.frame = (fn) => {
+		const loop = () => {
+			fn();
+			renderer.render(scene, camera);
+			requestAnimationFrame(loop);
+		};
+		requestAnimationFrame(loop);
+	};
+	return viewer;
+}
+
+const unit = new THREE.BoxGeometry(1, 1, 1);
+const edges = new THREE.EdgesGeometry(unit);
+
+/** A colour of its own for a creature, from its id. */
+export function creatureColor(id) {
+	let h = 0;
+	for (let i = 0; i < id.length; i++)
+		h = (h * 31 + id.charCodeAt(i)) >>> 0;
+	return new THREE.Color().setHSL((h % 360) / 360, 0.55, 0.55);
+}
+
+/**
+ * One creature: a group of cuboids, one per body, posed from §9 frames.
+ * Its opacity can be faded (the World's focus mode).
+ */
+export class Creature {
+	constructor(scene, id) {
+		this.id = id;
+		this.group = new THREE.Group();
+		this.material = new THREE.MeshStandardMaterial({
+			color: creatureColor(id), roughness: 0.55, metalness: 0.05,
+			transparent: true, opacity: 1,
+		});
+		this.lines = new THREE.LineBasicMaterial({ color: 0x0b0d10, transparent: true, opacity: 0.6 });
+		this.meshes = [];
+		this.opacity = 1;
+		this.root = new THREE.Vector3();
+		scene.add(this.group);
+		this.scene = scene;
+	}
+
+	/** Pose from a frame's bodies (chain order; body 0 is the root). */
+	update(bodies) {
+		while (this.meshes.length < bodies.length) {
+			const m = new THREE.Mesh(unit, this.material);
+			m.castShadow = true;
+			m.receiveShadow = true;
+			m.add(new THREE.LineSegments(edges, this.lines));
+			this.group.add(m);
+			this.meshes.push(m);
+		}
+		while (this.meshes.length > bodies.length)
+			this.group.remove(this.meshes.pop());
+		bodies.forEach((b, i) => applyBodyPose(this.meshes[i], b));
+		if (this.meshes.length)
+			this.root.copy(this.meshes[0].position);
+	}
+
+	setOpacity(a) {
+		this.opacity = a;
+		this.material.opacity = a;
+		this.lines.opacity = 0.6 * a;
+		this.material.depthWrite = a > 0.99;
+		for (const m of this.meshes)
+			m.castShadow = a > 0.5;
+	}
+
+	dispose() {
+		this.scene.remove(this.group);
+		this.material.dispose();
+		this.lines.dispose();
+	}
+}

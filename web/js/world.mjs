@@ -1,0 +1,186 @@
+// The World: every resident from /biosphere/stream, orbit controls, a
+// label over each, focus mode, recent events and the hour's stats.
+import { THREE, createViewer, Creature } from './scene.mjs';
+import { OrbitControls } from '../vendor/OrbitControls.js';
+import { getJSON, Stream, poll, duration, el } from './net.mjs';
+
+const $ = (id) => document.getElementById(id);
+const FADED = 0.1;
+
+const viewer = createViewer($('viewport'), { fog: [12, 40], floor: 15 });
+viewer.camera.position.set(0, 14, 20);
+const controls = new OrbitControls(viewer.camera, viewer.canvas);
+controls.enableDamping = true;
+controls.dampingFactor = 0.08;
+controls.minDistance = 1.2;
+controls.maxDistance = 36;
+controls.maxPolarAngle = Math.PI / 2 - 0.05; // never below the floor
+controls.target.set(0, 0, 0);
+
+// a border on the plane's edge (±15 m) and the despawn line (±14 m)
+const edge = (h, color) => {
+	const g = new THREE.EdgesGeometry(new THREE.PlaneGeometry(2 * h, 2 * h));
+	const l = new THREE.LineSegments(g, new THREE.LineBasicMaterial({ color }));
+	l.rotation.x = -Math.PI / 2;
+	l.position.y = 0.004;
+	viewer.scene.add(l);
+};
+edge(15, 0x5a6472);
+edge(14, 0x4a2f2f);
+
+const residents = new Map(); // creature_id → {creature, tag, row, info}
+let focus = null;
+const events = [];
+const camOffset = new THREE.Vector3(2.5, 1.5, 3.0); // §5, in sim (x, y, z)
+const offsetThree = new THREE.Vector3(camOffset.x, camOffset.z, -camOffset.y);
+const wanted = new THREE.Vector3();
+const projected = new THREE.Vector3();
+
+function setFocus(id) {
+	focus = id && residents.has(id) ? id : null;
+	$('focus').textContent = focus ? residents.get(focus).info.lineage : 'all';
+	document.body.dataset.focus = focus || '';
+	renderList();
+	renderFocus();
+}
+
+function renderFocus() {
+	const r = focus && residents.get(focus);
+	if (!r) {
+		$('focus-info').replaceChildren(el('dt', {}, 'resident'),
+			el('dd', {}, 'none: click one on the left'));
+		return;
+	}
+	const i = r.info;
+	const kv = [['creature', i.creature_id.slice(0, 8)], ['lineage', i.lineage],
+		['fitness at origin', `${i.fitness_origin.toFixed(3)} m`],
+		['age', duration(i.age_seconds)], ['segments', i.bodies.length]];
+	$('focus-info').replaceChildren(...kv.flatMap(([k, v]) => [el('dt', {}, k), el('dd', {}, v)]));
+}
+
+function renderList() {
+	const rows = [...residents.values()].map(({ info }) => el('li', {
+		class: info.creature_id === focus ? 'active' : '',
+		'data-id': info.creature_id,
+		onclick: () => setFocus(focus === info.creature_id ? null : info.creature_id),
+	}, el('span', {}, info.lineage),
+	el('span', { class: 'f' }, `${info.fitness_origin.toFixed(2)} m`)));
+	$('residents').replaceChildren(...(rows.length ? rows
+		: [el('li', { class: 'empty' }, 'waiting for the World…')]));
+	$('count').textContent = residents.size;
+}
+
+function onFrame(f) {
+	const seen = new Set();
+	let changed = false;
+	for (const r of f.residents) {
+		seen.add(r.creature_id);
+		let x = residents.get(r.creature_id);
+		if (!x) {
+			x = { creature: new Creature(viewer.scene, r.creature_id),
+				tag: el('div', { class: 'tag', 'data-id': r.creature_id }, r.lineage) };
+			$('tags').append(x.tag);
+			residents.set(r.creature_id, x);
+			changed = true;
+			if (focus)
+				x.creature.setOpacity(FADED);
+		}
+		x.info = r;
+		x.creature.update(r.bodies);
+	}
+	for (const [id, x] of residents) {
+		if (seen.has(id))
+			continue;
+		x.creature.dispose();
+		x.tag.remove();
+		residents.delete(id);
+		changed = true;
+		if (focus === id)
+			setFocus(null); // a despawned focus clears itself
+	}
+	if (changed)
+		renderList();
+	$('uptime').textContent = duration(f.uptime);
+}
+
+function onEvent(e) {
+	if (e.type === 'biosphere_stats') {
+		$('spawns').textContent = e.spawns_last_hour;
+		$('despawns').textContent = e.despawns_last_hour;
+		$('mean-age').textContent = duration(e.mean_resident_age);
+		$('residents-count').textContent = e.residents_count;
+		return;
+	}
+	if (e.type !== 'resident_spawned' && e.type !== 'resident_despawned')
+		return;
+	events.unshift({ at: new Date(), e });
+	events.length = Math.min(events.length, 8);
+	$('events').replaceChildren(...events.map(({ at, e: ev }) => el('li', {},
+		el('span', { class: 'dim' }, at.toLocaleTimeString('en-GB'), ' '),
+		ev.type === 'resident_spawned'
+			? el('span', { class: 'sp' }, `+ ${ev.lineage}`)
+			: el('span', { class: 'de' }, `− ${ev.creature_id.slice(0, 8)} ${ev.reason}`))));
+}
+
+new Stream('/biosphere/stream', {
+	onMessage: (m) => ('type' in m ? onEvent(m) : onFrame(m)),
+	onState: (open) => {
+		const s = $('status');
+		s.textContent = open ? 'OPEN' : 'CLOSED';
+		s.className = 'status ' + (open ? 'open' : 'closed');
+		$('down').className = 'banner' + (open ? '' : ' show');
+	},
+});
+
+$('show-all').onclick = () => setFocus(null);
+
+let lastFrame = performance.now();
+viewer.frame(() => {
+	// focus: the camera eases to the resident, the target follows its
+	// root, everyone else fades (and back when released)
+	// (fades by time, not by frame: about 0.4 s whatever the frame rate)
+	const now = performance.now();
+	const k = 1 - Math.exp(-Math.min(now - lastFrame, 500) / 150);
+	lastFrame = now;
+	for (const [id, x] of residents) {
+		const want = !focus || id === focus ? 1 : FADED;
+		const a = x.creature.opacity + (want - x.creature.opacity) * k;
+		x.creature.setOpacity(Math.abs(a - want) < 0.005 ? want : a);
+	}
+	const f = focus && residents.get(focus);
+	if (f) {
+		wanted.copy(f.creature.root).add(offsetThree);
+		viewer.camera.position.lerp(wanted, 0.05);
+		controls.target.lerp(f.creature.root, 0.05);
+	}
+	controls.update();
+	// the labels: above each root, on screen, faded with their creature
+	const w = viewer.canvas.clientWidth, h = viewer.canvas.clientHeight;
+	for (const x of residents.values()) {
+		projected.copy(x.creature.root);
+		projected.y += 0.6;
+		projected.project(viewer.camera);
+		const visible = projected.z < 1 && Math.abs(projected.x) < 1.1 && Math.abs(projected.y) < 1.1;
+		x.tag.style.display = visible ? 'block' : 'none';
+		x.tag.style.left = `${((projected.x + 1) / 2) * w}px`;
+		x.tag.style.top = `${((1 - projected.y) / 2) * h}px`;
+		x.tag.style.opacity = String(x.creature.opacity);
+	}
+});
+
+poll(async () => {
+	const b = await getJSON('/api/biosphere');
+	if (b.stats) {
+		$('spawns').textContent = b.stats.spawns_last_hour;
+		$('despawns').textContent = b.stats.despawns_last_hour;
+		$('mean-age').textContent = duration(b.stats.mean_resident_age);
+	}
+	$('residents-count').textContent = b.residents_count;
+}, 10000);
+
+// for tests and the curious: the scene's state, read-only
+window.oykWorld = {
+	residents: () => [...residents.values()].map((x) => ({ id: x.info.creature_id,
+		lineage: x.info.lineage, opacity: x.creature.opacity })),
+	focus: () => focus,
+};

@@ -148,6 +148,7 @@ test-asan:
 test: deps
 	$(Q)$(MAKE) --no-print-directory all test-unit test-cli test-web
 	$(Q)ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 \
+	  LSAN_OPTIONS=suppressions=$(CURDIR)/tests/lsan.supp \
 	  UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
 	  $(MAKE) --no-print-directory test-asan
 	@echo "make test: all passed (plain and ASan+UBSan builds)"

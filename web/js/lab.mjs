@@ -7,23 +7,27 @@ const $ = (id) => document.getElementById(id);
 const fmt = (x, d = 3) => (Number.isFinite(x) ? x.toFixed(d) : '—');
 
 // ---- the viewport ----
-const viewer = createViewer($('viewport'), { fog: [9, 30], floor: 40 });
+const viewer = createViewer($('viewport'), { fog: [9, 30], floor: 15 });
 let creature = null;
 let shownId = null;
 const target = new THREE.Vector3(0, 0.3, 0);
-const offset = new THREE.Vector3(2.4, 1.4, 3.2);
+const offset = new THREE.Vector3(3.0, 1.7, 4.0);
 const wanted = new THREE.Vector3();
 
+let lastFrame = performance.now();
 viewer.frame(() => {
+	const now = performance.now(), dt = Math.min(now - lastFrame, 500);
+	lastFrame = now;
 	if (!creature)
 		return;
 	// a damped follow rig: the camera eases towards a point behind and
-	// above the root, the look-at point towards the root itself
-	target.lerp(creature.root, 0.08);
+	// above the root, the look-at point towards the root itself (by
+	// time, so that it keeps up at any frame rate)
+	target.lerp(creature.root, 1 - Math.exp(-dt / 150));
 	// a narrow screen (a phone) needs the camera further back
 	const back = Math.max(1, 1.3 / viewer.camera.aspect);
 	wanted.copy(offset).multiplyScalar(back).add(creature.root);
-	viewer.camera.position.lerp(wanted, 0.05);
+	viewer.camera.position.lerp(wanted, 1 - Math.exp(-dt / 350));
 	viewer.camera.lookAt(target);
 	viewer.sun.position.set(creature.root.x + 6, 12, creature.root.z + 4);
 	viewer.sun.target.position.copy(creature.root);

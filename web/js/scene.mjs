@@ -42,14 +42,14 @@ export function createViewer(host, { fog = null, floor = 15 } = {}) {
 	// the floor: a dark plane, a fine grid (0.25 m) and a coarse one (1 m)
 	const ground = new THREE.Mesh(
 		new THREE.PlaneGeometry(2 * floor, 2 * floor),
-		new THREE.MeshStandardMaterial({ color: 0x15191f, roughness: 0.95 }));
+		new THREE.MeshStandardMaterial({ color: 0x0d1014, roughness: 1 }));
 	ground.rotation.x = -Math.PI / 2;
 	ground.receiveShadow = true;
 	scene.add(ground);
-	const fine = new THREE.GridHelper(2 * floor, 8 * floor, 0x262e38, 0x262e38);
-	const coarse = new THREE.GridHelper(2 * floor, 2 * floor, 0x46505e, 0x46505e);
-	fine.position.y = 0.001;
-	coarse.position.y = 0.002;
+	const fine = new THREE.GridHelper(2 * floor, 8 * floor, 0x3a4554, 0x3a4554);
+	const coarse = new THREE.GridHelper(2 * floor, 2 * floor, 0x6b7a8c, 0x6b7a8c);
+	fine.position.y = 0.006;
+	coarse.position.y = 0.008;
 	scene.add(fine, coarse);
 
 	const resize = () => {

@@ -31,8 +31,9 @@ edge(14, 0x4a2f2f);
 const residents = new Map(); // creature_id → {creature, tag, row, info}
 let focus = null;
 const events = [];
-const camOffset = new THREE.Vector3(2.5, 1.5, 3.0); // §5, in sim (x, y, z)
-const offsetThree = new THREE.Vector3(camOffset.x, camOffset.z, -camOffset.y);
+// §5: the camera eases to the root + (2.5, 1.5, 3.0), in the viewer's
+// frame (1.5 m up), at 0.05 a frame
+const offsetThree = new THREE.Vector3(2.5, 1.5, 3.0);
 const wanted = new THREE.Vector3();
 const projected = new THREE.Vector3();
 

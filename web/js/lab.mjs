@@ -316,3 +316,6 @@ $('pause-go').onclick = async () => {
 
 loadRun();
 loadLineage();
+
+// for tests and the curious: the viewer, read-only by convention
+window.oykLab = { viewer, creature: () => creature };

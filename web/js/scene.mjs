@@ -5,6 +5,25 @@ import { applyBodyPose } from './coords.mjs';
 
 export { THREE };
 
+/* A grid on the floor, half extent h, lines every `step` metres, each
+ * line cut into 1 m pieces: some renderers (SwiftShader) drop a whole
+ * line that reaches behind the camera, and a low camera has most of a
+ * grid's full-length lines behind it. */
+function grid(h, step, color) {
+	const pts = [];
+	const n = Math.round(h / step);
+	for (let i = -n; i <= n; i++) {
+		const a = i * step;
+		for (let b = -h; b < h; b += 1) {
+			const e = Math.min(b + 1, h);
+			pts.push(a, 0, b, a, 0, e, b, 0, a, e, 0, a);
+		}
+	}
+	const g = new THREE.BufferGeometry();
+	g.setAttribute('position', new THREE.Float32BufferAttribute(pts, 3));
+	return new THREE.LineSegments(g, new THREE.LineBasicMaterial({ color }));
+}
+
 /**
  * A viewer filling `host`: {scene, camera, renderer, canvas, frame(fn)}.
  * fog: [near, far] in metres, or null. floor: the plane's half extent.
@@ -46,8 +65,8 @@ export function createViewer(host, { fog = null, floor = 15 } = {}) {
 	ground.rotation.x = -Math.PI / 2;
 	ground.receiveShadow = true;
 	scene.add(ground);
-	const fine = new THREE.GridHelper(2 * floor, 8 * floor, 0x3a4554, 0x3a4554);
-	const coarse = new THREE.GridHelper(2 * floor, 2 * floor, 0x6b7a8c, 0x6b7a8c);
+	const fine = grid(floor, 0.25, 0x252d37);
+	const coarse = grid(floor, 1, 0x4a5563);
 	fine.position.y = 0.006;
 	coarse.position.y = 0.008;
 	scene.add(fine, coarse);

@@ -937,4 +937,111 @@ int oyk_tournament(struct oyk_rng *r, int n);
  * partly committed. */
 int oyk_evolve(const struct oyk_evolve_opts *o, char *err, size_t errsz);
 
+/* ------------------------------------------------------------------ */
+/* parquet — a minimal Apache Parquet file writer                      */
+/* ------------------------------------------------------------------ */
+
+/* Flat schemas only: each column is a required or optional (nullable)
+ * INT64, DOUBLE or UTF-8 string (BYTE_ARRAY with the STRING logical
+ * type). Data pages are PLAIN encoded, uncompressed, format version 1
+ * pages (definition levels of an optional column as one RLE/bit-packed
+ * stream, 4-byte length prefixed); one data page per column chunk. A row
+ * group is flushed when it holds max_group_rows rows or about
+ * max_group_bytes bytes of values, whichever comes first; the footer
+ * (FileMetaData, Thrift compact protocol) carries per-chunk statistics
+ * (null_count; min and max of INT64 and DOUBLE columns) and the key-value
+ * metadata. Bytes go out through sink in order, never sought back:
+ * stdout works. */
+enum oyk_pq_type { OYK_PQ_INT64, OYK_PQ_DOUBLE, OYK_PQ_STRING };
+
+struct oyk_pq_column {
+	const char *name;
+	enum oyk_pq_type type;
+	int nullable;
+};
+
+/* One value of a row: null (nullable columns only), else i, d, or s with
+ * len bytes (not NUL-terminated; copied). */
+struct oyk_pq_value {
+	int null;
+	int64_t i;
+	double d;
+	const char *s;
+	size_t len;
+};
+
+/* Where the file's bytes go: 0, or -1 to stop the writer (its error
+ * becomes "cannot write"). */
+typedef int (*oyk_pq_sink)(void *ctx, const void *data, size_t len);
+
+struct oyk_pq_writer;
+
+/* A writer of ncols columns (copied, names too); the magic is written
+ * at once. 0 for max_group_rows / max_group_bytes: 1,000,000 rows / 32
+ * MiB. NULL with a message on a bad schema or a failed write. Free with
+ * oyk_pq_close (the footer) or oyk_pq_free (abandon). */
+struct oyk_pq_writer *oyk_pq_new(const struct oyk_pq_column *cols, int ncols,
+				 size_t max_group_rows, size_t max_group_bytes,
+				 oyk_pq_sink sink, void *ctx, char *err,
+				 size_t errsz);
+/* Add a key-value pair to the footer's metadata (copied); before close. */
+int oyk_pq_meta(struct oyk_pq_writer *w, const char *key, const char *value,
+		char *err, size_t errsz);
+/* Append one row (ncols values in column order); may flush a row group. */
+int oyk_pq_row(struct oyk_pq_writer *w, const struct oyk_pq_value *v,
+	       char *err, size_t errsz);
+/* Flush the last row group, write the footer, free w (in every case). */
+int oyk_pq_close(struct oyk_pq_writer *w, char *err, size_t errsz);
+/* Free w without finishing the file. NULL is a no-op. */
+void oyk_pq_free(struct oyk_pq_writer *w);
+
+/* ------------------------------------------------------------------ */
+/* export — the record's tables as JSON Lines, CSV or Parquet           */
+/* ------------------------------------------------------------------ */
+
+enum oyk_export_table {
+	OYK_TABLE_GENOMES, OYK_TABLE_GENERATIONS, OYK_TABLE_POPULATIONS,
+	OYK_TABLE_LINEAGE, OYK_TABLE_RUNS,
+};
+enum oyk_export_format { OYK_FORMAT_JSONL, OYK_FORMAT_CSV, OYK_FORMAT_PARQUET };
+
+/* What rows to export; a filter that does not apply to the table (a
+ * fitness range for runs, say) is an error. */
+struct oyk_export_filter {
+	int64_t run;             /* 0: every run */
+	int has_generation;
+	long generation_min, generation_max;
+	int has_fitness;
+	double fitness_min, fitness_max;
+	const char *lineage;     /* a lineage label, or NULL */
+};
+
+/* Table and format by name ("genomes", "csv"...); -1 if unknown. */
+int oyk_export_table_of(const char *name);
+int oyk_export_format_of(const char *name);
+const char *oyk_export_table_name(enum oyk_export_table t);
+const char *oyk_export_format_name(enum oyk_export_format f);
+
+struct oyk_export;
+
+/* An export of table in format from db (open, read-only is enough; not
+ * owned). NULL with a message on a filter the table does not have. */
+struct oyk_export *oyk_export_new(struct oyk_db *db, enum oyk_export_table t,
+				  enum oyk_export_format f,
+				  const struct oyk_export_filter *filter,
+				  char *err, size_t errsz);
+/* Append the next bytes of the file to out (about 64 kB, more when a
+ * Parquet row group is flushed): 1 while there is more, 0 at the end (the
+ * last bytes appended), -1 with a message. The rows are read in one
+ * snapshot (one read transaction, held until the end or the free). */
+int oyk_export_next(struct oyk_export *e, struct oyk_buf *out, char *err,
+		    size_t errsz);
+/* Rows written so far. */
+int64_t oyk_export_rows(const struct oyk_export *e);
+void oyk_export_free(struct oyk_export *e);
+/* The dataset card (Markdown) of the record into out: tables, columns,
+ * counts, provenance, how to load the files. */
+int oyk_export_card(struct oyk_db *db, struct oyk_buf *out, char *err,
+		    size_t errsz);
+
 #endif /* OYK_H */

@@ -1016,6 +1016,14 @@ struct oyk_export_filter {
 	const char *lineage;     /* a lineage label, or NULL */
 };
 
+/* Set one filter from its text form, as the CLI options and the REST
+ * query take them: key "run" (a run id >= 1), "generation" ("MIN:MAX",
+ * whole numbers, either side may be empty for open), "fitness"
+ * ("MIN:MAX", reals, either side may be empty), "lineage" (a label;
+ * value must outlive f). -1 with a message naming the key and the
+ * value on a malformed or empty range, MIN > MAX, or an unknown key. */
+int oyk_export_filter_set(struct oyk_export_filter *f, const char *key,
+			  const char *value, char *err, size_t errsz);
 /* Table and format by name ("genomes", "csv"...); -1 if unknown. */
 int oyk_export_table_of(const char *name);
 int oyk_export_format_of(const char *name);
@@ -1030,10 +1038,12 @@ struct oyk_export *oyk_export_new(struct oyk_db *db, enum oyk_export_table t,
 				  enum oyk_export_format f,
 				  const struct oyk_export_filter *filter,
 				  char *err, size_t errsz);
-/* Append the next bytes of the file to out (about 64 kB, more when a
- * Parquet row group is flushed): 1 while there is more, 0 at the end (the
- * last bytes appended), -1 with a message. The rows are read in one
- * snapshot (one read transaction, held until the end or the free). */
+/* Do a bounded step of the export (about 64 kB of rows read) and append
+ * what of the file it made to out (possibly nothing, while a Parquet row
+ * group fills; a whole row group when one is flushed): 1 while there is
+ * more, 0 at the end (the last bytes appended), -1 with a message. The
+ * rows are read in one snapshot (one read transaction, held until the end
+ * or the free), so a writer meanwhile changes nothing in the file. */
 int oyk_export_next(struct oyk_export *e, struct oyk_buf *out, char *err,
 		    size_t errsz);
 /* Rows written so far. */

@@ -124,11 +124,14 @@ tests/node_modules/.package-lock.json: tests/package.json tests/package-lock.jso
 	$(Q)cd tests && npm ci --silent --no-audit --no-fund
 
 # The server's tests run Debian's python3, which has python3-websockets.
-test-cli: $(BINS) tests/node_modules/.package-lock.json
+test-cli: $(BINS) $(UNITS) tests/node_modules/.package-lock.json
 	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin sh tests/cli/run.sh
 	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin sh tests/cli/evolve.sh
 	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin sh tests/cli/biosphere.sh
 	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin /usr/bin/python3 tests/cli/serve.py
+	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin /usr/bin/python3 tests/cli/export.py
+	$(Q)B=$(B) OYK_PQ_TEST=$(CURDIR)/$(B)/tests/test_parquet \
+	  node --test tests/export/parquet-readers.test.mjs
 
 # The pages in Debian's chromium (playwright-core) against a live
 # oyk-serve, and the coordinate mapping's unit test; screenshots of every

@@ -166,12 +166,17 @@ def check_csv(name, data, cols, rows):
 
 
 READ = """
-import { readDuckdb, readHyparquet } from %s;
+import { readDuckdb, readHyparquet, metaDuckdb, metaHyparquet } from %s;
 const f = process.argv[1];
 const big = (k, v) => (typeof v === 'bigint' ? v.toString() : v);
 const out = {};
-for (const [name, fn] of [['duckdb', readDuckdb], ['hyparquet', readHyparquet]]) {
-  try { out[name] = await fn(f); } catch (e) { out[name] = { error: String(e && e.stack || e) }; }
+for (const [name, fn, meta] of [['duckdb', readDuckdb, metaDuckdb], ['hyparquet', readHyparquet, metaHyparquet]]) {
+  try {
+    out[name] = await fn(f);
+    const m = await meta(f);
+    out[name].metadata = Object.fromEntries(m.keyValue.map(({ key, value }) => [key, value]));
+    out[name].numRows = Number(m.numRows);
+  } catch (e) { out[name] = { error: String(e && e.stack || e) }; }
 }
 process.stdout.write(JSON.stringify(out, big));
 """
@@ -268,12 +273,13 @@ def main():
             continue
         if have_readers:
             res = check_parquet(f"{table} parquet", out, cols, rows)
-            if table == "genomes" and "error" not in res.get("duckdb", {}):
-                meta = res["duckdb"].get("metadata") or res["hyparquet"].get("metadata") or {}
-                if meta:
-                    eq("parquet metadata: table", meta.get("oyk.table"), "genomes")
-                    runs = json.loads(meta.get("oyk.runs", "[]"))
-                    eq("parquet metadata: runs and seeds", [(x["id"], x["seed"]) for x in runs], [(1, 5), (2, 6)])
+            for reader in ("duckdb", "hyparquet"):
+                meta = res.get(reader, {}).get("metadata", {})
+                eq(f"{table} parquet [{reader}]: metadata table", meta.get("oyk.table"), table)
+                eq(f"{table} parquet [{reader}]: metadata version", meta.get("oyk.version"), "0.1.0")
+                eq(f"{table} parquet [{reader}]: num_rows", res.get(reader, {}).get("numRows"), len(rows))
+                runs = json.loads(meta.get("oyk.runs", "[]"))
+                eq(f"{table} parquet [{reader}]: runs and seeds", [(x["id"], x["seed"]) for x in runs], [(1, 5), (2, 6)])
         # stdout and -o give the same bytes
         r2 = export("--db", db, "--table", table, "--format", "parquet")
         eq(f"{table} parquet: stdout is the file", r2.stdout, open(out, "rb").read())

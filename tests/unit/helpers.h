@@ -62,4 +62,20 @@ static inline void fixture_genome(struct oyk_genome *g)
 	free(text);
 }
 
+/* A fresh folder /tmp/oyk-test-TAG-XXXXXX into dir (64 bytes), and its
+ * removal with everything in it: the setup and teardown of tests that
+ * make files. */
+static inline void temp_dir_make(char dir[64], const char *tag)
+{
+	snprintf(dir, 64, "/tmp/oyk-test-%s-XXXXXX", tag);
+	assert_non_null(mkdtemp(dir));
+}
+
+static inline int temp_dir_remove(const char *dir)
+{
+	char cmd[128];
+	snprintf(cmd, sizeof cmd, "rm -rf '%s'", dir);
+	return system(cmd);
+}
+
 #endif

@@ -9,17 +9,14 @@ static char dir[64];
 static int setup(void **state)
 {
 	(void)state;
-	snprintf(dir, sizeof dir, "/tmp/oyk-test-db-XXXXXX");
-	assert_non_null(mkdtemp(dir));
+	temp_dir_make(dir, "db");
 	return 0;
 }
 
 static int teardown(void **state)
 {
 	(void)state;
-	char cmd[128];
-	snprintf(cmd, sizeof cmd, "rm -rf '%s'", dir);
-	return system(cmd);
+	return temp_dir_remove(dir);
 }
 
 static const char *path(const char *name)

@@ -45,6 +45,17 @@ static const char usage[] =
 	"Exit status: 0 success, 1 failure (the record, a write), 2 usage\n"
 	"error (a bad filter, or one the table does not have).\n";
 
+/* The temporary FILE while it is being written: a signal removes it. */
+static char tmp[PATH_MAX];
+
+static void on_signal(int sig)
+{
+	if (tmp[0])
+		unlink(tmp);
+	signal(sig, SIG_DFL);
+	raise(sig);
+}
+
 static int write_all(FILE *f, const struct oyk_buf *b)
 {
 	return b->len && fwrite(b->data, 1, b->len, f) != b->len ? -1 : 0;
@@ -67,7 +78,7 @@ int main(int argc, char **argv)
 		{ NULL, 0, NULL, 0 },
 	};
 	const char *db_path = getenv("OYK_DB"), *output = NULL;
-	int table = -1, format = OYK_FORMAT_JSONL, card = 0, c;
+	int table = -1, format = OYK_FORMAT_JSONL, card = 0, formatted = 0, c;
 	struct oyk_export_filter filter = { 0 };
 	char err[600];
 	while ((c = getopt_long(argc, argv, "d:t:f:o:r:g:F:l:chV", opts,
@@ -86,6 +97,7 @@ int main(int argc, char **argv)
 			}
 			break;
 		case 'f':
+			formatted = 1;
 			if ((format = oyk_export_format_of(optarg)) < 0) {
 				snprintf(err, sizeof err, "--format: no format "
 					 "'%s' (jsonl, csv, parquet)", optarg);
@@ -130,10 +142,10 @@ int main(int argc, char **argv)
 	if (!card && table < 0)
 		return tool_usage_error(argv0, "no table: give --table TABLE "
 					"(or --card)");
-	if (card && (table >= 0 || filter.run || filter.has_generation ||
-		     filter.has_fitness || filter.lineage))
-		return tool_usage_error(argv0, "--card takes no table and no "
-					"filter");
+	if (card && (table >= 0 || formatted || filter.run ||
+		     filter.has_generation || filter.has_fitness || filter.lineage))
+		return tool_usage_error(argv0, "--card takes no table, format "
+					"or filter");
 
 	struct oyk_db *db = oyk_db_open(db_path, OYK_DB_READONLY, err, sizeof err);
 	if (!db) {
@@ -149,7 +161,7 @@ int main(int argc, char **argv)
 			if (strstr(err, " filter")) {
 				return tool_usage_error(argv0, err);
 			}
-			fprintf(stderr, "%s: %s\n", argv0, err);
+			fprintf(stderr, "%s: '%s': %s\n", argv0, db_path, err);
 			return OYK_EXIT_FAILURE;
 		}
 	}
@@ -157,10 +169,23 @@ int main(int argc, char **argv)
 	/* FILE is made beside itself and renamed into place at the end, so
 	 * it is the whole export or not there at all */
 	FILE *out = stdout;
-	char tmp[PATH_MAX];
+	char real[PATH_MAX];
 	struct stat st;
-	if (output && stat(output, &st) == 0 && !S_ISREG(st.st_mode)) {
-		/* a device or a FIFO is written as it is, never replaced */
+	int exists = 0;
+	/* (no SIGPIPE: a reader that went away is an EPIPE, handled below) */
+	signal(SIGPIPE, SIG_IGN);
+	if (output && lstat(output, &st) == 0 && S_ISLNK(st.st_mode) &&
+	    realpath(output, real) && stat(real, &st) == 0 && S_ISREG(st.st_mode))
+		output = real; /* a link to a file: the file is what is replaced */
+	if (output && stat(output, &st) == 0) {
+		exists = 1;
+		if (!S_ISREG(st.st_mode) && lstat(output, &st) == 0)
+			exists = 2;
+	}
+	if (exists == 2 || (output && lstat(output, &st) == 0 &&
+			    S_ISLNK(st.st_mode))) {
+		/* a device, a FIFO, a link to one, or a link to nothing yet:
+		 * written as it is, never replaced */
 		if (!(out = fopen(output, "w"))) {
 			fprintf(stderr, "%s: cannot open '%s': %s\n", argv0,
 				output, strerror(errno));
@@ -177,7 +202,28 @@ int main(int argc, char **argv)
 			oyk_db_close(db);
 			return OYK_EXIT_FAILURE;
 		}
+		sigset_t block, was;
+		sigemptyset(&block);
+		sigaddset(&block, SIGINT);
+		sigaddset(&block, SIGTERM);
+		sigaddset(&block, SIGHUP);
+		sigaddset(&block, SIGXFSZ);
+		sigprocmask(SIG_BLOCK, &block, &was);
 		int fd = mkstemp(tmp);
+		if (fd >= 0) {
+			/* the mode a new file would have had (mkstemp makes it
+			 * 0600), or the replaced one's */
+			mode_t mask = umask(0);
+			umask(mask);
+			fchmod(fd, exists ? st.st_mode & 07777 : 0666 & ~mask);
+			signal(SIGINT, on_signal);
+			signal(SIGTERM, on_signal);
+			signal(SIGHUP, on_signal);
+			signal(SIGXFSZ, on_signal);
+		} else {
+			tmp[0] = '\0';
+		}
+		sigprocmask(SIG_SETMASK, &was, NULL);
 		if (fd < 0 || !(out = fdopen(fd, "w"))) {
 			fprintf(stderr, "%s: cannot create '%s': %s\n", argv0,
 				output, strerror(errno));
@@ -189,8 +235,6 @@ int main(int argc, char **argv)
 			oyk_db_close(db);
 			return OYK_EXIT_FAILURE;
 		}
-	} else {
-		signal(SIGPIPE, SIG_IGN);
 	}
 
 	struct oyk_buf b = OYK_BUF_INIT;
@@ -233,7 +277,11 @@ int main(int argc, char **argv)
 			status = OYK_EXIT_FAILURE;
 			werr = errno;
 		}
-		if (status != OYK_EXIT_OK) {
+		if (status == OYK_EXIT_OK)
+			tmp[0] = '\0'; /* in place: a signal now leaves it */
+		if (status != OYK_EXIT_OK && werr == EPIPE && !tmp[0]) {
+			closed = 1; /* a FIFO's reader had what it wanted */
+		} else if (status != OYK_EXIT_OK) {
 			if (werr)
 				fprintf(stderr, "%s: cannot write '%s': %s\n",
 					argv0, output, strerror(werr));

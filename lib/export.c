@@ -5,6 +5,7 @@
  *
  * Every table is one SELECT whose columns are described once below (name,
  * type, nullable); the three writers follow that description. */
+#include <errno.h>
 #include <limits.h>
 #include <math.h>
 #include <stdint.h>
@@ -80,7 +81,9 @@ static const struct table tables[] = {
 		"SELECT g.id, g.run_id, g.parent_id, g.generation, g.fitness, "
 		"g.n_segments, g.n_joints, g.created_at, l.label, g.genome_json "
 		"FROM genomes g JOIN lineage l ON l.genome_id = g.id",
-		"g.run_id", "g.generation", "g.fitness", "l.label",
+		/* "+": no index for the filters, so that the rows come in
+		 * rowid order as they are read, never sorted first */
+		"+g.run_id", "+g.generation", "+g.fitness", "+l.label",
 		"g.rowid",
 	},
 	[OYK_TABLE_GENERATIONS] = {
@@ -104,7 +107,7 @@ static const struct table tables[] = {
 		"SELECT l.genome_id, g.parent_id, l.root_id, l.label, "
 		"g.generation, l.run_id, l.born_generation FROM genomes g "
 		"JOIN lineage l ON l.genome_id = g.id",
-		"l.run_id", "g.generation", NULL, "l.label", "g.rowid",
+		"+l.run_id", "+g.generation", NULL, "+l.label", "g.rowid",
 	},
 	[OYK_TABLE_RUNS] = {
 		"runs", runs_cols, N(runs_cols), F_RUN,
@@ -155,8 +158,11 @@ static int parse_int64(const char *s, size_t n, int64_t *out)
 	memcpy(buf, s, n);
 	buf[n] = '\0';
 	char *end;
+	if (buf[0] != '-' && (buf[0] < '0' || buf[0] > '9'))
+		return -1;
+	errno = 0;
 	long long v = strtoll(buf, &end, 10);
-	if (*end || end == buf)
+	if (*end || end == buf || errno == ERANGE)
 		return -1;
 	*out = v;
 	return 0;
@@ -170,6 +176,8 @@ static int parse_double(const char *s, size_t n, double *out)
 	memcpy(buf, s, n);
 	buf[n] = '\0';
 	char *end;
+	if (buf[0] == ' ' || buf[0] == '\t')
+		return -1;
 	double v = strtod(buf, &end);
 	if (*end || end == buf || !isfinite(v))
 		return -1;
@@ -191,6 +199,9 @@ int oyk_export_filter_set(struct oyk_export_filter *f, const char *key,
 	if (!strcmp(key, "lineage")) {
 		if (!*value)
 			return oyk_errf(err, errsz, "lineage: empty label");
+		if (!oyk_utf8_valid(value, strlen(value)))
+			return oyk_errf(err, errsz, "lineage: the label is not "
+					"UTF-8");
 		f->lineage = value;
 		return 0;
 	}
@@ -280,7 +291,8 @@ static int provenance(struct oyk_export *e, const struct oyk_export_filter *f,
 	oyk_buf_puts(&b, "[");
 	int n = 0, rc;
 	while ((rc = sqlite3_step(st)) == SQLITE_ROW) {
-		oyk_buf_printf(&b, "%s{\"id\":%lld,\"seed\":%llu,\"started_at\":",
+		/* the seed as a string: JSON readers keep 53 bits of a number */
+		oyk_buf_printf(&b, "%s{\"id\":%lld,\"seed\":\"%llu\",\"started_at\":",
 			       n++ ? "," : "",
 			       (long long)sqlite3_column_int64(st, 0),
 			       (unsigned long long)sqlite3_column_int64(st, 1));
@@ -310,9 +322,17 @@ static void describe_filter(struct oyk_buf *b, const struct oyk_export_filter *f
 	int n = 0;
 	if (f->run)
 		oyk_buf_printf(b, "%s\"run\":%lld", n++ ? "," : "", (long long)f->run);
-	if (f->has_generation)
-		oyk_buf_printf(b, "%s\"generation\":[%ld,%ld]", n++ ? "," : "",
-			       f->generation_min, f->generation_max);
+	if (f->has_generation) {
+		oyk_buf_printf(b, "%s\"generation\":[", n++ ? "," : "");
+		if (f->generation_min == LONG_MIN)
+			oyk_buf_puts(b, "null");
+		else
+			oyk_buf_printf(b, "%ld", f->generation_min);
+		if (f->generation_max == LONG_MAX)
+			oyk_buf_puts(b, ",null]");
+		else
+			oyk_buf_printf(b, ",%ld]", f->generation_max);
+	}
 	if (f->has_fitness) {
 		oyk_buf_printf(b, "%s\"fitness\":[", n++ ? "," : "");
 		if (isfinite(f->fitness_min))
@@ -396,7 +416,8 @@ struct oyk_export *oyk_export_new(struct oyk_db *db, enum oyk_export_table t,
 	e->in_txn = 1;
 	if (sqlite3_prepare_v2(e->h, sql.data, -1, &e->st, NULL) != SQLITE_OK) {
 		if (strstr(sqlite3_errmsg(e->h), "no such table"))
-			oyk_errf(err, errsz, "the record has no tables yet");
+			oyk_errf(err, errsz, "the record has no tables yet "
+				 "(oyk-evolve is making it?)");
 		else
 			db_error(e, err, errsz);
 		goto fail;
@@ -453,6 +474,27 @@ fail:
 	oyk_buf_free(&sql);
 	oyk_export_free(e);
 	return NULL;
+}
+
+/* One policy for every format: text that is not UTF-8 (SQLite takes any
+ * bytes) stops the export, naming the row, rather than going out as
+ * invalid JSON, CSV or Parquet. */
+static int check_text(struct oyk_export *e, char *err, size_t errsz)
+{
+	const struct table *t = e->t;
+	for (int i = 0; i < t->ncols; i++) {
+		if (t->cols[i].type != C_TEXT && t->cols[i].type != C_JSON)
+			continue;
+		const char *v = (const char *)sqlite3_column_text(e->st, i);
+		if (v && !oyk_utf8_valid(v, sqlite3_column_bytes(e->st, i))) {
+			const char *key = (const char *)sqlite3_column_text(e->st, 0);
+			return oyk_errf(err, errsz, "%s: row %lld (%s %.40s): %s "
+					"is not UTF-8", t->name, (long long)e->rows,
+					t->cols[0].name, key ? key : "null",
+					t->cols[i].name);
+		}
+	}
+	return 0;
 }
 
 static void jsonl_row(struct oyk_export *e, struct oyk_buf *out)
@@ -602,6 +644,10 @@ int oyk_export_next(struct oyk_export *e, struct oyk_buf *out, char *err,
 	int rc;
 	while (bytes < STEP_BYTES && (rc = sqlite3_step(e->st)) == SQLITE_ROW) {
 		e->rows++;
+		if (check_text(e, err, errsz)) {
+			e->out = NULL;
+			return -1;
+		}
 		if (e->format == OYK_FORMAT_JSONL) {
 			jsonl_row(e, out);
 		} else if (e->format == OYK_FORMAT_CSV) {
@@ -738,9 +784,12 @@ int oyk_export_card(struct oyk_db *db, struct oyk_buf *out, char *err,
 	int64_t founders = count_of(h, "SELECT count(*) FROM genomes WHERE "
 				    "parent_id IS NULL", &ok);
 	if (!ok) {
+		/* (the message first: ROLLBACK clears it) */
+		oyk_errf(err, errsz, "cannot read the record: %s",
+			 strstr(sqlite3_errmsg(h), "no such table")
+			 ? "it has no tables yet" : sqlite3_errmsg(h));
 		sqlite3_exec(h, "ROLLBACK", NULL, NULL, NULL);
-		return oyk_errf(err, errsz, "cannot read the record: %s",
-				sqlite3_errmsg(h));
+		return -1;
 	}
 	time_t now = time(NULL);
 	char when[32];
@@ -781,11 +830,13 @@ int oyk_export_card(struct oyk_db *db, struct oyk_buf *out, char *err,
 	sqlite3_stmt *st;
 	if (sqlite3_prepare_v2(h, tables[OYK_TABLE_RUNS].select, -1, &st, NULL)
 	    != SQLITE_OK) {
+		oyk_errf(err, errsz, "cannot read the record: %s",
+			 sqlite3_errmsg(h));
 		sqlite3_exec(h, "ROLLBACK", NULL, NULL, NULL);
-		return oyk_errf(err, errsz, "cannot read the record: %s",
-				sqlite3_errmsg(h));
+		return -1;
 	}
-	while (sqlite3_step(st) == SQLITE_ROW) {
+	int rc;
+	while ((rc = sqlite3_step(st)) == SQLITE_ROW) {
 		time_t at = (time_t)sqlite3_column_double(st, 1);
 		char day[32];
 		strftime(day, sizeof day, "%Y-%m-%d %H:%M:%S", gmtime(&at));
@@ -800,6 +851,13 @@ int oyk_export_card(struct oyk_db *db, struct oyk_buf *out, char *err,
 		else
 			oyk_buf_real(out, sqlite3_column_double(st, 4));
 		oyk_buf_printf(out, " | %s |\n", v ? v : "—");
+	}
+	if (rc != SQLITE_DONE) {
+		oyk_errf(err, errsz, "cannot read the record: %s",
+			 sqlite3_errmsg(h));
+		sqlite3_finalize(st);
+		sqlite3_exec(h, "ROLLBACK", NULL, NULL, NULL);
+		return -1;
 	}
 	sqlite3_finalize(st);
 	sqlite3_exec(h, "COMMIT", NULL, NULL, NULL);

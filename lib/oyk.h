@@ -60,6 +60,9 @@ void oyk_buf_real(struct oyk_buf *b, double x);
 void oyk_buf_reset(struct oyk_buf *b);
 /* Release the storage; the buffer is empty and reusable afterwards. */
 void oyk_buf_free(struct oyk_buf *b);
+/* 1 if s[0..n) is well-formed UTF-8 (no overlong forms, surrogates or
+ * code points past U+10FFFF), else 0. */
+int oyk_utf8_valid(const char *s, size_t n);
 /* Write a printf-formatted message into err (errsz bytes); returns -1,
  * so that `return oyk_errf(...)` reports a failure. */
 int oyk_errf(char *err, size_t errsz, const char *fmt, ...)
@@ -762,20 +765,45 @@ struct oyk_api;
  * when out of memory. */
 struct oyk_api *oyk_api_new(const char *db_path);
 void oyk_api_free(struct oyk_api *a);
-/* Answer GET path (query: the raw query string, or NULL) into out as
- * JSON; returns the HTTP status: 200; 400 on a bad argument or an empty
- * genome id; 404 for an unknown genome, run or endpoint; 503 when the
- * record cannot be read. Paths: /api/stats, /api/lineage (§10 exactly),
- * /api/genome/ID (the stored genome_json, byte for byte),
- * /api/generations?run=&from=&limit=, /api/biosphere, /api/run.
- * One thread at a time. */
+/* Answer GET path (query: the raw query string, %-escapes and '+' not
+ * yet decoded, or NULL) into out as JSON; returns the HTTP status: 200;
+ * 400 on a bad argument or an empty genome id; 404 for an unknown
+ * genome, run or endpoint; 503 when the record cannot be read. Paths:
+ * /api/stats, /api/lineage (§10 exactly), /api/genome/ID (the stored
+ * genome_json, byte for byte), /api/generations?run=&from=&limit=,
+ * /api/biosphere, /api/run, and
+ * /api/dataset/genomes?limit=&cursor=&run=&generation=&fitness=&lineage=
+ * (a page of genomes in rowid order after the cursor, each without its
+ * genome_json, and "next_cursor", null at the end; a page reads at most
+ * 4096 rows, so a short or empty page with a cursor is not the end; an
+ * unknown or repeated parameter is a 400). One thread at a time. */
 int oyk_api_get(struct oyk_api *a, const char *path, const char *query,
 		const struct oyk_live *live, struct oyk_buf *out);
+/* An export that GET /api/dataset/exports asked for. */
+struct oyk_api_export;
+/* Start the export of /api/dataset/exports?table=T&format=F&filters
+ * (query raw, as for oyk_api_get; the filters those of
+ * /api/dataset/genomes) on a read-only connection of its own, so that
+ * the download is one snapshot however long it takes. Returns it (the
+ * caller's, freed with oyk_api_export_free) with *status 200, *type its
+ * MIME type (static) and filename "oyk-<table>.<format>"; NULL with
+ * *status 400 (a bad or missing table or format, a bad filter, one the
+ * table does not have) or 503 (no record yet, or one that cannot be
+ * read) and the JSON error in out. */
+struct oyk_api_export *oyk_api_export_new(struct oyk_api *a, const char *query,
+					  const char **type,
+					  char filename[48], int *status,
+					  struct oyk_buf *out);
+/* The next bytes of the file, as oyk_export_next. */
+int oyk_api_export_next(struct oyk_api_export *x, struct oyk_buf *out,
+			char *err, size_t errsz);
+void oyk_api_export_free(struct oyk_api_export *x);
 /* Count the record now (before serving: on a big record the first count
  * reads its indexes, tens of milliseconds); 0, or -1 when it cannot be
  * read (the requests will say why). */
 int oyk_api_warm(struct oyk_api *a);
-/* 1 when path is one of the GET endpoints above (for 405 on others). */
+/* 1 when path is one of the GET endpoints above, /api/dataset/exports
+ * among them (for 405 on others). */
 int oyk_api_known(const char *path);
 
 /* ------------------------------------------------------------------ */

@@ -209,47 +209,11 @@ static int cannot_write(char *err, size_t errsz)
 	return oyk_errf(err, errsz, "cannot write");
 }
 
-/* 1 if s[0..n) is well-formed UTF-8 (no overlong forms, surrogates or
- * code points past U+10FFFF): the STRING type promises it, and DuckDB
- * refuses a file that breaks the promise. */
+/* The STRING type promises well-formed UTF-8, and DuckDB refuses a file
+ * that breaks the promise. */
 static int utf8_valid(const unsigned char *s, size_t n)
 {
-	size_t i = 0;
-	while (i < n) {
-		unsigned c = s[i];
-		if (c < 0x80) {
-			i++;
-			continue;
-		}
-		size_t k;
-		unsigned lo = 0x80, hi = 0xbf;
-		if (c >= 0xc2 && c <= 0xdf) {
-			k = 1;
-		} else if (c >= 0xe0 && c <= 0xef) {
-			k = 2;
-			if (c == 0xe0)
-				lo = 0xa0;
-			else if (c == 0xed)
-				hi = 0x9f;
-		} else if (c >= 0xf0 && c <= 0xf4) {
-			k = 3;
-			if (c == 0xf0)
-				lo = 0x90;
-			else if (c == 0xf4)
-				hi = 0x8f;
-		} else {
-			return 0;
-		}
-		if (n - i <= k)
-			return 0;
-		if (s[i + 1] < lo || s[i + 1] > hi)
-			return 0;
-		for (size_t j = 2; j <= k; j++)
-			if ((s[i + j] & 0xc0) != 0x80)
-				return 0;
-		i += k + 1;
-	}
-	return 1;
+	return oyk_utf8_valid((const char *)s, n);
 }
 
 static int str_valid(const char *s)

@@ -279,7 +279,7 @@ def main():
                 eq(f"{table} parquet [{reader}]: metadata version", meta.get("oyk.version"), "0.1.0")
                 eq(f"{table} parquet [{reader}]: num_rows", res.get(reader, {}).get("numRows"), len(rows))
                 runs = json.loads(meta.get("oyk.runs", "[]"))
-                eq(f"{table} parquet [{reader}]: runs and seeds", [(x["id"], x["seed"]) for x in runs], [(1, 5), (2, 6)])
+                eq(f"{table} parquet [{reader}]: runs and seeds", [(x["id"], x["seed"]) for x in runs], [(1, "5"), (2, "6")])
         # stdout and -o give the same bytes
         r2 = export("--db", db, "--table", table, "--format", "parquet")
         eq(f"{table} parquet: stdout is the file", r2.stdout, open(out, "rb").read())
@@ -333,6 +333,9 @@ def main():
         (["--table", "genomes", "--format", "xml"], "no format 'xml'"),
         ([], "no table"),
         (["--card", "--table", "genomes"], "--card takes no table"),
+        (["--card", "--format", "csv"], "--card takes no table, format"),
+        (["--table", "genomes", "--run", "99999999999999999999999"], "not a run id"),
+        (["--table", "genomes", "--run", " 1"], "not a run id"),
         (["--table", "genomes", "extra"], "unexpected argument 'extra'"),
     ]
     for args, msg in bad:
@@ -375,6 +378,67 @@ def main():
         r = subprocess.run(f"'{BIN}/oyk-export' --db '{db}' --table genomes >/dev/full", shell=True,
                            capture_output=True)
         eq("stdout full", (r.returncode, b"cannot write to stdout" in r.stderr), (1, True))
+
+    # -o: the mode a new file gets, or the replaced one's; a link's file replaced
+    out = os.path.join(TMP, "mode.csv")
+    old_mask = os.umask(0o022)
+    try:
+        export("--db", db, "--table", "runs", "-o", out)
+        eq("-o mode of a new file", stat.S_IMODE(os.stat(out).st_mode), 0o644)
+        os.chmod(out, 0o640)
+        export("--db", db, "--table", "runs", "-o", out)
+        eq("-o keeps the mode it replaces", stat.S_IMODE(os.stat(out).st_mode), 0o640)
+    finally:
+        os.umask(old_mask)
+    link = os.path.join(TMP, "link.csv")
+    os.symlink(out, link)
+    export("--db", db, "--table", "generations", "--format", "csv", "-o", link)
+    ok("-o a link: still a link", os.path.islink(link))
+    eq("-o a link: its file replaced", len(open(out).read().splitlines()), 1 + len(expected(db, "generations")[1]))
+    # a FIFO whose reader leaves early: quiet, exit 0
+    fifo = os.path.join(TMP, "fifo")
+    os.mkfifo(fifo)
+    reader = subprocess.Popen(["head", "-c", "10", fifo], stdout=subprocess.DEVNULL)
+    r = export("--db", db, "--table", "genomes", "-o", fifo)
+    reader.wait()
+    eq("-o a FIFO read in part", (r.returncode, r.stderr), (0, b""))
+    # killed while writing: no temporary left behind
+    big = os.path.join(TMP, "big.db")
+    shutil.copy(db, big)
+    c = sqlite3.connect(big)
+    for _ in range(6):
+        c.execute("INSERT INTO genomes SELECT lower(hex(randomblob(16))), run_id, parent_id, generation,"
+                  " fitness, n_segments, n_joints, genome_json, created_at FROM genomes")
+    c.execute("INSERT INTO lineage SELECT g.id, g.run_id, g.id, 'x', 0 FROM genomes g WHERE NOT EXISTS"
+              " (SELECT 1 FROM lineage l WHERE l.genome_id = g.id)")
+    c.commit()
+    c.close()
+    for sig in ("TERM", "INT", "HUP"):
+        out = os.path.join(TMP, f"killed-{sig}.parquet")
+        p = subprocess.Popen([os.path.join(BIN, "oyk-export"), "--db", big, "--table", "genomes",
+                              "--format", "parquet", "-o", out], stderr=subprocess.DEVNULL)
+        import time
+        time.sleep(0.15)
+        p.send_signal(getattr(__import__("signal"), "SIG" + sig))
+        p.wait()
+        left = [n for n in os.listdir(TMP) if n.startswith(f"killed-{sig}")]
+        ok(f"SIG{sig} mid-way: nothing left", left == [] or (left == [f"killed-{sig}.parquet"] and p.returncode == 0), (p.returncode, left))
+    # text that is not UTF-8: an error naming the row, in every format
+    c = sqlite3.connect(big, isolation_level=None)
+    c.execute("UPDATE lineage SET label = CAST(X'302dff41' AS TEXT) WHERE genome_id = "
+              "(SELECT id FROM genomes ORDER BY rowid LIMIT 1 OFFSET 3)")
+    c.close()
+    for fmt in ("jsonl", "csv", "parquet"):
+        r = export("--db", big, "--table", "genomes", "--format", fmt, "-o", os.path.join(TMP, "bad." + fmt))
+        ok(f"not UTF-8 ({fmt})", r.returncode == 1 and b"row 4 (id " in r.stderr and b"lineage is not UTF-8" in r.stderr
+           and not os.path.exists(os.path.join(TMP, "bad." + fmt)), (r.returncode, r.stderr))
+    # a record still without tables
+    empty = os.path.join(TMP, "empty.db")
+    open(empty, "w").close()
+    r = export("--db", empty, "--table", "runs")
+    eq("no tables yet", (r.returncode, b"no tables yet" in r.stderr and b"empty.db" in r.stderr), (1, True))
+    r = export("--db", empty, "--card")
+    eq("no tables yet: card", (r.returncode, b"no tables yet" in r.stderr), (1, True))
 
     # ---- a closed stdout: the reader had what it wanted ----
     r = subprocess.run(f"'{BIN}/oyk-export' --db '{db}' --table genomes | head -n 1", shell=True,

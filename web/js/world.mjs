@@ -71,7 +71,18 @@ function renderList() {
 	$('count').textContent = residents.size;
 }
 
+let seeded = false;
+
 function onFrame(f) {
+	if (!seeded) {
+		// what came before the page: the residents' own spawns, at the
+		// times their ages tell (youngest first)
+		seeded = true;
+		const now = Date.now();
+		for (const r of [...f.residents].sort((a, b) => b.age_seconds - a.age_seconds))
+			addEvent({ type: 'resident_spawned', creature_id: r.creature_id, lineage: r.lineage },
+				new Date(now - r.age_seconds * 1000));
+	}
 	const seen = new Set();
 	let changed = false;
 	for (const r of f.residents) {
@@ -112,9 +123,12 @@ function onEvent(e) {
 		$('residents-count').textContent = e.residents_count;
 		return;
 	}
-	if (e.type !== 'resident_spawned' && e.type !== 'resident_despawned')
-		return;
-	events.unshift({ at: new Date(), e });
+	if (e.type === 'resident_spawned' || e.type === 'resident_despawned')
+		addEvent(e, new Date());
+}
+
+function addEvent(e, at) {
+	events.unshift({ at, e });
 	events.length = Math.min(events.length, 8);
 	$('events').replaceChildren(...events.map(({ at, e: ev }) => el('li', {},
 		el('span', { class: 'dim' }, at.toLocaleTimeString('en-GB'), ' '),

@@ -503,8 +503,11 @@ static void jsonl_row(struct oyk_export *e, struct oyk_buf *out)
 	oyk_buf_puts(out, "{");
 	for (int i = 0; i < t->ncols; i++) {
 		const struct col *c = &t->cols[i];
-		oyk_buf_printf(out, "%s\"%s\":", i ? "," : "",
-			       c->type == C_JSON ? "genome" : c->name);
+		if (i)
+			oyk_buf_append(out, ",", 1);
+		oyk_buf_append(out, "\"", 1);
+		oyk_buf_puts(out, c->type == C_JSON ? "genome" : c->name);
+		oyk_buf_append(out, "\":", 2);
 		if (sqlite3_column_type(e->st, i) == SQLITE_NULL) {
 			oyk_buf_puts(out, "null");
 			continue;

@@ -408,6 +408,447 @@ static int generations(struct oyk_api *a, const char *q, struct oyk_buf *out)
 	return 200;
 }
 
+/* ---- the dataset: browsing the genomes, and the exports' arguments ---- */
+
+static int hexval(char c)
+{
+	if (c >= '0' && c <= '9')
+		return c - '0';
+	if (c >= 'a' && c <= 'f')
+		return c - 'a' + 10;
+	if (c >= 'A' && c <= 'F')
+		return c - 'A' + 10;
+	return -1;
+}
+
+/* 1 when the n bytes of s are UTF-8 without control characters (what
+ * may go into a message and a query as it is). */
+static int clean_text(const char *s, size_t n)
+{
+	for (size_t i = 0; i < n; i++)
+		if ((unsigned char)s[i] < 0x20 || s[i] == 0x7f)
+			return 0;
+	return oyk_utf8_valid(s, n);
+}
+
+/* Decode the n bytes of one query component (%XX escapes, '+' for a
+ * space) into out; -1 on a broken escape, a control character, text that
+ * is not UTF-8, or more than outsz - 1 bytes. */
+static int decode(const char *s, size_t n, char *out, size_t outsz)
+{
+	size_t k = 0;
+	for (size_t i = 0; i < n; i++) {
+		char c = s[i];
+		if (c == '+') {
+			c = ' ';
+		} else if (c == '%') {
+			if (i + 2 >= n)
+				return -1;
+			int hi = hexval(s[i + 1]), lo = hexval(s[i + 2]);
+			if (hi < 0 || lo < 0)
+				return -1;
+			c = (char)(hi << 4 | lo);
+			i += 2;
+		}
+		if (k + 1 >= outsz)
+			return -1;
+		out[k++] = c;
+	}
+	out[k] = '\0';
+	return clean_text(out, k) ? 0 : -1;
+}
+
+/* The next name=value pair of a raw query string at *p, both decoded
+ * (value "" when there is no '='); empty pairs are skipped. 1 with a
+ * pair, 0 at the end, -1 (message in err) on one that cannot be
+ * decoded. */
+static int next_pair(const char **p, char *name, size_t namesz, char *value,
+		     size_t valuesz, char *err, size_t errsz)
+{
+	const char *s = *p;
+	while (s && *s == '&')
+		s++;
+	if (!s || !*s)
+		return 0;
+	const char *amp = strchr(s, '&');
+	size_t len = amp ? (size_t)(amp - s) : strlen(s);
+	const char *eq = memchr(s, '=', len);
+	size_t nlen = eq ? (size_t)(eq - s) : len;
+	*p = s + len;
+	if (decode(s, nlen, name, namesz)) {
+		oyk_errf(err, errsz, "a parameter name that cannot be read (a "
+			 "broken %%-escape, control characters, not UTF-8, or "
+			 "longer than %zu bytes)", namesz - 1);
+		return -1;
+	}
+	if (decode(eq ? eq + 1 : "", eq ? len - nlen - 1 : 0, value, valuesz)) {
+		oyk_errf(err, errsz, "%s: a value that cannot be read (a "
+			 "broken %%-escape, control characters, not UTF-8, or "
+			 "longer than %zu bytes)", name, valuesz - 1);
+		return -1;
+	}
+	return 1;
+}
+
+/* The filters of a dataset request. */
+struct dataset_args {
+	struct oyk_export_filter filter;
+	char lineage[128]; /* filter.lineage points here */
+	unsigned seen;     /* bit per name taken, so none is given twice */
+};
+
+/* Take one pair that is a filter (run, generation, fitness, lineage):
+ * 0, or -1 with a message; an unknown name is told the endpoint's own
+ * parameters (own) as well. */
+static int filter_pair(struct dataset_args *d, const char *name,
+		       const char *value, const char *own, char *err,
+		       size_t errsz)
+{
+	static const char *const names[] = { "run", "generation", "fitness",
+					     "lineage" };
+	for (unsigned i = 0; i < 4; i++) {
+		if (strcmp(name, names[i]))
+			continue;
+		if (d->seen & 1u << i)
+			return oyk_errf(err, errsz, "%s is given twice", name);
+		d->seen |= 1u << i;
+		if (i == 3) {
+			if (strlen(value) >= sizeof d->lineage)
+				return oyk_errf(err, errsz, "lineage: a label "
+						"has at most %zu bytes",
+						sizeof d->lineage - 1);
+			snprintf(d->lineage, sizeof d->lineage, "%s", value);
+			value = d->lineage; /* must outlive the filter */
+		}
+		return oyk_export_filter_set(&d->filter, name, value, err, errsz);
+	}
+	return oyk_errf(err, errsz, "'%.64s' is not a parameter here (%s, run, "
+			"generation, fitness, lineage)", name, own);
+}
+
+/* A cursor is the decimal rowid of the last genome of a page (clients
+ * treat it as opaque): digits only, no leading zero, at least 1. */
+static int parse_cursor(const char *s, int64_t *out)
+{
+	if (*s < '1' || *s > '9' || strlen(s) > 19)
+		return -1;
+	uint64_t v = 0;
+	for (const char *p = s; *p; p++) {
+		if (*p < '0' || *p > '9')
+			return -1;
+		v = v * 10 + (uint64_t)(*p - '0');
+	}
+	if (v > INT64_MAX)
+		return -1;
+	*out = (int64_t)v;
+	return 0;
+}
+
+/* A page looks at no more genomes than this past its cursor, so that it
+ * costs the same on any record, whatever the filters: a filter that few
+ * genomes pass gives short (even empty) pages, with a cursor to go on. */
+#define DATASET_SCAN 4096
+#define DATASET_LIMIT_MAX 500
+
+/* The WHERE terms of the filters, the parameters from ?3 on. */
+static void filter_sql(struct oyk_buf *sql, const struct oyk_export_filter *f)
+{
+	int n = 0;
+	if (f->run)
+		oyk_buf_printf(sql, "%sg.run_id = ?3", n++ ? " AND " : "");
+	if (f->has_generation)
+		oyk_buf_printf(sql, "%sg.generation BETWEEN ?4 AND ?5",
+			       n++ ? " AND " : "");
+	if (f->has_fitness)
+		oyk_buf_printf(sql, "%sg.fitness BETWEEN ?6 AND ?7",
+			       n++ ? " AND " : "");
+	if (f->lineage)
+		oyk_buf_printf(sql, "%sl.label = ?8", n++ ? " AND " : "");
+	if (!n)
+		oyk_buf_puts(sql, "1");
+}
+
+static void filter_bind(sqlite3_stmt *st, const struct oyk_export_filter *f)
+{
+	if (f->run)
+		sqlite3_bind_int64(st, 3, f->run);
+	if (f->has_generation) {
+		sqlite3_bind_int64(st, 4, f->generation_min);
+		sqlite3_bind_int64(st, 5, f->generation_max);
+	}
+	if (f->has_fitness) {
+		sqlite3_bind_double(st, 6, f->fitness_min);
+		sqlite3_bind_double(st, 7, f->fitness_max);
+	}
+	if (f->lineage)
+		sqlite3_bind_text(st, 8, f->lineage, -1, SQLITE_STATIC);
+}
+
+static int dataset_end(sqlite3 *h, struct oyk_buf *out, int status)
+{
+	if (status != 200) {
+		/* the message first: the rollback would change it */
+		int s = unavailable(out, h);
+		sqlite3_exec(h, "ROLLBACK", NULL, NULL, NULL);
+		return s;
+	}
+	sqlite3_exec(h, "COMMIT", NULL, NULL, NULL);
+	return 200;
+}
+
+/* One page of genomes in rowid order after the cursor. The filters are
+ * a flag computed on each row of one range scan of the table's b-tree
+ * (rowid > cursor), never a search of another index: rows inserted
+ * meanwhile have greater rowids (none is ever deleted), so a walk from
+ * cursor to cursor meets every genome once, the new ones last. The
+ * columns are then read for the page's rows alone (created_at lies past
+ * genome_json, on overflow pages). */
+static int dataset_genomes(struct oyk_api *a, const char *q,
+			   struct oyk_buf *out)
+{
+	struct dataset_args d;
+	memset(&d, 0, sizeof d);
+	long limit = 100;
+	int64_t cursor = 0;
+	int seen_limit = 0, seen_cursor = 0;
+	char name[64], value[256], err[400];
+	const char *p = q;
+	int r;
+	while ((r = next_pair(&p, name, sizeof name, value, sizeof value, err,
+			      sizeof err)) > 0) {
+		if (!strcmp(name, "limit")) {
+			if (seen_limit++)
+				return error(out, 400, "limit is given twice");
+			if (oyk_parse_long(value, 1, DATASET_LIMIT_MAX, &limit,
+					   "limit", err, sizeof err))
+				return error(out, 400, err);
+		} else if (!strcmp(name, "cursor")) {
+			if (seen_cursor++)
+				return error(out, 400, "cursor is given twice");
+			if (parse_cursor(value, &cursor)) {
+				snprintf(err, sizeof err, "cursor: '%.40s' is not "
+					 "a cursor this server gave (next_cursor "
+					 "of a page)", value);
+				return error(out, 400, err);
+			}
+		} else if (filter_pair(&d, name, value, "limit, cursor", err,
+				       sizeof err)) {
+			return error(out, 400, err);
+		}
+	}
+	if (r < 0)
+		return error(out, 400, err);
+	sqlite3 *h;
+	if (db(a, &h))
+		return unreadable(a, out);
+	if (!h) {
+		oyk_buf_printf(out, "{\"genomes\":[],\"next_cursor\":null,"
+			       "\"limit\":%ld}", limit);
+		return 200;
+	}
+	struct oyk_buf sql = OYK_BUF_INIT;
+	oyk_buf_printf(&sql, "SELECT g.rowid, ");
+	filter_sql(&sql, &d.filter);
+	oyk_buf_printf(&sql, " FROM genomes g%s WHERE g.rowid > ?1 ORDER BY "
+		       "g.rowid LIMIT ?2", d.filter.lineage
+		       ? " LEFT JOIN lineage l ON l.genome_id = g.id" : "");
+	if (sqlite3_exec(h, "BEGIN", NULL, NULL, NULL) != SQLITE_OK) {
+		oyk_buf_free(&sql);
+		return unavailable(out, h);
+	}
+	sqlite3_stmt *scan = prep(h, sql.data);
+	oyk_buf_free(&sql);
+	sqlite3_stmt *row = prep(h, "SELECT g.id, g.run_id, g.parent_id, "
+				 "g.generation, g.fitness, g.n_segments, "
+				 "g.n_joints, l.label, g.created_at FROM genomes "
+				 "g LEFT JOIN lineage l ON l.genome_id = g.id "
+				 "WHERE g.rowid = ?");
+	if (!scan || !row) {
+		sqlite3_finalize(scan);
+		sqlite3_finalize(row);
+		return dataset_end(h, out, 503);
+	}
+	sqlite3_bind_int64(scan, 1, cursor);
+	sqlite3_bind_int64(scan, 2, DATASET_SCAN > limit ? DATASET_SCAN
+							  : limit + 1);
+	filter_bind(scan, &d.filter);
+	int64_t ids[DATASET_LIMIT_MAX], last = cursor, next = 0;
+	long n = 0, looked = 0;
+	while ((r = sqlite3_step(scan)) == SQLITE_ROW) {
+		int64_t rowid = sqlite3_column_int64(scan, 0);
+		looked++;
+		if (sqlite3_column_int(scan, 1)) {
+			if (n == limit) { /* one more: the page is full */
+				next = ids[n - 1];
+				break;
+			}
+			ids[n++] = rowid;
+		}
+		last = rowid;
+	}
+	sqlite3_finalize(scan);
+	if (r != SQLITE_ROW && r != SQLITE_DONE) {
+		sqlite3_finalize(row);
+		return dataset_end(h, out, 503);
+	}
+	if (!next && r == SQLITE_DONE && looked == (DATASET_SCAN > limit
+						    ? DATASET_SCAN : limit + 1))
+		next = last; /* the scan's end, not the table's */
+	oyk_buf_puts(out, "{\"genomes\":[");
+	for (long i = 0; i < n; i++) {
+		sqlite3_reset(row);
+		sqlite3_bind_int64(row, 1, ids[i]);
+		if (sqlite3_step(row) != SQLITE_ROW) {
+			sqlite3_finalize(row);
+			return dataset_end(h, out, 503);
+		}
+		const char *id = (const char *)sqlite3_column_text(row, 0);
+		const char *parent = (const char *)sqlite3_column_text(row, 2);
+		long long gen = sqlite3_column_int64(row, 3);
+		const char *label = (const char *)sqlite3_column_text(row, 7);
+		char own[32];
+		if (!label)
+			label = oyk_lineage_label(own, gen, id);
+		oyk_buf_printf(out, "%s{\"id\":\"%s\",\"run_id\":%lld,"
+			       "\"parent_id\":", i ? "," : "", id,
+			       (long long)sqlite3_column_int64(row, 1));
+		if (parent)
+			oyk_buf_printf(out, "\"%s\"", parent);
+		else
+			oyk_buf_puts(out, "null");
+		oyk_buf_printf(out, ",\"generation\":%lld,\"fitness\":", gen);
+		real(out, sqlite3_column_double(row, 4));
+		oyk_buf_printf(out, ",\"n_segments\":%d,\"n_joints\":%d,"
+			       "\"lineage\":", sqlite3_column_int(row, 5),
+			       sqlite3_column_int(row, 6));
+		oyk_json_print_string(out, label, strlen(label));
+		oyk_buf_puts(out, ",\"created_at\":");
+		real(out, sqlite3_column_double(row, 8));
+		oyk_buf_puts(out, "}");
+	}
+	sqlite3_finalize(row);
+	oyk_buf_puts(out, "],\"next_cursor\":");
+	if (next)
+		oyk_buf_printf(out, "\"%lld\"", (long long)next);
+	else
+		oyk_buf_puts(out, "null");
+	oyk_buf_printf(out, ",\"limit\":%ld}", limit);
+	return dataset_end(h, out, 200);
+}
+
+struct oyk_api_export {
+	struct oyk_db *db; /* its own, read-only */
+	struct oyk_export *export;
+	struct dataset_args args; /* the filter it reads through */
+};
+
+static const char *const content_types[] = {
+	[OYK_FORMAT_JSONL] = "application/jsonl",
+	[OYK_FORMAT_CSV] = "text/csv; charset=utf-8",
+	[OYK_FORMAT_PARQUET] = "application/vnd.apache.parquet",
+};
+
+struct oyk_api_export *oyk_api_export_new(struct oyk_api *a, const char *query,
+					  const char **type,
+					  char filename[48], int *status,
+					  struct oyk_buf *out)
+{
+	oyk_buf_reset(out);
+	struct oyk_api_export *x = calloc(1, sizeof *x);
+	if (!x) {
+		*status = error(out, 503, "out of memory");
+		return NULL;
+	}
+	char name[64], value[256], err[600];
+	int table = -1, format = -1, r;
+	const char *p = query;
+	while ((r = next_pair(&p, name, sizeof name, value, sizeof value, err,
+			      sizeof err)) > 0) {
+		int is_table = !strcmp(name, "table");
+		if (is_table || !strcmp(name, "format")) {
+			int *slot = is_table ? &table : &format;
+			if (*slot >= 0) {
+				snprintf(err, sizeof err, "%s is given twice", name);
+				goto bad;
+			}
+			*slot = is_table ? oyk_export_table_of(value)
+					 : oyk_export_format_of(value);
+			if (*slot < 0) {
+				snprintf(err, sizeof err, "%s: '%.64s' is not one "
+					 "of %s", name, value, is_table
+					 ? "genomes, generations, populations, "
+					   "lineage, runs"
+					 : "jsonl, csv, parquet");
+				goto bad;
+			}
+		} else if (filter_pair(&x->args, name, value, "table, format",
+				       err, sizeof err)) {
+			goto bad;
+		}
+	}
+	if (r < 0)
+		goto bad;
+	if (table < 0 || format < 0) {
+		snprintf(err, sizeof err, "%s is needed: %s", table < 0 ? "table"
+			 : "format", table < 0 ? "genomes, generations, "
+			 "populations, lineage or runs" : "jsonl, csv or parquet");
+		goto bad;
+	}
+	if (access(a->path, F_OK)) {
+		*status = error(out, 503, "there is no record yet (oyk-evolve "
+				"makes it)");
+		goto fail;
+	}
+	x->db = oyk_db_open(a->path, OYK_DB_READONLY, err, sizeof err);
+	if (!x->db || oyk_db_version(x->db) == 0) {
+		char msg[700];
+		snprintf(msg, sizeof msg, "cannot read the record: %s", x->db
+			 ? "it is still being made" : err);
+		*status = error(out, 503, msg);
+		goto fail;
+	}
+	x->export = oyk_export_new(x->db, (enum oyk_export_table)table,
+				   (enum oyk_export_format)format,
+				   &x->args.filter, err, sizeof err);
+	if (!x->export) {
+		/* a filter the table does not have is the request's fault;
+		 * anything else is the record's */
+		if (strstr(err, " table has no "))
+			goto bad;
+		char msg[700];
+		snprintf(msg, sizeof msg, "%s%s", strstr(err, "cannot read the "
+			 "record") ? "" : "cannot read the record: ", err);
+		*status = error(out, 503, msg);
+		goto fail;
+	}
+	*type = content_types[format];
+	snprintf(filename, 48, "oyk-%s.%s",
+		 oyk_export_table_name((enum oyk_export_table)table),
+		 oyk_export_format_name((enum oyk_export_format)format));
+	*status = 200;
+	return x;
+bad:
+	*status = error(out, 400, err);
+fail:
+	oyk_api_export_free(x);
+	return NULL;
+}
+
+int oyk_api_export_next(struct oyk_api_export *x, struct oyk_buf *out,
+			char *err, size_t errsz)
+{
+	return oyk_export_next(x->export, out, err, errsz);
+}
+
+void oyk_api_export_free(struct oyk_api_export *x)
+{
+	if (!x)
+		return;
+	oyk_export_free(x->export); /* before the connection it reads */
+	oyk_db_close(x->db);
+	free(x);
+}
+
 static int biosphere(const struct oyk_live *live, struct oyk_buf *out)
 {
 	oyk_buf_printf(out, "{\"active\":%s,\"uptime\":",
@@ -507,13 +948,19 @@ int oyk_api_get(struct oyk_api *a, const char *path, const char *query,
 		return biosphere(live, out);
 	if (!strcmp(path, "/api/run"))
 		return run_state(a, live, out);
+	if (!strcmp(path, "/api/dataset/genomes"))
+		return dataset_genomes(a, query, out);
+	if (!strcmp(path, "/api/dataset/exports"))
+		return error(out, 404, "no such endpoint here: exports are "
+			     "streamed (oyk_api_export_new)");
 	return error(out, 404, "no such endpoint");
 }
 
 int oyk_api_known(const char *path)
 {
 	static const char *const get[] = { "/api/stats", "/api/lineage",
-		"/api/generations", "/api/biosphere", "/api/run", NULL };
+		"/api/generations", "/api/biosphere", "/api/run",
+		"/api/dataset/genomes", "/api/dataset/exports", NULL };
 	for (int i = 0; get[i]; i++)
 		if (!strcmp(path, get[i]))
 			return 1;

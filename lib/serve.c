@@ -30,6 +30,13 @@ struct pss {
 	int awaiting_body; /* a POST whose body is still coming */
 	size_t body_seen;
 	char route[64];    /* the POST route, answered after its body */
+	/* http: an export being streamed */
+	struct oyk_api_export *x;
+	struct oyk_buf xbuf;   /* the file's bytes not yet written ... */
+	size_t xoff;           /* ... from here */
+	int xdone;             /* the export has given its last bytes */
+	int chunked;           /* HTTP/1.1: the chunked transfer coding */
+	unsigned char *frame;  /* LWS_PRE, a chunk's framing and its bytes */
 	/* ws */
 	int stream;
 	struct oyk_hub_cursor cur;
@@ -38,6 +45,8 @@ struct pss {
 };
 
 #define STALL_CHECK_US 1000000 /* how often a client is looked at */
+#define EXPORT_WRITE 65536     /* an export's bytes per writeable turn */
+#define QUERY_MAX 4096         /* a query's fragments (the headers' room) */
 
 struct oyk_server {
 	struct oyk_serve_opts o;
@@ -127,6 +136,62 @@ int oyk_static_resolve(const char *root, const char *uri, char *out,
 }
 
 /* ---- http ---- */
+
+/* Let go of what an http response holds (an export included: a client
+ * gone mid-way frees it here). Safe to call twice. */
+static void http_release(struct pss *pss)
+{
+	oyk_buf_free(&pss->body);
+	oyk_api_export_free(pss->x);
+	pss->x = NULL;
+	oyk_buf_free(&pss->xbuf);
+	free(pss->frame);
+	pss->frame = NULL;
+}
+
+static int idle_secs(const struct oyk_server *s)
+{
+	return s->o.idle_timeout > 0 ? s->o.idle_timeout : 30;
+}
+
+/* The query string for the api, which decodes it itself: libwebsockets
+ * hands over its name=value fragments already %-decoded ('+' made a
+ * space), so they are escaped again, and a value holding '&', '=', '+'
+ * or '%' arrives as it was meant. -1 when it is too long. */
+static int query_of(struct lws *wsi, struct oyk_buf *q)
+{
+	static const char hex[] = "0123456789ABCDEF";
+	char frag[QUERY_MAX];
+	oyk_buf_reset(q);
+	oyk_buf_puts(q, "");
+	for (int i = 0;; i++) {
+		int n = lws_hdr_copy_fragment(wsi, frag, sizeof frag,
+					      WSI_TOKEN_HTTP_URI_ARGS, i);
+		if (n < 0)
+			return 0; /* no more (none is longer than the headers) */
+		/* "?a=1&" ends in an empty fragment, which libwebsockets
+		 * makes "/" as it does an empty path */
+		if (!strcmp(frag, "/") && lws_hdr_copy_fragment(wsi, frag,
+				sizeof frag, WSI_TOKEN_HTTP_URI_ARGS, i + 1) < 0)
+			return 0;
+		if (i)
+			oyk_buf_puts(q, "&");
+		int eq = 0;
+		for (int k = 0; k < n; k++) {
+			unsigned char c = (unsigned char)frag[k];
+			if ((c >= 'a' && c <= 'z') || (c >= 'A' && c <= 'Z') ||
+			    (c >= '0' && c <= '9') || strchr("-._~:,/", c) ||
+			    (c == '=' && !eq++)) {
+				oyk_buf_append(q, (const char *)&c, 1);
+			} else {
+				char e[3] = { '%', hex[c >> 4], hex[c & 15] };
+				oyk_buf_append(q, e, 3);
+			}
+		}
+		if (q->len > 4 * QUERY_MAX)
+			return -1;
+	}
+}
 
 static int add(struct lws *wsi, const char *name, const char *value,
 	       unsigned char **p, unsigned char *end)
@@ -241,9 +306,115 @@ static int control(struct oyk_server *s, struct lws *wsi, struct pss *pss)
 	return respond(wsi, pss, 200, NULL, NULL);
 }
 
+/* Answer GET /api/dataset/exports: a bad request gets its JSON error
+ * before any byte of a file; otherwise the file's headers now, and its
+ * bytes on HTTP_WRITEABLE, without a length: chunked to an HTTP/1.1
+ * client (so that one cut short knows it), up to the close of the
+ * connection to an HTTP/1.0 one, as an HTTP/2 stream to that. */
+static int export_start(struct oyk_server *s, struct lws *wsi, struct pss *pss,
+			const char *query)
+{
+	const char *type;
+	char name[48];
+	int status;
+	pss->x = oyk_api_export_new(s->o.api, query, &type, name, &status,
+				    &pss->body);
+	if (!pss->x)
+		return respond(wsi, pss, status, NULL, NULL);
+	pss->frame = malloc(LWS_PRE + 16 + EXPORT_WRITE + 8);
+	if (!pss->frame)
+		return -1;
+	char version[16] = "";
+	pss->chunked = lws_get_network_wsi(wsi) == wsi &&
+		       lws_hdr_copy(wsi, version, sizeof version,
+				    WSI_TOKEN_HTTP) > 0 &&
+		       !strcmp(version, "HTTP/1.1");
+	char disposition[96];
+	snprintf(disposition, sizeof disposition, "attachment; filename=\"%s\"",
+		 name);
+	unsigned char buf[LWS_PRE + 2048], *start = buf + LWS_PRE, *p = start,
+		      *end = buf + sizeof buf - 1;
+	if (pss->chunked) {
+		/* keep-alive as asked: the chunks say where the file ends */
+		if (lws_add_http_header_status(wsi, 200, &p, end) ||
+		    add(wsi, "content-type:", type, &p, end) ||
+		    add(wsi, "transfer-encoding:", "chunked", &p, end))
+			return -1;
+	} else if (lws_add_http_common_headers(wsi, 200, type,
+					       LWS_ILLEGAL_HTTP_CONTENT_LEN, &p,
+					       end)) {
+		return -1;
+	}
+	if (add(wsi, "content-disposition:", disposition, &p, end) ||
+	    add(wsi, "cache-control:", "no-store", &p, end) ||
+	    add(wsi, "access-control-allow-origin:", "*", &p, end) ||
+	    lws_finalize_write_http_header(wsi, start, &p, end))
+		return -1;
+	pss->status = 200;
+	lws_set_timeout(wsi, PENDING_TIMEOUT_HTTP_CONTENT, idle_secs(s));
+	lws_callback_on_writable(wsi);
+	return 0;
+}
+
+/* The next piece of an export: one bounded step of it when what it gave
+ * last is all written, then at most EXPORT_WRITE bytes, so that other
+ * clients and the streams are served in between. A client that takes
+ * nothing for the idle timeout is closed (and its export freed). */
+static int export_writeable(struct oyk_server *s, struct lws *wsi,
+			    struct pss *pss)
+{
+	lws_set_timeout(wsi, PENDING_TIMEOUT_HTTP_CONTENT, idle_secs(s));
+	if (!pss->head && pss->xoff == pss->xbuf.len && !pss->xdone) {
+		char err[400];
+		oyk_buf_reset(&pss->xbuf);
+		pss->xoff = 0;
+		int r = oyk_api_export_next(pss->x, &pss->xbuf, err, sizeof err);
+		if (r < 0)
+			return -1; /* cut short: no final chunk */
+		pss->xdone = r == 0;
+		if (!pss->xbuf.len && !pss->xdone) {
+			/* a Parquet row group is filling */
+			lws_callback_on_writable(wsi);
+			return 0;
+		}
+	}
+	size_t left = pss->head ? 0 : pss->xbuf.len - pss->xoff;
+	size_t n = left < EXPORT_WRITE ? left : EXPORT_WRITE;
+	int final = pss->head || (pss->xdone && n == left);
+	unsigned char *start = pss->frame + LWS_PRE, *p = start;
+	if (pss->chunked && n)
+		p += sprintf((char *)p, "%zx\r\n", n);
+	if (n)
+		memcpy(p, pss->xbuf.data + pss->xoff, n);
+	p += n;
+	if (pss->chunked && n) {
+		memcpy(p, "\r\n", 2);
+		p += 2;
+	}
+	if (pss->chunked && final && !pss->head) {
+		memcpy(p, "0\r\n\r\n", 5);
+		p += 5;
+	}
+	size_t len = (size_t)(p - start);
+	if (lws_write(wsi, start, len, final ? LWS_WRITE_HTTP_FINAL
+					     : LWS_WRITE_HTTP) != (int)len)
+		return -1;
+	pss->xoff += n;
+	if (!final) {
+		lws_callback_on_writable(wsi);
+		return 0;
+	}
+	http_release(pss);
+	pss->status = 0;
+	lws_set_timeout(wsi, NO_PENDING_TIMEOUT, 0);
+	return lws_http_transaction_completed(wsi) ? -1 : 0;
+}
+
 static int http_request(struct oyk_server *s, struct lws *wsi, struct pss *pss,
 			const char *uri)
 {
+	if (pss->kind == KIND_HTTP)
+		http_release(pss); /* what a previous answer left, if any */
 	memset(pss, 0, sizeof *pss);
 	pss->kind = KIND_HTTP;
 	enum method m = method_of(wsi);
@@ -277,16 +448,21 @@ static int http_request(struct oyk_server *s, struct lws *wsi, struct pss *pss,
 		if (m != M_GET && m != M_HEAD)
 			return respond_error(wsi, pss, 405, "use GET", "allow:",
 					     "GET, HEAD, OPTIONS");
-		char q[1024] = "", frag[256];
-		for (int i = 0; lws_hdr_copy_fragment(wsi, frag, sizeof frag,
-						      WSI_TOKEN_HTTP_URI_ARGS,
-						      i) > 0; i++) {
-			size_t n = strlen(q);
-			snprintf(q + n, sizeof q - n, "%s%s", n ? "&" : "", frag);
+		struct oyk_buf q = OYK_BUF_INIT;
+		if (query_of(wsi, &q)) {
+			oyk_buf_free(&q);
+			return respond_error(wsi, pss, 414, "query too long",
+					     NULL, NULL);
+		}
+		if (!strcmp(uri, "/api/dataset/exports")) {
+			int rc = export_start(s, wsi, pss, q.data);
+			oyk_buf_free(&q);
+			return rc;
 		}
 		struct oyk_live live;
 		s->o.live(s->o.ctx, &live);
-		int status = oyk_api_get(s->o.api, uri, q, &live, &pss->body);
+		int status = oyk_api_get(s->o.api, uri, q.data, &live, &pss->body);
+		oyk_buf_free(&q);
 		return respond(wsi, pss, status, NULL, NULL);
 	}
 	if (m != M_GET && m != M_HEAD)
@@ -308,10 +484,13 @@ static int http_request(struct oyk_server *s, struct lws *wsi, struct pss *pss,
 	return 0;
 }
 
-static int http_writeable(struct lws *wsi, struct pss *pss)
+static int http_writeable(struct oyk_server *s, struct lws *wsi,
+			  struct pss *pss)
 {
 	if (!pss->status)
 		return 0; /* a wake-up for the WebSockets; nothing to send */
+	if (pss->x)
+		return export_writeable(s, wsi, pss);
 	unsigned char buf[LWS_PRE + 16384];
 	size_t left = pss->head ? 0 : pss->body.len - pss->sent;
 	size_t n = left < 16384 ? left : 16384;
@@ -403,13 +582,13 @@ static int callback(struct lws *wsi, enum lws_callback_reasons reason,
 		pss->awaiting_body = 0;
 		return control(s, wsi, pss);
 	case LWS_CALLBACK_HTTP_WRITEABLE:
-		return http_writeable(wsi, pss);
+		return http_writeable(s, wsi, pss);
 	case LWS_CALLBACK_HTTP_FILE_COMPLETION:
 		return lws_http_transaction_completed(wsi) ? -1 : 0;
 	case LWS_CALLBACK_CLOSED_HTTP:
 	case LWS_CALLBACK_HTTP_DROP_PROTOCOL:
 		if (pss && pss->kind == KIND_HTTP)
-			oyk_buf_free(&pss->body);
+			http_release(pss);
 		return 0;
 	case LWS_CALLBACK_FILTER_PROTOCOL_CONNECTION:
 		if (lws_hdr_copy(wsi, uri, sizeof uri, WSI_TOKEN_GET_URI) <= 0 ||

@@ -21,6 +21,7 @@ import sys
 import tempfile
 import time
 import urllib.error
+import urllib.parse
 import urllib.request
 
 import websockets
@@ -60,6 +61,27 @@ def http(method, path, headers=None, body=None, port=PORT):
 def get_json(path, port=PORT):
     status, _, body = http("GET", path, port=port)
     return status, json.loads(body)
+
+
+def walk_genomes(query="", limit=50, pause=0.0, slow=10**9, port=PORT):
+    """Every page of /api/dataset/genomes (query: its filters): the rows
+    met, in order, and the number of pages. The first `slow` pages are of
+    `limit` rows, `pause` seconds apart; then pages of 500 follow at once,
+    to catch up with evolution."""
+    rows, cursor, pages = [], None, 0
+    while True:
+        n = limit if pages < slow else 500
+        q = f"limit={n}" + (f"&cursor={cursor}" if cursor else "") + (f"&{query}" if query else "")
+        status, page = get_json(f"/api/dataset/genomes?{q}", port=port)
+        if status != 200:
+            raise ValueError(f"{q}: {status} {page}")
+        rows += page["genomes"]
+        pages += 1
+        cursor = page["next_cursor"]
+        if cursor is None:
+            return rows, pages
+        if pages < slow:
+            time.sleep(pause)
 
 
 def raw(request, port=PORT, read=True):
@@ -333,6 +355,54 @@ def main():
     eq("generations bad limit", http("GET", "/api/generations?limit=0")[0], 400)
     eq("generations bad run", http("GET", "/api/generations?run=x")[0], 400)
     eq("generations unknown run", http("GET", "/api/generations?run=999")[0], 404)
+    # ---- the dataset: pages over the record while evolution writes it ----
+    start = q(db, "SELECT max(rowid), count(*) FROM genomes")[0]
+    rows, pages = walk_genomes(limit=5, pause=0.4, slow=12)
+    end = q(db, "SELECT max(rowid), count(*) FROM genomes")[0]
+    ids = [g["id"] for g in rows]
+    eq("dataset: each genome once", len(ids), len(set(ids)))
+    rowid = dict(q(db, "SELECT id, rowid FROM genomes"))
+    order = [rowid.get(i) for i in ids]
+    ok("dataset: in rowid order", None not in order and order == sorted(order), order[:5])
+    before = {i for (i,) in q(db, "SELECT id FROM genomes WHERE rowid <= ?", start[0])}
+    ok("dataset: every genome there at the start met", before <= set(ids), len(before - set(ids)))
+    ok("dataset: evolution wrote meanwhile", end[1] > start[1], (start, end))
+    met_new = [i for i in ids if rowid[i] > start[0]]
+    ok("dataset: genomes written meanwhile met too", len(met_new) > 0, (len(met_new), start, end))
+    ok("dataset: pages of 5, then 500", pages >= 12 and len(rows) <= 12 * 5 + (pages - 12) * 500, (pages, len(ids)))
+    eq("dataset row members", list(rows[0]), ["id", "run_id", "parent_id", "generation", "fitness",
+       "n_segments", "n_joints", "lineage", "created_at"])
+    sample = rows[len(rows) // 2]
+    eq("dataset row is the record's", (sample["run_id"], sample["parent_id"], sample["generation"], sample["fitness"],
+       sample["n_segments"], sample["n_joints"], sample["lineage"], sample["created_at"]),
+       q(db, "SELECT g.run_id, g.parent_id, g.generation, g.fitness, g.n_segments, g.n_joints, l.label, g.created_at "
+          "FROM genomes g JOIN lineage l ON l.genome_id = g.id WHERE g.id = ?", sample["id"])[0])
+    status, h, body = http("GET", "/api/dataset/genomes?limit=3")
+    eq("dataset headers", (status, h.get("content-type"), h.get("cache-control"), h.get("access-control-allow-origin")),
+       (200, "application/json", "no-store", "*"))
+    page = json.loads(body)
+    eq("dataset page", (len(page["genomes"]), page["limit"], isinstance(page["next_cursor"], str)), (3, 3, True))
+    # filters, escaped as a browser escapes them
+    lab = sample["lineage"]
+    fit = sorted(g["fitness"] for g in rows)[len(rows) // 2]
+    got, _ = walk_genomes(f"run={run}&generation=1%3A3&fitness={fit}%3A", limit=7)
+    want = [i for (i,) in q(db, "SELECT id FROM genomes WHERE run_id = ? AND generation BETWEEN 1 AND 3 AND "
+                           "fitness >= ? AND rowid <= ? ORDER BY rowid", run, fit, end[0])]
+    eq("dataset filters", [g["id"] for g in got][:len(want)], want)
+    got, _ = walk_genomes(f"lineage={urllib.parse.quote(lab)}&generation=0:", limit=500)
+    want = [i for (i,) in q(db, "SELECT g.id FROM genomes g JOIN lineage l ON l.genome_id = g.id WHERE l.label = ? "
+                           "AND g.rowid <= ? ORDER BY g.rowid", lab, end[0])]
+    eq("dataset lineage filter", [g["id"] for g in got][:len(want)], want)
+    ok("dataset lineage labels", all(g["lineage"] == lab for g in got), lab)
+    for bad, says in (("limit=0", "limit"), ("limit=501", "limit"), ("cursor=x", "cursor"),
+                      ("cursor=0", "cursor"), ("generation=5:3", "MIN is above MAX"),
+                      ("fitness=a:b", "fitness"), ("run=0", "run"), ("lineage=", "lineage"),
+                      ("sort=fitness", "'sort' is not a parameter"), ("limit=5&limit=6", "twice"),
+                      ("lineage=%FF", "cannot be read")):
+        status, h, body = http("GET", f"/api/dataset/genomes?{bad}")
+        err = json.loads(body).get("error", "") if h.get("content-type") == "application/json" else ""
+        ok(f"dataset 400 {bad}", status == 400 and says in err, (status, body[:200]))
+
     status, bio = get_json("/api/biosphere")
     eq("biosphere", (status, bio["active"], bio["residents_count"], len(bio["residents"])), (200, True, 10, 10))
     eq("biosphere resident members", sorted({tuple(r) for r in bio["residents"]}),
@@ -432,6 +502,49 @@ def main():
     eq("morphologies", st["morphologies_catalogued"], q(db, "SELECT count(*) FROM genomes")[0][0])
     eq("generations", st["generations_observed"], q(db, "SELECT count(*) FROM generations")[0][0])
     eq("lineages", st["lineages_diverged"], q(db, "SELECT count(*) FROM genomes WHERE parent_id IS NULL")[0][0])
+    # exports of the record, now that it holds still
+    n_genomes = q(db, "SELECT count(*) FROM genomes")[0][0]
+    status, h, body = http("GET", "/api/dataset/exports?table=genomes&format=jsonl")
+    eq("export status", status, 200)
+    eq("export headers", (h.get("content-type"), h.get("content-disposition"), h.get("cache-control"),
+                          h.get("access-control-allow-origin"), h.get("transfer-encoding"), h.get("content-length")),
+       ("application/jsonl", 'attachment; filename="oyk-genomes.jsonl"', "no-store", "*", "chunked", None))
+    lines = body.decode().splitlines()
+    eq("export: one line per genome", len(lines), n_genomes)
+    eq("export: the genomes in rowid order", [json.loads(l)["id"] for l in lines],
+       [i for (i,) in q(db, "SELECT id FROM genomes ORDER BY rowid")])
+    eq("export: genome_json", json.loads(lines[0])["genome"],
+       json.loads(q(db, "SELECT genome_json FROM genomes ORDER BY rowid LIMIT 1")[0][0]))
+    rows_all, _ = walk_genomes(limit=500)
+    eq("export and pages agree", [json.loads(l)["id"] for l in lines], [g["id"] for g in rows_all])
+    status, h, body = http("GET", f"/api/dataset/exports?table=genomes&format=csv&run={run}&generation=1%3A")
+    eq("export csv", (status, h.get("content-type"), h.get("content-disposition")),
+       (200, "text/csv; charset=utf-8", 'attachment; filename="oyk-genomes.csv"'))
+    eq("export csv rows", len(body.decode().splitlines()) - 1,
+       q(db, "SELECT count(*) FROM genomes WHERE run_id = ? AND generation >= 1", run)[0][0])
+    status, h, body = http("GET", "/api/dataset/exports?table=generations&format=parquet")
+    eq("export parquet", (status, h.get("content-type"), h.get("content-disposition"), body[:4], body[-4:]),
+       (200, "application/vnd.apache.parquet", 'attachment; filename="oyk-generations.parquet"', b"PAR1", b"PAR1"))
+    for table, fmt in (("populations", "csv"), ("lineage", "jsonl"), ("runs", "jsonl")):
+        status, h, body = http("GET", f"/api/dataset/exports?table={table}&format={fmt}")
+        eq(f"export {table}", (status, h.get("content-disposition")),
+           (200, f'attachment; filename="oyk-{table}.{fmt}"'))
+    eq("export runs rows", len(body.decode().splitlines()), q(db, "SELECT count(*) FROM runs")[0][0])
+    eq("export head", http("HEAD", "/api/dataset/exports?table=runs&format=csv")[:2][0], 200)
+    for bad in ("table=nope&format=csv", "table=genomes&format=xml", "table=genomes", "format=csv",
+                "table=runs&format=csv&fitness=1:2", "table=generations&format=csv&lineage=x",
+                "table=genomes&format=csv&generation=3:1", "table=genomes&format=csv&limit=5"):
+        status, h, body = http("GET", f"/api/dataset/exports?{bad}")
+        ok(f"export 400 {bad}", status == 400 and h.get("content-type") == "application/json"
+           and "content-disposition" not in h and "error" in json.loads(body), (status, h, body[:200]))
+    eq("export wrong method", http("POST", "/api/dataset/exports?table=runs&format=csv", body=b"")[0], 405)
+    # a client that goes away mid-way does not hold the server up
+    s1 = socket.create_connection(("127.0.0.1", PORT), timeout=5)
+    s1.sendall(b"GET /api/dataset/exports?table=genomes&format=jsonl HTTP/1.1\r\nHost: x\r\n\r\n")
+    ok("export starts", s1.recv(4096).startswith(b"HTTP/1.1 200"))
+    s1.close()
+    eq("alive after a dropped download", get_json("/api/stats")[0], 200)
+
     # the paused state survives a restart
     eq("stop while paused", srv.stop(), 0)
     srv = Server(db, "--admin-token-file", tokfile, "--idle-timeout", "3")

@@ -681,7 +681,7 @@ static void record_being_made_or_not_ours(void **state)
 		a = oyk_api_new(path(bad[i]));
 		assert_int_equal(oyk_api_warm(a), -1);
 		static const char *const ends[] = { "/api/stats", "/api/lineage",
-			"/api/generations", "/api/run",
+			"/api/generations", "/api/run", "/api/dataset/genomes",
 			"/api/genome/0123456789abcdef0123456789abcdef" };
 		for (size_t k = 0; k < sizeof ends / sizeof *ends; k++) {
 			json_t *v = get(a, ends[k], NULL, &live, 503);
@@ -730,6 +730,583 @@ static void counts_whole_then_incremental(void **state)
 	oyk_api_free(a);
 }
 
+/* ---- /api/dataset/genomes ---- */
+
+/* What a dataset page should hold for one genome: the row as stored. */
+struct want_row {
+	int64_t rowid;
+	char id[33], parent[33], label[32];
+	long long run, generation;
+	double fitness, created;
+	int segments, joints;
+};
+
+/* The genomes of the record in rowid order that pass a WHERE clause over
+ * g (genomes) and l (lineage). */
+static int rows_where(const char *file, const char *where, struct want_row *w,
+		      int max)
+{
+	sqlite3 *h;
+	assert_int_equal(sqlite3_open_v2(file, &h, SQLITE_OPEN_READONLY, NULL),
+			 SQLITE_OK);
+	char sql[1024];
+	snprintf(sql, sizeof sql, "SELECT g.rowid, g.id, g.parent_id, l.label, "
+		 "g.run_id, g.generation, g.fitness, g.created_at, g.n_segments, "
+		 "g.n_joints FROM genomes g JOIN lineage l ON l.genome_id = g.id "
+		 "WHERE %s ORDER BY g.rowid", where);
+	sqlite3_stmt *st;
+	if (sqlite3_prepare_v2(h, sql, -1, &st, NULL) != SQLITE_OK)
+		fail_msg("%s: %s", sql, sqlite3_errmsg(h));
+	int n = 0;
+	while (sqlite3_step(st) == SQLITE_ROW) {
+		assert_true(n < max);
+		struct want_row *r = &w[n++];
+		memset(r, 0, sizeof *r);
+		r->rowid = sqlite3_column_int64(st, 0);
+		snprintf(r->id, sizeof r->id, "%s", sqlite3_column_text(st, 1));
+		if (sqlite3_column_type(st, 2) != SQLITE_NULL)
+			snprintf(r->parent, sizeof r->parent, "%s",
+				 sqlite3_column_text(st, 2));
+		snprintf(r->label, sizeof r->label, "%s", sqlite3_column_text(st, 3));
+		r->run = sqlite3_column_int64(st, 4);
+		r->generation = sqlite3_column_int64(st, 5);
+		r->fitness = sqlite3_column_double(st, 6);
+		r->created = sqlite3_column_double(st, 7);
+		r->segments = sqlite3_column_int(st, 8);
+		r->joints = sqlite3_column_int(st, 9);
+	}
+	sqlite3_finalize(st);
+	sqlite3_close(h);
+	return n;
+}
+
+/* Check one page: its shape, its rows against want (every member exact),
+ * its limit; returns the next cursor (malloc'd) or NULL. */
+static char *check_page(json_t *v, const struct want_row *want, int n,
+			long limit)
+{
+	assert_int_equal(json_object_size(v), 3);
+	assert_int_equal(int_of(v, "limit"), limit);
+	json_t *list = json_object_get(v, "genomes");
+	assert_true(json_is_array(list));
+	if ((int)json_array_size(list) != n)
+		fail_msg("%zu genomes, expected %d", json_array_size(list), n);
+	static const char *const keys[] = { "id", "run_id", "parent_id",
+		"generation", "fitness", "n_segments", "n_joints", "lineage",
+		"created_at" };
+	for (int i = 0; i < n; i++) {
+		json_t *e = json_array_get(list, i);
+		const struct want_row *w = &want[i];
+		assert_int_equal(json_object_size(e), 9);
+		void *it = json_object_iter(e);
+		for (int k = 0; k < 9; k++, it = json_object_iter_next(e, it))
+			assert_string_equal(json_object_iter_key(it), keys[k]);
+		assert_string_equal(str_of(e, "id"), w->id);
+		assert_int_equal(int_of(e, "run_id"), w->run);
+		json_t *parent = json_object_get(e, "parent_id");
+		if (w->parent[0])
+			assert_string_equal(json_string_value(parent), w->parent);
+		else
+			assert_true(json_is_null(parent));
+		assert_int_equal(int_of(e, "generation"), w->generation);
+		assert_true(json_is_real(json_object_get(e, "fitness")));
+		assert_true(real_of(e, "fitness") == w->fitness);
+		assert_int_equal(int_of(e, "n_segments"), w->segments);
+		assert_int_equal(int_of(e, "n_joints"), w->joints);
+		assert_string_equal(str_of(e, "lineage"), w->label);
+		assert_true(real_of(e, "created_at") == w->created);
+	}
+	json_t *next = json_object_get(v, "next_cursor");
+	assert_true(json_is_null(next) || json_is_string(next));
+	char *c = json_is_string(next) ? strdup(json_string_value(next)) : NULL;
+	json_decref(v);
+	return c;
+}
+
+/* Walk every page of a query (filters, possibly "") with page size
+ * limit: the rows met, in order, into got (their ids); the pages. */
+static int walk(struct oyk_api *a, const char *filters, long limit,
+		char (*got)[33], int max, int *pages)
+{
+	char *cursor = NULL;
+	int n = 0;
+	*pages = 0;
+	do {
+		char q[512];
+		snprintf(q, sizeof q, "limit=%ld%s%s%s%s", limit,
+			 cursor ? "&cursor=" : "", cursor ? cursor : "",
+			 *filters ? "&" : "", filters);
+		free(cursor);
+		json_t *v = get(a, "/api/dataset/genomes", q, NULL, 200);
+		json_t *list = json_object_get(v, "genomes");
+		assert_true(json_array_size(list) <= (size_t)limit);
+		for (size_t i = 0; i < json_array_size(list); i++) {
+			assert_true(n < max);
+			snprintf(got[n++], 33, "%s",
+				 str_of(json_array_get(list, i), "id"));
+		}
+		json_t *next = json_object_get(v, "next_cursor");
+		cursor = json_is_string(next) ? strdup(json_string_value(next))
+					      : NULL;
+		json_decref(v);
+		(*pages)++;
+		assert_true(*pages < 10000);
+	} while (cursor);
+	return n;
+}
+
+static void dataset_pages_in_rowid_order(void **state)
+{
+	(void)state;
+	struct record rec;
+	struct oyk_db *db = prepare(path("ds.db"), &rec);
+	oyk_db_close(db);
+	struct oyk_api *a = oyk_api_new(path("ds.db"));
+	struct want_row all[64];
+	int total = rows_where(path("ds.db"), "1", all, 64);
+	assert_int_equal(total, R1_GENOMES + R2_GENOMES);
+
+	/* the default: one page of up to 100, the end */
+	char *c = check_page(get(a, "/api/dataset/genomes", NULL, NULL, 200),
+			     all, total, 100);
+	assert_null(c);
+	c = check_page(get(a, "/api/dataset/genomes", "", NULL, 200), all,
+		       total, 100);
+	assert_null(c);
+	/* pages of 5: 5, 5, 5, 2, each cursor leading on */
+	char q[128];
+	int at = 0;
+	char *cursor = NULL;
+	for (int page = 0; page < 4; page++) {
+		snprintf(q, sizeof q, "limit=5%s%s", cursor ? "&cursor=" : "",
+			 cursor ? cursor : "");
+		free(cursor);
+		int n = total - at < 5 ? total - at : 5;
+		cursor = check_page(get(a, "/api/dataset/genomes", q, NULL, 200),
+				    all + at, n, 5);
+		at += n;
+		if (page < 3) {
+			assert_non_null(cursor);
+		} else {
+			assert_null(cursor);
+		}
+	}
+	assert_int_equal(at, total);
+	/* a page that fills exactly at the end says so: no cursor */
+	snprintf(q, sizeof q, "limit=%d", total);
+	assert_null(check_page(get(a, "/api/dataset/genomes", q, NULL, 200), all,
+			       total, total));
+	snprintf(q, sizeof q, "limit=%d", total - 1);
+	c = check_page(get(a, "/api/dataset/genomes", q, NULL, 200), all,
+		       total - 1, total - 1);
+	assert_non_null(c);
+	snprintf(q, sizeof q, "cursor=%s", c);
+	free(c);
+	assert_null(check_page(get(a, "/api/dataset/genomes", q, NULL, 200),
+			       all + total - 1, 1, 100));
+	/* the largest page; a cursor past the end */
+	assert_null(check_page(get(a, "/api/dataset/genomes", "limit=500", NULL,
+				   200), all, total, 500));
+	assert_null(check_page(get(a, "/api/dataset/genomes",
+				   "cursor=9223372036854775807", NULL, 200),
+			       NULL, 0, 100));
+	/* other endpoints' parameters mean nothing here, but order does not
+	 * matter and an empty pair is nothing */
+	assert_null(check_page(get(a, "/api/dataset/genomes",
+				   "&run=2&&limit=20&", NULL, 200), all + R1_GENOMES,
+			       R2_GENOMES, 20));
+	oyk_api_free(a);
+}
+
+static void dataset_filters(void **state)
+{
+	(void)state;
+	struct record rec;
+	struct oyk_db *db = prepare(path("dsf.db"), &rec);
+	oyk_db_close(db);
+	struct oyk_api *a = oyk_api_new(path("dsf.db"));
+	struct want_row w[64];
+	char label[64];
+	snprintf(label, sizeof label, "%s", rec.r2[1].label);
+	static const struct { const char *query, *where; } cases[] = {
+		{ "run=1", "g.run_id = 1" },
+		{ "run=2", "g.run_id = 2" },
+		{ "run=3", "g.run_id = 3" }, /* no such run: nothing */
+		{ "generation=1:1", "g.generation = 1" },
+		{ "generation=1:2", "g.generation BETWEEN 1 AND 2" },
+		{ "generation=:0", "g.generation <= 0" },
+		{ "generation=2:", "g.generation >= 2" },
+		{ "generation=-5:0", "g.generation <= 0" },
+		{ "fitness=5:8", "g.fitness BETWEEN 5 AND 8" },
+		{ "fitness=5.25:5.25", "g.fitness = 5.25" },
+		{ "fitness=:3", "g.fitness <= 3" },
+		{ "fitness=50:", "g.fitness >= 50" },
+		{ "fitness=1e1:6.1e1", "g.fitness BETWEEN 10 AND 61" },
+		/* escaped as a browser or a client library would */
+		{ "fitness=5%3A8", "g.fitness BETWEEN 5 AND 8" },
+		{ "fitness=5%3a8", "g.fitness BETWEEN 5 AND 8" },
+		{ "fitness=%2B5:8", "g.fitness BETWEEN 5 AND 8" },
+		{ "%72un=2", "g.run_id = 2" },
+		{ "run=2&generation=1:2&fitness=3:", "g.run_id = 2 AND "
+		  "g.generation BETWEEN 1 AND 2 AND g.fitness >= 3" },
+		{ "fitness=3:&generation=1:2&run=2", "g.run_id = 2 AND "
+		  "g.generation BETWEEN 1 AND 2 AND g.fitness >= 3" },
+		{ "lineage=0-00000000", "0" },
+		{ "lineage=a+b", "0" },
+		{ "lineage=%C3%A9t%C3%A9", "0" }, /* UTF-8 is fine */
+		{ "lineage=%00", NULL }, /* a control character: refused */
+	};
+	for (size_t i = 0; i < sizeof cases / sizeof *cases; i++) {
+		if (!cases[i].where) {
+			is_error(get(a, "/api/dataset/genomes", cases[i].query,
+				     NULL, 400));
+			continue;
+		}
+		int n = rows_where(path("dsf.db"), cases[i].where, w, 64);
+		char *c = check_page(get(a, "/api/dataset/genomes",
+					 cases[i].query, NULL, 200), w, n, 100);
+		if (c)
+			fail_msg("%s: a cursor '%s' at the end", cases[i].query, c);
+	}
+	/* every filter is needed for some answer to be right */
+	assert_int_equal(rows_where(path("dsf.db"), "g.run_id = 1", w, 64),
+			 R1_GENOMES);
+	assert_int_equal(rows_where(path("dsf.db"), "g.fitness BETWEEN 5 AND 8",
+				    w, 64), 3);
+	/* a lineage: its label, and with the other filters */
+	char q[160], where[160];
+	snprintf(q, sizeof q, "lineage=%s", label);
+	snprintf(where, sizeof where, "l.label = '%s'", label);
+	int n = rows_where(path("dsf.db"), where, w, 64);
+	assert_int_equal(n, 3); /* founder 1, its children 5 and 9 */
+	assert_null(check_page(get(a, "/api/dataset/genomes", q, NULL, 200), w,
+			       n, 100));
+	snprintf(q, sizeof q, "lineage=%s&generation=1:&limit=1", label);
+	snprintf(where, sizeof where, "l.label = '%s' AND g.generation >= 1",
+		 label);
+	n = rows_where(path("dsf.db"), where, w, 64);
+	assert_int_equal(n, 2);
+	char *c = check_page(get(a, "/api/dataset/genomes", q, NULL, 200), w, 1,
+			     1);
+	assert_non_null(c);
+	char q2[200];
+	snprintf(q2, sizeof q2, "%s&cursor=%s", q, c);
+	free(c);
+	assert_null(check_page(get(a, "/api/dataset/genomes", q2, NULL, 200),
+			       w + 1, 1, 1));
+	oyk_api_free(a);
+}
+
+static void dataset_bad_requests(void **state)
+{
+	(void)state;
+	struct record rec;
+	struct oyk_db *db = prepare(path("dsb.db"), &rec);
+	oyk_db_close(db);
+	static const struct { const char *query, *says; } bad[] = {
+		{ "limit=0", "limit" }, { "limit=501", "limit" },
+		{ "limit=-1", "limit" }, { "limit=x", "limit" },
+		{ "limit=", "limit" }, { "limit=5.5", "limit" },
+		{ "limit=5&limit=6", "twice" },
+		{ "cursor=abc", "cursor" }, { "cursor=0", "cursor" },
+		{ "cursor=-1", "cursor" }, { "cursor=01", "cursor" },
+		{ "cursor=", "cursor" }, { "cursor=1x", "cursor" },
+		{ "cursor=+5", "cursor" }, { "cursor=%205", "cursor" },
+		{ "cursor=9223372036854775808", "cursor" },
+		{ "cursor=99999999999999999999", "cursor" },
+		{ "cursor=1&cursor=2", "twice" },
+		{ "run=0", "run" }, { "run=-1", "run" }, { "run=x", "run" },
+		{ "run=", "run" }, { "run", "run" }, { "run=1&run=2", "twice" },
+		{ "generation=5:3", "generation" }, { "generation=a:b", "generation" },
+		{ "generation=:", "generation" }, { "generation=3", "generation" },
+		{ "generation=1.5:2", "generation" }, { "generation=1:2:3", "generation" },
+		{ "fitness=x:1", "fitness" }, { "fitness=1", "fitness" },
+		{ "fitness=2:1", "fitness" }, { "fitness=nan:1", "fitness" },
+		{ "fitness=1:inf", "fitness" }, { "fitness=:", "fitness" },
+		{ "lineage=", "lineage" }, { "lineage=a&lineage=b", "twice" },
+		{ "bogus=1", "bogus" }, { "table=genomes", "table" },
+		{ "from=1", "from" },
+		{ "fitness=5:+8", "'5: 8'" }, /* '+' is a space */
+		{ "fitness=1%3", "escape" }, { "fitness=%zz", "escape" },
+		{ "lineage=%", "escape" }, { "lineage=%0a", "escape" },
+		{ "lineage=%ff", "escape" }, { "x%=1", "escape" },
+		{ "lineage=%c0%af", "escape" }, /* an overlong '/' */
+		{ "lineage=%ed%a0%80", "escape" }, /* a surrogate */
+	};
+	struct oyk_api *a = oyk_api_new(path("dsb.db"));
+	struct oyk_api *none = oyk_api_new(path("dsb-none.db"));
+	for (size_t i = 0; i < sizeof bad / sizeof *bad; i++) {
+		for (int k = 0; k < 2; k++) { /* a record or none: both 400 */
+			json_t *v = get(k ? none : a, "/api/dataset/genomes",
+					bad[i].query, NULL, 400);
+			const char *e = str_of(v, "error");
+			if (!strstr(e, bad[i].says))
+				fail_msg("%s: '%s' does not say '%s'", bad[i].query,
+					 e, bad[i].says);
+			is_error(v);
+		}
+	}
+	/* the messages name the value */
+	json_t *v = get(a, "/api/dataset/genomes", "generation=5:3", NULL, 400);
+	assert_string_equal(str_of(v, "error"), "generation: '5:3': MIN is "
+			    "above MAX");
+	json_decref(v);
+	v = get(a, "/api/dataset/genomes", "limit=501", NULL, 400);
+	assert_string_equal(str_of(v, "error"), "limit: 501 is outside [1, 500]");
+	json_decref(v);
+	v = get(a, "/api/dataset/genomes", "colour=red", NULL, 400);
+	assert_string_equal(str_of(v, "error"), "'colour' is not a parameter "
+			    "here (limit, cursor, run, generation, fitness, "
+			    "lineage)");
+	json_decref(v);
+	/* no record yet: an empty one */
+	size_t len;
+	char *raw = get_raw(none, "/api/dataset/genomes", "limit=7&run=2", 200,
+			    &len);
+	assert_string_equal(raw, "{\"genomes\":[],\"next_cursor\":null,"
+				 "\"limit\":7}");
+	free(raw);
+	assert_int_equal(access(path("dsb-none.db"), F_OK), -1);
+	oyk_api_free(none);
+	oyk_api_free(a);
+}
+
+/* The writer adds genomes between the pages: a walk still meets every
+ * genome once, in rowid order, the new ones too when they come before
+ * its end. */
+static void dataset_exactly_once_while_rows_come(void **state)
+{
+	(void)state;
+	struct record rec;
+	struct oyk_db *db = prepare(path("dsw.db"), &rec);
+	struct oyk_api *a = oyk_api_new(path("dsw.db"));
+	char err[600];
+	for (int filtered = 0; filtered < 2; filtered++) {
+		char *cursor = NULL, got[400][33];
+		int n = 0, pages = 0, added = 0;
+		do {
+			char q[256];
+			snprintf(q, sizeof q, "limit=3%s%s%s", filtered ? "&run=2" : "",
+				 cursor ? "&cursor=" : "", cursor ? cursor : "");
+			free(cursor);
+			json_t *v = get(a, "/api/dataset/genomes", q, NULL, 200);
+			json_t *list = json_object_get(v, "genomes");
+			for (size_t i = 0; i < json_array_size(list); i++)
+				snprintf(got[n++], 33, "%s",
+					 str_of(json_array_get(list, i), "id"));
+			json_t *next = json_object_get(v, "next_cursor");
+			cursor = json_is_string(next)
+				 ? strdup(json_string_value(next)) : NULL;
+			json_decref(v);
+			/* a generation's worth lands meanwhile, for a while:
+			 * two of run 2 and one of run 1, in one transaction */
+			if (cursor && pages < 12) {
+				assert_int_equal(oyk_db_begin(db, err, sizeof err), 0);
+				add_genome(db, rec.run2, &rec.rng, NULL, 5, 1.0, NULL);
+				add_genome(db, rec.run1, &rec.rng, NULL, 5, 1.0, NULL);
+				add_genome(db, rec.run2, &rec.rng, &rec.r2[0].g, 6, 2.0,
+					   NULL);
+				assert_int_equal(oyk_db_commit(db, err, sizeof err), 0);
+				added += 3;
+			}
+			pages++;
+		} while (cursor);
+		assert_true(added > 0);
+		struct want_row w[400];
+		int want = rows_where(path("dsw.db"), filtered ? "g.run_id = 2" : "1",
+				      w, 400);
+		if (n != want)
+			fail_msg("met %d genomes of %d", n, want);
+		for (int i = 0; i < n; i++)
+			assert_string_equal(got[i], w[i].id); /* once each, in order */
+	}
+	oyk_db_close(db);
+	oyk_api_free(a);
+}
+
+/* A page reads at most 4096 rows: a filter that the first rows do not
+ * pass gives empty pages with a cursor, until the rows that pass. */
+static void dataset_bounded_scan(void **state)
+{
+	(void)state;
+	struct record rec;
+	struct oyk_db *db = prepare(path("dss.db"), &rec);
+	char err[600];
+	assert_int_equal(oyk_db_begin(db, err, sizeof err), 0);
+	for (int i = 0; i < 9000; i++)
+		add_genome(db, rec.run1, &rec.rng, NULL, 7, 0.5, NULL);
+	struct stored last;
+	add_genome(db, rec.run2, &rec.rng, &rec.r2[0].g, 8, 3.5, &last);
+	assert_int_equal(oyk_db_commit(db, err, sizeof err), 0);
+	struct oyk_api *a = oyk_api_new(path("dss.db"));
+	/* the one genome of generation 8 lies past two scans of 4096 */
+	char got[64][33];
+	int pages, n = walk(a, "generation=8:8", 10, got, 64, &pages);
+	assert_int_equal(n, 1);
+	assert_string_equal(got[0], last.g.id);
+	assert_int_equal(pages, 3);
+	json_t *v = get(a, "/api/dataset/genomes", "generation=8:8", NULL, 200);
+	assert_int_equal(json_array_size(json_object_get(v, "genomes")), 0);
+	assert_string_equal(str_of(v, "next_cursor"), "4096");
+	json_decref(v);
+	/* unfiltered pages of 500 stop at 500, not at the scan's length */
+	static char (*all)[33];
+	all = calloc(20000, 33);
+	n = walk(a, "", 500, all, 20000, &pages);
+	assert_int_equal(n, R1_GENOMES + R2_GENOMES + 9001);
+	assert_int_equal(pages, (n + 499) / 500);
+	free(all);
+	oyk_db_close(db);
+	oyk_api_free(a);
+}
+
+/* ---- the exports' arguments (the export itself is export.c's) ---- */
+
+static char *export_all(struct oyk_api *a, const char *query, const char *type,
+			const char *filename, size_t *len)
+{
+	const char *t = NULL;
+	char name[48] = "";
+	int status = 0;
+	struct oyk_buf out = OYK_BUF_INIT, file = OYK_BUF_INIT;
+	struct oyk_api_export *x = oyk_api_export_new(a, query, &t, name,
+						      &status, &out);
+	if (!x)
+		fail_msg("%s: %d %s", query, status, out.data);
+	assert_int_equal(status, 200);
+	assert_string_equal(t, type);
+	assert_string_equal(name, filename);
+	char err[400];
+	int r, steps = 0;
+	while ((r = oyk_api_export_next(x, &file, err, sizeof err)) == 1)
+		steps++;
+	assert_int_equal(r, 0);
+	oyk_api_export_free(x);
+	oyk_buf_free(&out);
+	*len = file.len;
+	return file.data ? file.data : strdup("");
+}
+
+static int lines_of(const char *s)
+{
+	int n = 0;
+	for (; *s; s++)
+		n += *s == '\n';
+	return n;
+}
+
+static void export_arguments(void **state)
+{
+	(void)state;
+	struct record rec;
+	struct oyk_db *db = prepare(path("dse.db"), &rec);
+	oyk_db_close(db);
+	struct oyk_api *a = oyk_api_new(path("dse.db"));
+	size_t len;
+	char *f = export_all(a, "table=genomes&format=jsonl", "application/jsonl",
+			     "oyk-genomes.jsonl", &len);
+	assert_int_equal(lines_of(f), R1_GENOMES + R2_GENOMES);
+	free(f);
+	f = export_all(a, "format=jsonl&table=genomes&run=1", "application/jsonl",
+		       "oyk-genomes.jsonl", &len);
+	assert_int_equal(lines_of(f), R1_GENOMES);
+	assert_null(strstr(f, rec.r2[0].g.id));
+	free(f);
+	f = export_all(a, "table=genomes&format=jsonl&fitness=5%3A8",
+		       "application/jsonl", "oyk-genomes.jsonl", &len);
+	assert_int_equal(lines_of(f), 3);
+	free(f);
+	char q[128];
+	snprintf(q, sizeof q, "table=lineage&format=csv&lineage=%s",
+		 rec.r2[1].label);
+	f = export_all(a, q, "text/csv; charset=utf-8", "oyk-lineage.csv", &len);
+	assert_int_equal(lines_of(f), 1 + 3); /* the header, 3 rows */
+	free(f);
+	f = export_all(a, "table=runs&format=parquet&run=2",
+		       "application/vnd.apache.parquet", "oyk-runs.parquet", &len);
+	assert_true(len > 8);
+	assert_memory_equal(f, "PAR1", 4);
+	assert_memory_equal(f + len - 4, "PAR1", 4);
+	free(f);
+	f = export_all(a, "table=generations&format=csv&run=2&generation=1:",
+		       "text/csv; charset=utf-8", "oyk-generations.csv", &len);
+	assert_int_equal(lines_of(f), 1 + 2);
+	free(f);
+	f = export_all(a, "table=populations&format=jsonl&run=2&generation=0:0"
+		       "&fitness=0:100", "application/jsonl",
+		       "oyk-populations.jsonl", &len);
+	free(f);
+
+	static const struct { const char *query, *says; } bad[] = {
+		{ "", "table is needed" }, { "format=csv", "table is needed" },
+		{ "table=genomes", "format is needed" },
+		{ "table=nope&format=csv", "table: 'nope' is not one of" },
+		{ "table=genomes&format=xml", "format: 'xml' is not one of" },
+		{ "table=Genomes&format=csv", "table" },
+		{ "table=genomes&format=csv&table=runs", "twice" },
+		{ "table=genomes&format=csv&format=csv", "twice" },
+		{ "table=runs&format=csv&fitness=1:2", "the runs table has no "
+		  "fitness filter" },
+		{ "table=runs&format=csv&generation=1:2", "no generation filter" },
+		{ "table=runs&format=csv&lineage=0-abc", "no lineage filter" },
+		{ "table=generations&format=csv&fitness=1:", "no fitness filter" },
+		{ "table=generations&format=csv&lineage=x", "no lineage filter" },
+		{ "table=populations&format=csv&lineage=x", "no lineage filter" },
+		{ "table=lineage&format=csv&fitness=1:", "no fitness filter" },
+		{ "table=genomes&format=csv&run=0", "run" },
+		{ "table=genomes&format=csv&generation=3:1", "generation" },
+		{ "table=genomes&format=csv&limit=5", "'limit' is not a "
+		  "parameter here (table, format, run, generation, fitness, "
+		  "lineage)" },
+		{ "table=genomes&format=csv&cursor=5", "cursor" },
+		{ "table=genomes&format=%zz", "escape" },
+	};
+	struct oyk_api *none = oyk_api_new(path("dse-none.db"));
+	for (size_t i = 0; i < sizeof bad / sizeof *bad; i++) {
+		const char *t = "untouched";
+		char name[48] = "untouched";
+		int status = 0;
+		struct oyk_buf out = OYK_BUF_INIT;
+		assert_null(oyk_api_export_new(a, bad[i].query, &t, name, &status,
+					       &out));
+		if (status != 400 || !strstr(out.data, bad[i].says))
+			fail_msg("%s: %d %s, expected 400 saying '%s'",
+				 bad[i].query, status, out.data, bad[i].says);
+		assert_string_equal(t, "untouched");
+		is_error(json_loads(out.data, 0, NULL));
+		oyk_buf_free(&out);
+	}
+	/* no record yet: 503, and nothing is made */
+	const char *t;
+	char name[48];
+	int status;
+	struct oyk_buf out = OYK_BUF_INIT;
+	assert_null(oyk_api_export_new(none, "table=genomes&format=csv", &t, name,
+				       &status, &out));
+	assert_int_equal(status, 503);
+	assert_non_null(strstr(out.data, "no record yet"));
+	assert_int_equal(access(path("dse-none.db"), F_OK), -1);
+	/* but a bad request is still a bad request */
+	assert_null(oyk_api_export_new(none, "table=x&format=csv", &t, name,
+				       &status, &out));
+	assert_int_equal(status, 400);
+	/* a file that is not a record */
+	FILE *fp = fopen(path("dse-none.db"), "w");
+	fputs("not a database, only some text long enough to look at\n", fp);
+	fclose(fp);
+	assert_null(oyk_api_export_new(none, "table=genomes&format=csv", &t, name,
+				       &status, &out));
+	assert_int_equal(status, 503);
+	assert_non_null(strstr(out.data, "cannot read the record"));
+	oyk_buf_free(&out);
+	oyk_api_export_free(NULL);
+	/* oyk_api_get does not stream them */
+	is_error(get(a, "/api/dataset/exports", "table=genomes&format=csv", NULL,
+		     404));
+	oyk_api_free(none);
+	oyk_api_free(a);
+}
+
 static void unknown_endpoints(void **state)
 {
 	(void)state;
@@ -749,7 +1326,7 @@ static void unknown_endpoints(void **state)
 	static const char *const known[] = {
 		"/api/stats", "/api/lineage", "/api/genome", "/api/genome/",
 		"/api/genome/abc", "/api/generations", "/api/biosphere",
-		"/api/run",
+		"/api/run", "/api/dataset/genomes", "/api/dataset/exports",
 	};
 	for (size_t i = 0; i < sizeof known / sizeof *known; i++)
 		if (!oyk_api_known(known[i]))
@@ -757,7 +1334,9 @@ static void unknown_endpoints(void **state)
 	static const char *const unknown[] = {
 		"/api/genomes", "/api/nope", "/api", "/api/", "/api/stats/",
 		"/api/run/pause", "/api/run/resume", "/api/runs", "", "/",
-		"/api/biospherex", "/stream",
+		"/api/biospherex", "/stream", "/api/dataset", "/api/dataset/",
+		"/api/dataset/genomes/", "/api/dataset/genome",
+		"/api/dataset/exports/x",
 	};
 	for (size_t i = 0; i < sizeof unknown / sizeof *unknown; i++)
 		if (oyk_api_known(unknown[i]))
@@ -775,6 +1354,12 @@ int main(void)
 		cmocka_unit_test(missing_db_until_it_exists),
 		cmocka_unit_test(record_being_made_or_not_ours),
 		cmocka_unit_test(counts_whole_then_incremental),
+		cmocka_unit_test(dataset_pages_in_rowid_order),
+		cmocka_unit_test(dataset_filters),
+		cmocka_unit_test(dataset_bad_requests),
+		cmocka_unit_test(dataset_exactly_once_while_rows_come),
+		cmocka_unit_test(dataset_bounded_scan),
+		cmocka_unit_test(export_arguments),
 		cmocka_unit_test(unknown_endpoints),
 	};
 	return cmocka_run_group_tests_name("api", tests, setup, teardown);

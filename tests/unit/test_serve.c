@@ -13,6 +13,8 @@
 #include <time.h>
 #include <unistd.h>
 
+#include <sqlite3.h>
+
 #include "helpers.h"
 
 static char dir[64];          /* the temp dir */
@@ -219,20 +221,22 @@ static void *serve(void *arg)
 	return (void *)(intptr_t)oyk_server_run(v->s);
 }
 
-static struct srv *server_up(const char *token)
+/* A server over the record db (NULL: one that does not exist), closing
+ * clients idle for idle seconds (0: the default). */
+static struct srv *server_on(const char *token, const char *db, int idle)
 {
 	struct srv *v = calloc(1, sizeof *v);
 	assert_non_null(v);
 	v->hub = oyk_hub_new(OYK_STREAMS, oyk_server_headroom());
-	char db[128];
-	snprintf(db, sizeof db, "%s/missing.db", dir);
-	v->api = oyk_api_new(db);
+	char missing[128];
+	snprintf(missing, sizeof missing, "%s/missing.db", dir);
+	v->api = oyk_api_new(db ? db : missing);
 	assert_non_null(v->hub);
 	assert_non_null(v->api);
 	struct oyk_serve_opts o = {
 		.host = "127.0.0.1", .web_dir = root, .admin_token = token,
 		.hub = v->hub, .api = v->api, .live = live, .pause = pause_cb,
-		.ctx = NULL, .stop = &v->stop,
+		.ctx = NULL, .stop = &v->stop, .idle_timeout = idle,
 	};
 	char err[300] = "";
 	int base = 18000 + (int)(getpid() % 1000);
@@ -246,6 +250,11 @@ static struct srv *server_up(const char *token)
 	oyk_server_set_ctx(v->s, v);
 	assert_int_equal(pthread_create(&v->thread, NULL, serve, v), 0);
 	return v;
+}
+
+static struct srv *server_up(const char *token)
+{
+	return server_on(token, NULL, 0);
 }
 
 static void server_down(struct srv *v)
@@ -269,15 +278,26 @@ struct conn {
 	size_t len;
 };
 
-static void dial(struct conn *c, int port)
+/* Connect; with rcvbuf non-zero, a receive buffer of about that size
+ * (so that a client that does not read holds little). */
+static void dial_buf(struct conn *c, int port, int rcvbuf)
 {
 	c->len = 0;
+	c->buf[0] = '\0';
 	c->fd = socket(AF_INET, SOCK_STREAM | SOCK_CLOEXEC, 0);
 	assert_true(c->fd >= 0);
+	if (rcvbuf)
+		assert_int_equal(setsockopt(c->fd, SOL_SOCKET, SO_RCVBUF, &rcvbuf,
+					    sizeof rcvbuf), 0);
 	struct sockaddr_in a = { .sin_family = AF_INET,
 				 .sin_port = htons((uint16_t)port) };
 	a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
 	assert_int_equal(connect(c->fd, (struct sockaddr *)&a, sizeof a), 0);
+}
+
+static void dial(struct conn *c, int port)
+{
+	dial_buf(c, port, 0);
 }
 
 static void send_all(struct conn *c, const char *data, size_t n)
@@ -725,6 +745,352 @@ static void streams_over_websocket(void **state)
 	server_down(v);
 }
 
+/* ---- the dataset over http ---- */
+
+/* A record of n genomes in one run, its writer left open. */
+static struct oyk_db *record_of(const char *file, int n)
+{
+	char err[600];
+	struct oyk_db *db = oyk_db_open(file, 0, err, sizeof err);
+	assert_non_null(db);
+	struct oyk_rng r;
+	oyk_rng_seed(&r, 5);
+	assert_int_equal(oyk_db_run_create(db, 5, 0, 15.0, 0.0, err, sizeof err),
+			 1);
+	assert_int_equal(oyk_db_begin(db, err, sizeof err), 0);
+	for (int i = 0; i < n; i++) {
+		struct oyk_genome g;
+		struct oyk_lineage l;
+		assert_int_equal(oyk_genome_random(&g, &r, 0, &r, err, sizeof err),
+				 0);
+		g.has_fitness = 1;
+		g.fitness = i * 0.25;
+		snprintf(l.root_id, sizeof l.root_id, "%s", g.id);
+		oyk_lineage_label(l.label, 0, g.id);
+		l.born_generation = 0;
+		assert_int_equal(oyk_db_genome_insert(db, 1, &g, &l, 1.0, err,
+						      sizeof err), 0);
+	}
+	assert_int_equal(oyk_db_commit(db, err, sizeof err), 0);
+	return db;
+}
+
+/* The export as the library makes it, for comparison. */
+static void export_direct(const char *file, enum oyk_export_table t,
+			  enum oyk_export_format f, struct oyk_buf *out)
+{
+	char err[600];
+	struct oyk_db *db = oyk_db_open(file, OYK_DB_READONLY, err, sizeof err);
+	assert_non_null(db);
+	struct oyk_export_filter none = { 0 };
+	struct oyk_export *e = oyk_export_new(db, t, f, &none, err, sizeof err);
+	assert_non_null(e);
+	int rc;
+	while ((rc = oyk_export_next(e, out, err, sizeof err)) == 1)
+		;
+	assert_int_equal(rc, 0);
+	oyk_export_free(e);
+	oyk_db_close(db);
+}
+
+/* Take n bytes of what c has read (reading more as needed) into out. */
+static void take(struct conn *c, size_t n, struct oyk_buf *out)
+{
+	while (n > 0) {
+		if (!c->len && !fill(c, 5.0))
+			fail_msg("the connection ended %zu bytes short", n);
+		size_t k = c->len < n ? c->len : n;
+		if (out)
+			oyk_buf_append(out, c->buf, k);
+		memmove(c->buf, c->buf + k, c->len - k);
+		c->len -= k;
+		c->buf[c->len] = '\0';
+		n -= k;
+	}
+}
+
+/* Read a chunked body into out; its largest chunk into *biggest. */
+static void read_chunked(struct conn *c, struct oyk_buf *out, size_t *biggest)
+{
+	*biggest = 0;
+	for (;;) {
+		char *eol;
+		while (!(eol = strstr(c->buf, "\r\n")))
+			if (!fill(c, 5.0))
+				fail_msg("no chunk size line: '%.40s'", c->buf);
+		char *end;
+		size_t n = strtoul(c->buf, &end, 16);
+		assert_true(end == eol && end > c->buf);
+		take(c, (size_t)(eol - c->buf) + 2, NULL);
+		if (n > *biggest)
+			*biggest = n;
+		if (!n)
+			break;
+		take(c, n, out);
+		struct oyk_buf crlf = OYK_BUF_INIT;
+		take(c, 2, &crlf);
+		assert_string_equal(crlf.data, "\r\n");
+		oyk_buf_free(&crlf);
+	}
+	struct oyk_buf crlf = OYK_BUF_INIT;
+	take(c, 2, &crlf); /* no trailers */
+	assert_string_equal(crlf.data, "\r\n");
+	oyk_buf_free(&crlf);
+}
+
+/* Headers only (the body, if any, stays in c). */
+static void read_head(struct conn *c, struct resp *r)
+{
+	memset(r, 0, sizeof *r);
+	char *end;
+	while (!(end = strstr(c->buf, "\r\n\r\n")))
+		if (!fill(c, 5.0))
+			fail_msg("no complete response: '%s'", c->buf);
+	size_t hl = (size_t)(end - c->buf) + 2;
+	assert_true(hl < sizeof r->head);
+	memcpy(r->head, c->buf, hl);
+	r->head[hl] = '\0';
+	assert_int_equal(sscanf(r->head, "HTTP/1.%*d %d", &r->status), 1);
+	take(c, hl + 2, NULL);
+}
+
+/* 1 while a reader holds a snapshot of the WAL (a checkpoint cannot
+ * truncate it). */
+static int snapshot_held(const char *file)
+{
+	sqlite3 *h;
+	assert_int_equal(sqlite3_open(file, &h), SQLITE_OK);
+	sqlite3_stmt *st;
+	assert_int_equal(sqlite3_prepare_v2(h, "PRAGMA wal_checkpoint(TRUNCATE)",
+					    -1, &st, NULL), SQLITE_OK);
+	assert_int_equal(sqlite3_step(st), SQLITE_ROW);
+	int busy = sqlite3_column_int(st, 0);
+	sqlite3_finalize(st);
+	sqlite3_close(h);
+	return busy;
+}
+
+static int held_within(const char *file, int want, double secs)
+{
+	for (int i = 0; i < secs * 20; i++) {
+		if (snapshot_held(file) == want)
+			return 1;
+		usleep(50000);
+	}
+	return 0;
+}
+
+/* A commit, so that the WAL holds frames a reader's snapshot pins. */
+static void touch(struct oyk_db *db)
+{
+	char err[600];
+	assert_int_equal(oyk_db_run_create(db, 9, 0, 15.0, 0.0, err, sizeof err)
+			 > 0, 1);
+}
+
+static void exports_over_http(void **state)
+{
+	(void)state;
+	char file[128];
+	snprintf(file, sizeof file, "%s/exports.db", dir);
+	enum { N = 3000 };
+	struct oyk_db *db = record_of(file, N);
+	struct srv *v = server_on(NULL, file, 2);
+	struct oyk_buf want = OYK_BUF_INIT, got = OYK_BUF_INIT;
+	export_direct(file, OYK_TABLE_GENOMES, OYK_FORMAT_JSONL, &want);
+	int lines = 0;
+	for (size_t i = 0; i < want.len; i++)
+		lines += want.data[i] == '\n';
+	assert_int_equal(lines, N);
+	assert_true(want.len > 8 << 20); /* more than sockets hold */
+
+	/* HTTP/1.1: chunked, at most 64 kB a chunk, and the connection
+	 * serves the next request */
+	struct conn *c = malloc(sizeof *c);
+	dial(c, v->port);
+	const char two[] = "GET /api/dataset/exports?table=genomes&format=jsonl "
+			   "HTTP/1.1\r\nHost: x\r\n\r\n"
+			   "GET /api/dataset/genomes?limit=2&fitness=0.5%3A1 "
+			   "HTTP/1.1\r\nHost: x\r\n\r\n";
+	send_all(c, two, sizeof two - 1);
+	struct resp r;
+	read_head(c, &r);
+	expect(&r, 200);
+	has_header(&r, "content-type", "application/jsonl");
+	has_header(&r, "content-disposition",
+		   "attachment; filename=\"oyk-genomes.jsonl\"");
+	has_header(&r, "cache-control", "no-store");
+	has_header(&r, "access-control-allow-origin", "*");
+	has_header(&r, "transfer-encoding", "chunked");
+	assert_null(header(&r, "content-length"));
+	size_t biggest;
+	read_chunked(c, &got, &biggest);
+	assert_true(biggest > 0 && biggest <= 65536);
+	assert_int_equal(got.len, want.len);
+	assert_memory_equal(got.data, want.data, want.len);
+	read_response(c, &r, 0);
+	expect(&r, 200);
+	json_t *j = json_body(&r);
+	json_t *list = json_object_get(j, "genomes");
+	assert_int_equal(json_array_size(list), 2); /* fitness 0.5 and 0.75 */
+	assert_true(json_real_value(json_object_get(json_array_get(list, 1),
+						    "fitness")) == 0.75);
+	assert_string_equal(json_string_value(json_object_get(j, "next_cursor")),
+			    "4");
+	json_decref(j);
+	resp_free(&r);
+	close(c->fd);
+
+	/* HTTP/1.0: the same bytes, up to the close */
+	oyk_buf_reset(&got);
+	dial(c, v->port);
+	const char old[] = "GET /api/dataset/exports?format=csv&table=genomes "
+			   "HTTP/1.0\r\n\r\n";
+	send_all(c, old, sizeof old - 1);
+	read_head(c, &r);
+	expect(&r, 200);
+	has_header(&r, "content-type", "text/csv; charset=utf-8");
+	has_header(&r, "content-disposition",
+		   "attachment; filename=\"oyk-genomes.csv\"");
+	assert_null(header(&r, "transfer-encoding"));
+	assert_null(header(&r, "content-length"));
+	do
+		take(c, c->len, &got);
+	while (fill(c, 5.0));
+	oyk_buf_reset(&want);
+	export_direct(file, OYK_TABLE_GENOMES, OYK_FORMAT_CSV, &want);
+	assert_int_equal(got.len, want.len);
+	assert_memory_equal(got.data, want.data, want.len);
+	close(c->fd);
+
+	/* Parquet: a file that begins and ends as one */
+	oyk_buf_reset(&got);
+	dial(c, v->port);
+	const char pq[] = "GET /api/dataset/exports?table=generations&format="
+			  "parquet&run=1 HTTP/1.1\r\nHost: x\r\nConnection: "
+			  "close\r\n\r\n";
+	send_all(c, pq, sizeof pq - 1);
+	read_head(c, &r);
+	expect(&r, 200);
+	has_header(&r, "content-type", "application/vnd.apache.parquet");
+	has_header(&r, "content-disposition",
+		   "attachment; filename=\"oyk-generations.parquet\"");
+	read_chunked(c, &got, &biggest);
+	assert_true(got.len > 8);
+	assert_memory_equal(got.data, "PAR1", 4);
+	assert_memory_equal(got.data + got.len - 4, "PAR1", 4);
+	close(c->fd);
+
+	/* HEAD: the headers, no body */
+	request(v, "HEAD", "/api/dataset/exports?table=runs&format=jsonl", NULL,
+		NULL, &r);
+	expect(&r, 200);
+	has_header(&r, "content-disposition",
+		   "attachment; filename=\"oyk-runs.jsonl\"");
+	resp_free(&r);
+
+	/* bad requests: JSON errors with a length, before any file */
+	static const char *const bad[] = {
+		"/api/dataset/exports", "/api/dataset/exports?table=nope&format=csv",
+		"/api/dataset/exports?table=runs&format=csv&fitness=1:2",
+		"/api/dataset/exports?table=genomes&format=csv&limit=3",
+		"/api/dataset/exports?table=genomes&format=csv&generation=9:1",
+		"/api/dataset/genomes?limit=0", "/api/dataset/genomes?cursor=x",
+		"/api/dataset/genomes?lineage=a%01",
+	};
+	for (size_t i = 0; i < sizeof bad / sizeof *bad; i++) {
+		request(v, "GET", bad[i], NULL, NULL, &r);
+		expect(&r, 400);
+		has_header(&r, "content-type", "application/json");
+		assert_null(header(&r, "content-disposition"));
+		assert_non_null(header(&r, "content-length"));
+		json_error_body(&r);
+		resp_free(&r);
+	}
+	request(v, "POST", "/api/dataset/exports?table=runs&format=csv",
+		"Content-Length: 0\r\n", NULL, &r);
+	expect(&r, 405);
+	resp_free(&r);
+	/* values reach the api as they were sent: "%26" is a '&' in the
+	 * value, not another parameter */
+	request(v, "GET", "/api/dataset/genomes?lineage=0-x%26limit%3D0", NULL,
+		NULL, &r);
+	expect(&r, 200);
+	resp_free(&r);
+	request(v, "GET", "/api/dataset/genomes?limit=1&", NULL, NULL, &r);
+	expect(&r, 200);
+	resp_free(&r);
+	request(v, "GET", "/api/dataset/genomes?fitness=1+:2", NULL, NULL, &r);
+	expect(&r, 400); /* '+' is a space */
+	assert_non_null(strstr(r.body, "'1 :2'"));
+	resp_free(&r);
+	request(v, "GET", "/api/dataset/genomes?fitness=%2B1:1.25&generation=0%3A",
+		NULL, NULL, &r);
+	expect(&r, 200);
+	j = json_body(&r);
+	assert_int_equal(json_array_size(json_object_get(j, "genomes")), 2);
+	json_decref(j);
+	resp_free(&r);
+
+	/* a client that goes away mid-way: its export (and the snapshot it
+	 * holds) is let go at once */
+	touch(db);
+	assert_int_equal(snapshot_held(file), 0);
+	touch(db);
+	dial(c, v->port);
+	const char one[] = "GET /api/dataset/exports?table=genomes&format=jsonl "
+			   "HTTP/1.1\r\nHost: x\r\n\r\n";
+	send_all(c, one, sizeof one - 1);
+	read_head(c, &r);
+	expect(&r, 200);
+	assert_true(held_within(file, 1, 3.0));
+	close(c->fd);
+	assert_true(held_within(file, 0, 3.0));
+
+	/* one that stops reading is closed after the idle timeout (2 s) */
+	touch(db);
+	dial_buf(c, v->port, 4096);
+	send_all(c, one, sizeof one - 1);
+	read_head(c, &r);
+	expect(&r, 200);
+	assert_true(held_within(file, 1, 3.0));
+	struct timespec t0, t1;
+	clock_gettime(CLOCK_MONOTONIC, &t0);
+	assert_true(held_within(file, 0, 8.0));
+	clock_gettime(CLOCK_MONOTONIC, &t1);
+	double idle = (double)(t1.tv_sec - t0.tv_sec) +
+		      (double)(t1.tv_nsec - t0.tv_nsec) / 1e9;
+	if (idle < 1.5 || idle > 6.0)
+		fail_msg("let go after %.2f s, not about 2", idle);
+	while (fill(c, 0.2))
+		c->len = 0; /* what was sent before, then the close */
+	assert_int_equal(recv(c->fd, c->buf, 1, MSG_DONTWAIT), 0);
+	close(c->fd);
+	free(c);
+
+	/* the server goes on */
+	request(v, "GET", "/api/stats", NULL, NULL, &r);
+	expect(&r, 200);
+	j = json_body(&r);
+	assert_int_equal(json_integer_value(json_object_get(
+				 j, "morphologies_catalogued")), N);
+	json_decref(j);
+	resp_free(&r);
+	oyk_buf_free(&want);
+	oyk_buf_free(&got);
+	server_down(v);
+	oyk_db_close(db);
+
+	/* no record: 503 */
+	v = server_up(NULL);
+	request(v, "GET", "/api/dataset/exports?table=genomes&format=csv", NULL,
+		NULL, &r);
+	expect(&r, 503);
+	json_error_body(&r);
+	resp_free(&r);
+	server_down(v);
+}
+
 int main(void)
 {
 	const struct CMUnitTest tests[] = {
@@ -735,6 +1101,7 @@ int main(void)
 		cmocka_unit_test(pages_over_http),
 		cmocka_unit_test(control_with_a_token),
 		cmocka_unit_test(streams_over_websocket),
+		cmocka_unit_test(exports_over_http),
 	};
 	return cmocka_run_group_tests_name("serve", tests, setup, teardown);
 }

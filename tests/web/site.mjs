@@ -237,7 +237,10 @@ try {
 	await home.screenshot({ path: path.join(shots, 'landing.png'), fullPage: true });
 
 	const docs = await open('/docs');
-	const tools = fs.readdirSync(path.join(path.dirname(web), '..', 'cmd')).filter((f) => /^oyk-.*\.c$/.test(f)).map((f) => f.slice(0, -2));
+	// the tools of the source tree this test belongs to (the site may be
+	// built anywhere: make B=...)
+	const repo = path.resolve(path.dirname(new URL(import.meta.url).pathname), '..', '..');
+	const tools = fs.readdirSync(path.join(repo, 'cmd')).filter((f) => /^oyk-.*\.c$/.test(f)).map((f) => f.slice(0, -2));
 	ok('tools found', tools.length >= 7 && tools.includes('oyk-serve'), tools);
 	const index = await docs.textContent('#tool-index');
 	for (const t of tools) {
@@ -260,7 +263,100 @@ try {
 	await ds.click('#lookup button');
 	ok('dataset: unknown genome said so', await until('message', async () =>
 		(await ds.textContent('#lookup-msg')).includes('no genome'), 5000));
+	// the browser: pages of /api/dataset/genomes, oldest first, over a
+	// record held still (evolution paused)
+	await fetch(base + '/api/run/pause', { method: 'POST', headers: { Authorization: `Bearer ${TOKEN}` } });
+	await until('evolution to stop', async () => JSON.parse((await api('/api/run')).text).evolve_running === false, 30000);
+	const walkApi = async (q) => {
+		let all = [], cursor = null;
+		do {
+			const p = JSON.parse((await api(`/api/dataset/genomes?limit=500&${q}${cursor ? `&cursor=${cursor}` : ''}`)).text);
+			all = all.concat(p.genomes);
+			cursor = p.next_cursor;
+		} while (cursor);
+		return all;
+	};
+	const pageIds = async () => ds.$$eval('#browse tbody tr', (rs) => rs.map((r) => r.dataset.id));
+	const apiIds = async (q) => JSON.parse((await api(`/api/dataset/genomes?${q}`)).text);
+	const first = await apiIds('limit=25');
+	ok('dataset browse: the first page', await until('25 rows', async () => {
+		const ids = await pageIds();
+		return ids.length === 25 && ids.every((id, i) => first.genomes[i].id === id);
+	}, 8000), { shown: await pageIds(), api: first.genomes.map((g) => g.id) });
+	const cells = await ds.$$eval('#browse tbody tr:first-child td', (ts) => ts.map((t) => t.textContent));
+	const g0 = first.genomes[0];
+	ok('dataset browse: a row', cells[0] === g0.id.slice(0, 8) && cells[1] === String(g0.run_id) &&
+		cells[2] === String(g0.generation) && cells[3] === g0.fitness.toFixed(3) &&
+		cells[4] === String(g0.n_segments) && cells[5] === g0.lineage, { cells, g0 });
+	ok('dataset browse: Previous off on the first page', await ds.isDisabled('#prev'));
+	await ds.click('#next');
+	const second = await apiIds(`limit=25&cursor=${first.next_cursor}`);
+	ok('dataset browse: Next', await until('page 2', async () => {
+		const ids = await pageIds();
+		return ids.length === second.genomes.length && ids.every((id, i) => second.genomes[i].id === id) &&
+			(await ds.textContent('#page-no')) === 'page 2';
+	}, 5000));
+	await ds.click('#prev');
+	ok('dataset browse: Previous', await until('page 1 again', async () =>
+		(await pageIds())[0] === first.genomes[0].id && (await ds.textContent('#page-no')) === 'page 1', 5000));
+	// filters: run 1's founders
+	await ds.fill('#f-run', '1');
+	await ds.fill('#f-gmin', '0');
+	await ds.fill('#f-gmax', '0');
+	await ds.click('#f-apply');
+	const founders = await walkApi('run=1&generation=0:0');
+	ok('dataset browse: filtered', founders.length >= 20 && await until('the founders', async () => {
+		const ids = await pageIds();
+		return ids.length === Math.min(25, founders.length) && ids.every((id, i) => founders[i].id === id);
+	}, 5000), founders.length);
+	ok('dataset browse: filtered rows', (await ds.$$eval('#browse tbody tr td:nth-child(3)', (ts) =>
+		ts.map((t) => t.textContent))).every((g) => g === '0'));
+	ok('dataset browse: Next as far as there are more', (await ds.isDisabled('#next')) === (founders.length <= 25));
+	// downloads with the filters each table has
+	const hrefs = Object.fromEntries(await ds.$$eval('#downloads a', (as) =>
+		as.map((a) => [`${a.closest('tr').dataset.table}.${a.dataset.format}`, a.getAttribute('href')])));
+	ok('dataset downloads: every table and format', Object.keys(hrefs).length === 15, Object.keys(hrefs));
+	const argsOf = (h) => Object.fromEntries(new URL(h, base).searchParams);
+	ok('dataset downloads: the filters a table has', JSON.stringify(argsOf(hrefs['genomes.jsonl'])) ===
+		JSON.stringify({ table: 'genomes', format: 'jsonl', run: '1', generation: '0:0' }) &&
+		JSON.stringify(argsOf(hrefs['runs.parquet'])) === JSON.stringify({ table: 'runs', format: 'parquet', run: '1' }) &&
+		JSON.stringify(argsOf(hrefs['generations.csv'])) ===
+		JSON.stringify({ table: 'generations', format: 'csv', run: '1', generation: '0:0' }), hrefs);
+	for (const [k, h] of Object.entries(hrefs)) {
+		const r = await fetch(base + h, { method: 'HEAD' });
+		ok(`dataset download ${k} answers`, r.status === 200, r.status);
+	}
+	const [dl3] = await Promise.all([ds.waitForEvent('download'),
+		ds.click('#downloads tr[data-table="genomes"] a[data-format="jsonl"]')]);
+	const jsonl = path.join(tmp, 'genomes.jsonl');
+	await dl3.saveAs(jsonl);
+	ok('dataset download file name', dl3.suggestedFilename() === 'oyk-genomes.jsonl', dl3.suggestedFilename());
+	const lines = fs.readFileSync(jsonl, 'utf8').trim().split('\n').map((l) => JSON.parse(l));
+	ok('dataset download: the rows browsed', lines.length === founders.length &&
+		lines.every((g, i) => g.id === founders[i].id && g.genome.id === g.id), [lines.length, founders.length]);
+	// a bad filter is told
+	await ds.fill('#f-gmin', '5');
+	await ds.fill('#f-gmax', '3');
+	await ds.click('#f-apply');
+	ok('dataset browse: a bad filter is said so', await until('the message', async () =>
+		(await ds.textContent('#browse-msg')).includes('MIN is above MAX'), 5000));
+	ok('dataset downloads: none for filters refused', (await ds.$$('#downloads a')).length === 0);
+	await ds.click('#f-clear');
+	ok('dataset browse: cleared', await until('page 1', async () => (await pageIds())[0] === first.genomes[0].id, 5000));
+	// a row shows its genome in the lookup
+	await ds.click(`#browse tbody tr[data-id="${first.genomes[3].id}"]`);
+	ok('dataset browse: a click looks it up', await until('the genome', async () =>
+		(await ds.inputValue('#gid')) === first.genomes[3].id &&
+		(await ds.textContent('#genome')).includes(first.genomes[3].id), 5000));
 	await ds.screenshot({ path: path.join(shots, 'dataset.png'), fullPage: true });
+	const dsPhone = await open('/dataset', { width: 390, height: 844 });
+	await until('rows on a phone', async () => (await dsPhone.$$('#browse tbody tr')).length > 0, 8000);
+	const dsScroll = await dsPhone.evaluate(() => ({ width: document.documentElement.scrollWidth,
+		wide: [...document.querySelectorAll('body *')].filter((e) => e.getBoundingClientRect().right > 391)
+			.slice(0, 5).map((e) => `${e.tagName}#${e.id}.${e.className}`) }));
+	ok('/dataset fits a phone', dsScroll.width <= 390, dsScroll);
+	await dsPhone.screenshot({ path: path.join(shots, 'dataset-phone.png'), fullPage: true });
+	await fetch(base + '/api/run/resume', { method: 'POST', headers: { Authorization: `Bearer ${TOKEN}` } });
 
 	// ---- a phone ----
 	for (const [url, name] of [['/lab', 'lab-phone'], ['/world', 'world-phone'], ['/', 'landing-phone']]) {

@@ -475,8 +475,18 @@ int main(int argc, char **argv)
 				sleep_until(wake);
 		}
 	}
+	/* stopped by a signal: the last lines get a second to be taken, not
+	 * for ever (a reader that stopped reading would hold the World) */
+	if (stopping) {
+		struct sigaction al;
+		memset(&al, 0, sizeof al);
+		al.sa_handler = on_signal; /* no SA_RESTART: the write gives way */
+		sigaction(SIGALRM, &al, NULL);
+		alarm(1);
+	}
 	if (!o.failed && fflush(stdout) == EOF)
 		write_failed(&o);
+	alarm(0);
 	oyk_buf_free(&line);
 	oyk_buf_free(&ctl.line);
 	oyk_biosphere_free(b);

@@ -138,6 +138,11 @@ try {
 	const paused = await fetch(base + '/api/run/pause', { method: 'POST',
 		headers: { Authorization: `Bearer ${TOKEN}` } });
 	ok('paused through the API', paused.status === 200);
+	// the generation in flight is committed first: wait for it, so the
+	// list does not change under the clicks below
+	ok('evolution stopped', await until('evolve_running false', async () =>
+		JSON.parse((await api('/api/run')).text).evolve_running === false, 30000));
+	await sleep(1000);
 	let lineage = null, rows = null;
 	ok('POPULATION is /api/lineage', await until('the list to match the record', async () => {
 		lineage = JSON.parse((await api('/api/lineage')).text);

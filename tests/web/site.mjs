@@ -374,10 +374,13 @@ try {
 	}
 
 	// ---- the server goes away and comes back: the pages say so, then reconnect ----
+	// (the pages in front again: a background tab's timers are throttled)
+	await lab.bringToFront();
 	await stopServer();
-	ok('Lab says CLOSED', await until('CLOSED', async () => (await lab.textContent('#status')) === 'CLOSED', 5000));
+	ok('Lab says CLOSED', await until('CLOSED', async () => (await lab.textContent('#status')) === 'CLOSED', 10000));
 	ok('Lab says the stream is down', await lab.isVisible('#down'));
-	ok('World says CLOSED', await until('CLOSED', async () => (await world.textContent('#status')) === 'CLOSED', 5000));
+	await world.bringToFront();
+	ok('World says CLOSED', await until('CLOSED', async () => (await world.textContent('#status')) === 'CLOSED', 10000));
 	startServer();
 	ok('Lab reconnects', await until('OPEN again', async () => (await lab.textContent('#status')) === 'OPEN', 20000));
 	ok('World reconnects', await until('OPEN again', async () => (await world.textContent('#status')) === 'OPEN', 20000));

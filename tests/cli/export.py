@@ -201,6 +201,9 @@ def check_parquet(name, path, cols, rows):
             continue
         names = [c["name"] for c in got["columns"]]
         eq(f"{name} [{reader}]: columns", names, [c for c, _, _ in cols])
+        types = [c.get("type") for c in got["columns"]]
+        eq(f"{name} [{reader}]: types", types,
+           [{"i": "INT64", "d": "DOUBLE"}.get(t, "STRING") for _, t, _ in cols])
         nulls = [bool(c.get("nullable")) for c in got["columns"]]
         eq(f"{name} [{reader}]: nullable", nulls, [bool(n) for _, _, n in cols])
         eq(f"{name} [{reader}]: rows", len(got["rows"]), len(rows))

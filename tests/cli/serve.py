@@ -636,10 +636,24 @@ def main():
     return 0 if failed == 0 else 1
 
 
+def dump_logs():
+    """What the servers said, for a run that failed."""
+    for name in sorted(os.listdir(TMP)):
+        if name.startswith("serve-") and name.endswith(".log"):
+            with open(os.path.join(TMP, name), errors="replace") as f:
+                lines = f.read().splitlines()
+            print(f"--- {name} (last 40 of {len(lines)} lines)")
+            for line in lines[-40:]:
+                print("   ", line)
+
+
 if __name__ == "__main__":
+    rc = 1
     try:
         rc = main()
     finally:
+        if rc:
+            dump_logs()
         subprocess.run(["pkill", "-f", TMP], capture_output=True)
         shutil.rmtree(TMP, ignore_errors=True)
     sys.exit(rc)

@@ -171,21 +171,20 @@ int main(int argc, char **argv)
 	FILE *out = stdout;
 	char real[PATH_MAX];
 	struct stat st;
-	int exists = 0;
 	/* (no SIGPIPE: a reader that went away is an EPIPE, handled below) */
 	signal(SIGPIPE, SIG_IGN);
-	if (output && lstat(output, &st) == 0 && S_ISLNK(st.st_mode) &&
-	    realpath(output, real) && stat(real, &st) == 0 && S_ISREG(st.st_mode))
-		output = real; /* a link to a file: the file is what is replaced */
-	if (output && stat(output, &st) == 0) {
+	int exists = 0, in_place = 0;
+	if (output && realpath(output, real) && stat(real, &st) == 0) {
 		exists = 1;
-		if (!S_ISREG(st.st_mode) && lstat(output, &st) == 0)
-			exists = 2;
+		if (S_ISREG(st.st_mode))
+			output = real; /* (through a link: the file it names) */
+		else
+			in_place = 1; /* a device, a FIFO */
+	} else if (output && lstat(output, &st) == 0) {
+		in_place = 1; /* a link to nothing yet */
 	}
-	if (exists == 2 || (output && lstat(output, &st) == 0 &&
-			    S_ISLNK(st.st_mode))) {
-		/* a device, a FIFO, a link to one, or a link to nothing yet:
-		 * written as it is, never replaced */
+	if (in_place) {
+		/* written as it is, never replaced */
 		if (!(out = fopen(output, "w"))) {
 			fprintf(stderr, "%s: cannot open '%s': %s\n", argv0,
 				output, strerror(errno));

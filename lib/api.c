@@ -141,6 +141,22 @@ static int count_all(struct oyk_api *a, sqlite3 *h)
 	return 0;
 }
 
+/* Add the n counts of sql over the rowids (from, to] to *add[0..n). */
+static int add_counts(sqlite3 *h, const char *sql, int64_t from, int64_t to,
+		      int64_t *const *add, int n)
+{
+	sqlite3_stmt *st = prep(h, sql);
+	if (!st)
+		return -1;
+	sqlite3_bind_int64(st, 1, from);
+	sqlite3_bind_int64(st, 2, to);
+	int rc = sqlite3_step(st) == SQLITE_ROW ? 0 : -1;
+	for (int i = 0; rc == 0 && i < n; i++)
+		*add[i] += sqlite3_column_int64(st, i);
+	sqlite3_finalize(st);
+	return rc;
+}
+
 /* Bring the counts up to date with the rows added since the last call
  * (rows are never deleted; a record that shrank is counted afresh). */
 static int count(struct oyk_api *a, sqlite3 *h)
@@ -156,36 +172,20 @@ static int count(struct oyk_api *a, sqlite3 *h)
 	    (a->genomes_seen == 0 && top > 0))
 		return count_all(a, h);
 	if (top > a->genomes_seen) {
-		sqlite3_stmt *st = prep(h, "SELECT count(*), count(*) FILTER "
-				       "(WHERE parent_id IS NULL) FROM genomes "
-				       "WHERE rowid > ? AND rowid <= ?");
-		if (!st)
+		int64_t *add[] = { &a->genomes, &a->founders };
+		if (add_counts(h, "SELECT count(*), count(*) FILTER (WHERE "
+			       "parent_id IS NULL) FROM genomes WHERE rowid > ? "
+			       "AND rowid <= ?", a->genomes_seen, top, add, 2))
 			return -1;
-		sqlite3_bind_int64(st, 1, a->genomes_seen);
-		sqlite3_bind_int64(st, 2, top);
-		if (sqlite3_step(st) != SQLITE_ROW) {
-			sqlite3_finalize(st);
-			return -1;
-		}
-		a->genomes += sqlite3_column_int64(st, 0);
-		a->founders += sqlite3_column_int64(st, 1);
 		a->genomes_seen = top;
-		sqlite3_finalize(st);
 	}
 	if (gtop > a->generations_seen) {
-		sqlite3_stmt *st = prep(h, "SELECT count(*) FROM generations "
-				       "WHERE rowid > ? AND rowid <= ?");
-		if (!st)
+		int64_t *add[] = { &a->generations };
+		if (add_counts(h, "SELECT count(*) FROM generations WHERE rowid "
+			       "> ? AND rowid <= ?", a->generations_seen, gtop,
+			       add, 1))
 			return -1;
-		sqlite3_bind_int64(st, 1, a->generations_seen);
-		sqlite3_bind_int64(st, 2, gtop);
-		if (sqlite3_step(st) != SQLITE_ROW) {
-			sqlite3_finalize(st);
-			return -1;
-		}
-		a->generations += sqlite3_column_int64(st, 0);
 		a->generations_seen = gtop;
-		sqlite3_finalize(st);
 	}
 	return 0;
 }

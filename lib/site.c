@@ -285,18 +285,22 @@ static void lab_line(void *ctx, const char *line, size_t len)
 	publish(s, OYK_STREAM_LAB, 0, line, len);
 }
 
+/* The record, opened read-only the first time it is there; NULL while
+ * it is not (or cannot be opened: tried again next time). */
+static struct oyk_db *record(struct oyk_db **db, const char *path)
+{
+	char err[400];
+	if (!*db && access(path, F_OK) == 0)
+		*db = oyk_db_open(path, OYK_DB_READONLY, err, sizeof err);
+	return *db;
+}
+
 /* The stored genome and its run's evaluation duration; 0 when found. */
 static int fetch(struct oyk_db **db, const char *path, const char *id,
 		 struct oyk_buf *json, double *duration)
 {
-	if (!*db) {
-		char err[400];
-		if (access(path, F_OK) ||
-		    !(*db = oyk_db_open(path, OYK_DB_READONLY, err, sizeof err)))
-			return -1;
-	}
 	sqlite3_stmt *st = NULL;
-	if (sqlite3_prepare_v2(oyk_db_handle(*db),
+	if (!record(db, path) || sqlite3_prepare_v2(oyk_db_handle(*db),
 			       "SELECT g.genome_json, s.eval_duration FROM genomes "
 			       "g JOIN run_settings s ON s.run_id = g.run_id "
 			       "WHERE g.id = ?", -1, &st, NULL) != SQLITE_OK) {
@@ -320,14 +324,8 @@ static int fetch(struct oyk_db **db, const char *path, const char *id,
 /* The best genome of the record's latest run into id; -1 if none. */
 static int record_best(struct oyk_db **db, const char *path, char *id)
 {
-	if (!*db) {
-		char err[400];
-		if (access(path, F_OK) ||
-		    !(*db = oyk_db_open(path, OYK_DB_READONLY, err, sizeof err)))
-			return -1;
-	}
 	sqlite3_stmt *st = NULL;
-	if (sqlite3_prepare_v2(oyk_db_handle(*db),
+	if (!record(db, path) || sqlite3_prepare_v2(oyk_db_handle(*db),
 			       "SELECT id FROM genomes WHERE run_id = (SELECT "
 			       "max(id) FROM runs) ORDER BY fitness DESC LIMIT 1",
 			       -1, &st, NULL) != SQLITE_OK) {

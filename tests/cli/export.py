@@ -11,6 +11,7 @@ import csv
 import io
 import json
 import os
+import re
 import shutil
 import stat
 import sqlite3
@@ -491,8 +492,10 @@ def main():
     ok("card: provenance", "| 1 | 5 |" in card and "| 2 | 6 |" in card, card)
     ok("card: how to load", "read_parquet" in card)
     out = os.path.join(TMP, "README.md")
-    eq("card -o", (export("--db", db, "--card", "-o", out).returncode, open(out).read() == card.replace(
-        card.split("on ")[1].split(" from")[0], open(out).read().split("on ")[1].split(" from")[0])), (0, True))
+    # the same card, but for the time it was made
+    undated = lambda text: re.sub(r"on \d{4}-\d\d-\d\dT[\d:]+Z", "on DATE", text)
+    eq("card -o: exit", export("--db", db, "--card", "-o", out).returncode, 0)
+    eq("card -o: the card", undated(open(out).read()), undated(card))
 
     print(f"export CLI: {passed} passed, {failed} failed")
     return 0 if failed == 0 else 1

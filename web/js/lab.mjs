@@ -1,7 +1,7 @@
 // The Lab: one creature at a time from /stream, the population and its
 // lineages, the active genome's parameters, and one tick per generation.
 import { THREE, createViewer, Creature } from './scene.mjs';
-import { getJSON, Stream, poll, duration, count, el, download } from './net.mjs';
+import { getJSON, Stream, poll, duration, count, el, download, showStreamState } from './net.mjs';
 
 const $ = (id) => document.getElementById(id);
 const fmt = (x, d = 3) => (Number.isFinite(x) ? x.toFixed(d) : '—');
@@ -96,10 +96,7 @@ function onEvent(e) {
 new Stream('/stream', {
 	onMessage: (m) => ('type' in m ? onEvent(m) : onFrame(m)),
 	onState: (open) => {
-		const s = $('status');
-		s.textContent = open ? 'OPEN' : 'CLOSED';
-		s.className = 'status ' + (open ? 'open' : 'closed');
-		$('down').className = 'banner' + (open ? '' : ' show');
+		showStreamState(open);
 		if (open) {
 			loadRun();
 			loadLineage();

@@ -1,7 +1,7 @@
 // The landing: the counters from /api/stats (polled) and a small live
 // view of the World.
 import { THREE, createViewer, Creature } from './scene.mjs';
-import { getJSON, Stream, poll, count, duration } from './net.mjs';
+import { getJSON, Stream, poll, count, duration, showStreamState } from './net.mjs';
 
 const $ = (id) => document.getElementById(id);
 
@@ -44,9 +44,7 @@ new Stream('/biosphere/stream', {
 		$('live-count').textContent = `${creatures.size} residents`;
 	},
 	onState: (open) => {
-		const s = $('status');
-		s.textContent = open ? 'OPEN' : 'CLOSED';
-		s.className = 'status ' + (open ? 'open' : 'closed');
+		showStreamState(open);
 		if (!open)
 			$('live-count').textContent = 'stream down — reconnecting…';
 	},

@@ -51,6 +51,19 @@ export class Stream {
 	}
 }
 
+/**
+ * Show a stream's state: the top bar's #status pill OPEN / CLOSED, and
+ * the #down banner where the page has one.
+ */
+export function showStreamState(open) {
+	const s = document.getElementById('status');
+	s.textContent = open ? 'OPEN' : 'CLOSED';
+	s.className = 'status ' + (open ? 'open' : 'closed');
+	const down = document.getElementById('down');
+	if (down)
+		down.className = 'banner' + (open ? '' : ' show');
+}
+
 /** Poll fn every ms milliseconds (and now); errors go to onError. */
 export function poll(fn, ms, onError = () => {}) {
 	const tick = async () => {

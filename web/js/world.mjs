@@ -2,7 +2,7 @@
 // label over each, focus mode, recent events and the hour's stats.
 import { THREE, createViewer, Creature } from './scene.mjs';
 import { OrbitControls } from '../vendor/OrbitControls.js';
-import { getJSON, Stream, poll, duration, el } from './net.mjs';
+import { getJSON, Stream, poll, duration, el, showStreamState } from './net.mjs';
 
 const $ = (id) => document.getElementById(id);
 const FADED = 0.1;
@@ -140,10 +140,7 @@ function addEvent(e, at) {
 new Stream('/biosphere/stream', {
 	onMessage: (m) => ('type' in m ? onEvent(m) : onFrame(m)),
 	onState: (open) => {
-		const s = $('status');
-		s.textContent = open ? 'OPEN' : 'CLOSED';
-		s.className = 'status ' + (open ? 'open' : 'closed');
-		$('down').className = 'banner' + (open ? '' : ' show');
+		showStreamState(open);
 	},
 });
 

@@ -13,10 +13,11 @@ WEBDIR   = $(PREFIX)/share/oyk/web
 DEB_PACKAGES = gcc make pkg-config libmujoco-dev libjansson-dev \
                libsqlite3-dev libwebsockets-dev libcmocka-dev jq parallel \
                time sqlite3 python3 python3-websockets curl procps iproute2 \
-               mandoc chromium
+               mandoc chromium zlib1g-dev libssl-dev libhdf5-dev \
+               python3-h5py python3-numpy
 
 CC      ?= cc
-PKGS     = jansson sqlite3 libwebsockets
+PKGS     = jansson sqlite3 libwebsockets zlib libcrypto hdf5
 # OPT and SAN are the knobs the sanitizer build turns; CFLAGS and LDFLAGS
 # stay free for the user.
 OPT     ?= -O2 -g

@@ -110,6 +110,21 @@ static const char *const migrations[] = {
 	 * every genome */
 	"CREATE INDEX idx_genomes_founders ON genomes(parent_id)\n"
 	"  WHERE parent_id IS NULL;\n",
+	/* 4: what each evaluation did, sample by sample (oyk-evolve
+	 * --record-trajectories): one encoded blob per evaluated genome */
+	"CREATE TABLE trajectories (\n"
+	"  genome_id TEXT PRIMARY KEY REFERENCES genomes(id),\n"
+	"  run_id INTEGER NOT NULL REFERENCES runs(id),\n"
+	"  generation INTEGER NOT NULL,\n"
+	"  hz INTEGER NOT NULL,\n"
+	"  n_joints INTEGER NOT NULL,\n"
+	"  n_samples INTEGER NOT NULL,\n"
+	"  fitness REAL NOT NULL,\n"
+	"  sha256 TEXT NOT NULL,\n"
+	"  data BLOB NOT NULL\n"
+	");\n"
+	"CREATE INDEX idx_trajectories_run_gen\n"
+	"  ON trajectories(run_id, generation);\n",
 };
 #define N_MIGRATIONS ((int)(sizeof migrations / sizeof *migrations))
 
@@ -486,6 +501,81 @@ int oyk_db_genome_insert(struct oyk_db *db, int64_t run_id,
 
 static const char *const origin_name[] = { "founder", "elite", "child",
 					   "fresh" };
+
+int oyk_db_trajectory_insert(struct oyk_db *db, int64_t run_id, long gen,
+			     const char *genome_id,
+			     const struct oyk_traj_record *rec, char *err,
+			     size_t errsz)
+{
+	sqlite3_stmt *st;
+	if (sqlite3_prepare_v2(db->h,
+			       "INSERT INTO trajectories (genome_id, run_id, "
+			       "generation, hz, n_joints, n_samples, fitness, "
+			       "sha256, data) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?)",
+			       -1, &st, NULL) != SQLITE_OK)
+		return db_fail(db, err, errsz, "query");
+	sqlite3_bind_text(st, 1, genome_id, -1, SQLITE_STATIC);
+	sqlite3_bind_int64(st, 2, run_id);
+	sqlite3_bind_int64(st, 3, gen);
+	sqlite3_bind_int(st, 4, rec->hz);
+	sqlite3_bind_int(st, 5, rec->n_joints);
+	sqlite3_bind_int64(st, 6, rec->n_samples);
+	sqlite3_bind_double(st, 7, rec->fitness);
+	sqlite3_bind_text(st, 8, rec->sha256, -1, SQLITE_STATIC);
+	sqlite3_bind_blob(st, 9, rec->blob.data, (int)rec->blob.len,
+			  SQLITE_STATIC);
+	int rc = sqlite3_step(st);
+	sqlite3_finalize(st);
+	if (rc != SQLITE_DONE)
+		return db_fail(db, err, errsz, "write");
+	return 0;
+}
+
+int oyk_db_trajectory_get(struct oyk_db *db, const char *genome_id,
+			  struct oyk_traj *t, struct oyk_traj_info *info,
+			  char *err, size_t errsz)
+{
+	sqlite3_stmt *st;
+	memset(info, 0, sizeof *info);
+	if (sqlite3_prepare_v2(db->h,
+			       "SELECT t.run_id, t.generation, t.hz, t.n_joints, "
+			       "t.n_samples, t.fitness, t.sha256, t.data, "
+			       "g.fitness FROM trajectories t JOIN genomes g ON "
+			       "g.id = t.genome_id WHERE t.genome_id = ?", -1,
+			       &st, NULL) != SQLITE_OK)
+		return db_fail(db, err, errsz, "query");
+	sqlite3_bind_text(st, 1, genome_id, -1, SQLITE_STATIC);
+	int rc = sqlite3_step(st);
+	if (rc == SQLITE_DONE) {
+		sqlite3_finalize(st);
+		return 0;
+	}
+	if (rc != SQLITE_ROW) {
+		db_fail(db, err, errsz, "read");
+		sqlite3_finalize(st);
+		return -1;
+	}
+	info->run_id = sqlite3_column_int64(st, 0);
+	info->generation = (long)sqlite3_column_int64(st, 1);
+	info->hz = sqlite3_column_int(st, 2);
+	info->n_joints = sqlite3_column_int(st, 3);
+	info->n_samples = (long)sqlite3_column_int64(st, 4);
+	info->traj_fitness = sqlite3_column_double(st, 5);
+	const unsigned char *sha = sqlite3_column_text(st, 6);
+	snprintf(info->sha256, sizeof info->sha256, "%s", sha ? (const char *)sha : "");
+	info->fitness = sqlite3_column_double(st, 8);
+	rc = oyk_traj_decode(t, sqlite3_column_blob(st, 7),
+			     (size_t)sqlite3_column_bytes(st, 7),
+			     info->content_sha256, err, errsz);
+	sqlite3_finalize(st);
+	if (rc) {
+		char why[200];
+		snprintf(why, sizeof why, "%s", err);
+		return oyk_errf(err, errsz, "trajectory of %s: %s", genome_id,
+				why);
+	}
+	return 1;
+}
 
 int oyk_db_population_insert(struct oyk_db *db, int64_t run_id, long gen,
 			     int slot, const char *genome_id, double fitness,

@@ -205,10 +205,29 @@ int oyk_export_filter_set(struct oyk_export_filter *f, const char *key,
 		f->lineage = value;
 		return 0;
 	}
+	if (!strcmp(key, "genome")) {
+		if (!oyk_id_valid(value))
+			return oyk_errf(err, errsz, "genome: '%.64s' is not a "
+					"genome id (32 lower-case hex digits)",
+					value);
+		f->genome = value;
+		return 0;
+	}
+	if (!strcmp(key, "joints")) {
+		int64_t j;
+		if (parse_int64(value, strlen(value), &j) || j < OYK_SEG_MIN - 1 ||
+		    j > OYK_JOINT_MAX)
+			return oyk_errf(err, errsz, "joints: '%s' is not a joint "
+					"count (%d to %d)", value,
+					OYK_SEG_MIN - 1, OYK_JOINT_MAX);
+		f->joints = (int)j;
+		return 0;
+	}
 	int gen = !strcmp(key, "generation");
 	if (!gen && strcmp(key, "fitness"))
 		return oyk_errf(err, errsz, "'%s' is not a filter (run, "
-				"generation, fitness, lineage)", key);
+				"generation, fitness, lineage, genome, joints)",
+				key);
 	const char *colon = strchr(value, ':');
 	if (!colon || strchr(colon + 1, ':'))
 		return oyk_errf(err, errsz, "%s: '%s' is not a range MIN:MAX",

@@ -319,6 +319,76 @@ int oyk_eval_run(struct oyk_evaluator *ev, const struct oyk_genome *g,
 		 char *err, size_t errsz);
 
 /* ------------------------------------------------------------------ */
+/* trajectory — an episode sample by sample, and its stored form       */
+/* ------------------------------------------------------------------ */
+
+#define OYK_TRAJ_HZ 60      /* default sample rate */
+#define OYK_TRAJ_MAX_HZ 500 /* one sample per physics step */
+#define OYK_TRAJ_POSE 7     /* root pose: x, y, z, qw, qx, qy, qz */
+
+/* An episode (one evaluation, or one World resident's life) held in
+ * memory, row-major. Sample i was taken after step[i] physics steps, at
+ * t = step[i] · timestep; obs[i] is what the controller read there
+ * (n_joints joint angles, then the root's linear velocity), act[i] what it
+ * answered (the torque coefficients of the next step), fso[i] the fitness
+ * so far, pose[i] the root pose. Zero-initialise with oyk_traj_init;
+ * release with oyk_traj_free. */
+struct oyk_traj {
+	int n_joints;
+	int hz;
+	double timestep;
+	long n, cap;
+	int32_t *step;
+	double *fso;
+	float *obs;  /* n × (n_joints + 3) */
+	float *act;  /* n × n_joints */
+	float *pose; /* n × OYK_TRAJ_POSE */
+};
+
+/* An encoded trajectory: the blob stored in the db and the SHA-256 of its
+ * canonical content (lower-case hex), as oyk(7) specifies them. Free the
+ * blob with oyk_buf_free. */
+struct oyk_traj_record {
+	struct oyk_buf blob;
+	char sha256[65];
+	int hz, n_joints;
+	long n_samples;
+	double fitness;     /* the last sample's fitness so far */
+};
+
+void oyk_traj_init(struct oyk_traj *t, int n_joints, int hz, double timestep);
+/* Forget the samples, keep the memory. */
+void oyk_traj_clear(struct oyk_traj *t);
+void oyk_traj_free(struct oyk_traj *t);
+/* Append one sample (obs n_joints + 3 values, act n_joints, pose 7); -1
+ * when out of memory. */
+int oyk_traj_add(struct oyk_traj *t, long step, double fso, const double *obs,
+		 const double *act, const double *pose);
+/* The SHA-256 of t's canonical content, as 64 hex digits and a NUL. */
+void oyk_traj_hash(const struct oyk_traj *t, char hex[65]);
+/* Encode t into rec (its blob replaced); -1 with a message on failure. */
+int oyk_traj_encode(const struct oyk_traj *t, struct oyk_traj_record *rec,
+		    char *err, size_t errsz);
+/* Decode a stored blob into t (its samples replaced) and put the hash of
+ * what it holds in hex; -1 with a message when the blob is not one. */
+int oyk_traj_decode(struct oyk_traj *t, const void *blob, size_t len,
+		    char hex[65], char *err, size_t errsz);
+/* An eval observer (oyk_eval_opts.observe) that appends each sample to
+ * the oyk_traj_recorder at ctx; the observer's rate is the traj's hz. */
+struct oyk_traj_recorder {
+	struct oyk_traj *traj;
+	const struct oyk_genome *g;
+	int failed; /* out of memory */
+};
+int oyk_traj_observe(void *ctx, const struct oyk_eval_sample *s);
+/* Evaluate g recording at hz into t (re-initialised) and encode it into
+ * rec when rec is non-NULL; as oyk_eval_run otherwise. */
+int oyk_traj_eval(struct oyk_evaluator *ev, const struct oyk_genome *g,
+		  double duration, int hz, struct oyk_traj *t,
+		  struct oyk_traj_record *rec, struct oyk_eval_result *res,
+		  char *err, size_t errsz);
+
+/* ------------------------------------------------------------------ */
 /* pool — evaluations on several threads, results in submission order  */
 /* ------------------------------------------------------------------ */
 
@@ -490,6 +560,28 @@ int oyk_db_generation_insert(struct oyk_db *db, int64_t run_id, long gen,
 			     size_t errsz);
 int oyk_db_checkpoint_insert(struct oyk_db *db, int64_t run_id, long gen,
 			     const struct oyk_rng *r, char *err, size_t errsz);
+/* The trajectory of evaluated genome genome_id, in the generation's
+ * transaction. */
+int oyk_db_trajectory_insert(struct oyk_db *db, int64_t run_id, long gen,
+			     const char *genome_id,
+			     const struct oyk_traj_record *rec, char *err,
+			     size_t errsz);
+/* What the trajectories row of a genome says besides its samples. */
+struct oyk_traj_info {
+	int64_t run_id;
+	long generation;      /* the run generation that evaluated it */
+	int hz, n_joints;
+	long n_samples;
+	double traj_fitness;  /* the row's fitness column */
+	double fitness;       /* the genome's, from genomes */
+	char sha256[65];      /* as stored */
+	char content_sha256[65]; /* of what the blob holds */
+};
+/* Load genome_id's trajectory into t: 1 when found, 0 when the genome
+ * has none, -1 with a message (a damaged blob among them). */
+int oyk_db_trajectory_get(struct oyk_db *db, const char *genome_id,
+			  struct oyk_traj *t, struct oyk_traj_info *info,
+			  char *err, size_t errsz);
 /* Read back generation gen's n members (in slot order) and the generator
  * state checkpointed with it. */
 int oyk_db_population_load(struct oyk_db *db, int64_t run_id, long gen,
@@ -1042,6 +1134,9 @@ struct oyk_export_filter {
 	int has_fitness;
 	double fitness_min, fitness_max;
 	const char *lineage;     /* a lineage label, or NULL */
+	const char *genome;      /* one genome id, or NULL */
+	int joints;              /* only creatures with this many joints; 0:
+				    any */
 };
 
 /* Set one filter from its text form, as the CLI options and the REST

@@ -1,6 +1,7 @@
 /* oyk-eval — evaluate genomes in MuJoCo: each written back with fitness,
  * or, with --frames, the frames of each evaluation. */
 #include <getopt.h>
+#include <limits.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -14,6 +15,8 @@ static const char *argv0 = "oyk-eval";
 
 static const char usage[] =
 	"usage: oyk-eval [-j N] [--duration S] [--frames [--realtime]] [FILE]\n"
+	"       oyk-eval --verify [--db PATH] [--run ID | --genome ID]\n"
+	"                [--sample N [--seed S]] [-j N]\n"
 	"\n"
 	"Read genomes (JSON Lines) from FILE or stdin, evaluate each in\n"
 	"MuJoCo and write it back with \"fitness\" added, in input order.\n"
@@ -28,11 +31,22 @@ static const char usage[] =
 	"                    60 Hz of sim time, then an eval_complete line,\n"
 	"                    instead of the genomes; one genome at a time\n"
 	"  -r, --realtime    with --frames, pace frames to the wall clock\n"
+	"      --verify      re-simulate the genomes stored in the database and\n"
+	"                    write one verdict per genome: the same fitness to\n"
+	"                    the bit and, when it has a trajectory, the same\n"
+	"                    content hash (and a blob that holds what its hash\n"
+	"                    says); exit 3 when any does not reproduce\n"
+	"      --db PATH     with --verify: the database (default: $OYK_DB,\n"
+	"                    else data/oykos.db)\n"
+	"      --run ID      with --verify: only the genomes of run ID\n"
+	"      --genome ID   with --verify: only this genome\n"
+	"      --sample N    with --verify: N genomes drawn uniformly (by\n"
+	"                    --seed, default 1), in record order\n"
 	"  -h, --help        show this help\n"
 	"  -V, --version     show the version\n"
 	"\n"
 	"Exit status: 0 success, 1 failure, 2 usage error, 3 some records\n"
-	"were rejected, 4 MuJoCo could not compile or simulate a genome (the\n"
+	"were rejected (or, with --verify, did not reproduce), 4 MuJoCo could not compile or simulate a genome (the\n"
 	"others were still written).\n";
 
 /* ---- ordered parallel evaluation ---- */
@@ -212,6 +226,60 @@ static int eval_frames(struct oyk_lines *lines, struct oyk_eval_opts opts,
 	return 0;
 }
 
+/* ---- verification of the record ---- */
+
+static int verify(const char *db_path, const struct oyk_verify_opts *vo)
+{
+	char err[512];
+	struct oyk_db *db = oyk_db_open(db_path, OYK_DB_READONLY, err, sizeof err);
+	if (!db) {
+		fprintf(stderr, "%s: %s\n", argv0, err);
+		return OYK_EXIT_FAILURE;
+	}
+	struct oyk_verify *v = oyk_verify_new(db, vo, err, sizeof err);
+	if (!v) {
+		fprintf(stderr, "%s: %s: %s\n", argv0, db_path, err);
+		oyk_db_close(db);
+		return OYK_EXIT_FAILURE;
+	}
+	if (vo->genome && oyk_verify_total(v) == 0)
+		fprintf(stderr, "%s: %s: no genome '%s'\n", argv0, db_path,
+			vo->genome);
+	struct oyk_verify_result r;
+	struct oyk_buf b = OYK_BUF_INIT;
+	long good = 0, differ = 0, traj = 0;
+	int rc, write_failed = 0;
+	while (!write_failed && (rc = oyk_verify_next(v, &r, err, sizeof err)) == 1) {
+		if (r.ok)
+			good++;
+		else
+			differ++;
+		traj += r.has_traj;
+		oyk_buf_reset(&b);
+		oyk_verify_print(&b, &r);
+		if (oyk_write_line(stdout, &b))
+			write_failed = 1;
+	}
+	oyk_buf_free(&b);
+	int status = OYK_EXIT_OK;
+	if (write_failed || fflush(stdout)) {
+		fprintf(stderr, "%s: stdout: write error\n", argv0);
+		status = OYK_EXIT_FAILURE;
+	} else if (rc < 0) {
+		fprintf(stderr, "%s: %s: %s\n", argv0, db_path, err);
+		status = OYK_EXIT_FAILURE;
+	} else {
+		fprintf(stderr, "%s: %s: %ld genomes verified (%ld with a "
+			"trajectory): %ld reproduce, %ld do not\n", argv0,
+			db_path, good + differ, traj, good, differ);
+		if (differ || (vo->genome && good + differ == 0))
+			status = OYK_EXIT_REJECTED;
+	}
+	oyk_verify_free(v);
+	oyk_db_close(db);
+	return status;
+}
+
 int main(int argc, char **argv)
 {
 	static const struct option opts[] = {
@@ -219,13 +287,23 @@ int main(int argc, char **argv)
 		{ "duration", required_argument, NULL, 'd' },
 		{ "frames", no_argument, NULL, 'f' },
 		{ "realtime", no_argument, NULL, 'r' },
+		{ "verify", no_argument, NULL, 'v' },
+		{ "db", required_argument, NULL, 'D' },
+		{ "run", required_argument, NULL, 'R' },
+		{ "genome", required_argument, NULL, 'G' },
+		{ "sample", required_argument, NULL, 'S' },
+		{ "seed", required_argument, NULL, 's' },
 		{ "help", no_argument, NULL, 'h' },
 		{ "version", no_argument, NULL, 'V' },
 		{ NULL, 0, NULL, 0 },
 	};
 	long online = sysconf(_SC_NPROCESSORS_ONLN);
 	long jobs = online > 0 ? online : 1;
-	int frames = 0, realtime = 0, c;
+	int frames = 0, realtime = 0, verifying = 0, c;
+	int verify_opts = 0, seeded = 0;
+	struct oyk_verify_opts vo = { .seed = 1 };
+	const char *db_path = getenv("OYK_DB");
+	long n;
 	struct oyk_eval_opts eo = { OYK_EVAL_DURATION, OYK_FRAME_HZ, NULL, NULL };
 	char err[512];
 
@@ -252,6 +330,42 @@ int main(int argc, char **argv)
 		case 'r':
 			realtime = 1;
 			break;
+		case 'v':
+			verifying = 1;
+			break;
+		case 'D':
+			db_path = optarg;
+			verify_opts = 1;
+			break;
+		case 'R':
+			if (oyk_parse_long(optarg, 1, LONG_MAX, &n, "--run", err,
+					   sizeof err))
+				goto bad;
+			vo.run = n;
+			verify_opts = 1;
+			break;
+		case 'G':
+			if (!oyk_id_valid(optarg)) {
+				snprintf(err, sizeof err, "--genome: '%.64s' is not a "
+					 "genome id (32 lower-case hex digits)",
+					 optarg);
+				goto bad;
+			}
+			vo.genome = optarg;
+			verify_opts = 1;
+			break;
+		case 'S':
+			if (oyk_parse_long(optarg, 1, LONG_MAX, &vo.sample,
+					   "--sample", err, sizeof err))
+				goto bad;
+			verify_opts = 1;
+			break;
+		case 's':
+			if (oyk_parse_seed(optarg, &vo.seed, "--seed", err,
+					   sizeof err))
+				goto bad;
+			seeded = 1;
+			break;
 		default:
 			return tool_common_option(c, argv0, usage);
 		}
@@ -259,6 +373,33 @@ int main(int argc, char **argv)
 	if (realtime && !frames) {
 		snprintf(err, sizeof err, "--realtime needs --frames");
 		goto bad;
+	}
+	if ((verify_opts || seeded) && !verifying) {
+		snprintf(err, sizeof err, "--db, --run, --genome, --sample and "
+			 "--seed go with --verify");
+		goto bad;
+	}
+	if (seeded && !vo.sample) {
+		snprintf(err, sizeof err, "--seed goes with --sample");
+		goto bad;
+	}
+	if (verifying) {
+		if (frames) {
+			snprintf(err, sizeof err, "--verify and --frames");
+			goto bad;
+		}
+		if (vo.run && vo.genome) {
+			snprintf(err, sizeof err, "--run and --genome: choose one");
+			goto bad;
+		}
+		if (optind < argc) {
+			snprintf(err, sizeof err, "--verify reads the database, "
+				 "not '%s'", argv[optind]);
+			goto bad;
+		}
+		vo.jobs = (int)jobs;
+		return verify(db_path && *db_path ? db_path : "data/oykos.db",
+			      &vo);
 	}
 	const char *name;
 	FILE *in;

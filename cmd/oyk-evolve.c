@@ -16,6 +16,7 @@ static const char *argv0 = "oyk-evolve";
 static const char usage[] =
 	"usage: oyk-evolve [--db PATH] [--seed S] [--generations N] [-j N]\n"
 	"                  [--resume [RUN_ID]] [--eval-cmd CMD] [--duration S]\n"
+	"                  [--record-trajectories [--trajectory-hz HZ]]\n"
 	"                  [--progress | --quiet]\n"
 	"\n"
 	"Evolve a population of 20 creatures (5 elites, 15 children of\n"
@@ -38,6 +39,12 @@ static const char usage[] =
 	"      --duration S     seconds of sim time per evaluation (default\n"
 	"                       15; stored with the run, and given to the\n"
 	"                       eval-cmd as $OYK_EVAL_DURATION)\n"
+	"  -T, --record-trajectories\n"
+	"                       store each evaluation's trajectory (t,\n"
+	"                       observation, action, fitness so far, root\n"
+	"                       pose) with its generation\n"
+	"      --trajectory-hz HZ  samples per sim second, 1 to 500\n"
+	"                       (default 60)\n"
 	"  -p, --progress       a progress line on stderr even when it is not\n"
 	"                       a terminal\n"
 	"  -q, --quiet          no progress line\n"
@@ -125,6 +132,8 @@ int main(int argc, char **argv)
 		{ "resume", optional_argument, NULL, 'r' },
 		{ "eval-cmd", required_argument, NULL, 'e' },
 		{ "duration", required_argument, NULL, 'D' },
+		{ "record-trajectories", no_argument, NULL, 'T' },
+		{ "trajectory-hz", required_argument, NULL, 'H' },
 		{ "progress", no_argument, NULL, 'p' },
 		{ "quiet", no_argument, NULL, 'q' },
 		{ "help", no_argument, NULL, 'h' },
@@ -132,6 +141,8 @@ int main(int argc, char **argv)
 		{ NULL, 0, NULL, 0 },
 	};
 	long online = sysconf(_SC_NPROCESSORS_ONLN), jobs, gens = 0, run = 0;
+	long hz = 0;
+	int record = 0;
 	struct oyk_evolve_opts o = { 0 };
 	struct ui u = { isatty(2) ? 1 : 0, 0, 0 };
 	int progress = -1, c;
@@ -141,7 +152,7 @@ int main(int argc, char **argv)
 	o.db_path = getenv("OYK_DB");
 	if (!o.db_path || !*o.db_path)
 		o.db_path = "data/oykos.db";
-	while ((c = getopt_long(argc, argv, "d:s:g:j:r::e:pqhV", opts,
+	while ((c = getopt_long(argc, argv, "d:s:g:j:r::e:TpqhV", opts,
 				NULL)) != -1) {
 		switch (c) {
 		case 'd':
@@ -177,6 +188,14 @@ int main(int argc, char **argv)
 					   "--duration", err, sizeof err))
 				goto bad;
 			break;
+		case 'T':
+			record = 1;
+			break;
+		case 'H':
+			if (oyk_parse_long(optarg, 1, OYK_TRAJ_MAX_HZ, &hz,
+					   "--trajectory-hz", err, sizeof err))
+				goto bad;
+			break;
 		case 'p':
 			progress = 2;
 			break;
@@ -204,6 +223,17 @@ int main(int argc, char **argv)
 			 "keeps its own seed");
 		goto bad;
 	}
+	if (hz && !record) {
+		snprintf(err, sizeof err, "--trajectory-hz without "
+			 "--record-trajectories");
+		goto bad;
+	}
+	if (record && o.eval_cmd) {
+		snprintf(err, sizeof err, "--record-trajectories and --eval-cmd: "
+			 "trajectories are recorded by the built-in evaluation");
+		goto bad;
+	}
+	o.record_hz = record ? (int)(hz ? hz : OYK_TRAJ_HZ) : 0;
 	if (progress == 2)
 		u.progress = isatty(2) ? 1 : 2;
 	else if (progress == 0)

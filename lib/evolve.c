@@ -26,6 +26,8 @@ struct evolution {
 	int has_best;
 	double best;
 	struct oyk_pool *pool;
+	/* the trajectories of the generation being made, by slot of next */
+	struct oyk_traj_record traj[OYK_POP_SIZE];
 	double started;    /* when this process began evolving */
 	long session_gens; /* generations this process committed */
 	int event_failed;  /* the reader of the events went away: stop */
@@ -128,7 +130,7 @@ static int breed(struct evolution *e, struct oyk_member *next, int *first_new,
 
 /* Evaluate in-process; 1 when abandoned by a stop request. */
 static int evaluate_pool(struct evolution *e, struct oyk_member *m, int n,
-			 char *err, size_t errsz)
+			 struct oyk_traj_record *traj, char *err, size_t errsz)
 {
 	static _Thread_local struct oyk_pool_item it;
 	int submitted = 0, collected = 0, failed = 0;
@@ -144,6 +146,8 @@ static int evaluate_pool(struct evolution *e, struct oyk_member *m, int n,
 		struct oyk_member *dst = it.tag;
 		dst->g.fitness = it.g.fitness;
 		dst->g.has_fitness = 1;
+		oyk_buf_free(&traj[dst - m].blob);
+		traj[dst - m] = it.traj;
 		collected++;
 		if (it.rc && !failed) {
 			/* as through --eval-cmd, where oyk-eval gives no answer
@@ -156,8 +160,10 @@ static int evaluate_pool(struct evolution *e, struct oyk_member *m, int n,
 	}
 	if (collected < n) {
 		/* drain what is running; the generation is abandoned */
-		while (collected < submitted && oyk_pool_collect(e->pool, &it, 1))
+		while (collected < submitted && oyk_pool_collect(e->pool, &it, 1)) {
+			oyk_buf_free(&it.traj.blob);
 			collected++;
+		}
 	}
 	return failed ? -1 : collected < n ? 1 : 0;
 }
@@ -264,6 +270,13 @@ static int commit(struct evolution *e, const struct oyk_member *next,
 					 t, err, errsz))
 			goto fail;
 	}
+	/* after the genomes they refer to, in the same transaction */
+	for (int i = 0; i < OYK_POP_SIZE; i++)
+		if (e->traj[i].blob.data &&
+		    oyk_db_trajectory_insert(e->db, e->run_id, e->next,
+					     next[i].g.id, &e->traj[i], err,
+					     errsz))
+			goto fail;
 	for (int i = 0; i < OYK_POP_SIZE; i++)
 		if (oyk_db_population_insert(e->db, e->run_id, e->next, i,
 					     e->pop[i].g.id, e->pop[i].g.fitness,
@@ -319,6 +332,12 @@ static void announce(struct evolution *e, int fresh, double best, double mean)
 	oyk_buf_free(&b);
 }
 
+static void clear_traj(struct evolution *e)
+{
+	for (int i = 0; i < OYK_POP_SIZE; i++)
+		oyk_buf_free(&e->traj[i].blob);
+}
+
 /* One generation: breed, evaluate, sort, commit, announce. 1 when a stop
  * request abandoned it. */
 static int generation(struct evolution *e, char *err, size_t errsz)
@@ -329,11 +348,15 @@ static int generation(struct evolution *e, char *err, size_t errsz)
 	int n = breed(e, next, &first_new, &fresh, err, errsz);
 	if (n < 0)
 		return -1;
+	clear_traj(e);
 	int rc = e->o->eval_cmd
 			 ? evaluate_cmd(e, next + first_new, n, err, errsz)
-			 : evaluate_pool(e, next + first_new, n, err, errsz);
-	if (rc)
+			 : evaluate_pool(e, next + first_new, n,
+					 e->traj + first_new, err, errsz);
+	if (rc) {
+		clear_traj(e);
 		return rc;
+	}
 	/* the draws are made; keep the state they leave for the checkpoint,
 	 * and only then touch the population */
 	struct oyk_member before[OYK_POP_SIZE];
@@ -344,7 +367,9 @@ static int generation(struct evolution *e, char *err, size_t errsz)
 	for (int i = 0; i < OYK_POP_SIZE; i++)
 		sum += e->pop[i].g.fitness;
 	double mean = sum / OYK_POP_SIZE;
-	if (commit(e, next, best, mean, err, errsz)) {
+	int failed = commit(e, next, best, mean, err, errsz);
+	clear_traj(e);
+	if (failed) {
 		memcpy(e->pop, before, sizeof before);
 		return -1;
 	}
@@ -451,11 +476,19 @@ int oyk_evolve(const struct oyk_evolve_opts *o, char *err, size_t errsz)
 	if (!e.db)
 		return -1;
 	int rc = start(&e, err, errsz);
+	if (rc == 0 && o->record_hz && o->eval_cmd)
+		rc = oyk_errf(err, errsz, "trajectories are recorded by the "
+			      "built-in evaluation, not through an eval command");
+	if (rc == 0 && o->record_hz > OYK_TRAJ_MAX_HZ)
+		rc = oyk_errf(err, errsz, "a trajectory rate of %d Hz is above "
+			      "%d", o->record_hz, OYK_TRAJ_MAX_HZ);
 	if (rc == 0 && !o->eval_cmd) {
 		struct oyk_eval_opts eo = { e.duration, 0, NULL, NULL };
 		e.pool = oyk_pool_new(o->jobs, &eo, err, errsz);
 		if (!e.pool)
 			rc = -1;
+		else
+			oyk_pool_record(e.pool, o->record_hz);
 	}
 	while (rc == 0 && (e.target <= 0 || e.next < e.target) &&
 	       !stopping(&e, 1) && !e.event_failed) {

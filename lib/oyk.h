@@ -400,6 +400,9 @@ struct oyk_pool_item {
 	int rc; /* 0, or -1 with err: MuJoCo could not compile or simulate */
 	struct oyk_eval_result res;
 	char err[400];
+	/* when the pool records (oyk_pool_record): the encoded trajectory,
+	 * the collector's to free (oyk_buf_free(&traj.blob)) */
+	struct oyk_traj_record traj;
 };
 
 struct oyk_pool;
@@ -408,6 +411,13 @@ struct oyk_pool;
  * be thread-safe). NULL with a message on failure. */
 struct oyk_pool *oyk_pool_new(int jobs, const struct oyk_eval_opts *opts,
 			      char *err, size_t errsz);
+/* Evaluate for this many seconds of sim time (0: the pool's opts) from
+ * the next submission on. */
+void oyk_pool_duration(struct oyk_pool *p, double duration);
+/* Record every evaluation's trajectory at hz (0: stop recording) from the
+ * next submission on; the pool's own observer, if any, is then not
+ * called. */
+void oyk_pool_record(struct oyk_pool *p, int hz);
 /* 1 when the pool holds as many unfinished or uncollected items as it
  * takes (2·jobs + 2): collect before submitting more. */
 int oyk_pool_full(struct oyk_pool *p);
@@ -1037,6 +1047,9 @@ struct oyk_evolve_opts {
 	int resume;          /* continue run resume_run (0: the latest) */
 	int64_t resume_run;
 	const char *eval_cmd; /* evaluate through this command instead */
+	int record_hz;       /* store each evaluation's trajectory at this
+				rate (1..OYK_TRAJ_MAX_HZ); 0: none. Not with
+				eval_cmd */
 	/* callbacks, all optional: one compact JSON event per call (no
 	 * newline); a warning message; progress after each generation */
 	int (*event)(void *ctx, const char *json);
@@ -1056,6 +1069,58 @@ int oyk_tournament(struct oyk_rng *r, int n);
  * generation), -1 with a message otherwise; a failed generation is never
  * partly committed. */
 int oyk_evolve(const struct oyk_evolve_opts *o, char *err, size_t errsz);
+
+/* ------------------------------------------------------------------ */
+/* verify — re-simulating the record against what it says              */
+/* ------------------------------------------------------------------ */
+
+/* What to verify: genomes of run (0: every run), or the one genome; a
+ * uniform sample of sample of them (0: all), drawn with seed. */
+struct oyk_verify_opts {
+	int64_t run;
+	const char *genome;
+	long sample;
+	uint64_t seed;
+	int jobs;
+};
+
+/* The verdict on one genome. Evaluation is deterministic, so a genome
+ * reproduces exactly: the same fitness to the bit and, when it has a
+ * trajectory, the same content hash at the stored rate. */
+struct oyk_verify_result {
+	char id[OYK_ID_LEN + 1];
+	int64_t run_id;
+	long generation;         /* the run generation that evaluated it */
+	double fitness;          /* as stored */
+	double replayed_fitness;
+	int fitness_ok;
+	int has_traj;
+	int hz;
+	long samples;            /* stored */
+	char sha256[65];         /* stored */
+	int stored_ok;           /* the blob holds what its hash says */
+	char replayed_sha256[65];
+	int replayed_ok;         /* the replay's hash is the stored one */
+	int ok;                  /* all of the above */
+	char error[420];         /* why not, when it could not be replayed */
+};
+
+struct oyk_verify;
+
+/* A verification over db (borrowed, open for reading). NULL with a
+ * message when the selection cannot be read. */
+struct oyk_verify *oyk_verify_new(struct oyk_db *db,
+				  const struct oyk_verify_opts *o, char *err,
+				  size_t errsz);
+/* The next verdict, in rowid order of the genomes: 1 with out filled, 0 at
+ * the end, -1 with a message when the record cannot be read. */
+int oyk_verify_next(struct oyk_verify *v, struct oyk_verify_result *out,
+		    char *err, size_t errsz);
+/* How many genomes the selection holds (after sampling). */
+long oyk_verify_total(const struct oyk_verify *v);
+void oyk_verify_free(struct oyk_verify *v);
+/* Append one verdict as a compact JSON object (no newline). */
+void oyk_verify_print(struct oyk_buf *b, const struct oyk_verify_result *r);
 
 /* ------------------------------------------------------------------ */
 /* parquet — a minimal Apache Parquet file writer                      */

@@ -11,6 +11,8 @@ enum slot_state { SLOT_FREE, SLOT_PENDING, SLOT_RUNNING, SLOT_DONE };
 
 struct slot {
 	enum slot_state state;
+	int record_hz; /* as the pool was set when it was submitted */
+	double duration;
 	struct oyk_pool_item item;
 };
 
@@ -24,6 +26,8 @@ struct oyk_pool {
 	long next;       /* the oldest slot not yet claimed by a worker */
 	int quit;
 	struct oyk_eval_opts opts;
+	int record_hz;
+	double duration;
 	pthread_t *threads;
 	int nthreads;
 };
@@ -32,6 +36,7 @@ static void *worker(void *arg)
 {
 	struct oyk_pool *p = arg;
 	struct oyk_evaluator *ev = oyk_evaluator_new();
+	struct oyk_traj traj = { 0 };
 	pthread_mutex_lock(&p->lock);
 	for (;;) {
 		while (!p->quit && p->next == p->tail)
@@ -40,13 +45,23 @@ static void *worker(void *arg)
 			break; /* quitting, and nothing is left to claim */
 		struct slot *s = &p->slots[p->next++ % p->cap];
 		s->state = SLOT_RUNNING;
+		int hz = s->record_hz;
+		struct oyk_eval_opts o = p->opts;
+		if (s->duration > 0)
+			o.duration = s->duration;
 		pthread_mutex_unlock(&p->lock);
 		struct oyk_pool_item *it = &s->item;
 		if (!ev) {
 			it->rc = -1;
 			snprintf(it->err, sizeof it->err, "out of memory");
+		} else if (hz > 0) {
+			/* encoded here, in parallel, not by the collector */
+			it->rc = oyk_traj_eval(ev, &it->g, o.duration, hz,
+					       &traj, &it->traj, &it->res,
+					       it->err, sizeof it->err);
+			oyk_traj_clear(&traj);
 		} else {
-			it->rc = oyk_eval_run(ev, &it->g, &p->opts, &it->res,
+			it->rc = oyk_eval_run(ev, &it->g, &o, &it->res,
 					      it->err, sizeof it->err);
 		}
 		if (it->rc == 0) {
@@ -58,6 +73,7 @@ static void *worker(void *arg)
 		pthread_cond_broadcast(&p->done);
 	}
 	pthread_mutex_unlock(&p->lock);
+	oyk_traj_free(&traj);
 	oyk_evaluator_free(ev);
 	return NULL;
 }
@@ -98,6 +114,20 @@ struct oyk_pool *oyk_pool_new(int jobs, const struct oyk_eval_opts *opts,
 	return p;
 }
 
+void oyk_pool_record(struct oyk_pool *p, int hz)
+{
+	pthread_mutex_lock(&p->lock);
+	p->record_hz = hz > 0 ? hz : 0;
+	pthread_mutex_unlock(&p->lock);
+}
+
+void oyk_pool_duration(struct oyk_pool *p, double duration)
+{
+	pthread_mutex_lock(&p->lock);
+	p->duration = duration > 0 ? duration : 0;
+	pthread_mutex_unlock(&p->lock);
+}
+
 int oyk_pool_full(struct oyk_pool *p)
 {
 	pthread_mutex_lock(&p->lock);
@@ -117,6 +147,8 @@ int oyk_pool_submit(struct oyk_pool *p, const struct oyk_genome *g, void *tag)
 	memset(&s->item, 0, sizeof s->item);
 	s->item.g = *g;
 	s->item.tag = tag;
+	s->record_hz = p->record_hz;
+	s->duration = p->duration;
 	s->state = SLOT_PENDING;
 	p->tail++;
 	pthread_cond_signal(&p->work);
@@ -157,6 +189,9 @@ void oyk_pool_free(struct oyk_pool *p)
 	pthread_mutex_unlock(&p->lock);
 	for (int i = 0; i < p->nthreads; i++)
 		pthread_join(p->threads[i], NULL);
+	/* finished but never collected: their trajectories are ours */
+	for (long i = p->head; i < p->tail; i++)
+		oyk_buf_free(&p->slots[i % p->cap].item.traj.blob);
 	pthread_mutex_destroy(&p->lock);
 	pthread_cond_destroy(&p->work);
 	pthread_cond_destroy(&p->done);

@@ -20,7 +20,8 @@
 #define GROUP_BYTES (16u << 20)      /* a Parquet row group's values */
 #define GROUP_ROWS 1000000
 
-enum col_type { C_INT, C_REAL, C_TEXT, C_JSON /* text that is JSON */ };
+enum col_type { C_INT, C_REAL, C_TEXT, C_JSON /* text that is JSON */,
+		C_F32 /* a float32 of a trajectory */ };
 
 struct col {
 	const char *name;
@@ -29,7 +30,8 @@ struct col {
 };
 
 /* Which filters a table takes. */
-enum { F_RUN = 1, F_GENERATION = 2, F_FITNESS = 4, F_LINEAGE = 8 };
+enum { F_RUN = 1, F_GENERATION = 2, F_FITNESS = 4, F_LINEAGE = 8,
+       F_GENOME = 16, F_JOINTS = 32 };
 
 struct table {
 	const char *name;
@@ -39,7 +41,7 @@ struct table {
 	/* the SELECT up to its WHERE, the filters' column expressions, and
 	 * its ORDER BY */
 	const char *select, *run_col, *generation_col, *fitness_col,
-		*lineage_col, *order;
+		*lineage_col, *order, *genome_col, *joints_col;
 };
 
 static const struct col genomes_cols[] = {
@@ -77,14 +79,15 @@ static const struct col runs_cols[] = {
 static const struct table tables[] = {
 	[OYK_TABLE_GENOMES] = {
 		"genomes", genomes_cols, N(genomes_cols),
-		F_RUN | F_GENERATION | F_FITNESS | F_LINEAGE,
+		F_RUN | F_GENERATION | F_FITNESS | F_LINEAGE | F_GENOME |
+			F_JOINTS,
 		"SELECT g.id, g.run_id, g.parent_id, g.generation, g.fitness, "
 		"g.n_segments, g.n_joints, g.created_at, l.label, g.genome_json "
 		"FROM genomes g JOIN lineage l ON l.genome_id = g.id",
 		/* "+": no index for the filters, so that the rows come in
 		 * rowid order as they are read, never sorted first */
 		"+g.run_id", "+g.generation", "+g.fitness", "+l.label",
-		"g.rowid",
+		"g.rowid", "g.id", "+g.n_joints",
 	},
 	[OYK_TABLE_GENERATIONS] = {
 		"generations", generations_cols, N(generations_cols),
@@ -92,6 +95,7 @@ static const struct table tables[] = {
 		"SELECT run_id, generation, best_fitness, mean_fitness, "
 		"finished_at FROM generations",
 		"run_id", "generation", NULL, NULL, "run_id, generation",
+		NULL, NULL,
 	},
 	[OYK_TABLE_POPULATIONS] = {
 		"populations", populations_cols, N(populations_cols),
@@ -99,7 +103,7 @@ static const struct table tables[] = {
 		"SELECT run_id, generation, slot, genome_id, fitness, origin "
 		"FROM populations",
 		"run_id", "generation", "fitness", NULL,
-		"run_id, generation, slot",
+		"run_id, generation, slot", NULL, NULL,
 	},
 	[OYK_TABLE_LINEAGE] = {
 		"lineage", lineage_cols, N(lineage_cols),
@@ -108,6 +112,7 @@ static const struct table tables[] = {
 		"g.generation, l.run_id, l.born_generation FROM genomes g "
 		"JOIN lineage l ON l.genome_id = g.id",
 		"+l.run_id", "+g.generation", NULL, "+l.label", "g.rowid",
+		NULL, NULL,
 	},
 	[OYK_TABLE_RUNS] = {
 		"runs", runs_cols, N(runs_cols), F_RUN,
@@ -116,7 +121,18 @@ static const struct table tables[] = {
 		"generations x WHERE x.run_id = r.id), (SELECT count(*) FROM "
 		"genomes y WHERE y.run_id = r.id) FROM runs r LEFT JOIN "
 		"run_settings s ON s.run_id = r.id",
-		"r.id", NULL, NULL, NULL, "r.id",
+		"r.id", NULL, NULL, NULL, "r.id", NULL, NULL,
+	},
+	[OYK_TABLE_TRAJECTORIES] = {
+		/* the columns depend on the joints filter: see traj_columns */
+		"trajectories", NULL, 0,
+		F_RUN | F_GENERATION | F_FITNESS | F_LINEAGE | F_GENOME |
+			F_JOINTS,
+		"SELECT t.genome_id, t.run_id, t.generation, t.sha256, t.data "
+		"FROM trajectories t JOIN genomes g ON g.id = t.genome_id "
+		"JOIN lineage l ON l.genome_id = t.genome_id",
+		"+t.run_id", "+t.generation", "+g.fitness", "+l.label",
+		"t.rowid", "t.genome_id", "+t.n_joints",
 	},
 };
 
@@ -266,8 +282,20 @@ int oyk_export_filter_set(struct oyk_export_filter *f, const char *key,
 
 /* ---- the export ---- */
 
+#define MAX_COLS 40
+
 struct oyk_export {
 	const struct table *t;
+	const struct col *cols; /* the table's, or (trajectories) dyn */
+	int ncols;
+	struct col dyn[MAX_COLS];
+	char dyn_names[MAX_COLS][16];
+	/* trajectories: the episode being written out, sample by sample */
+	struct oyk_traj traj;
+	long ti;
+	int traj_joints;  /* obs and act columns for this many joints */
+	char traj_id[OYK_ID_LEN + 1];
+	int64_t traj_run, traj_gen;
 	enum oyk_export_format format;
 	sqlite3 *h;
 	sqlite3_stmt *st;
@@ -372,6 +400,46 @@ static void describe_filter(struct oyk_buf *b, const struct oyk_export_filter *f
 	oyk_buf_puts(b, "}");
 }
 
+/* trajectories, long format: genome_id, run_id, generation, step, t,
+ * obs_0.., act_0.., fitness_so_far, root pose. With a joints filter the
+ * obs and act columns are exactly that creature's; otherwise there are as
+ * many as the largest creature has, null where one has fewer. */
+static const char *const pose_names[OYK_TRAJ_POSE] = {
+	"root_x", "root_y", "root_z", "root_qw", "root_qx", "root_qy", "root_qz",
+};
+
+static void traj_columns(struct oyk_export *e, int joints)
+{
+	int k = 0, nj = joints ? joints : OYK_JOINT_MAX, opt = joints == 0;
+	static const struct col head[] = {
+		{ "genome_id", C_TEXT, 0 }, { "run_id", C_INT, 0 },
+		{ "generation", C_INT, 0 }, { "step", C_INT, 0 },
+		{ "t", C_REAL, 0 },
+	};
+	for (int i = 0; i < N(head); i++)
+		e->dyn[k++] = head[i];
+	for (int i = 0; i < nj + 3; i++) {
+		/* the last three are the root velocity, present for all */
+		snprintf(e->dyn_names[k], sizeof e->dyn_names[k], "obs_%d", i);
+		e->dyn[k] = (struct col){ e->dyn_names[k], C_F32,
+					  opt && i >= OYK_SEG_MIN - 1 &&
+						  i < nj };
+		k++;
+	}
+	for (int i = 0; i < nj; i++) {
+		snprintf(e->dyn_names[k], sizeof e->dyn_names[k], "act_%d", i);
+		e->dyn[k] = (struct col){ e->dyn_names[k], C_F32,
+					  opt && i >= OYK_SEG_MIN - 1 };
+		k++;
+	}
+	e->dyn[k++] = (struct col){ "fitness_so_far", C_REAL, 0 };
+	for (int i = 0; i < OYK_TRAJ_POSE; i++)
+		e->dyn[k++] = (struct col){ pose_names[i], C_F32, 0 };
+	e->cols = e->dyn;
+	e->ncols = k;
+	e->traj_joints = nj;
+}
+
 struct oyk_export *oyk_export_new(struct oyk_db *db, enum oyk_export_table t,
 				  enum oyk_export_format f,
 				  const struct oyk_export_filter *filter,
@@ -389,14 +457,22 @@ struct oyk_export *oyk_export_new(struct oyk_db *db, enum oyk_export_table t,
 	const char *refused = filter->run && !(tb->filters & F_RUN) ? "run"
 		: filter->has_generation && !(tb->filters & F_GENERATION) ? "generation"
 		: filter->has_fitness && !(tb->filters & F_FITNESS) ? "fitness"
-		: filter->lineage && !(tb->filters & F_LINEAGE) ? "lineage" : NULL;
+		: filter->lineage && !(tb->filters & F_LINEAGE) ? "lineage"
+		: filter->genome && !(tb->filters & F_GENOME) ? "genome"
+		: filter->joints && !(tb->filters & F_JOINTS) ? "joints" : NULL;
 	if (refused) {
 		oyk_errf(err, errsz, "the %s table has no %s filter", tb->name,
 			 refused);
 		return NULL;
 	}
 	struct oyk_export *e = calloc(1, sizeof *e);
-	if (!e || !(e->vals = calloc(tb->ncols, sizeof *e->vals))) {
+	if (e) {
+		e->cols = tb->cols;
+		e->ncols = tb->ncols;
+		if (t == OYK_TABLE_TRAJECTORIES)
+			traj_columns(e, filter->joints);
+	}
+	if (!e || !(e->vals = calloc(e->ncols, sizeof *e->vals))) {
 		free(e);
 		oyk_errf(err, errsz, "out of memory");
 		return NULL;
@@ -423,8 +499,16 @@ struct oyk_export *oyk_export_new(struct oyk_db *db, enum oyk_export_table t,
 			       tb->fitness_col);
 		and = " AND ";
 	}
-	if (filter->lineage)
+	if (filter->lineage) {
 		oyk_buf_printf(&sql, "%s%s = ?6", and, tb->lineage_col);
+		and = " AND ";
+	}
+	if (filter->genome) {
+		oyk_buf_printf(&sql, "%s%s = ?7", and, tb->genome_col);
+		and = " AND ";
+	}
+	if (filter->joints)
+		oyk_buf_printf(&sql, "%s%s = ?8", and, tb->joints_col);
 	oyk_buf_printf(&sql, " ORDER BY %s", tb->order);
 
 	/* one snapshot for the whole file */
@@ -453,20 +537,25 @@ struct oyk_export *oyk_export_new(struct oyk_db *db, enum oyk_export_table t,
 	}
 	if (filter->lineage)
 		sqlite3_bind_text(e->st, 6, filter->lineage, -1, SQLITE_TRANSIENT);
+	if (filter->genome)
+		sqlite3_bind_text(e->st, 7, filter->genome, -1, SQLITE_TRANSIENT);
+	if (filter->joints)
+		sqlite3_bind_int(e->st, 8, filter->joints);
 
 	if (f == OYK_FORMAT_PARQUET) {
-		struct oyk_pq_column cols[16];
-		for (int i = 0; i < tb->ncols; i++)
+		struct oyk_pq_column cols[MAX_COLS];
+		for (int i = 0; i < e->ncols; i++)
 			cols[i] = (struct oyk_pq_column){
-				tb->cols[i].name,
-				tb->cols[i].type == C_INT ? OYK_PQ_INT64
-				: tb->cols[i].type == C_REAL ? OYK_PQ_DOUBLE
-							     : OYK_PQ_STRING,
-				tb->cols[i].nullable,
+				e->cols[i].name,
+				e->cols[i].type == C_INT ? OYK_PQ_INT64
+				: e->cols[i].type == C_REAL ? OYK_PQ_DOUBLE
+				: e->cols[i].type == C_F32 ? OYK_PQ_FLOAT
+							   : OYK_PQ_STRING,
+				e->cols[i].nullable,
 			};
 		struct oyk_buf magic = OYK_BUF_INIT;
 		e->out = &magic;
-		e->pq = oyk_pq_new(cols, tb->ncols, GROUP_ROWS, GROUP_BYTES,
+		e->pq = oyk_pq_new(cols, e->ncols, GROUP_ROWS, GROUP_BYTES,
 				   pq_sink, e, err, errsz);
 		if (e->pq && provenance(e, filter, err, errsz) == 0) {
 			struct oyk_buf fb = OYK_BUF_INIT;
@@ -500,54 +589,169 @@ fail:
  * invalid JSON, CSV or Parquet. */
 static int check_text(struct oyk_export *e, char *err, size_t errsz)
 {
-	const struct table *t = e->t;
-	for (int i = 0; i < t->ncols; i++) {
-		if (t->cols[i].type != C_TEXT && t->cols[i].type != C_JSON)
+	for (int i = 0; i < e->ncols; i++) {
+		const struct oyk_pq_value *v = &e->vals[i];
+		if ((e->cols[i].type != C_TEXT && e->cols[i].type != C_JSON) ||
+		    v->null || oyk_utf8_valid(v->s, v->len))
 			continue;
-		const char *v = (const char *)sqlite3_column_text(e->st, i);
-		if (v && !oyk_utf8_valid(v, sqlite3_column_bytes(e->st, i))) {
-			const char *key = (const char *)sqlite3_column_text(e->st, 0);
-			return oyk_errf(err, errsz, "%s: row %lld (%s %.40s): %s "
-					"is not UTF-8", t->name, (long long)e->rows,
-					t->cols[0].name, key ? key : "null",
-					t->cols[i].name);
-		}
+		const struct oyk_pq_value *key = &e->vals[0];
+		return oyk_errf(err, errsz, "%s: row %lld (%s %.40s): %s is not "
+				"UTF-8", e->t->name, (long long)e->rows,
+				e->cols[0].name, key->null ? "null" : key->s,
+				e->cols[i].name);
 	}
 	return 0;
 }
 
+/* The row of the statement into the cells; *bytes grows by its size. */
+static void sql_cells(struct oyk_export *e, size_t *bytes)
+{
+	for (int i = 0; i < e->ncols; i++) {
+		struct oyk_pq_value *v = &e->vals[i];
+		memset(v, 0, sizeof *v);
+		if (sqlite3_column_type(e->st, i) == SQLITE_NULL) {
+			v->null = 1;
+			continue;
+		}
+		switch (e->cols[i].type) {
+		case C_INT:
+			v->i = sqlite3_column_int64(e->st, i);
+			*bytes += 8;
+			break;
+		case C_REAL:
+		case C_F32:
+			v->d = sqlite3_column_double(e->st, i);
+			*bytes += 8;
+			break;
+		case C_TEXT:
+		case C_JSON:
+			v->s = (const char *)sqlite3_column_text(e->st, i);
+			v->len = sqlite3_column_bytes(e->st, i);
+			*bytes += v->len + 4;
+			break;
+		}
+	}
+}
+
+static void f32_cell(struct oyk_pq_value *v, float x)
+{
+	v->null = 0;
+	v->d = x;
+}
+
+/* The next sample into the cells: 1, 0 when no episode is left, -1 with
+ * a message (a damaged blob stops the export: the file would lie). */
+static int traj_cells(struct oyk_export *e, size_t *bytes, char *err,
+		      size_t errsz)
+{
+	while (e->ti >= e->traj.n) {
+		int rc = sqlite3_step(e->st);
+		if (rc == SQLITE_DONE)
+			return 0;
+		if (rc != SQLITE_ROW)
+			return db_error(e, err, errsz);
+		const char *id = (const char *)sqlite3_column_text(e->st, 0);
+		snprintf(e->traj_id, sizeof e->traj_id, "%s", id ? id : "");
+		e->traj_run = sqlite3_column_int64(e->st, 1);
+		e->traj_gen = sqlite3_column_int64(e->st, 2);
+		const char *sha = (const char *)sqlite3_column_text(e->st, 3);
+		char hex[65], why[256];
+		if (oyk_traj_decode(&e->traj, sqlite3_column_blob(e->st, 4),
+				    (size_t)sqlite3_column_bytes(e->st, 4), hex,
+				    why, sizeof why))
+			return oyk_errf(err, errsz, "trajectory of %s: %s",
+					e->traj_id, why);
+		if (!sha || strcmp(sha, hex))
+			return oyk_errf(err, errsz, "trajectory of %s: its "
+					"content does not match its sha256 (a "
+					"damaged record; oyk-eval --verify "
+					"tells more)", e->traj_id);
+		if (e->traj.n_joints > e->traj_joints)
+			return oyk_errf(err, errsz, "trajectory of %s: %d joints",
+					e->traj_id, e->traj.n_joints);
+		e->ti = 0;
+	}
+	const struct oyk_traj *t = &e->traj;
+	long i = e->ti++;
+	int nj = t->n_joints, k = 0;
+	struct oyk_pq_value *v = e->vals;
+	memset(v, 0, (size_t)e->ncols * sizeof *v);
+	v[k].s = e->traj_id;
+	v[k++].len = strlen(e->traj_id);
+	v[k++].i = e->traj_run;
+	v[k++].i = e->traj_gen;
+	v[k++].i = i;
+	/* a whole number of steps: round off the noise of step × timestep */
+	v[k++].d = round(t->step[i] * t->timestep * 1e6) / 1e6;
+	/* joint angles, then (after any absent joints) the root velocity */
+	for (int j = 0; j < e->traj_joints; j++, k++)
+		if (j < nj)
+			f32_cell(&v[k], t->obs[i * (nj + 3) + j]);
+		else
+			v[k].null = 1;
+	for (int j = 0; j < 3; j++)
+		f32_cell(&v[k++], t->obs[i * (nj + 3) + nj + j]);
+	for (int j = 0; j < e->traj_joints; j++, k++)
+		if (j < nj)
+			f32_cell(&v[k], t->act[i * nj + j]);
+		else
+			v[k].null = 1;
+	v[k++].d = t->fso[i];
+	for (int j = 0; j < OYK_TRAJ_POSE; j++)
+		f32_cell(&v[k++], t->pose[i * OYK_TRAJ_POSE + j]);
+	*bytes += (size_t)e->ncols * 4 + 48;
+	return 1;
+}
+
+/* A float32 in the fewest digits that read back as the same float. */
+static void f32_print(struct oyk_buf *out, double d)
+{
+	float x = (float)d;
+	char s[32];
+	if (!isfinite(x)) {
+		oyk_buf_puts(out, "null");
+		return;
+	}
+	for (int p = 6; p <= 9; p++) {
+		snprintf(s, sizeof s, "%.*g", p, (double)x);
+		if (strtof(s, NULL) == x)
+			break;
+	}
+	oyk_buf_puts(out, s);
+	if (!strpbrk(s, ".e"))
+		oyk_buf_puts(out, ".0");
+}
+
 static void jsonl_row(struct oyk_export *e, struct oyk_buf *out)
 {
-	const struct table *t = e->t;
 	oyk_buf_puts(out, "{");
-	for (int i = 0; i < t->ncols; i++) {
-		const struct col *c = &t->cols[i];
+	for (int i = 0; i < e->ncols; i++) {
+		const struct col *c = &e->cols[i];
+		const struct oyk_pq_value *v = &e->vals[i];
 		if (i)
 			oyk_buf_append(out, ",", 1);
 		oyk_buf_append(out, "\"", 1);
 		oyk_buf_puts(out, c->type == C_JSON ? "genome" : c->name);
 		oyk_buf_append(out, "\":", 2);
-		if (sqlite3_column_type(e->st, i) == SQLITE_NULL) {
+		if (v->null) {
 			oyk_buf_puts(out, "null");
 			continue;
 		}
 		switch (c->type) {
 		case C_INT:
-			oyk_buf_printf(out, "%lld",
-				       (long long)sqlite3_column_int64(e->st, i));
+			oyk_buf_printf(out, "%lld", (long long)v->i);
 			break;
 		case C_REAL:
-			oyk_buf_real(out, sqlite3_column_double(e->st, i));
+			oyk_buf_real(out, v->d);
+			break;
+		case C_F32:
+			f32_print(out, v->d);
 			break;
 		case C_TEXT:
-			oyk_json_print_string(out,
-				(const char *)sqlite3_column_text(e->st, i),
-				sqlite3_column_bytes(e->st, i));
+			oyk_json_print_string(out, v->s, v->len);
 			break;
 		case C_JSON: /* stored JSON goes in as it is: an object */
-			oyk_buf_append(out,
-				(const char *)sqlite3_column_text(e->st, i),
-				sqlite3_column_bytes(e->st, i));
+			oyk_buf_append(out, v->s, v->len);
 			break;
 		}
 	}
@@ -578,58 +782,29 @@ static void csv_field(struct oyk_buf *out, const char *s, size_t n)
 
 static void csv_row(struct oyk_export *e, struct oyk_buf *out)
 {
-	const struct table *t = e->t;
-	for (int i = 0; i < t->ncols; i++) {
+	for (int i = 0; i < e->ncols; i++) {
+		const struct oyk_pq_value *v = &e->vals[i];
 		if (i)
 			oyk_buf_puts(out, ",");
-		if (sqlite3_column_type(e->st, i) == SQLITE_NULL)
+		if (v->null)
 			continue; /* an empty field */
-		switch (t->cols[i].type) {
+		switch (e->cols[i].type) {
 		case C_INT:
-			oyk_buf_printf(out, "%lld",
-				       (long long)sqlite3_column_int64(e->st, i));
+			oyk_buf_printf(out, "%lld", (long long)v->i);
 			break;
 		case C_REAL:
-			oyk_buf_real(out, sqlite3_column_double(e->st, i));
+			oyk_buf_real(out, v->d);
+			break;
+		case C_F32:
+			f32_print(out, v->d);
 			break;
 		case C_TEXT:
 		case C_JSON:
-			csv_field(out, (const char *)sqlite3_column_text(e->st, i),
-				  sqlite3_column_bytes(e->st, i));
+			csv_field(out, v->s, v->len);
 			break;
 		}
 	}
 	oyk_buf_puts(out, "\r\n");
-}
-
-static int pq_row(struct oyk_export *e, size_t *bytes, char *err, size_t errsz)
-{
-	const struct table *t = e->t;
-	for (int i = 0; i < t->ncols; i++) {
-		struct oyk_pq_value *v = &e->vals[i];
-		memset(v, 0, sizeof *v);
-		if (sqlite3_column_type(e->st, i) == SQLITE_NULL) {
-			v->null = 1;
-			continue;
-		}
-		switch (t->cols[i].type) {
-		case C_INT:
-			v->i = sqlite3_column_int64(e->st, i);
-			*bytes += 8;
-			break;
-		case C_REAL:
-			v->d = sqlite3_column_double(e->st, i);
-			*bytes += 8;
-			break;
-		case C_TEXT:
-		case C_JSON:
-			v->s = (const char *)sqlite3_column_text(e->st, i);
-			v->len = sqlite3_column_bytes(e->st, i);
-			*bytes += v->len + 4;
-			break;
-		}
-	}
-	return oyk_pq_row(e->pq, e->vals, err, errsz);
 }
 
 static void finish_txn(struct oyk_export *e)
@@ -653,9 +828,9 @@ int oyk_export_next(struct oyk_export *e, struct oyk_buf *out, char *err,
 	if (!e->started) {
 		e->started = 1;
 		if (e->format == OYK_FORMAT_CSV) {
-			for (int i = 0; i < e->t->ncols; i++)
+			for (int i = 0; i < e->ncols; i++)
 				oyk_buf_printf(out, "%s%s", i ? "," : "",
-					       e->t->cols[i].name);
+					       e->cols[i].name);
 			oyk_buf_puts(out, "\r\n");
 		} else if (e->format == OYK_FORMAT_PARQUET) {
 			oyk_buf_append(out, e->scratch.data, e->scratch.len);
@@ -663,8 +838,24 @@ int oyk_export_next(struct oyk_export *e, struct oyk_buf *out, char *err,
 		}
 	}
 	e->out = out;
-	int rc;
-	while (bytes < STEP_BYTES && (rc = sqlite3_step(e->st)) == SQLITE_ROW) {
+	int rc = 0;
+	while (bytes < STEP_BYTES) {
+		size_t cell_bytes = 0;
+		if (e->t == &tables[OYK_TABLE_TRAJECTORIES]) {
+			rc = traj_cells(e, &cell_bytes, err, errsz);
+			if (rc <= 0)
+				break;
+		} else {
+			rc = sqlite3_step(e->st);
+			if (rc != SQLITE_ROW) {
+				if (rc == SQLITE_DONE)
+					rc = 0;
+				else
+					rc = db_error(e, err, errsz);
+				break;
+			}
+			sql_cells(e, &cell_bytes);
+		}
 		e->rows++;
 		if (check_text(e, err, errsz)) {
 			e->out = NULL;
@@ -674,19 +865,18 @@ int oyk_export_next(struct oyk_export *e, struct oyk_buf *out, char *err,
 			jsonl_row(e, out);
 		} else if (e->format == OYK_FORMAT_CSV) {
 			csv_row(e, out);
-		} else if (pq_row(e, &bytes, err, errsz)) {
+		} else if (oyk_pq_row(e->pq, e->vals, err, errsz)) {
 			e->out = NULL;
 			return -1;
 		}
-		if (e->format != OYK_FORMAT_PARQUET)
-			bytes = out->len - start;
+		bytes = e->format == OYK_FORMAT_PARQUET ? bytes + cell_bytes
+							 : out->len - start;
 	}
 	if (bytes >= STEP_BYTES) {
 		e->out = NULL;
 		return 1;
 	}
-	if (rc != SQLITE_DONE) {
-		db_error(e, err, errsz);
+	if (rc < 0) {
 		e->out = NULL;
 		return -1;
 	}
@@ -716,6 +906,7 @@ void oyk_export_free(struct oyk_export *e)
 	finish_txn(e);
 	oyk_pq_free(e->pq);
 	oyk_buf_free(&e->scratch);
+	oyk_traj_free(&e->traj);
 	free(e->vals);
 	free(e);
 }
@@ -775,6 +966,16 @@ static const char *const col_docs[][2] = {
 	{ "runs.oyk_version", "the oyk version that started the run" },
 	{ "runs.generations", "generations committed" },
 	{ "runs.genomes", "genomes stored" },
+	{ "trajectories.genome_id", "the genome evaluated" },
+	{ "trajectories.run_id", "the run" },
+	{ "trajectories.generation", "the run generation that evaluated it" },
+	{ "trajectories.step", "sample index within the evaluation, from 0" },
+	{ "trajectories.t", "seconds of simulated time since the start" },
+	{ "trajectories.fitness_so_far", "max(0, x − x0) so far; the last sample holds the fitness itself" },
+	{ "trajectories.root_x", "root position, metres (MuJoCo world frame, z up)" },
+	{ "trajectories.root_y", "" },
+	{ "trajectories.root_z", "" },
+	{ "trajectories.root_qw", "root orientation quaternion (w, x, y, z)" },
 };
 
 static const char *doc_of(const char *table, const char *col)
@@ -799,12 +1000,16 @@ int oyk_export_card(struct oyk_db *db, struct oyk_buf *out, char *err,
 	static const char *const count_sql[] = {
 		"SELECT count(*) FROM genomes", "SELECT count(*) FROM generations",
 		"SELECT count(*) FROM populations", "SELECT count(*) FROM lineage",
-		"SELECT count(*) FROM runs",
+		"SELECT count(*) FROM runs", "SELECT count(*) FROM trajectories",
 	};
 	for (int i = 0; i < N(tables); i++)
 		counts[i] = count_of(h, count_sql[i], &ok);
 	int64_t founders = count_of(h, "SELECT count(*) FROM genomes WHERE "
 				    "parent_id IS NULL", &ok);
+	int64_t samples = count_of(h, "SELECT coalesce(sum(n_samples), 0) FROM "
+				   "trajectories", &ok);
+	int64_t traj_bytes = count_of(h, "SELECT coalesce(sum(length(data)), "
+				      "0) FROM trajectories", &ok);
 	if (!ok) {
 		/* (the message first: ROLLBACK clears it) */
 		oyk_errf(err, errsz, "cannot read the record: %s",
@@ -827,25 +1032,59 @@ int oyk_export_card(struct oyk_db *db, struct oyk_buf *out, char *err,
 		"| generations | %lld | committed generation |\n"
 		"| populations | %lld | member of a generation (20 each) |\n"
 		"| lineage | %lld | genome, with its parent, root, label and depth |\n"
-		"| runs | %lld | evolution run |\n\n",
+		"| runs | %lld | evolution run |\n"
+		"| trajectories | %lld | sample of a recorded evaluation (%lld "
+		"evaluations, %lld bytes stored) |\n\n",
 		OYK_VERSION, when, oyk_db_schema_version(),
 		(long long)counts[0], (long long)founders, (long long)counts[1],
-		(long long)counts[2], (long long)counts[3], (long long)counts[4]);
-	oyk_buf_puts(out, "## Columns\n\nParquet types: INT64, DOUBLE, UTF-8 "
-		     "strings; a nullable column says so. In CSV a null is an "
-		     "empty field; in JSON Lines it is `null`.\n");
+		(long long)counts[2], (long long)counts[3], (long long)counts[4],
+		(long long)samples, (long long)counts[5], (long long)traj_bytes);
+	oyk_buf_puts(out, "## Columns\n\nParquet types: INT64, DOUBLE, FLOAT, "
+		     "UTF-8 strings; a nullable column says so. In CSV a null "
+		     "is an empty field; in JSON Lines it is `null`.\n");
+	static struct oyk_export shape; /* the trajectories' columns */
+	traj_columns(&shape, 0);
 	for (int t = 0; t < N(tables); t++) {
+		const struct col *cols = t == OYK_TABLE_TRAJECTORIES ? shape.cols
+								    : tables[t].cols;
+		int ncols = t == OYK_TABLE_TRAJECTORIES ? shape.ncols
+							: tables[t].ncols;
 		oyk_buf_printf(out, "\n### %s\n\n| column | type | meaning |\n"
 				    "|---|---|---|\n", tables[t].name);
-		for (int i = 0; i < tables[t].ncols; i++) {
-			const struct col *c = &tables[t].cols[i];
+		for (int i = 0; i < ncols; i++) {
+			const struct col *c = &cols[i];
+			const char *doc = doc_of(tables[t].name, c->name);
+			char gen[96];
+			if (!*doc && t == OYK_TABLE_TRAJECTORIES) {
+				int k = atoi(c->name + 4);
+				if (!strncmp(c->name, "act_", 4))
+					snprintf(gen, sizeof gen, "torque "
+						 "coefficient of joint %d, in "
+						 "[-1, 1] (× gear 8)", k);
+				else
+					snprintf(gen, sizeof gen, "observation "
+						 "%d (see below)", k);
+				doc = gen;
+			}
 			oyk_buf_printf(out, "| %s | %s%s | %s |\n", c->name,
 				       c->type == C_INT ? "INT64"
-				       : c->type == C_REAL ? "DOUBLE" : "STRING",
-				       c->nullable ? ", nullable" : "",
-				       doc_of(tables[t].name, c->name));
+				       : c->type == C_REAL ? "DOUBLE"
+				       : c->type == C_F32 ? "FLOAT" : "STRING",
+				       c->nullable ? ", nullable" : "", doc);
 		}
 	}
+	oyk_buf_puts(out,
+		"\nA trajectory sample is the state after `t` seconds of an "
+		"evaluation (oyk-evolve --record-trajectories, 60 Hz unless "
+		"the run says otherwise). `obs_0 … obs_{n-1}` are the n joint "
+		"angles (radians) and the last three observation columns the "
+		"root's linear velocity (m/s): what the controller read there; "
+		"`act_*` is what it answered. Without a --joints filter the "
+		"file has columns for 5 joints and a creature with fewer has "
+		"nulls in the joint columns it lacks (the velocity stays in "
+		"the last three). Each stored trajectory carries a SHA-256 of "
+		"its content; `oyk-eval --verify` re-simulates genomes and "
+		"checks fitness and hash.\n");
 	oyk_buf_puts(out, "\n## Provenance\n\n| run | seed | started (UTC) | "
 		     "generations | genomes | eval duration (s) | oyk |\n"
 		     "|---:|---:|---|---:|---:|---:|---|\n");
@@ -889,7 +1128,10 @@ int oyk_export_card(struct oyk_db *db, struct oyk_buf *out, char *err,
 		"## Loading\n\n"
 		"Make the files with `oyk-export --db oykos.db --table TABLE "
 		"--format jsonl|csv|parquet -o FILE` (filters: --run, "
-		"--generation MIN:MAX, --fitness MIN:MAX, --lineage LABEL).\n\n"
+		"--generation MIN:MAX, --fitness MIN:MAX, --lineage LABEL, "
+		"--genome ID, --joints N), and a Minari dataset of the "
+		"trajectories with `oyk-export --format minari --joints N -o "
+		"DIR`.\n\n"
 		"```python\nimport pandas as pd\n"
 		"genomes = pd.read_parquet(\"genomes.parquet\")\n"
 		"lineage = pd.read_parquet(\"lineage.parquet\")\n"

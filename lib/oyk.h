@@ -744,6 +744,85 @@ void oyk_biosphere_stats(const struct oyk_biosphere *b, struct oyk_buf *out,
 			 double now);
 
 /* ------------------------------------------------------------------ */
+/* worldrec — the World's record: residents' lives and their contacts  */
+/* ------------------------------------------------------------------ */
+
+/* What the World tells its watcher, from inside its own calls. */
+enum oyk_watch {
+	OYK_WATCH_REBUILT,  /* a new model: newcomers are in, at their spawn
+			       state; survivors as they were */
+	OYK_WATCH_STEPPED,  /* a physics step, and its despawns, are done */
+	OYK_WATCH_LEAVING,  /* resident i goes, for reason why; the model
+			       still holds its last state */
+};
+typedef void (*oyk_biosphere_watcher)(void *ctx,
+				      const struct oyk_biosphere *b,
+				      enum oyk_watch what, int i,
+				      enum oyk_despawn why);
+/* (These three are the biosphere module's, lib/biosphere.c.) Set b's
+ * one watcher (NULL: none); it only reads b. */
+void oyk_biosphere_watch(struct oyk_biosphere *b, oyk_biosphere_watcher fn,
+			 void *ctx);
+/* Resident i's life number: 1 for the first resident the World ever had,
+ * and one more for each newcomer; 0 when there is no resident i. */
+long oyk_biosphere_life(const struct oyk_biosphere *b, int i);
+/* Physics steps since the World began (carried over rebuilds; back by up
+ * to 50 when an unstable simulation was undone). */
+long oyk_biosphere_steps(const struct oyk_biosphere *b);
+
+#define OYK_WORLDREC_VERSION 1 /* the record's PRAGMA user_version */
+/* At most this many pairs of residents touch at once. */
+#define OYK_TOUCH_MAX (OYK_RESIDENTS_MAX * (OYK_RESIDENTS_MAX - 1) / 2)
+
+/* Pairs of lives (a < b, in increasing order) whose geoms touch. */
+struct oyk_touching {
+	int n;
+	long a[OYK_TOUCH_MAX], b[OYK_TOUCH_MAX];
+};
+/* The pairs of d's contact list between two different lives; body_life[k]
+ * is the life body k belongs to, 0 for none (the floor). */
+void oyk_touching_find(struct oyk_touching *t, const struct mjModel_ *m,
+		       const struct mjData_ *d, const long *body_life);
+/* Put into onset the indexes of cur's pairs that prev does not hold (they
+ * began touching); returns how many. */
+int oyk_touching_onsets(const struct oyk_touching *prev,
+			const struct oyk_touching *cur, int *onset);
+
+/* One oyk-biosphere process, as its sessions row tells it. */
+struct oyk_worldrec_session {
+	int seeded;          /* 0: the seed came from the OS (NULL) */
+	uint64_t seed;
+	int hz;              /* samples per sim second, 1..OYK_TRAJ_MAX_HZ */
+	int residents;       /* the World's target */
+	double age_out;
+	int fast;            /* 1: the World's clock is sim time */
+	const char *db_path; /* the Lab's record it draws from */
+};
+
+struct oyk_worldrec;
+
+/* Open the World record at path, made when missing (WAL), and write the
+ * session's row. NULL with a message naming the file when it is not a
+ * World record (the Lab's db among them), is of a newer version, or
+ * cannot be written. Free with oyk_worldrec_close. */
+struct oyk_worldrec *oyk_worldrec_open(const char *path,
+				       const struct oyk_worldrec_session *s,
+				       char *err, size_t errsz);
+/* Record b from now on (it becomes b's watcher): each resident's life,
+ * written as an episode when it leaves, and each contact's onset. */
+void oyk_worldrec_attach(struct oyk_worldrec *w, struct oyk_biosphere *b);
+/* -1 with the message, once, after a write failed: the recording has
+ * stopped (the World is not affected); 0 otherwise. */
+int oyk_worldrec_check(struct oyk_worldrec *w, char *err, size_t errsz);
+/* Write every resident still alive as "stopped", the contacts pending
+ * and the session's end, and let go of the World; -1 as check. */
+int oyk_worldrec_stop(struct oyk_worldrec *w, char *err, size_t errsz);
+/* The session's row id. */
+int64_t oyk_worldrec_session_id(const struct oyk_worldrec *w);
+/* Close the file (what oyk_worldrec_stop has not written is lost). */
+void oyk_worldrec_close(struct oyk_worldrec *w);
+
+/* ------------------------------------------------------------------ */
 /* hub — fan-out of frames and events to subscribers                   */
 /* ------------------------------------------------------------------ */
 
@@ -1127,8 +1206,8 @@ void oyk_verify_print(struct oyk_buf *b, const struct oyk_verify_result *r);
 /* ------------------------------------------------------------------ */
 
 /* Flat schemas only: each column is a required or optional (nullable)
- * INT64, DOUBLE or UTF-8 string (BYTE_ARRAY with the STRING logical
- * type). Data pages are PLAIN encoded, uncompressed, format version 1
+ * INT64, DOUBLE, FLOAT (given as d, stored rounded to float32) or UTF-8
+ * string (BYTE_ARRAY with the STRING logical type). Data pages are PLAIN encoded, uncompressed, format version 1
  * pages (definition levels of an optional column as one RLE/bit-packed
  * stream, 4-byte length prefixed); one data page per column chunk. A row
  * group is flushed when it holds max_group_rows rows or about
@@ -1137,7 +1216,7 @@ void oyk_verify_print(struct oyk_buf *b, const struct oyk_verify_result *r);
  * (null_count; min and max of INT64 and DOUBLE columns) and the key-value
  * metadata. Bytes go out through sink in order, never sought back:
  * stdout works. */
-enum oyk_pq_type { OYK_PQ_INT64, OYK_PQ_DOUBLE, OYK_PQ_STRING };
+enum oyk_pq_type { OYK_PQ_INT64, OYK_PQ_DOUBLE, OYK_PQ_STRING, OYK_PQ_FLOAT };
 
 struct oyk_pq_column {
 	const char *name;
@@ -1186,7 +1265,7 @@ void oyk_pq_free(struct oyk_pq_writer *w);
 
 enum oyk_export_table {
 	OYK_TABLE_GENOMES, OYK_TABLE_GENERATIONS, OYK_TABLE_POPULATIONS,
-	OYK_TABLE_LINEAGE, OYK_TABLE_RUNS,
+	OYK_TABLE_LINEAGE, OYK_TABLE_RUNS, OYK_TABLE_TRAJECTORIES,
 };
 enum oyk_export_format { OYK_FORMAT_JSONL, OYK_FORMAT_CSV, OYK_FORMAT_PARQUET };
 

@@ -32,7 +32,7 @@
 #define PQ_MAX_ROWS ((size_t)INT32_MAX)
 
 /* parquet.thrift enums */
-enum { PT_INT64 = 2, PT_DOUBLE = 5, PT_BYTE_ARRAY = 6 };
+enum { PT_INT64 = 2, PT_FLOAT = 4, PT_DOUBLE = 5, PT_BYTE_ARRAY = 6 };
 enum { REP_REQUIRED = 0, REP_OPTIONAL = 1 };
 enum { ENC_PLAIN = 0, ENC_RLE = 3 };
 enum { CONVERTED_UTF8 = 0 };
@@ -236,7 +236,8 @@ static void le32(unsigned char out[4], uint32_t v)
 static int physical_type(enum oyk_pq_type t)
 {
 	return t == OYK_PQ_INT64 ? PT_INT64 :
-	       t == OYK_PQ_DOUBLE ? PT_DOUBLE : PT_BYTE_ARRAY;
+	       t == OYK_PQ_DOUBLE ? PT_DOUBLE :
+	       t == OYK_PQ_FLOAT ? PT_FLOAT : PT_BYTE_ARRAY;
 }
 
 static void col_reset(struct pq_col *c)
@@ -296,6 +297,7 @@ struct oyk_pq_writer *oyk_pq_new(const struct oyk_pq_column *cols, int ncols,
 		}
 		if (cols[i].type != OYK_PQ_INT64 &&
 		    cols[i].type != OYK_PQ_DOUBLE &&
+		    cols[i].type != OYK_PQ_FLOAT &&
 		    cols[i].type != OYK_PQ_STRING) {
 			oyk_errf(err, errsz, "column \"%s\": unknown type %d",
 				 name, (int)cols[i].type);
@@ -419,10 +421,19 @@ static void rle_levels(struct oyk_buf *out, const unsigned char *bits,
 	}
 }
 
-static void stat_bytes(const struct pq_col *c, int max, unsigned char out[8])
+/* The statistic's PLAIN bytes into out; returns their count. */
+static int stat_bytes(const struct pq_col *c, int max, unsigned char out[8])
 {
 	if (c->type == OYK_PQ_INT64) {
 		le64(out, (uint64_t)(max ? c->imax : c->imin));
+	} else if (c->type == OYK_PQ_FLOAT) {
+		float f = (float)(max ? c->dmax : c->dmin);
+		if (f == 0)
+			f = max ? 0.0f : -0.0f;
+		uint32_t u;
+		memcpy(&u, &f, 4);
+		le32(out, u);
+		return 4;
 	} else {
 		double d = max ? c->dmax : c->dmin;
 		/* The format's rule for zeros: whichever sign was seen, min
@@ -433,6 +444,7 @@ static void stat_bytes(const struct pq_col *c, int max, unsigned char out[8])
 		memcpy(&u, &d, 8);
 		le64(out, u);
 	}
+	return 8;
 }
 
 /* Write column c's chunk (page header and page) and append its
@@ -489,19 +501,19 @@ static int write_chunk(struct oyk_pq_writer *w, struct pq_col *c,
 	tc_i64(&t, 9, (int64_t)offset);
 	tc_struct(&t, 12);
 	unsigned char mn[8], mx[8];
-	int mm = c->has_minmax && c->type != OYK_PQ_STRING;
+	int mm = c->has_minmax && c->type != OYK_PQ_STRING, sn = 8;
 	if (mm) {
 		stat_bytes(c, 0, mn);
-		stat_bytes(c, 1, mx);
+		sn = stat_bytes(c, 1, mx);
 		/* The deprecated max and min: signed order, which is right
 		 * for INT64 and DOUBLE, so old readers may use them. */
-		tc_bin(&t, 1, mx, 8);
-		tc_bin(&t, 2, mn, 8);
+		tc_bin(&t, 1, mx, sn);
+		tc_bin(&t, 2, mn, sn);
 	}
 	tc_i64(&t, 3, c->nulls);
 	if (mm) {
-		tc_bin(&t, 5, mx, 8);
-		tc_bin(&t, 6, mn, 8);
+		tc_bin(&t, 5, mx, sn);
+		tc_bin(&t, 6, mn, sn);
 	}
 	tc_end(&t); /* Statistics */
 	tc_end(&t); /* ColumnMetaData */
@@ -547,7 +559,8 @@ static size_t value_size(const struct pq_col *c, const struct oyk_pq_value *v)
 {
 	if (v->null)
 		return 0;
-	return c->type == OYK_PQ_STRING ? 4 + v->len : 8;
+	return c->type == OYK_PQ_STRING ? 4 + v->len
+	       : c->type == OYK_PQ_FLOAT ? 4 : 8;
 }
 
 int oyk_pq_row(struct oyk_pq_writer *w, const struct oyk_pq_value *v,
@@ -631,6 +644,21 @@ int oyk_pq_row(struct oyk_pq_writer *w, const struct oyk_pq_value *v,
 				c->dmin = v[i].d;
 			if (!c->has_minmax || v[i].d > c->dmax)
 				c->dmax = v[i].d;
+			c->has_minmax = 1;
+			break;
+		}
+		case OYK_PQ_FLOAT: {
+			float f = (float)v[i].d;
+			uint32_t u;
+			memcpy(&u, &f, 4);
+			le32(b, u);
+			oyk_buf_append(&c->vals, (char *)b, 4);
+			if (isnan(f))
+				break;
+			if (!c->has_minmax || f < c->dmin)
+				c->dmin = f;
+			if (!c->has_minmax || f > c->dmax)
+				c->dmax = f;
 			c->has_minmax = 1;
 			break;
 		}

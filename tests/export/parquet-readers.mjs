@@ -7,7 +7,7 @@
 //     -> { numRows, createdBy, keyValue: [{ key, value }],
 //          rowGroups: [{ numRows, columns: { name: { nullCount, min, max } } }] }
 //
-// Flat schemas only. A column's type is "INT64", "DOUBLE" or "STRING" (the
+// Flat schemas only. A column's type is "INT64", "DOUBLE", "FLOAT" or "STRING" (the
 // oyk_pq_type names), anything else the reader's own name for it; nullable
 // is the file's repetition (OPTIONAL), not DuckDB's DESCRIBE, which calls
 // every column nullable. Values are what each reader gives: INT64 as
@@ -29,7 +29,9 @@ import {
   parquetReadObjects,
 } from 'hyparquet';
 
-const DUCKDB_TYPES = { BIGINT: 'INT64', DOUBLE: 'DOUBLE', VARCHAR: 'STRING' };
+const DUCKDB_TYPES = {
+  BIGINT: 'INT64', DOUBLE: 'DOUBLE', FLOAT: 'FLOAT', VARCHAR: 'STRING',
+};
 
 async function withDuckdb(fn) {
   const instance = await DuckDBInstance.create(':memory:');
@@ -95,7 +97,7 @@ function hyparquetType(el) {
   const string = el.converted_type === 'UTF8' ||
     el.logical_type?.type === 'STRING';
   if (el.type === 'BYTE_ARRAY' && string) return 'STRING';
-  if ((el.type === 'INT64' || el.type === 'DOUBLE') &&
+  if ((el.type === 'INT64' || el.type === 'DOUBLE' || el.type === 'FLOAT') &&
       !el.converted_type && !el.logical_type) return el.type;
   return el.logical_type?.type ?? el.converted_type ?? el.type;
 }

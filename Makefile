@@ -132,6 +132,7 @@ test-cli: $(BINS) $(UNITS) tests/node_modules/.package-lock.json
 	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin sh tests/cli/biosphere.sh
 	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin /usr/bin/python3 tests/cli/serve.py
 	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin /usr/bin/python3 tests/cli/export.py
+	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin node --test tests/export/trajectories-readers.test.mjs
 	$(Q)B=$(B) OYK_PQ_TEST=$(CURDIR)/$(B)/tests/test_parquet \
 	  node --test tests/export/parquet-readers.test.mjs
 
@@ -164,10 +165,13 @@ bench: deps
 	  sh tests/bench/run.sh
 
 # The live site on the embedded record (data/oykos.db, made when missing).
+# The demo records trajectories (for the Lab's plot) at 20 Hz: about 0.5 GB
+# an hour on two cores; `make run SERVE_FLAGS=` records none.
+SERVE_FLAGS ?= --record-trajectories --trajectory-hz 20
 run: deps
 	$(Q)$(MAKE) --no-print-directory all
 	@echo "open http://127.0.0.1:8765/  (the Lab at /lab, the World at /world; ^C stops)"
-	$(Q)$(B)/bin/oyk-serve --db data/oykos.db --web $(B)/web
+	$(Q)$(B)/bin/oyk-serve --db data/oykos.db --web $(B)/web $(SERVE_FLAGS)
 
 install: all
 	$(Q)mkdir -p $(DESTDIR)$(BINDIR) $(DESTDIR)$(MANDIR)/man1 \

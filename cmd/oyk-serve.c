@@ -20,6 +20,7 @@ static const char usage[] =
 	"usage: oyk-serve [--db PATH] [--port N] [--host ADDR] [--web DIR]\n"
 	"                 [--jobs N] [--admin-token-file F] [--duration S]\n"
 	"                 [--residents N] [--idle-timeout S]\n"
+	"                 [--record-trajectories [--trajectory-hz HZ]]\n"
 	"\n"
 	"Serve the live site on one port: the pages, the REST API, and the\n"
 	"/stream (the Lab) and /biosphere/stream (the World) WebSockets. It\n"
@@ -42,6 +43,9 @@ static const char usage[] =
 	"      --duration S          seconds per evaluation of a new run\n"
 	"                            (default 15)\n"
 	"      --residents N         the World's residents (default 10)\n"
+	"      --record-trajectories oyk-evolve stores each evaluation's\n"
+	"                            trajectory (the Lab plots it)\n"
+	"      --trajectory-hz HZ    their samples per sim second (default 60)\n"
 	"      --idle-timeout S      close a WebSocket client that has not\n"
 	"                            answered a ping for S seconds (default\n"
 	"                            30)\n"
@@ -143,6 +147,8 @@ int main(int argc, char **argv)
 		{ "duration", required_argument, NULL, 'D' },
 		{ "residents", required_argument, NULL, 'n' },
 		{ "idle-timeout", required_argument, NULL, 'I' },
+		{ "record-trajectories", no_argument, NULL, 'T' },
+		{ "trajectory-hz", required_argument, NULL, 'Z' },
 		{ "help", no_argument, NULL, 'h' },
 		{ "version", no_argument, NULL, 'V' },
 		{ NULL, 0, NULL, 0 },
@@ -153,6 +159,8 @@ int main(int argc, char **argv)
 	long cpus = sysconf(_SC_NPROCESSORS_ONLN);
 	long jobs = cpus > 1 ? cpus - 1 : 1;
 	double duration = OYK_EVAL_DURATION;
+	long record_hz = 0;
+	int record = 0;
 	char err[600];
 	int c;
 	while ((c = getopt_long(argc, argv, "d:p:H:w:j:a:hV", opts, NULL)) != -1) {
@@ -191,12 +199,25 @@ int main(int argc, char **argv)
 			bad = oyk_parse_long(optarg, 2, 3600, &idle,
 					     "--idle-timeout", err, sizeof err);
 			break;
+		case 'T':
+			record = 1;
+			break;
+		case 'Z':
+			bad = oyk_parse_long(optarg, 1, OYK_TRAJ_MAX_HZ,
+					     &record_hz, "--trajectory-hz", err,
+					     sizeof err);
+			break;
 		default:
 			return tool_common_option(c, argv0, usage);
 		}
 		if (bad)
 			return tool_usage_error(argv0, err);
 	}
+	if (record_hz && !record)
+		return tool_usage_error(argv0, "--trajectory-hz without "
+					"--record-trajectories");
+	if (record && !record_hz)
+		record_hz = OYK_TRAJ_HZ;
 	if (optind < argc) {
 		snprintf(err, sizeof err, "unexpected argument '%s'", argv[optind]);
 		return tool_usage_error(argv0, err);
@@ -258,7 +279,8 @@ int main(int argc, char **argv)
 	oyk_api_warm(api);
 	struct oyk_site_opts to = {
 		.db_path = db, .bin_dir = dir[0] ? dir : NULL, .jobs = (int)jobs,
-		.duration = duration, .residents = (int)residents, .hub = hub,
+		.duration = duration, .residents = (int)residents,
+		.record_hz = (int)record_hz, .hub = hub,
 		.wake = wake, .log = log_line, .ctx = server,
 	};
 	site = oyk_site_start(&to, err, sizeof err);

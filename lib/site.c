@@ -18,7 +18,8 @@ struct oyk_site {
 	char bin[3][512];      /* the tools' paths (or names, for PATH) */
 	char paused_file[600];
 	char jobs[16], residents[16], duration[32], lab_duration[32];
-	char *evolve_argv[12], *world_argv[8], *lab_argv[8];
+	char record_hz[16];
+	char *evolve_argv[16], *world_argv[8], *lab_argv[8];
 
 	pthread_mutex_t mu;
 	pthread_cond_t cv;
@@ -88,6 +89,11 @@ static char *const *evolve_args(void *ctx)
 	} else {
 		a[n++] = "--duration";
 		a[n++] = s->duration;
+	}
+	if (s->o.record_hz > 0) {
+		a[n++] = "--record-trajectories";
+		a[n++] = "--trajectory-hz";
+		a[n++] = s->record_hz;
 	}
 	a[n] = NULL;
 	return a;
@@ -446,6 +452,7 @@ struct oyk_site *oyk_site_start(const struct oyk_site_opts *o, char *err,
 	find_tool(s->bin[1], sizeof s->bin[1], o->bin_dir, "oyk-biosphere");
 	find_tool(s->bin[2], sizeof s->bin[2], o->bin_dir, "oyk-eval");
 	snprintf(s->jobs, sizeof s->jobs, "%d", o->jobs > 0 ? o->jobs : 1);
+	snprintf(s->record_hz, sizeof s->record_hz, "%d", o->record_hz);
 	snprintf(s->residents, sizeof s->residents, "%d",
 		 o->residents > 0 ? o->residents : OYK_RESIDENTS_DEFAULT);
 	double d = o->duration > 0 ? o->duration : OYK_EVAL_DURATION;

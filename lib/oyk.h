@@ -56,6 +56,10 @@ void oyk_buf_append(struct oyk_buf *b, const char *s, size_t n);
 /* Append the shortest decimal form of x that parses back to exactly x
  * (at most 17 significant digits; "1.0", never "1"). */
 void oyk_buf_real(struct oyk_buf *b, double x);
+/* Append the fewest significant digits that read back (strtof) as the
+ * float32 nearest x ("1.0", never "1"); "null" when that is not finite:
+ * the text of a trajectory's float32 values. */
+void oyk_buf_f32(struct oyk_buf *b, double x);
 /* Empty the buffer, keeping its storage. */
 void oyk_buf_reset(struct oyk_buf *b);
 /* Release the storage; the buffer is empty and reusable afterwards. */
@@ -819,7 +823,8 @@ int oyk_worldrec_check(struct oyk_worldrec *w, char *err, size_t errsz);
 int oyk_worldrec_stop(struct oyk_worldrec *w, char *err, size_t errsz);
 /* The session's row id. */
 int64_t oyk_worldrec_session_id(const struct oyk_worldrec *w);
-/* Close the file (what oyk_worldrec_stop has not written is lost). */
+/* Close the file (what oyk_worldrec_stop has not written is lost); the
+ * World it still watches, if any, must still exist. */
 void oyk_worldrec_close(struct oyk_worldrec *w);
 
 /* ------------------------------------------------------------------ */
@@ -957,7 +962,9 @@ void oyk_api_free(struct oyk_api *a);
  * (a page of genomes in rowid order after the cursor, each without its
  * genome_json, and "next_cursor", null at the end; a page reads at most
  * 4096 rows, so a short or empty page with a cursor is not the end; an
- * unknown or repeated parameter is a 400). One thread at a time. */
+ * unknown or repeated parameter is a 400), and
+ * /api/dataset/trajectories?genome=ID (as oyk_api_trajectory_new; its
+ * format=parquet is not answered here). One thread at a time. */
 int oyk_api_get(struct oyk_api *a, const char *path, const char *query,
 		const struct oyk_live *live, struct oyk_buf *out);
 /* An export that GET /api/dataset/exports asked for. */
@@ -979,12 +986,32 @@ struct oyk_api_export *oyk_api_export_new(struct oyk_api *a, const char *query,
 int oyk_api_export_next(struct oyk_api_export *x, struct oyk_buf *out,
 			char *err, size_t errsz);
 void oyk_api_export_free(struct oyk_api_export *x);
+/* Answer GET /api/dataset/trajectories?genome=ID[&format=json|parquet]
+ * (query raw). format=parquet: the trajectories export of that genome
+ * (the long format, one row per sample), checked whole before it starts,
+ * returned as by oyk_api_export_new with filename
+ * "trajectory-<id>.parquet". Otherwise NULL with *status and the answer
+ * in out: 200 and the trajectory column by column, {"genome_id",
+ * "run_id", "generation" (the run generation that evaluated it), "hz",
+ * "n_joints", "n_samples", "fitness" (the genome's), "sha256",
+ * "columns": {"t", "fitness_so_far": [n_samples], "joint_angles",
+ * "actions": [n_joints][n_samples], "root_velocity": [3][n_samples],
+ * "root_pose": [7][n_samples] (x y z qw qx qy qz)}}, values as the
+ * export writes them; or the JSON error: 400 a missing or malformed
+ * genome id, an unknown format or parameter; 404 an unknown genome, or
+ * one whose trajectory was not recorded (the message says which); 500 a
+ * damaged trajectory; 503 a record that cannot be read. */
+struct oyk_api_export *oyk_api_trajectory_new(struct oyk_api *a,
+					      const char *query,
+					      const char **type,
+					      char filename[64], int *status,
+					      struct oyk_buf *out);
 /* Count the record now (before serving: on a big record the first count
  * reads its indexes, tens of milliseconds); 0, or -1 when it cannot be
  * read (the requests will say why). */
 int oyk_api_warm(struct oyk_api *a);
 /* 1 when path is one of the GET endpoints above, /api/dataset/exports
- * among them (for 405 on others). */
+ * and /api/dataset/trajectories among them (for 405 on others). */
 int oyk_api_known(const char *path);
 
 /* ------------------------------------------------------------------ */
@@ -1047,6 +1074,8 @@ struct oyk_site_opts {
 	int jobs;             /* oyk-evolve's threads */
 	double duration;      /* seconds per evaluation of a new run; 0: 15 */
 	int residents;        /* the World's; 0: 10 */
+	int record_hz;        /* oyk-evolve records trajectories at this
+				 rate; 0: not */
 	struct oyk_hub *hub;  /* OYK_STREAMS streams */
 	/* optional: the hub has news (from the children's threads); a
 	 * message worth logging */
@@ -1320,5 +1349,68 @@ void oyk_export_free(struct oyk_export *e);
  * counts, provenance, how to load the files. */
 int oyk_export_card(struct oyk_db *db, struct oyk_buf *out, char *err,
 		    size_t errsz);
+
+/* ------------------------------------------------------------------ */
+/* minari — the trajectories as a Minari dataset (HDF5)                */
+/* ------------------------------------------------------------------ */
+
+#define OYK_MINARI_VERSION "0.5.1" /* the Minari whose standard is written */
+#define OYK_MINARI_ID_MAX 200
+
+struct oyk_minari_opts {
+	const char *dir;        /* the dataset goes to dir/<dataset_id>;
+				   folders on the way are made */
+	const char *dataset_id; /* NULL: "oykos/lab-j<joints>-v0" */
+	int force;              /* replace an existing dir/<dataset_id> */
+	const char *author;     /* NULL: "oyk" */
+	const char *code_permalink; /* NULL: oyk's version and tools */
+	/* optional: one message per trajectory left out (damaged) */
+	void (*warn)(void *ctx, const char *msg);
+	void *ctx;
+	volatile int *stop;     /* optional: once set (by a signal handler,
+				   say), the write stops, leaving nothing */
+};
+
+enum oyk_minari_status {
+	OYK_MINARI_WRITTEN,  /* the dataset is in place */
+	OYK_MINARI_FAILED,   /* the record, a write */
+	OYK_MINARI_USAGE,    /* a bad dataset id */
+	OYK_MINARI_MIXED,    /* the selection has several joint counts
+				and the filter chose none */
+	OYK_MINARI_EMPTY,    /* nothing selected */
+	OYK_MINARI_EXISTS,   /* dir/<dataset_id> is there, no force */
+	OYK_MINARI_DAMAGED,  /* every selected trajectory was damaged */
+	OYK_MINARI_STOPPED,  /* *stop was set */
+};
+
+struct oyk_minari_report {
+	enum oyk_minari_status status;
+	int joints;                    /* the dataset's joint count */
+	char dataset_id[OYK_MINARI_ID_MAX + 1];
+	char path[4096];               /* dir/<dataset_id> */
+	int64_t episodes, steps;       /* written (0 on failure) */
+	int64_t skipped;               /* damaged trajectories left out */
+	/* selected trajectories per joint count, before the joints filter */
+	int64_t by_joints[OYK_JOINT_MAX + 1];
+};
+
+/* 0 when id is a dataset id Minari loads and a path below a folder:
+ * "(namespace/)name-vN" of letters, digits, '_' and '-'; -1 with a
+ * message otherwise. */
+int oyk_minari_id_check(const char *id, char *err, size_t errsz);
+/* Write the trajectories f selects (every filter of oyk_export_filter;
+ * generation is the run generation that evaluated the genome), read in
+ * one snapshot of db, as the Minari dataset o->dir/<dataset_id>: one
+ * episode per trajectory in the order stored, of the one joint count f
+ * chooses or the selection has. It is made in a hidden folder beside
+ * its place and renamed into it, so that it is there whole or not at
+ * all. A trajectory whose content does not match its SHA-256, or that
+ * cannot be decoded, is left out with a warning and counted in
+ * rep->skipped. 0 when written; -1 with a message and rep->status
+ * saying why (the mixed case's message: "trajectories of 2, 3 and 5
+ * joints"). */
+int oyk_minari_write(struct oyk_db *db, const struct oyk_export_filter *f,
+		     const struct oyk_minari_opts *o,
+		     struct oyk_minari_report *rep, char *err, size_t errsz);
 
 #endif /* OYK_H */

@@ -1,5 +1,5 @@
-/* oyk-export — a table of the record as JSON Lines, CSV or Parquet, or
- * the dataset card. */
+/* oyk-export — a table of the record as JSON Lines, CSV or Parquet, the
+ * trajectories as a Minari dataset, or the dataset card. */
 #include <errno.h>
 #include <getopt.h>
 #include <limits.h>
@@ -18,32 +18,54 @@ static const char *argv0 = "oyk-export";
 static const char usage[] =
 	"usage: oyk-export --db PATH --table TABLE [--format FORMAT] [-o FILE]\n"
 	"                  [--run ID] [--generation MIN:MAX] [--fitness MIN:MAX]\n"
-	"                  [--lineage LABEL]\n"
+	"                  [--lineage LABEL] [--genome ID] [--joints N]\n"
+	"       oyk-export --db PATH --format minari -o DIR [--dataset-id ID]\n"
+	"                  [--force] [--run ID] [--generation MIN:MAX]\n"
+	"                  [--fitness MIN:MAX] [--lineage LABEL] [--genome ID]\n"
+	"                  [--joints N]\n"
 	"       oyk-export --db PATH --card [-o FILE]\n"
 	"\n"
 	"Write one table of the record, read in one snapshot while oyk-evolve\n"
 	"may go on writing, to stdout or FILE, in constant memory: genomes\n"
 	"(the flat columns, the lineage label and the genome), generations,\n"
 	"populations, lineage (one row per genome with its parent, root, label\n"
-	"and depth) or runs; or, with --card, the dataset card (Markdown).\n"
+	"and depth), runs or trajectories (one row per recorded sample); or,\n"
+	"with --format minari, the recorded trajectories of one joint count as\n"
+	"the Minari dataset DIR/ID (HDF5), printing its path; or, with --card,\n"
+	"the dataset card (Markdown).\n"
 	"\n"
 	"  -d, --db PATH          the record (default: $OYK_DB)\n"
 	"  -t, --table TABLE      genomes, generations, populations, lineage,\n"
-	"                         runs\n"
-	"  -f, --format FORMAT    jsonl (default), csv or parquet\n"
+	"                         runs, trajectories\n"
+	"  -f, --format FORMAT    jsonl (default), csv or parquet; minari (no\n"
+	"                         --table: the trajectories as a Minari dataset)\n"
 	"  -o, --output FILE      write FILE (whole or not at all) instead of\n"
-	"                         stdout\n"
+	"                         stdout; minari: the folder DIR the dataset\n"
+	"                         goes in (required)\n"
 	"  -r, --run ID           rows of that run only\n"
 	"  -g, --generation MIN:MAX  rows of those generations (either side\n"
 	"                         may be left empty)\n"
-	"  -F, --fitness MIN:MAX  rows of that fitness (genomes, populations)\n"
-	"  -l, --lineage LABEL    rows of that lineage (genomes, lineage)\n"
+	"  -F, --fitness MIN:MAX  rows of that fitness (genomes, populations,\n"
+	"                         trajectories, minari)\n"
+	"  -l, --lineage LABEL    rows of that lineage (genomes, lineage,\n"
+	"                         trajectories, minari)\n"
+	"      --genome ID        rows of that genome (genomes, trajectories,\n"
+	"                         minari)\n"
+	"      --joints N         rows of creatures with N joints (genomes,\n"
+	"                         trajectories, minari: the dataset's; needed\n"
+	"                         when the trajectories have several counts)\n"
+	"      --dataset-id ID    minari: the dataset id, (NAMESPACE/)NAME-vN\n"
+	"                         (default: oykos/lab-j<N>-v0)\n"
+	"      --force            minari: replace an existing DIR/ID\n"
 	"  -c, --card             write the dataset card\n"
 	"  -h, --help             show this help\n"
 	"  -V, --version          show the version\n"
 	"\n"
-	"Exit status: 0 success, 1 failure (the record, a write), 2 usage\n"
-	"error (a bad filter, or one the table does not have).\n";
+	"Exit status: 0 success, 1 failure (the record, a write; minari:\n"
+	"nothing selected, DIR/ID exists), 2 usage error (a bad filter, one\n"
+	"the table does not have; minari: several joint counts and no\n"
+	"--joints), 3 damaged trajectories were left out (minari: the rest\n"
+	"were written).\n";
 
 /* The temporary FILE while it is being written: a signal removes it. */
 static char tmp[PATH_MAX];
@@ -61,6 +83,121 @@ static int write_all(FILE *f, const struct oyk_buf *b)
 	return b->len && fwrite(b->data, 1, b->len, f) != b->len ? -1 : 0;
 }
 
+enum { OPT_GENOME = 256, OPT_JOINTS, OPT_DATASET_ID, OPT_FORCE };
+
+/* "genomes, generations, ..." of the tables the library knows. */
+static void table_names(char *out, size_t outsz)
+{
+	size_t len = 0;
+	out[0] = '\0';
+	for (int i = 0; len < outsz; i++) {
+		const char *n = oyk_export_table_name(i);
+		if (!strcmp(n, "?"))
+			break;
+		len += (size_t)snprintf(out + len, outsz - len, "%s%s",
+					i ? ", " : "", n);
+	}
+}
+
+/* ---- --format minari ---- */
+
+static const char *minari_db;
+/* set by a signal: the write stops between episodes, leaving nothing,
+ * and the signal is raised again */
+static volatile int stop_sig;
+
+static void on_stop(int sig)
+{
+	stop_sig = sig;
+}
+
+static void minari_warn(void *ctx, const char *msg)
+{
+	(void)ctx;
+	fprintf(stderr, "%s: '%s': %s\n", argv0, minari_db, msg);
+}
+
+static int export_minari(const char *db_path, const char *dir,
+			 const char *dataset_id, int force,
+			 const struct oyk_export_filter *filter)
+{
+	char err[600];
+	struct oyk_db *db = oyk_db_open(db_path, OYK_DB_READONLY, err, sizeof err);
+	if (!db) {
+		fprintf(stderr, "%s: %s\n", argv0, err);
+		return OYK_EXIT_FAILURE;
+	}
+	minari_db = db_path;
+	struct sigaction sa = { 0 };
+	sa.sa_handler = on_stop;
+	sa.sa_flags = SA_RESTART;
+	sigemptyset(&sa.sa_mask);
+	sigaction(SIGINT, &sa, NULL);
+	sigaction(SIGTERM, &sa, NULL);
+	sigaction(SIGHUP, &sa, NULL);
+	signal(SIGPIPE, SIG_IGN);
+	struct oyk_minari_opts o = { 0 };
+	o.dir = dir;
+	o.dataset_id = dataset_id;
+	o.force = force;
+	o.warn = minari_warn;
+	o.stop = &stop_sig;
+	struct oyk_minari_report rep;
+	int rc = oyk_minari_write(db, filter, &o, &rep, err, sizeof err);
+	oyk_db_close(db);
+	if (rep.status == OYK_MINARI_STOPPED && stop_sig) {
+		signal(stop_sig, SIG_DFL);
+		raise(stop_sig);
+	}
+	if (rc == 0) {
+		printf("%s\n", rep.path);
+		if (fflush(stdout)) {
+			fprintf(stderr, "%s: stdout: write error\n", argv0);
+			return OYK_EXIT_FAILURE;
+		}
+		if (rep.skipped) {
+			fprintf(stderr, "%s: '%s': %lld damaged trajector%s left "
+				"out; %lld episodes written\n", argv0, db_path,
+				(long long)rep.skipped, rep.skipped == 1 ? "y" : "ies",
+				(long long)rep.episodes);
+			return OYK_EXIT_REJECTED;
+		}
+		return OYK_EXIT_OK;
+	}
+	switch (rep.status) {
+	case OYK_MINARI_MIXED: {
+		char msg[700];
+		snprintf(msg, sizeof msg, "%s: choose one with --joints", err);
+		return tool_usage_error(argv0, msg);
+	}
+	case OYK_MINARI_USAGE:
+		return tool_usage_error(argv0, err);
+	case OYK_MINARI_EXISTS:
+		fprintf(stderr, "%s: %s: --force replaces it\n", argv0, err);
+		return OYK_EXIT_FAILURE;
+	case OYK_MINARI_EMPTY: {
+		int filtered = filter->run || filter->has_generation ||
+			       filter->has_fitness || filter->lineage ||
+			       filter->genome || filter->joints;
+		fprintf(stderr, "%s: '%s': %s%s\n", argv0, db_path, err,
+			filtered ? "" : " (oyk-evolve --record-trajectories "
+					"records them)");
+		return OYK_EXIT_FAILURE;
+	}
+	case OYK_MINARI_DAMAGED:
+		fprintf(stderr, "%s: '%s': %s\n", argv0, db_path, err);
+		return OYK_EXIT_REJECTED;
+	default:
+		/* the record's failures name it; the output's name their path */
+		if (!strncmp(err, "cannot read the record", 22) ||
+		    !strncmp(err, "the record", 10))
+			fprintf(stderr, "%s: '%s': %s\n", argv0, db_path, err);
+		else
+			fprintf(stderr, "%s: %s\n", argv0, err);
+		return OYK_EXIT_FAILURE;
+	}
+}
+
 int main(int argc, char **argv)
 {
 	static const struct option opts[] = {
@@ -72,13 +209,19 @@ int main(int argc, char **argv)
 		{ "generation", required_argument, NULL, 'g' },
 		{ "fitness", required_argument, NULL, 'F' },
 		{ "lineage", required_argument, NULL, 'l' },
+		{ "genome", required_argument, NULL, OPT_GENOME },
+		{ "joints", required_argument, NULL, OPT_JOINTS },
+		{ "dataset-id", required_argument, NULL, OPT_DATASET_ID },
+		{ "force", no_argument, NULL, OPT_FORCE },
 		{ "card", no_argument, NULL, 'c' },
 		{ "help", no_argument, NULL, 'h' },
 		{ "version", no_argument, NULL, 'V' },
 		{ NULL, 0, NULL, 0 },
 	};
 	const char *db_path = getenv("OYK_DB"), *output = NULL;
+	const char *dataset_id = NULL;
 	int table = -1, format = OYK_FORMAT_JSONL, card = 0, formatted = 0, c;
+	int minari = 0, force = 0;
 	struct oyk_export_filter filter = { 0 };
 	char err[600];
 	while ((c = getopt_long(argc, argv, "d:t:f:o:r:g:F:l:chV", opts,
@@ -90,17 +233,22 @@ int main(int argc, char **argv)
 			break;
 		case 't':
 			if ((table = oyk_export_table_of(optarg)) < 0) {
+				char names[200];
+				table_names(names, sizeof names);
 				snprintf(err, sizeof err, "--table: no table '%s' "
-					 "(genomes, generations, populations, "
-					 "lineage, runs)", optarg);
+					 "(%s)", optarg, names);
 				return tool_usage_error(argv0, err);
 			}
 			break;
 		case 'f':
 			formatted = 1;
-			if ((format = oyk_export_format_of(optarg)) < 0) {
+			minari = !strcmp(optarg, "minari");
+			if (minari) {
+				format = OYK_FORMAT_JSONL;
+			} else if ((format = oyk_export_format_of(optarg)) < 0) {
 				snprintf(err, sizeof err, "--format: no format "
-					 "'%s' (jsonl, csv, parquet)", optarg);
+					 "'%s' (jsonl, csv, parquet, minari)",
+					 optarg);
 				return tool_usage_error(argv0, err);
 			}
 			break;
@@ -118,6 +266,18 @@ int main(int argc, char **argv)
 			break;
 		case 'l':
 			key = "lineage";
+			break;
+		case OPT_GENOME:
+			key = "genome";
+			break;
+		case OPT_JOINTS:
+			key = "joints";
+			break;
+		case OPT_DATASET_ID:
+			dataset_id = optarg;
+			break;
+		case OPT_FORCE:
+			force = 1;
 			break;
 		case 'c':
 			card = 1;
@@ -139,13 +299,33 @@ int main(int argc, char **argv)
 	if (!db_path || !*db_path)
 		return tool_usage_error(argv0, "no record: give --db PATH (or "
 					"set OYK_DB)");
-	if (!card && table < 0)
-		return tool_usage_error(argv0, "no table: give --table TABLE "
-					"(or --card)");
 	if (card && (table >= 0 || formatted || filter.run ||
-		     filter.has_generation || filter.has_fitness || filter.lineage))
+		     filter.has_generation || filter.has_fitness ||
+		     filter.lineage || filter.genome || filter.joints))
 		return tool_usage_error(argv0, "--card takes no table, format "
 					"or filter");
+	if (!minari && (dataset_id || force))
+		return tool_usage_error(argv0, "--dataset-id and --force are "
+					"for --format minari");
+	if (minari) {
+		if (table >= 0)
+			return tool_usage_error(argv0, "--format minari writes "
+						"the trajectories: it takes no "
+						"--table");
+		if (!output || !*output)
+			return tool_usage_error(argv0, "--format minari needs -o "
+						"DIR, the folder the dataset "
+						"goes in");
+		if (dataset_id && oyk_minari_id_check(dataset_id, err, sizeof err)) {
+			char msg[700];
+			snprintf(msg, sizeof msg, "--%s", err);
+			return tool_usage_error(argv0, msg);
+		}
+		return export_minari(db_path, output, dataset_id, force, &filter);
+	}
+	if (!card && table < 0)
+		return tool_usage_error(argv0, "no table: give --table TABLE "
+					"(or --card, or --format minari)");
 
 	struct oyk_db *db = oyk_db_open(db_path, OYK_DB_READONLY, err, sizeof err);
 	if (!db) {

@@ -22,6 +22,7 @@
 struct oyk_db {
 	sqlite3 *h;
 	int lock_fd; /* the writer's flock on the file, or -1 */
+	int unlocked; /* OYK_DB_SHARED: lock_fd holds no flock */
 	int version; /* its schema version when opened */
 	char path[512];
 };
@@ -125,6 +126,44 @@ static const char *const migrations[] = {
 	");\n"
 	"CREATE INDEX idx_trajectories_run_gen\n"
 	"  ON trajectories(run_id, generation);\n",
+	/* 5: the embedding API's workspaces, their keys (hashed), and
+	 * every session an outside agent drove; written by oyk-serve
+	 * beside the evolution (OYK_DB_SHARED) */
+	"CREATE TABLE workspaces (\n"
+	"  id INTEGER PRIMARY KEY AUTOINCREMENT,\n"
+	"  name TEXT NOT NULL UNIQUE,\n"
+	"  tier TEXT NOT NULL CHECK (tier IN ('free', 'paid')),\n"
+	"  created_at REAL NOT NULL\n"
+	");\n"
+	"CREATE TABLE api_keys (\n"
+	"  id INTEGER PRIMARY KEY AUTOINCREMENT,\n"
+	"  workspace_id INTEGER NOT NULL REFERENCES workspaces(id),\n"
+	"  prefix TEXT NOT NULL,\n"
+	"  sha256 TEXT NOT NULL UNIQUE,\n"
+	"  created_at REAL NOT NULL,\n"
+	"  revoked_at REAL\n"
+	");\n"
+	"CREATE INDEX idx_api_keys_prefix ON api_keys(prefix);\n"
+	"CREATE TABLE embed_sessions (\n"
+	"  id INTEGER PRIMARY KEY AUTOINCREMENT,\n"
+	"  workspace_id INTEGER NOT NULL REFERENCES workspaces(id),\n"
+	"  key_id INTEGER NOT NULL REFERENCES api_keys(id),\n"
+	"  agent_name TEXT NOT NULL,\n"
+	"  surface TEXT NOT NULL CHECK (surface IN ('biosphere', 'sandbox')),\n"
+	"  body_source TEXT NOT NULL,\n"
+	"  creature_id TEXT,\n"
+	"  genome_id TEXT,\n"
+	"  lineage TEXT,\n"
+	"  started_at REAL NOT NULL,\n"
+	"  ended_at REAL,\n"
+	"  end_reason TEXT,\n"
+	"  steps INTEGER NOT NULL DEFAULT 0,\n"
+	"  skipped_steps INTEGER NOT NULL DEFAULT 0,\n"
+	"  distance REAL,\n"
+	"  lifespan_s REAL\n"
+	");\n"
+	"CREATE INDEX idx_embed_sessions_workspace\n"
+	"  ON embed_sessions(workspace_id, started_at);\n",
 };
 #define N_MIGRATIONS ((int)(sizeof migrations / sizeof *migrations))
 
@@ -231,7 +270,7 @@ struct oyk_db *oyk_db_open(const char *path, int flags, char *err,
 	}
 	db->lock_fd = -1;
 	snprintf(db->path, sizeof db->path, "%s", path);
-	int ro = flags & OYK_DB_READONLY;
+	int ro = flags & OYK_DB_READONLY, shared = flags & OYK_DB_SHARED;
 	if (!ro) {
 		/* data/oykos.db on a fresh checkout: make the folder (one
 		 * level, as a user would with mkdir) */
@@ -264,7 +303,14 @@ struct oyk_db *oyk_db_open(const char *path, int flags, char *err,
 		 * own locks are POSIX ones, which flock does not touch, and the
 		 * kernel drops it when the process dies, even by kill -9. */
 		db->lock_fd = open(path, O_RDONLY | O_CLOEXEC);
-		if (db->lock_fd < 0 || flock(db->lock_fd, LOCK_EX | LOCK_NB)) {
+		if (shared && db->lock_fd >= 0 &&
+		    flock(db->lock_fd, LOCK_EX | LOCK_NB) && errno == EWOULDBLOCK) {
+			/* the evolution is running: it has made the schema.
+			 * (The fd stays open until SQLite's are closed: closing
+			 * any fd of the file would drop SQLite's POSIX locks.) */
+			db->unlocked = 1;
+		} else if (db->lock_fd < 0 ||
+			   (!shared && flock(db->lock_fd, LOCK_EX | LOCK_NB))) {
 			if (errno == EWOULDBLOCK)
 				oyk_errf(err, errsz, "'%s' is in use by another "
 				     "writer (another oyk-evolve?)", path);
@@ -294,6 +340,17 @@ struct oyk_db *oyk_db_open(const char *path, int flags, char *err,
 		}
 		return db;
 	}
+	if (shared && db->unlocked && version < N_MIGRATIONS) {
+		if (version == 0)
+			oyk_errf(err, errsz, "'%s' is being made by oyk-evolve: "
+				 "try again in a moment", path);
+		else
+			oyk_errf(err, errsz, "'%s' has schema version %d and is "
+				 "in use by oyk-evolve, which upgrades it when it "
+				 "starts: restart it", path, version);
+		oyk_db_close(db);
+		return NULL;
+	}
 	if (exec(db, "PRAGMA journal_mode = WAL", "open", err, errsz) ||
 	    exec(db, "PRAGMA foreign_keys = ON", "open", err, errsz) ||
 	    exec(db, "PRAGMA synchronous = NORMAL", "open", err, errsz) ||
@@ -302,6 +359,11 @@ struct oyk_db *oyk_db_open(const char *path, int flags, char *err,
 		return NULL;
 	}
 	db->version = N_MIGRATIONS;
+	if (shared && !db->unlocked) {
+		/* made and upgraded: the evolution may now start */
+		flock(db->lock_fd, LOCK_UN);
+		db->unlocked = 1;
+	}
 	return db;
 }
 

@@ -504,6 +504,11 @@ int oyk_parse_real(const char *s, double min, double max, double *out,
  * is created when missing, migrated to the current schema, and locked
  * for this one writer until oyk_db_close. */
 #define OYK_DB_READONLY 1
+/* Read-write beside the one writer (oyk-serve's keys and sessions):
+ * without oyk-evolve running, the file is made and upgraded as the writer
+ * would (holding its lock meanwhile); with it running, it must already
+ * have the current schema. Never holds the writer's lock once open. */
+#define OYK_DB_SHARED 2
 
 struct oyk_db;
 struct sqlite3;
@@ -601,6 +606,59 @@ int oyk_db_trajectory_get(struct oyk_db *db, const char *genome_id,
 int oyk_db_population_load(struct oyk_db *db, int64_t run_id, long gen,
 			   struct oyk_member *pop, int n, struct oyk_rng *r,
 			   char *err, size_t errsz);
+
+/* ------------------------------------------------------------------ */
+/* keys — the embedding API's workspaces and API keys                  */
+/* ------------------------------------------------------------------ */
+
+enum oyk_tier { OYK_TIER_FREE, OYK_TIER_PAID };
+
+#define OYK_KEY_PREFIX "oyk_"
+#define OYK_KEY_LEN 68         /* "oyk_" and 64 hex digits */
+#define OYK_KEY_PREFIX_LEN 12  /* "oyk_" and the first 8: kept in clear */
+#define OYK_WORKSPACE_MAX 64
+
+const char *oyk_tier_name(enum oyk_tier t);
+/* The tier of name ("free", "paid"), or -1. */
+int oyk_tier_of(const char *name);
+/* 1 when s is a workspace name: 1 to 64 of [A-Za-z0-9._-]. */
+int oyk_workspace_name_valid(const char *s);
+/* 1 when key has the shape of a key (not whether it is known). */
+int oyk_key_shape_valid(const char *key);
+
+/* A key just made: the only time it exists in clear. */
+struct oyk_key_new {
+	char key[OYK_KEY_LEN + 1];
+	char prefix[OYK_KEY_PREFIX_LEN + 1];
+	int64_t key_id, workspace_id;
+	enum oyk_tier tier;  /* the workspace's */
+};
+/* Make a key for workspace (created when missing; tier >= 0 sets its
+ * tier, -1 keeps it, free for a new one), db open read-write
+ * (OYK_DB_SHARED). Only the key's SHA-256 and prefix are stored. */
+int oyk_key_add(struct oyk_db *db, const char *workspace, int tier,
+		struct oyk_key_new *out, char *err, size_t errsz);
+/* Revoke the key of id, or of prefix ("oyk_" and 8 hex digits, or the
+ * whole key): the number revoked (>= 1), or -1 when none was live. */
+int oyk_key_revoke(struct oyk_db *db, const char *which, char *err,
+		   size_t errsz);
+/* One JSON line per key (of workspace, or all when NULL), oldest first:
+ * id, workspace, tier, prefix, created_at, revoked_at. The count, or -1. */
+int oyk_key_list(struct oyk_db *db, const char *workspace, struct oyk_buf *out,
+		 char *err, size_t errsz);
+
+/* Who holds a key. */
+struct oyk_key_owner {
+	int64_t key_id, workspace_id;
+	char workspace[OYK_WORKSPACE_MAX + 1];
+	enum oyk_tier tier;
+	const char *why;  /* when refused: "unknown key", "revoked key", ... */
+};
+/* 1 when key is live (owner filled), 0 when refused (owner->why), -1
+ * with a message when the record cannot be read. Hashes are compared in
+ * constant time. */
+int oyk_key_check(struct oyk_db *db, const char *key,
+		  struct oyk_key_owner *owner, char *err, size_t errsz);
 
 /* ------------------------------------------------------------------ */
 /* source — who comes to live in the World (§5's 40/30/30 draw)        */

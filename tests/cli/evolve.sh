@@ -54,7 +54,7 @@ db="$tmp/a.db"
 oyk-evolve --db "$db" --seed 7 --generations 12 -j 2 --duration $D --quiet >"$tmp/ev" 2>"$tmp/err"
 eq "run exit" $? 0
 eq "quiet stderr" "$(cat "$tmp/err")" ""
-eq "schema version" "$(q "$db" 'PRAGMA user_version')" 4
+eq "schema version" "$(q "$db" 'PRAGMA user_version')" 5
 eq "journal mode" "$(q "$db" 'PRAGMA journal_mode')" wal
 # §12, column for column: name, type, not null, primary key
 cols() { q "$db" "SELECT group_concat(name || ':' || type || ':' || \"notnull\" || ':' || pk, ' ') FROM pragma_table_info('$1')"; }
@@ -96,7 +96,7 @@ sqlite3 "$tmp/v1.db" 'DROP TABLE lineage_best; DROP INDEX idx_genomes_fitness_al
 oyk-biosphere --db "$tmp/v1.db" --fast --duration 0.1 >/dev/null 2>"$tmp/err"; eq "reader refuses schema 1" $? 1
 grep -qF "has schema version 1: run oyk-evolve on it once" "$tmp/err" && ok || bad "schema 1 message: $(cat "$tmp/err")"
 oyk-evolve --db "$tmp/v1.db" --resume --generations 12 --quiet >/dev/null 2>"$tmp/err"; eq "upgrade by resume" $? 0
-eq "upgraded version" "$(q "$tmp/v1.db" 'PRAGMA user_version')" 4
+eq "upgraded version" "$(q "$tmp/v1.db" 'PRAGMA user_version')" 5
 eq "backfilled lineage_best" "$(q "$tmp/v1.db" "SELECT root_id, label, fitness FROM lineage_best ORDER BY 1")" "$(q "$db" "$best_by_scan")"
 # a schema-2 db gains the founders' index
 cp "$db" "$tmp/v2.db"

@@ -661,6 +661,113 @@ int oyk_key_check(struct oyk_db *db, const char *key,
 		  struct oyk_key_owner *owner, char *err, size_t errsz);
 
 /* ------------------------------------------------------------------ */
+/* embed — an embedding API session, apart from the sockets            */
+/* ------------------------------------------------------------------ */
+
+#define OYK_EMBED_HZ 60             /* observations per sim second */
+#define OYK_EMBED_HZ_MAX 100
+#define OYK_EMBED_BUDGET_MS 30      /* an action's latency budget */
+#define OYK_EMBED_BUDGET_MAX_MS 100
+#define OYK_EMBED_SKIPS 3           /* in a row: the session is closed */
+#define OYK_EMBED_CLOSE_LATENCY 4029
+#define OYK_EMBED_NAME_MAX 32       /* characters */
+#define OYK_EMBED_NEIGHBOR_RADIUS 5.0
+#define OYK_EMBED_WAITING 16        /* steps waiting for an action */
+
+enum oyk_embed_source { OYK_EMBED_LINEAGE, OYK_EMBED_GENOME, OYK_EMBED_TOP,
+			OYK_EMBED_RANDOM };
+enum oyk_embed_type { OYK_EMBED_EMBODY = 1, OYK_EMBED_ACTION,
+		      OYK_EMBED_RELEASE };
+
+const char *oyk_embed_source_name(enum oyk_embed_source s);
+
+/* An embody_request, defaults filled in. */
+struct oyk_embed_request {
+	enum oyk_embed_source source;
+	char ref[48];        /* the lineage label or genome id */
+	int sandbox;
+	char name[4 * OYK_EMBED_NAME_MAX + 1]; /* "" when not given */
+	int step_hz, budget_ms;
+	int auto_respawn, lock_body;
+};
+
+/* A client's message, or why it is refused (code and message as the
+ * error message carries them). */
+struct oyk_embed_msg {
+	enum oyk_embed_type type;
+	struct oyk_embed_request embody;
+	long step;                     /* step_action */
+	double action[OYK_JOINT_MAX];  /* clipped to [-1, 1] */
+	char code[32];
+	char message[200];
+};
+
+/* Parse one text message; actions are checked against n_joints. -1 with
+ * m->code and m->message when it is refused. */
+int oyk_embed_parse(const char *text, size_t len, int n_joints,
+		    struct oyk_embed_msg *m);
+
+/* The steps sent and not yet answered, each with its deadline (wall
+ * seconds), oldest first. */
+struct oyk_embed_steps {
+	double budget;
+	long step[OYK_EMBED_WAITING];
+	double deadline[OYK_EMBED_WAITING];
+	int head, n;
+	long last_sent, sent, skipped;
+	int consecutive; /* skips in a row */
+};
+void oyk_embed_steps_init(struct oyk_embed_steps *s, int budget_ms);
+/* Observation step went out at now. */
+void oyk_embed_sent(struct oyk_embed_steps *s, long step, double now);
+/* The action for step came: 1 when it was waiting (in time: the count of
+ * skips in a row restarts), 0 when it was already skipped or never sent. */
+int oyk_embed_answered(struct oyk_embed_steps *s, long step);
+/* A refused action for step counts as a skip. */
+void oyk_embed_miss(struct oyk_embed_steps *s, long step);
+/* The oldest step past its deadline at now, taken as skipped; -1 when
+ * none is. */
+long oyk_embed_overdue(struct oyk_embed_steps *s, double now);
+/* When the oldest waiting step runs out; INFINITY when none waits. */
+double oyk_embed_next_deadline(const struct oyk_embed_steps *s);
+
+struct oyk_embed_quota {
+	int concurrent;       /* agents live at once per workspace */
+	int minutes_per_day;  /* 0: no daily limit */
+	int sandbox;          /* the sandbox surface is allowed */
+};
+void oyk_embed_quota(enum oyk_tier tier, struct oyk_embed_quota *q);
+/* Minutes the workspace's embodiments used since UTC midnight at now
+ * (running ones until now; a dropped one charged half); *ok 0 when the
+ * record cannot be read. */
+double oyk_embed_minutes_today(struct oyk_db *db, int64_t workspace_id,
+			       double now, int *ok);
+
+/* One embodiment in embed_sessions: its start, then its end. */
+struct oyk_embed_record {
+	int64_t workspace_id, key_id;
+	const char *name;
+	int sandbox;
+	enum oyk_embed_source source;
+	const char *creature_id, *genome_id, *lineage;
+	double started_at;
+};
+struct oyk_embed_end {
+	double ended_at;
+	const char *reason;
+	long steps, skipped;
+	double distance, lifespan_s;
+};
+/* The row's id, or -1. */
+int64_t oyk_embed_record_start(struct oyk_db *db,
+			       const struct oyk_embed_record *r, char *err,
+			       size_t errsz);
+int oyk_embed_record_end(struct oyk_db *db, int64_t id,
+			 const struct oyk_embed_end *e, char *err, size_t errsz);
+/* Append {"type":"error","code":code,"message":message}. */
+void oyk_embed_error(struct oyk_buf *b, const char *code, const char *message);
+
+/* ------------------------------------------------------------------ */
 /* source — who comes to live in the World (§5's 40/30/30 draw)        */
 /* ------------------------------------------------------------------ */
 

@@ -768,6 +768,62 @@ int oyk_embed_record_end(struct oyk_db *db, int64_t id,
 void oyk_embed_error(struct oyk_buf *b, const char *code, const char *message);
 
 /* ------------------------------------------------------------------ */
+/* agents — the live site's embodied agents (/embed/v1 sessions)       */
+/* ------------------------------------------------------------------ */
+
+struct oyk_agents_opts {
+	const char *db_path;       /* keys, bodies, the session record */
+	const char *biosphere_bin; /* oyk-biosphere, for sandboxes */
+	/* one line to the shared World's control channel (stdin); -1 when
+	 * the World is not running (service thread) */
+	int (*world_write)(void *ctx, const char *line, size_t len);
+	/* from other threads: some session has news (oyk_agent_news) */
+	void (*wake)(void *ctx);
+	void (*log)(void *ctx, const char *msg);
+	void *ctx;
+};
+
+struct oyk_agents;
+struct oyk_agent;
+
+/* NULL with a message when the db cannot be opened (OYK_DB_SHARED). */
+struct oyk_agents *oyk_agents_new(const struct oyk_agents_opts *o, char *err,
+				  size_t errsz);
+/* Ends every session (their bodies released, recorded as stopped). */
+void oyk_agents_free(struct oyk_agents *a);
+/* A handshake's key: as oyk_key_check. */
+int oyk_agents_auth(struct oyk_agents *a, const char *key,
+		    struct oyk_key_owner *owner, char *err, size_t errsz);
+/* A line of the World (or a sandbox) meant for an agent (types
+ * step_observation and embed_*): queued for its session. Any thread. */
+void oyk_agents_world_line(struct oyk_agents *a, const char *line, size_t len);
+/* The shared World ended: its bodies are gone. Any thread. */
+void oyk_agents_world_gone(struct oyk_agents *a);
+
+/* A session for an authenticated socket; user is the caller's. Its
+ * session_open waits in the outbox. NULL when out of memory. */
+struct oyk_agent *oyk_agent_open(struct oyk_agents *a,
+				 const struct oyk_key_owner *owner, void *user);
+void *oyk_agent_user(const struct oyk_agent *s);
+/* A text message from the client. */
+int oyk_agent_message(struct oyk_agent *s, const char *text, size_t len);
+/* 1 when the World queued lines for it (call oyk_agent_pump). */
+int oyk_agent_news(struct oyk_agent *s);
+/* Take the World's lines and the steps past their budget (at now, wall
+ * seconds); call when oyk_agent_news or at oyk_agent_deadline. */
+void oyk_agent_pump(struct oyk_agent *s, double now);
+/* When to pump next at the latest; INFINITY: only on news. */
+double oyk_agent_deadline(const struct oyk_agent *s);
+/* Move the next message for the client into out: 1, or 0 when none. */
+int oyk_agent_take(struct oyk_agent *s, struct oyk_buf *out);
+/* Once the outbox is empty: the close code the socket must close with
+ * (and its reason), or 0 to stay open. */
+int oyk_agent_close_code(const struct oyk_agent *s, const char **reason);
+/* The socket is gone (dropped: without release) or the server stops:
+ * the body is released and recorded; s is freed. */
+void oyk_agent_close(struct oyk_agent *s, int dropped);
+
+/* ------------------------------------------------------------------ */
 /* source — who comes to live in the World (§5's 40/30/30 draw)        */
 /* ------------------------------------------------------------------ */
 
@@ -1246,6 +1302,10 @@ struct oyk_site_opts {
 	 * message worth logging */
 	void (*wake)(void *ctx);
 	void (*log)(void *ctx, const char *msg);
+	/* optional, from the World's thread: a line for an embodied agent
+	 * (kept off the public stream); the World ended */
+	void (*agent_line)(void *ctx, const char *line, size_t len);
+	void (*world_gone)(void *ctx);
 	void *ctx;
 };
 
@@ -1262,6 +1322,9 @@ struct oyk_site;
  * "<db>.paused". */
 struct oyk_site *oyk_site_start(const struct oyk_site_opts *o, char *err,
 				size_t errsz);
+/* Write a line to the World's control channel (its stdin); -1 when it is
+ * not running. Thread-safe. */
+int oyk_site_world_write(struct oyk_site *s, const char *line, size_t len);
 /* A snapshot of the live state (thread-safe). */
 void oyk_site_live(struct oyk_site *s, struct oyk_live *out);
 /* Pause (SIGINT: oyk-evolve stops once the generation in flight is

@@ -178,6 +178,8 @@ static void world_state(void *ctx, int running, int status)
 	s->live.biosphere_uptime = 0;
 	s->live.biosphere_stats[0] = '\0';
 	pthread_mutex_unlock(&s->mu);
+	if (!running && s->o.world_gone)
+		s->o.world_gone(s->o.ctx);
 }
 
 static void resident_spawned(struct oyk_site *s, const json_t *ev)
@@ -210,9 +212,22 @@ static void resident_despawned(struct oyk_site *s, const json_t *ev)
 		}
 }
 
+/* What the World says to one embodied agent, never to the public stream
+ * (oyk-biosphere prints the type first). */
+static int is_private(const char *line, size_t len)
+{
+	return (len > 27 && !strncmp(line, "{\"type\":\"step_observation\"", 27)) ||
+	       (len > 15 && !strncmp(line, "{\"type\":\"embed_", 15));
+}
+
 static void world_line(void *ctx, const char *line, size_t len)
 {
 	struct oyk_site *s = ctx;
+	if (is_private(line, len)) {
+		if (s->o.agent_line)
+			s->o.agent_line(s->o.ctx, line, len);
+		return;
+	}
 	if (!is_event(line, len)) {
 		/* a frame: {"t":...,"uptime":U,...} */
 		const char *u = len > 8 ? strstr(line, ",\"uptime\":") : NULL;
@@ -490,6 +505,11 @@ struct oyk_site *oyk_site_start(const struct oyk_site_opts *o, char *err,
 		return NULL;
 	}
 	return s;
+}
+
+int oyk_site_world_write(struct oyk_site *s, const char *line, size_t len)
+{
+	return oyk_child_write(s->world, line, len);
 }
 
 void oyk_site_live(struct oyk_site *s, struct oyk_live *out)

@@ -1,0 +1,876 @@
+/* agents — the live site's embodied agents: one session per /embed/v1
+ * socket, its body in the shared World (through oyk-biosphere's control
+ * channel) or in a sandbox of its own (a private oyk-biosphere), its
+ * steps, skips, quotas and record (examples/embed-protocol.md).
+ *
+ * Threads: the service thread owns the sessions and calls everything
+ * here but oyk_agents_world_line / oyk_agents_world_gone, which the
+ * World's reader thread calls (and a sandbox's reader thread, inside):
+ * they only queue the line for its session, under mu, and wake the
+ * service thread, which takes the queue in oyk_agent_pump. */
+#include <math.h>
+#include <pthread.h>
+#include <stdarg.h>
+#include <signal.h>
+#include <sqlite3.h>
+#include <stdlib.h>
+#include <string.h>
+#include <time.h>
+
+#include "oyk.h"
+
+enum state { IDLE, REQUESTED, EMBODIED, RELEASING, CLOSING };
+
+struct line {
+	struct line *next;
+	size_t len;
+	char text[];
+};
+
+struct oyk_agent {
+	struct oyk_agents *all;
+	struct oyk_agent *next;  /* in all->list */
+	void *user;
+	struct oyk_key_owner owner;
+	int64_t session;         /* a number for this socket */
+	enum state state;
+	struct oyk_embed_request req;
+	char slot[16];           /* "e<N>" while REQUESTED .. RELEASING */
+	struct oyk_genome body;
+	char lineage[32];
+	char creature_id[48];
+	int n_joints;
+	int64_t record_id;
+	struct oyk_embed_steps steps;
+	double granted_at;       /* wall */
+	double last_t;           /* sim seconds of the last observation */
+	double first_xy[2], last_xy[2];
+	int have_xy;
+	const char *end_reason;  /* overrides the World's (quota, latency) */
+	double quota_checked;
+	/* a sandbox: its own oyk-biosphere */
+	struct oyk_child *sandbox;
+	char *sandbox_argv[8];
+	char sandbox_seed[24];
+	struct oyk_buf sandbox_embody; /* written once it runs */
+	int sandbox_started;
+	/* from the World's thread, under all->mu */
+	struct line *in_head, **in_tail;
+	int news;
+	/* to the client */
+	struct line *out_head, **out_tail;
+	int close_code;
+	char close_reason[64];
+};
+
+struct oyk_agents {
+	struct oyk_agents_opts o;
+	struct oyk_db *db;       /* shared: keys, sessions, bodies */
+	pthread_mutex_t mu;
+	struct oyk_agent *list;
+	long next_slot;
+	int64_t next_session;
+	struct oyk_rng rng;      /* random bodies, sandbox seeds */
+};
+
+static double wall(void)
+{
+	struct timespec ts;
+	clock_gettime(CLOCK_REALTIME, &ts);
+	return (double)ts.tv_sec + ts.tv_nsec / 1e9;
+}
+
+static void say(struct oyk_agents *a, const char *fmt, ...)
+	__attribute__((format(printf, 2, 3)));
+
+static void say(struct oyk_agents *a, const char *fmt, ...)
+{
+	if (!a->o.log)
+		return;
+	char msg[400];
+	va_list ap;
+	va_start(ap, fmt);
+	vsnprintf(msg, sizeof msg, fmt, ap);
+	va_end(ap);
+	a->o.log(a->o.ctx, msg);
+}
+
+static struct line *line_new(const char *text, size_t len)
+{
+	struct line *l = malloc(sizeof *l + len + 1);
+	if (!l)
+		abort(); /* as oyk_buf does: a server out of memory is done */
+	l->next = NULL;
+	l->len = len;
+	memcpy(l->text, text, len);
+	l->text[len] = '\0';
+	return l;
+}
+
+static void send_buf(struct oyk_agent *s, const struct oyk_buf *b)
+{
+	struct line *l = line_new(b->data, b->len);
+	*s->out_tail = l;
+	s->out_tail = &l->next;
+}
+
+static void send_error(struct oyk_agent *s, const char *code, const char *msg)
+{
+	struct oyk_buf b = OYK_BUF_INIT;
+	oyk_embed_error(&b, code, msg);
+	send_buf(s, &b);
+	oyk_buf_free(&b);
+}
+
+static void free_lines(struct line *l)
+{
+	while (l) {
+		struct line *n = l->next;
+		free(l);
+		l = n;
+	}
+}
+
+struct oyk_agents *oyk_agents_new(const struct oyk_agents_opts *o, char *err,
+				  size_t errsz)
+{
+	struct oyk_agents *a = calloc(1, sizeof *a);
+	if (!a) {
+		oyk_errf(err, errsz, "out of memory");
+		return NULL;
+	}
+	a->o = *o;
+	if (oyk_rng_seed_os(&a->rng, err, errsz)) {
+		free(a);
+		return NULL;
+	}
+	a->db = oyk_db_open(o->db_path, OYK_DB_SHARED, err, errsz);
+	if (!a->db) {
+		free(a);
+		return NULL;
+	}
+	pthread_mutex_init(&a->mu, NULL);
+	a->next_slot = 1;
+	a->next_session = 1;
+	return a;
+}
+
+static void end_embodiment(struct oyk_agent *s, const char *reason,
+			   double lifespan, double distance, int tell_world);
+
+void oyk_agents_free(struct oyk_agents *a)
+{
+	if (!a)
+		return;
+	while (a->list)
+		oyk_agent_close(a->list, 0);
+	oyk_db_close(a->db);
+	pthread_mutex_destroy(&a->mu);
+	free(a);
+}
+
+int oyk_agents_auth(struct oyk_agents *a, const char *key,
+		    struct oyk_key_owner *owner, char *err, size_t errsz)
+{
+	return oyk_key_check(a->db, key, owner, err, errsz);
+}
+
+/* How many of the workspace's sessions hold or are getting a body. */
+static int live_agents(struct oyk_agents *a, int64_t workspace)
+{
+	int n = 0;
+	for (struct oyk_agent *s = a->list; s; s = s->next)
+		n += s->owner.workspace_id == workspace && s->state != IDLE &&
+		     s->state != CLOSING;
+	return n;
+}
+
+static void session_open(struct oyk_agent *s)
+{
+	struct oyk_embed_quota q;
+	oyk_embed_quota(s->owner.tier, &q);
+	int ok;
+	double used = oyk_embed_minutes_today(s->all->db, s->owner.workspace_id,
+					      wall(), &ok);
+	struct oyk_buf b = OYK_BUF_INIT;
+	oyk_buf_printf(&b, "{\"type\":\"session_open\",\"session\":%lld,"
+		       "\"workspace\":", (long long)s->session);
+	oyk_json_print_string(&b, s->owner.workspace, strlen(s->owner.workspace));
+	oyk_buf_printf(&b, ",\"tier\":\"%s\",\"quota\":{\"concurrent_agents\":%d,"
+		       "\"agents_live\":%d,\"minutes_per_day\":",
+		       oyk_tier_name(s->owner.tier), q.concurrent,
+		       live_agents(s->all, s->owner.workspace_id));
+	if (q.minutes_per_day)
+		oyk_buf_printf(&b, "%d", q.minutes_per_day);
+	else
+		oyk_buf_puts(&b, "null");
+	oyk_buf_puts(&b, ",\"minutes_used_today\":");
+	oyk_buf_real(&b, round(used * 100) / 100);
+	oyk_buf_printf(&b, ",\"surfaces\":[\"biosphere\"%s]},\"rate\":{"
+		       "\"step_hz\":%d,\"step_hz_max\":%d,\"latency_budget_ms\":%d,"
+		       "\"latency_budget_ms_max\":%d,\"skips_before_close\":%d},"
+		       "\"limits\":{\"name_max\":%d,\"neighbor_radius\":5.0,"
+		       "\"gear\":8.0}}", q.sandbox ? ",\"sandbox\"" : "",
+		       OYK_EMBED_HZ, OYK_EMBED_HZ_MAX, OYK_EMBED_BUDGET_MS,
+		       OYK_EMBED_BUDGET_MAX_MS, OYK_EMBED_SKIPS,
+		       OYK_EMBED_NAME_MAX);
+	send_buf(s, &b);
+	oyk_buf_free(&b);
+}
+
+struct oyk_agent *oyk_agent_open(struct oyk_agents *a,
+				 const struct oyk_key_owner *owner, void *user)
+{
+	struct oyk_agent *s = calloc(1, sizeof *s);
+	if (!s)
+		return NULL;
+	s->all = a;
+	s->user = user;
+	s->owner = *owner;
+	s->in_tail = &s->in_head;
+	s->out_tail = &s->out_head;
+	pthread_mutex_lock(&a->mu);
+	s->session = a->next_session++;
+	s->next = a->list;
+	a->list = s;
+	pthread_mutex_unlock(&a->mu);
+	session_open(s);
+	return s;
+}
+
+void *oyk_agent_user(const struct oyk_agent *s)
+{
+	return s->user;
+}
+
+/* ---- the body ---- */
+
+/* The genome of a body source, into s->body and s->lineage; 0, or -1 with
+ * an error sent. */
+static int find_body(struct oyk_agent *s)
+{
+	struct oyk_agents *a = s->all;
+	const struct oyk_embed_request *r = &s->req;
+	char err[300];
+	if (r->source == OYK_EMBED_RANDOM) {
+		if (oyk_genome_random(&s->body, &a->rng, 0, NULL, err, sizeof err)) {
+			send_error(s, "unavailable", err);
+			return -1;
+		}
+		oyk_lineage_label(s->lineage, 0, s->body.id);
+		return 0;
+	}
+	static const char *const sql[] = {
+		/* the lineage's best (lineage_best is kept by the writer) */
+		"SELECT g.genome_json, l.label FROM lineage_best b JOIN genomes g "
+		"ON g.id = b.genome_id JOIN lineage l ON l.genome_id = g.id WHERE "
+		"b.label = ?1 ORDER BY b.fitness DESC LIMIT 1",
+		"SELECT g.genome_json, l.label FROM genomes g JOIN lineage l ON "
+		"l.genome_id = g.id WHERE g.id = ?1",
+		"SELECT g.genome_json, l.label FROM genomes g JOIN lineage l ON "
+		"l.genome_id = g.id ORDER BY g.fitness DESC LIMIT 1",
+	};
+	sqlite3 *h = oyk_db_handle(a->db);
+	sqlite3_stmt *st;
+	if (sqlite3_prepare_v2(h, sql[r->source], -1, &st, NULL) != SQLITE_OK) {
+		snprintf(err, sizeof err, "the record cannot be read: %s",
+			 sqlite3_errmsg(h));
+		send_error(s, strstr(err, "no such table") ? "no-genomes"
+			   : "unavailable", err);
+		return -1;
+	}
+	if (r->source != OYK_EMBED_TOP)
+		sqlite3_bind_text(st, 1, r->ref, -1, SQLITE_STATIC);
+	int rc = sqlite3_step(st);
+	if (rc != SQLITE_ROW) {
+		sqlite3_finalize(st);
+		if (rc != SQLITE_DONE) {
+			send_error(s, "unavailable", "the record cannot be read");
+		} else if (r->source == OYK_EMBED_LINEAGE) {
+			snprintf(err, sizeof err, "no lineage '%s' in the record "
+				 "(labels as /api/lineage gives them)", r->ref);
+			send_error(s, "unknown-lineage", err);
+		} else if (r->source == OYK_EMBED_GENOME) {
+			snprintf(err, sizeof err, "no genome '%s' in the record",
+				 r->ref);
+			send_error(s, "unknown-genome", err);
+		} else {
+			send_error(s, "no-genomes", "the record holds no genome "
+				   "yet: only body source random works");
+		}
+		return -1;
+	}
+	const char *json = (const char *)sqlite3_column_text(st, 0);
+	const char *label = (const char *)sqlite3_column_text(st, 1);
+	int bad = oyk_genome_parse(&s->body, json, (size_t)sqlite3_column_bytes(st, 0),
+				   err, sizeof err);
+	snprintf(s->lineage, sizeof s->lineage, "%s", label ? label : "");
+	sqlite3_finalize(st);
+	if (bad) {
+		send_error(s, "unavailable", "the stored genome does not parse");
+		return -1;
+	}
+	return 0;
+}
+
+static int world_write(struct oyk_agent *s, const struct oyk_buf *b)
+{
+	if (s->sandbox) {
+		pthread_mutex_lock(&s->all->mu);
+		int started = s->sandbox_started;
+		pthread_mutex_unlock(&s->all->mu);
+		if (!started)
+			return 0; /* the first line waits in sandbox_embody */
+		return oyk_child_write(s->sandbox, b->data, b->len);
+	}
+	return s->all->o.world_write(s->all->o.ctx, b->data, b->len);
+}
+
+static void world_say(struct oyk_agent *s, const char *type, const double *act)
+{
+	struct oyk_buf b = OYK_BUF_INIT;
+	oyk_buf_printf(&b, "{\"type\":\"%s\",\"slot\":\"%s\"", type, s->slot);
+	if (act) {
+		oyk_buf_puts(&b, ",\"action\":[");
+		for (int i = 0; i < s->n_joints; i++) {
+			if (i)
+				oyk_buf_puts(&b, ",");
+			oyk_buf_real(&b, act[i]);
+		}
+		oyk_buf_puts(&b, "]");
+	}
+	oyk_buf_puts(&b, "}\n");
+	world_write(s, &b);
+	oyk_buf_free(&b);
+}
+
+/* A sandbox's oyk-biosphere: started once, never again. */
+static char *const *sandbox_args(void *ctx)
+{
+	struct oyk_agent *s = ctx;
+	char **v = s->sandbox_argv;
+	int n = 0;
+	v[n++] = (char *)s->all->o.biosphere_bin;
+	v[n++] = "--sandbox";
+	v[n++] = "--seed";
+	v[n++] = s->sandbox_seed;
+	v[n] = NULL;
+	return v;
+}
+
+static int sandbox_may_start(void *ctx)
+{
+	struct oyk_agent *s = ctx;
+	return !s->sandbox_started;
+}
+
+static void sandbox_line(void *ctx, const char *line, size_t len)
+{
+	struct oyk_agent *s = ctx;
+	oyk_agents_world_line(s->all, line, len);
+}
+
+static void sandbox_state(void *ctx, int running, int status)
+{
+	struct oyk_agent *s = ctx;
+	(void)status;
+	struct oyk_agents *a = s->all;
+	if (running) {
+		pthread_mutex_lock(&a->mu);
+		s->sandbox_started = 1;
+		pthread_mutex_unlock(&a->mu);
+		oyk_child_write(s->sandbox, s->sandbox_embody.data,
+				s->sandbox_embody.len);
+		return;
+	}
+	/* it ended: whatever it held is gone */
+	char line[128];
+	int n = snprintf(line, sizeof line, "{\"type\":\"embed_terminated\","
+			 "\"slot\":\"%s\",\"reason\":\"stopped\"}", s->slot);
+	oyk_agents_world_line(a, line, (size_t)n);
+}
+
+static void sandbox_log(void *ctx, const char *msg)
+{
+	struct oyk_agent *s = ctx;
+	say(s->all, "session %lld: %s", (long long)s->session, msg);
+}
+
+static void embody(struct oyk_agent *s, int respawn)
+{
+	struct oyk_agents *a = s->all;
+	if (!respawn || !s->req.lock_body) {
+		if (find_body(s)) {
+			s->state = IDLE;
+			return;
+		}
+	}
+	s->n_joints = oyk_genome_joints(&s->body);
+	pthread_mutex_lock(&a->mu);
+	snprintf(s->slot, sizeof s->slot, "e%ld", a->next_slot++);
+	pthread_mutex_unlock(&a->mu);
+	char name[4 * OYK_EMBED_NAME_MAX + 1];
+	if (s->req.name[0])
+		snprintf(name, sizeof name, "%s", s->req.name);
+	else
+		snprintf(name, sizeof name, "agent-%.8s", s->body.id);
+	struct oyk_buf b = OYK_BUF_INIT;
+	oyk_buf_printf(&b, "{\"type\":\"embody\",\"slot\":\"%s\",\"name\":",
+		       s->slot);
+	oyk_json_print_string(&b, name, strlen(name));
+	oyk_buf_printf(&b, ",\"step_hz\":%d,\"lineage\":\"%s\",\"genome\":",
+		       s->req.step_hz, s->lineage);
+	oyk_genome_print(&b, &s->body, NULL);
+	oyk_buf_puts(&b, "}\n");
+	s->state = REQUESTED;
+	if (s->req.sandbox) {
+		if (!s->sandbox) {
+			snprintf(s->sandbox_seed, sizeof s->sandbox_seed, "%llu",
+				 (unsigned long long)oyk_rng_u64(&a->rng));
+			oyk_buf_free(&s->sandbox_embody);
+			s->sandbox_embody = b;
+			struct oyk_child_opts co = {
+				.name = "sandbox", .args = sandbox_args,
+				.want_stdin = 1, .line = sandbox_line,
+				.state = sandbox_state, .log = sandbox_log,
+				.may_start = sandbox_may_start, .ctx = s,
+			};
+			char err[300];
+			s->sandbox = oyk_child_start(&co, err, sizeof err);
+			if (!s->sandbox) {
+				s->state = IDLE;
+				send_error(s, "unavailable", err);
+			}
+			return;
+		}
+	}
+	if (world_write(s, &b)) {
+		s->state = IDLE;
+		send_error(s, "unavailable", "the World is restarting: try again "
+			   "in a few seconds");
+	}
+	oyk_buf_free(&b);
+}
+
+static void request(struct oyk_agent *s, const struct oyk_embed_request *r)
+{
+	struct oyk_agents *a = s->all;
+	if (s->state != IDLE) {
+		send_error(s, "already-embodied", "this session already has a "
+			   "body: release it first");
+		return;
+	}
+	struct oyk_embed_quota q;
+	oyk_embed_quota(s->owner.tier, &q);
+	char msg[200];
+	if (r->sandbox && !q.sandbox) {
+		send_error(s, "surface-not-allowed", "the sandbox surface is for "
+			   "the paid tier; the free tier embodies in the "
+			   "biosphere");
+		return;
+	}
+	if (live_agents(a, s->owner.workspace_id) >= q.concurrent) {
+		snprintf(msg, sizeof msg, "workspace '%s' already has %d live "
+			 "agent%s, the %s tier's limit", s->owner.workspace,
+			 q.concurrent, q.concurrent == 1 ? "" : "s",
+			 oyk_tier_name(s->owner.tier));
+		send_error(s, "concurrent-agents", msg);
+		return;
+	}
+	if (q.minutes_per_day) {
+		int ok;
+		double used = oyk_embed_minutes_today(a->db, s->owner.workspace_id,
+						      wall(), &ok);
+		if (used >= q.minutes_per_day) {
+			snprintf(msg, sizeof msg, "workspace '%s' has used its %d "
+				 "minutes of today (UTC)", s->owner.workspace,
+				 q.minutes_per_day);
+			send_error(s, "daily-quota", msg);
+			return;
+		}
+	}
+	s->req = *r;
+	oyk_embed_steps_init(&s->steps, r->budget_ms);
+	embody(s, 0);
+}
+
+/* ---- from the client ---- */
+
+int oyk_agent_message(struct oyk_agent *s, const char *text, size_t len)
+{
+	struct oyk_embed_msg m;
+	if (s->state == CLOSING)
+		return 0;
+	if (oyk_embed_parse(text, len, s->n_joints, &m)) {
+		if (m.type == OYK_EMBED_ACTION && s->state == EMBODIED &&
+		    !strcmp(m.code, "bad-action")) {
+			oyk_embed_miss(&s->steps, m.step);
+			if (m.step >= 0)
+				world_say(s, "act", (const double[OYK_JOINT_MAX]){ 0 });
+		}
+		send_error(s, m.code, m.message);
+		return 0;
+	}
+	switch (m.type) {
+	case OYK_EMBED_EMBODY:
+		request(s, &m.embody);
+		break;
+	case OYK_EMBED_ACTION:
+		if (s->state != EMBODIED) {
+			send_error(s, "not-embodied", "step_action without a body: "
+				   "send embody_request first");
+			break;
+		}
+		if (m.step > s->steps.last_sent) {
+			char msg[120];
+			snprintf(msg, sizeof msg, "step %ld has not been observed "
+				 "yet (the last is %ld)", m.step,
+				 s->steps.last_sent);
+			send_error(s, "bad-request", msg);
+			break;
+		}
+		/* a late answer is dropped: its step was skipped already */
+		if (oyk_embed_answered(&s->steps, m.step))
+			world_say(s, "act", m.action);
+		break;
+	case OYK_EMBED_RELEASE:
+		if (s->state != EMBODIED && s->state != REQUESTED) {
+			send_error(s, "not-embodied", "release without a body");
+			break;
+		}
+		s->end_reason = "released";
+		world_say(s, "release", NULL);
+		s->state = RELEASING;
+		break;
+	}
+	return 0;
+}
+
+/* ---- from the World ---- */
+
+static struct oyk_agent *by_slot(struct oyk_agents *a, const char *slot,
+				 size_t n)
+{
+	for (struct oyk_agent *s = a->list; s; s = s->next)
+		if (strlen(s->slot) == n && !memcmp(s->slot, slot, n))
+			return s;
+	return NULL;
+}
+
+void oyk_agents_world_line(struct oyk_agents *a, const char *line, size_t len)
+{
+	/* every private line names its slot early: "slot":"eN" */
+	const char *p = len < 200 ? memmem(line, len, "\"slot\":\"", 8)
+				  : memmem(line, 200, "\"slot\":\"", 8);
+	if (!p)
+		return;
+	p += 8;
+	const char *q = memchr(p, '"', (size_t)(line + len - p));
+	if (!q)
+		return;
+	pthread_mutex_lock(&a->mu);
+	struct oyk_agent *s = by_slot(a, p, (size_t)(q - p));
+	if (s) {
+		struct line *l = line_new(line, len);
+		*s->in_tail = l;
+		s->in_tail = &l->next;
+		s->news = 1;
+	}
+	pthread_mutex_unlock(&a->mu);
+	if (s && a->o.wake)
+		a->o.wake(a->o.ctx);
+}
+
+void oyk_agents_world_gone(struct oyk_agents *a)
+{
+	/* the shared World ended: its embodied residents with it */
+	pthread_mutex_lock(&a->mu);
+	for (struct oyk_agent *s = a->list; s; s = s->next) {
+		if (s->sandbox || !s->slot[0])
+			continue;
+		char text[128];
+		int n = snprintf(text, sizeof text, "{\"type\":\"embed_terminated\","
+				 "\"slot\":\"%s\",\"reason\":\"stopped\"}", s->slot);
+		struct line *l = line_new(text, (size_t)n);
+		*s->in_tail = l;
+		s->in_tail = &l->next;
+		s->news = 1;
+	}
+	pthread_mutex_unlock(&a->mu);
+	if (a->o.wake)
+		a->o.wake(a->o.ctx);
+}
+
+static void grant(struct oyk_agent *s, json_t *ev)
+{
+	const char *cid = json_string_value(json_object_get(ev, "creature_id"));
+	const char *name = json_string_value(json_object_get(ev, "name"));
+	snprintf(s->creature_id, sizeof s->creature_id, "%s", cid ? cid : "");
+	s->state = EMBODIED;
+	s->granted_at = wall();
+	s->have_xy = 0;
+	s->last_t = 0;
+	s->end_reason = NULL;
+	s->quota_checked = s->granted_at;
+	oyk_embed_steps_init(&s->steps, s->req.budget_ms);
+	struct oyk_embed_record r = {
+		s->owner.workspace_id, s->owner.key_id, name ? name : "",
+		s->req.sandbox, s->req.source, s->creature_id, s->body.id,
+		s->lineage, s->granted_at,
+	};
+	char err[300];
+	s->record_id = oyk_embed_record_start(s->all->db, &r, err, sizeof err);
+	if (s->record_id < 0)
+		say(s->all, "embed: session %lld: %s", (long long)s->session, err);
+	struct oyk_buf b = OYK_BUF_INIT;
+	oyk_buf_printf(&b, "{\"type\":\"embody_grant\",\"slot\":\"%s\","
+		       "\"creature_id\":\"%s\",\"genome_id\":\"%s\",\"lineage\":",
+		       s->slot, s->creature_id, s->body.id);
+	oyk_json_print_string(&b, s->lineage, strlen(s->lineage));
+	oyk_buf_puts(&b, ",\"name\":");
+	oyk_json_print_string(&b, name ? name : "", name ? strlen(name) : 0);
+	oyk_buf_printf(&b, ",\"surface\":\"%s\",\"n_joints\":%d,\"step_hz\":%d,"
+		       "\"latency_budget_ms\":%d,\"auto_respawn\":%s,"
+		       "\"body_source\":\"%s\",\"body\":",
+		       s->req.sandbox ? "sandbox" : "biosphere", s->n_joints,
+		       s->req.step_hz, s->req.budget_ms,
+		       s->req.auto_respawn ? "true" : "false",
+		       oyk_embed_source_name(s->req.source));
+	oyk_genome_print(&b, &s->body, NULL);
+	oyk_buf_puts(&b, "}");
+	send_buf(s, &b);
+	oyk_buf_free(&b);
+}
+
+static void observed(struct oyk_agent *s, const struct line *l, json_t *ev,
+		     double now)
+{
+	json_t *step = json_object_get(ev, "step");
+	json_t *pose = json_object_get(ev, "root_pose");
+	s->last_t = json_number_value(json_object_get(ev, "t"));
+	if (json_array_size(pose) >= 2) {
+		double xy[2] = { json_number_value(json_array_get(pose, 0)),
+				 json_number_value(json_array_get(pose, 1)) };
+		if (!s->have_xy)
+			memcpy(s->first_xy, xy, sizeof xy);
+		memcpy(s->last_xy, xy, sizeof xy);
+		s->have_xy = 1;
+	}
+	oyk_embed_sent(&s->steps, (long)json_integer_value(step), now);
+	struct line *c = line_new(l->text, l->len);
+	*s->out_tail = c;
+	s->out_tail = &c->next;
+}
+
+static double distance(const struct oyk_agent *s)
+{
+	return s->have_xy ? hypot(s->last_xy[0] - s->first_xy[0],
+				  s->last_xy[1] - s->first_xy[1])
+			  : 0.0;
+}
+
+/* The body is gone: tell the client, close the record, respawn when
+ * asked (and the World's rules ended it). */
+static void end_embodiment(struct oyk_agent *s, const char *reason,
+			   double lifespan, double dist, int tell_world)
+{
+	if (tell_world)
+		world_say(s, "release", NULL);
+	int respawn = s->req.auto_respawn && s->state == EMBODIED &&
+		      (!strcmp(reason, "wandered") || !strcmp(reason, "fell") ||
+		       !strcmp(reason, "aged_out"));
+	struct oyk_embed_end e = { wall(), reason, s->steps.sent,
+				   s->steps.skipped, dist, lifespan };
+	char err[300];
+	if (s->record_id > 0 &&
+	    oyk_embed_record_end(s->all->db, s->record_id, &e, err, sizeof err))
+		say(s->all, "embed: session %lld: %s", (long long)s->session, err);
+	s->record_id = 0;
+	if (s->state != CLOSING) {
+		struct oyk_buf b = OYK_BUF_INIT;
+		oyk_buf_printf(&b, "{\"type\":\"terminated\",\"slot\":\"%s\","
+			       "\"reason\":\"%s\",\"lifespan_s\":", s->slot, reason);
+		oyk_buf_real(&b, round(lifespan * 1000) / 1000);
+		oyk_buf_puts(&b, ",\"distance_traveled\":");
+		oyk_buf_real(&b, round(dist * 1e6) / 1e6);
+		oyk_buf_printf(&b, ",\"steps\":%ld,\"skipped_steps\":%ld,"
+			       "\"respawn\":%s}", s->steps.sent, s->steps.skipped,
+			       respawn ? "true" : "false");
+		send_buf(s, &b);
+		oyk_buf_free(&b);
+	}
+	s->slot[0] = '\0';
+	s->state = IDLE;
+	if (respawn)
+		embody(s, 1);
+}
+
+static void from_world(struct oyk_agent *s, struct line *l, double now)
+{
+	json_t *ev = json_loadb(l->text, l->len, 0, NULL);
+	const char *type = json_string_value(json_object_get(ev, "type"));
+	const char *slot = json_string_value(json_object_get(ev, "slot"));
+	if (!type || !slot || strcmp(slot, s->slot)) {
+		json_decref(ev);
+		return; /* an old slot's last words */
+	}
+	if (!strcmp(type, "step_observation")) {
+		if (s->state == EMBODIED)
+			observed(s, l, ev, now);
+	} else if (!strcmp(type, "embed_granted")) {
+		if (s->state == REQUESTED)
+			grant(s, ev);
+		else if (s->state == RELEASING)
+			world_say(s, "release", NULL);
+	} else if (!strcmp(type, "embed_refused")) {
+		const char *why = json_string_value(json_object_get(ev, "reason"));
+		s->state = IDLE;
+		s->slot[0] = '\0';
+		send_error(s, "world-full", why ? why : "the World refused the "
+			   "body");
+	} else if (!strcmp(type, "embed_terminated")) {
+		const char *why = json_string_value(json_object_get(ev, "reason"));
+		json_t *ls = json_object_get(ev, "lifespan_s");
+		json_t *d = json_object_get(ev, "distance");
+		const char *reason = s->end_reason ? s->end_reason
+				   : why ? why : "stopped";
+		if (s->state == REQUESTED && !strcmp(reason, "stopped")) {
+			s->state = IDLE;
+			s->slot[0] = '\0';
+			send_error(s, "unavailable", "the World restarted before "
+				   "the body was granted: try again");
+		} else if (s->state != IDLE) {
+			end_embodiment(s, reason, ls ? json_number_value(ls)
+				       : s->last_t, d ? json_number_value(d)
+				       : distance(s), 0);
+		}
+	}
+	json_decref(ev);
+}
+
+static void skip(struct oyk_agent *s, long step)
+{
+	static const double zero[OYK_JOINT_MAX];
+	world_say(s, "act", zero);
+	struct oyk_buf b = OYK_BUF_INIT;
+	oyk_buf_printf(&b, "{\"type\":\"step_skipped\",\"step\":%ld,"
+		       "\"consecutive\":%d}", step, s->steps.consecutive);
+	send_buf(s, &b);
+	oyk_buf_free(&b);
+}
+
+void oyk_agent_pump(struct oyk_agent *s, double now)
+{
+	struct oyk_agents *a = s->all;
+	pthread_mutex_lock(&a->mu);
+	struct line *in = s->in_head;
+	s->in_head = NULL;
+	s->in_tail = &s->in_head;
+	s->news = 0;
+	pthread_mutex_unlock(&a->mu);
+	for (struct line *l = in; l; l = l->next)
+		if (s->state != CLOSING)
+			from_world(s, l, now);
+	free_lines(in);
+	if (s->state != EMBODIED)
+		return;
+	long step;
+	while (s->state == EMBODIED &&
+	       (step = oyk_embed_overdue(&s->steps, now)) >= 0) {
+		skip(s, step);
+		if (s->steps.consecutive >= OYK_EMBED_SKIPS) {
+			char msg[160];
+			snprintf(msg, sizeof msg, "%d steps in a row had no action "
+				 "within %d ms", OYK_EMBED_SKIPS, s->req.budget_ms);
+			send_error(s, "latency-budget-exceeded", msg);
+			s->req.auto_respawn = 0;
+			end_embodiment(s, "latency", s->last_t, distance(s), 1);
+			s->state = CLOSING;
+			s->close_code = OYK_EMBED_CLOSE_LATENCY;
+			snprintf(s->close_reason, sizeof s->close_reason,
+				 "latency-budget-exceeded");
+		}
+	}
+	/* the free tier's minutes: looked at every 10 s */
+	struct oyk_embed_quota q;
+	oyk_embed_quota(s->owner.tier, &q);
+	if (s->state == EMBODIED && q.minutes_per_day &&
+	    now - s->quota_checked > 10) {
+		s->quota_checked = now;
+		int ok;
+		if (oyk_embed_minutes_today(a->db, s->owner.workspace_id, now,
+					    &ok) >= q.minutes_per_day && ok) {
+			s->end_reason = "quota";
+			s->req.auto_respawn = 0;
+			world_say(s, "release", NULL);
+			s->state = RELEASING;
+		}
+	}
+}
+
+int oyk_agent_news(struct oyk_agent *s)
+{
+	pthread_mutex_lock(&s->all->mu);
+	int n = s->news;
+	pthread_mutex_unlock(&s->all->mu);
+	return n;
+}
+
+double oyk_agent_deadline(const struct oyk_agent *s)
+{
+	double d = s->state == EMBODIED ? oyk_embed_next_deadline(&s->steps)
+					: INFINITY;
+	if (s->state == EMBODIED && s->owner.tier == OYK_TIER_FREE &&
+	    s->quota_checked + 10.5 < d)
+		d = s->quota_checked + 10.5;
+	return d;
+}
+
+int oyk_agent_take(struct oyk_agent *s, struct oyk_buf *out)
+{
+	struct line *l = s->out_head;
+	if (!l)
+		return 0;
+	s->out_head = l->next;
+	if (!s->out_head)
+		s->out_tail = &s->out_head;
+	oyk_buf_reset(out);
+	oyk_buf_append(out, l->text, l->len);
+	free(l);
+	return 1;
+}
+
+int oyk_agent_close_code(const struct oyk_agent *s, const char **reason)
+{
+	*reason = s->close_reason;
+	return s->out_head ? 0 : s->close_code;
+}
+
+void oyk_agent_close(struct oyk_agent *s, int dropped)
+{
+	struct oyk_agents *a = s->all;
+	if (s->state == EMBODIED || s->state == RELEASING ||
+	    s->state == REQUESTED) {
+		s->req.auto_respawn = 0;
+		int was = s->state;
+		s->state = CLOSING;
+		if (was == REQUESTED)
+			world_say(s, "release", NULL);
+		else
+			end_embodiment(s, dropped ? "dropped" : "stopped",
+				       s->last_t, distance(s), 1);
+	}
+	pthread_mutex_lock(&a->mu);
+	for (struct oyk_agent **p = &a->list; *p; p = &(*p)->next)
+		if (*p == s) {
+			*p = s->next;
+			break;
+		}
+	pthread_mutex_unlock(&a->mu);
+	if (s->sandbox)
+		oyk_child_stop(s->sandbox, SIGTERM, 1.0);
+	oyk_buf_free(&s->sandbox_embody);
+	free_lines(s->in_head);
+	free_lines(s->out_head);
+	free(s);
+}

@@ -740,6 +740,7 @@ struct oyk_api_export {
 	struct oyk_db *db; /* its own, read-only */
 	struct oyk_export *export;
 	struct dataset_args args; /* the filter it reads through */
+	char genome[OYK_ID_LEN + 1]; /* args.filter.genome, when set */
 };
 
 static const char *const content_types[] = {
@@ -747,6 +748,39 @@ static const char *const content_types[] = {
 	[OYK_FORMAT_CSV] = "text/csv; charset=utf-8",
 	[OYK_FORMAT_PARQUET] = "application/vnd.apache.parquet",
 };
+
+/* Start x's export of table in format through x->args.filter on a
+ * read-only connection of its own: 0, or an HTTP status with the JSON
+ * error in out. */
+static int export_open(struct oyk_api *a, struct oyk_api_export *x, int table,
+		       int format, struct oyk_buf *out)
+{
+	char err[600];
+	if (access(a->path, F_OK))
+		return error(out, 503, "there is no record yet (oyk-evolve "
+			     "makes it)");
+	x->db = oyk_db_open(a->path, OYK_DB_READONLY, err, sizeof err);
+	if (!x->db || oyk_db_version(x->db) == 0) {
+		char msg[700];
+		snprintf(msg, sizeof msg, "cannot read the record: %s", x->db
+			 ? "it is still being made" : err);
+		return error(out, 503, msg);
+	}
+	x->export = oyk_export_new(x->db, (enum oyk_export_table)table,
+				   (enum oyk_export_format)format,
+				   &x->args.filter, err, sizeof err);
+	if (!x->export) {
+		/* a filter the table does not have is the request's fault;
+		 * anything else is the record's */
+		if (strstr(err, " table has no "))
+			return error(out, 400, err);
+		char msg[700];
+		snprintf(msg, sizeof msg, "%s%s", strstr(err, "cannot read the "
+			 "record") ? "" : "cannot read the record: ", err);
+		return error(out, 503, msg);
+	}
+	return 0;
+}
 
 struct oyk_api_export *oyk_api_export_new(struct oyk_api *a, const char *query,
 					  const char **type,
@@ -777,7 +811,7 @@ struct oyk_api_export *oyk_api_export_new(struct oyk_api *a, const char *query,
 				snprintf(err, sizeof err, "%s: '%.64s' is not one "
 					 "of %s", name, value, is_table
 					 ? "genomes, generations, populations, "
-					   "lineage, runs"
+					   "lineage, runs, trajectories"
 					 : "jsonl, csv, parquet");
 				goto bad;
 			}
@@ -791,36 +825,12 @@ struct oyk_api_export *oyk_api_export_new(struct oyk_api *a, const char *query,
 	if (table < 0 || format < 0) {
 		snprintf(err, sizeof err, "%s is needed: %s", table < 0 ? "table"
 			 : "format", table < 0 ? "genomes, generations, "
-			 "populations, lineage or runs" : "jsonl, csv or parquet");
+			 "populations, lineage, runs or trajectories"
+			 : "jsonl, csv or parquet");
 		goto bad;
 	}
-	if (access(a->path, F_OK)) {
-		*status = error(out, 503, "there is no record yet (oyk-evolve "
-				"makes it)");
+	if ((*status = export_open(a, x, table, format, out)))
 		goto fail;
-	}
-	x->db = oyk_db_open(a->path, OYK_DB_READONLY, err, sizeof err);
-	if (!x->db || oyk_db_version(x->db) == 0) {
-		char msg[700];
-		snprintf(msg, sizeof msg, "cannot read the record: %s", x->db
-			 ? "it is still being made" : err);
-		*status = error(out, 503, msg);
-		goto fail;
-	}
-	x->export = oyk_export_new(x->db, (enum oyk_export_table)table,
-				   (enum oyk_export_format)format,
-				   &x->args.filter, err, sizeof err);
-	if (!x->export) {
-		/* a filter the table does not have is the request's fault;
-		 * anything else is the record's */
-		if (strstr(err, " table has no "))
-			goto bad;
-		char msg[700];
-		snprintf(msg, sizeof msg, "%s%s", strstr(err, "cannot read the "
-			 "record") ? "" : "cannot read the record: ", err);
-		*status = error(out, 503, msg);
-		goto fail;
-	}
 	*type = content_types[format];
 	snprintf(filename, 48, "oyk-%s.%s",
 		 oyk_export_table_name((enum oyk_export_table)table),
@@ -847,6 +857,213 @@ void oyk_api_export_free(struct oyk_api_export *x)
 	oyk_export_free(x->export); /* before the connection it reads */
 	oyk_db_close(x->db);
 	free(x);
+}
+
+/* ---- one genome's trajectory ---- */
+
+/* The arguments of /api/dataset/trajectories: genome (required) and
+ * format (json or parquet). 0, or an HTTP status with the error in out. */
+static int traj_args(const char *q, char id[OYK_ID_LEN + 1], int *parquet,
+		     struct oyk_buf *out)
+{
+	char name[64], value[256], err[400];
+	int seen_genome = 0, seen_format = 0, r;
+	const char *p = q;
+	*parquet = 0;
+	while ((r = next_pair(&p, name, sizeof name, value, sizeof value, err,
+			      sizeof err)) > 0) {
+		if (!strcmp(name, "genome")) {
+			if (seen_genome++)
+				return error(out, 400, "genome is given twice");
+			if (!oyk_id_valid(value)) {
+				snprintf(err, sizeof err, "genome: '%.64s' is not "
+					 "a genome id (32 lower-case hex digits)",
+					 value);
+				return error(out, 400, err);
+			}
+			memcpy(id, value, OYK_ID_LEN + 1);
+		} else if (!strcmp(name, "format")) {
+			if (seen_format++)
+				return error(out, 400, "format is given twice");
+			if (strcmp(value, "json") && strcmp(value, "parquet")) {
+				snprintf(err, sizeof err, "format: '%.64s' is not "
+					 "one of json, parquet", value);
+				return error(out, 400, err);
+			}
+			*parquet = !strcmp(value, "parquet");
+		} else {
+			snprintf(err, sizeof err, "'%.64s' is not a parameter here "
+				 "(genome, format)", name);
+			return error(out, 400, err);
+		}
+	}
+	if (r < 0)
+		return error(out, 400, err);
+	if (!seen_genome)
+		return error(out, 400, "genome is needed: ?genome=ID, the "
+			     "genome's 32 lower-case hex digits");
+	return 0;
+}
+
+/* Genome id's trajectory from the record into t: 0, or an HTTP status
+ * with the error in out. A genome without one is told apart from a
+ * genome that is not there; a blob that does not hold what its row says
+ * is the record's damage (500), not its unavailability (503). */
+static int traj_load(struct oyk_api *a, const char *id, struct oyk_traj *t,
+		     struct oyk_traj_info *info, struct oyk_buf *out)
+{
+	sqlite3 *h;
+	char err[400], msg[600];
+	if (db(a, &h))
+		return unreadable(a, out);
+	if (!h)
+		return error(out, 404, "no such genome");
+	int r = oyk_db_trajectory_get(a->db, id, t, info, err, sizeof err);
+	if (r < 0) {
+		if (!strncmp(err, "trajectory of ", 14))
+			return error(out, 500, err);
+		snprintf(msg, sizeof msg, "cannot read the record: %s", err);
+		return error(out, 503, msg);
+	}
+	if (r == 0) {
+		sqlite3_stmt *st = prep(h, "SELECT 1 FROM genomes WHERE id = ?");
+		if (!st)
+			return unavailable(out, h);
+		sqlite3_bind_text(st, 1, id, -1, SQLITE_STATIC);
+		int rc = sqlite3_step(st);
+		sqlite3_finalize(st);
+		if (rc == SQLITE_DONE)
+			return error(out, 404, "no such genome");
+		if (rc != SQLITE_ROW)
+			return unavailable(out, h);
+		snprintf(msg, sizeof msg, "genome %s has no trajectory: it was "
+			 "not recorded (oyk-evolve --record-trajectories records "
+			 "them)", id);
+		return error(out, 404, msg);
+	}
+	if (strcmp(info->sha256, info->content_sha256) ||
+	    info->n_joints != t->n_joints || info->hz != t->hz ||
+	    info->n_samples != t->n) {
+		snprintf(msg, sizeof msg, "trajectory of %s: its content does "
+			 "not match its row (sha256, joints, rate or samples: a "
+			 "damaged record; oyk-eval --verify tells more)", id);
+		return error(out, 500, msg);
+	}
+	return 0;
+}
+
+/* n float32 values of column col of a row-major array of stride values
+ * a row, as a JSON array. */
+static void f32_column(struct oyk_buf *out, const float *v, long n, int stride,
+		       int col)
+{
+	oyk_buf_puts(out, "[");
+	for (long i = 0; i < n; i++) {
+		if (i)
+			oyk_buf_append(out, ",", 1);
+		oyk_buf_f32(out, v[i * stride + col]);
+	}
+	oyk_buf_puts(out, "]");
+}
+
+/* k columns from first on, as an array of k arrays. */
+static void f32_columns(struct oyk_buf *out, const float *v, long n, int stride,
+			int first, int k)
+{
+	oyk_buf_puts(out, "[");
+	for (int c = 0; c < k; c++) {
+		if (c)
+			oyk_buf_append(out, ",", 1);
+		f32_column(out, v, n, stride, first + c);
+	}
+	oyk_buf_puts(out, "]");
+}
+
+/* The trajectory column by column (what a plot takes), values as the
+ * export's long format has them: t rounded to the microsecond (whole
+ * steps), the float32 values in their shortest form. */
+static void traj_json(struct oyk_buf *out, const char *id,
+		      const struct oyk_traj *t, const struct oyk_traj_info *info)
+{
+	long n = t->n;
+	int nj = t->n_joints;
+	oyk_buf_printf(out, "{\"genome_id\":\"%s\",\"run_id\":%lld,"
+		       "\"generation\":%ld,\"hz\":%d,\"n_joints\":%d,"
+		       "\"n_samples\":%ld,\"fitness\":", id,
+		       (long long)info->run_id, info->generation, t->hz, nj, n);
+	real(out, info->fitness);
+	oyk_buf_printf(out, ",\"sha256\":\"%s\",\"columns\":{\"t\":[",
+		       info->sha256);
+	for (long i = 0; i < n; i++) {
+		if (i)
+			oyk_buf_append(out, ",", 1);
+		real(out, round(t->step[i] * t->timestep * 1e6) / 1e6);
+	}
+	oyk_buf_puts(out, "],\"fitness_so_far\":[");
+	for (long i = 0; i < n; i++) {
+		if (i)
+			oyk_buf_append(out, ",", 1);
+		real(out, t->fso[i]);
+	}
+	oyk_buf_puts(out, "],\"joint_angles\":");
+	f32_columns(out, t->obs, n, nj + 3, 0, nj);
+	oyk_buf_puts(out, ",\"root_velocity\":");
+	f32_columns(out, t->obs, n, nj + 3, nj, 3);
+	oyk_buf_puts(out, ",\"actions\":");
+	f32_columns(out, t->act, n, nj, 0, nj);
+	oyk_buf_puts(out, ",\"root_pose\":");
+	f32_columns(out, t->pose, n, OYK_TRAJ_POSE, 0, OYK_TRAJ_POSE);
+	oyk_buf_puts(out, "}}");
+}
+
+/* Answer /api/dataset/trajectories up to the stream: the status with the
+ * answer in out (the JSON trajectory, or an error), or 0 with id set
+ * when a Parquet file of it is to be streamed. */
+static int trajectory(struct oyk_api *a, const char *q, char id[OYK_ID_LEN + 1],
+		      struct oyk_buf *out)
+{
+	int parquet, status;
+	if ((status = traj_args(q, id, &parquet, out)))
+		return status;
+	struct oyk_traj t;
+	struct oyk_traj_info info;
+	memset(&t, 0, sizeof t);
+	/* a Parquet file is checked whole first: once its bytes flow, a
+	 * damaged blob could only cut it short */
+	if (!(status = traj_load(a, id, &t, &info, out)) && !parquet) {
+		traj_json(out, id, &t, &info);
+		status = 200;
+	}
+	oyk_traj_free(&t);
+	return status;
+}
+
+struct oyk_api_export *oyk_api_trajectory_new(struct oyk_api *a,
+					      const char *query,
+					      const char **type,
+					      char filename[64], int *status,
+					      struct oyk_buf *out)
+{
+	char id[OYK_ID_LEN + 1];
+	oyk_buf_reset(out);
+	if ((*status = trajectory(a, query, id, out)))
+		return NULL;
+	struct oyk_api_export *x = calloc(1, sizeof *x);
+	if (!x) {
+		*status = error(out, 503, "out of memory");
+		return NULL;
+	}
+	memcpy(x->genome, id, sizeof x->genome);
+	x->args.filter.genome = x->genome;
+	if ((*status = export_open(a, x, OYK_TABLE_TRAJECTORIES,
+				   OYK_FORMAT_PARQUET, out))) {
+		oyk_api_export_free(x);
+		return NULL;
+	}
+	*type = content_types[OYK_FORMAT_PARQUET];
+	snprintf(filename, 64, "trajectory-%s.parquet", id);
+	*status = 200;
+	return x;
 }
 
 static int biosphere(const struct oyk_live *live, struct oyk_buf *out)
@@ -953,6 +1170,13 @@ int oyk_api_get(struct oyk_api *a, const char *path, const char *query,
 	if (!strcmp(path, "/api/dataset/exports"))
 		return error(out, 404, "no such endpoint here: exports are "
 			     "streamed (oyk_api_export_new)");
+	if (!strcmp(path, "/api/dataset/trajectories")) {
+		char id[OYK_ID_LEN + 1];
+		int status = trajectory(a, query, id, out);
+		return status ? status : error(out, 404, "no such endpoint "
+					       "here: format=parquet is "
+					       "streamed (oyk_api_trajectory_new)");
+	}
 	return error(out, 404, "no such endpoint");
 }
 
@@ -960,7 +1184,8 @@ int oyk_api_known(const char *path)
 {
 	static const char *const get[] = { "/api/stats", "/api/lineage",
 		"/api/generations", "/api/biosphere", "/api/run",
-		"/api/dataset/genomes", "/api/dataset/exports", NULL };
+		"/api/dataset/genomes", "/api/dataset/exports",
+		"/api/dataset/trajectories", NULL };
 	for (int i = 0; get[i]; i++)
 		if (!strcmp(path, get[i]))
 			return 1;

@@ -120,6 +120,25 @@ void oyk_buf_real(struct oyk_buf *b, double x)
 	oyk_buf_append(b, tmp, strlen(tmp));
 }
 
+void oyk_buf_f32(struct oyk_buf *b, double d)
+{
+	float x = (float)d;
+	char s[32];
+	if (!isfinite(x)) {
+		oyk_buf_puts(b, "null");
+		return;
+	}
+	/* 9 significant digits always suffice for IEEE binary32 */
+	for (int p = 6; p <= 9; p++) {
+		snprintf(s, sizeof s, "%.*g", p, (double)x);
+		if (strtof(s, NULL) == x)
+			break;
+	}
+	oyk_buf_puts(b, s);
+	if (!strpbrk(s, ".e"))
+		oyk_buf_puts(b, ".0");
+}
+
 int oyk_utf8_valid(const char *str, size_t n)
 {
 	const unsigned char *s = (const unsigned char *)str;

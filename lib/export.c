@@ -703,25 +703,6 @@ static int traj_cells(struct oyk_export *e, size_t *bytes, char *err,
 	return 1;
 }
 
-/* A float32 in the fewest digits that read back as the same float. */
-static void f32_print(struct oyk_buf *out, double d)
-{
-	float x = (float)d;
-	char s[32];
-	if (!isfinite(x)) {
-		oyk_buf_puts(out, "null");
-		return;
-	}
-	for (int p = 6; p <= 9; p++) {
-		snprintf(s, sizeof s, "%.*g", p, (double)x);
-		if (strtof(s, NULL) == x)
-			break;
-	}
-	oyk_buf_puts(out, s);
-	if (!strpbrk(s, ".e"))
-		oyk_buf_puts(out, ".0");
-}
-
 static void jsonl_row(struct oyk_export *e, struct oyk_buf *out)
 {
 	oyk_buf_puts(out, "{");
@@ -745,7 +726,7 @@ static void jsonl_row(struct oyk_export *e, struct oyk_buf *out)
 			oyk_buf_real(out, v->d);
 			break;
 		case C_F32:
-			f32_print(out, v->d);
+			oyk_buf_f32(out, v->d);
 			break;
 		case C_TEXT:
 			oyk_json_print_string(out, v->s, v->len);
@@ -796,7 +777,7 @@ static void csv_row(struct oyk_export *e, struct oyk_buf *out)
 			oyk_buf_real(out, v->d);
 			break;
 		case C_F32:
-			f32_print(out, v->d);
+			oyk_buf_f32(out, v->d);
 			break;
 		case C_TEXT:
 		case C_JSON:

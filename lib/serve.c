@@ -306,19 +306,24 @@ static int control(struct oyk_server *s, struct lws *wsi, struct pss *pss)
 	return respond(wsi, pss, 200, NULL, NULL);
 }
 
-/* Answer GET /api/dataset/exports: a bad request gets its JSON error
- * before any byte of a file; otherwise the file's headers now, and its
- * bytes on HTTP_WRITEABLE, without a length: chunked to an HTTP/1.1
+/* Answer GET /api/dataset/exports, or /api/dataset/trajectories (a
+ * JSON answer, unless it is a Parquet file): a bad request gets its JSON
+ * error before any byte of a file; otherwise the file's headers now, and
+ * its bytes on HTTP_WRITEABLE, without a length: chunked to an HTTP/1.1
  * client (so that one cut short knows it), up to the close of the
  * connection to an HTTP/1.0 one, as an HTTP/2 stream to that. */
 static int export_start(struct oyk_server *s, struct lws *wsi, struct pss *pss,
-			const char *query)
+			const char *uri, const char *query)
 {
 	const char *type;
-	char name[48];
+	char name[64];
 	int status;
-	pss->x = oyk_api_export_new(s->o.api, query, &type, name, &status,
-				    &pss->body);
+	if (!strcmp(uri, "/api/dataset/trajectories"))
+		pss->x = oyk_api_trajectory_new(s->o.api, query, &type, name,
+						&status, &pss->body);
+	else
+		pss->x = oyk_api_export_new(s->o.api, query, &type, name,
+					    &status, &pss->body);
 	if (!pss->x)
 		return respond(wsi, pss, status, NULL, NULL);
 	pss->frame = malloc(LWS_PRE + 16 + EXPORT_WRITE + 8);
@@ -454,8 +459,9 @@ static int http_request(struct oyk_server *s, struct lws *wsi, struct pss *pss,
 			return respond_error(wsi, pss, 414, "query too long",
 					     NULL, NULL);
 		}
-		if (!strcmp(uri, "/api/dataset/exports")) {
-			int rc = export_start(s, wsi, pss, q.data);
+		if (!strcmp(uri, "/api/dataset/exports") ||
+		    !strcmp(uri, "/api/dataset/trajectories")) {
+			int rc = export_start(s, wsi, pss, uri, q.data);
 			oyk_buf_free(&q);
 			return rc;
 		}

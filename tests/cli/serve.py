@@ -2,7 +2,9 @@
 header, the two WebSocket streams (the reference's §9 subscriber, run
 unchanged, and a Node client), the Lab's choice, pause and resume with the
 admin token, a killed child restarted, static files and their MIME types,
-traversal attempts, a few hundred malformed requests, and a clean stop.
+traversal attempts, a few hundred malformed requests, a clean stop, and
+the recorded trajectories (JSON and Parquet) of a record made with
+oyk-evolve --record-trajectories.
 
 Run with Debian's python3 (it has python3-websockets):
     OYK_BIN=build/bin /usr/bin/python3 tests/cli/serve.py
@@ -16,6 +18,7 @@ import shutil
 import signal
 import socket
 import sqlite3
+import struct
 import subprocess
 import sys
 import tempfile
@@ -624,6 +627,8 @@ def main():
     eq("resume with no token configured", http("POST", "/api/run/resume", body=b"")[0], 403)
     eq("stop again", srv.stop(), 0)
 
+    trajectories()
+
     # ---- a fresh db: made by evolution, the World all fresh meanwhile ----
     fresh = os.path.join(TMP, "fresh", "new.db")
     os.makedirs(os.path.dirname(fresh))
@@ -634,6 +639,136 @@ def main():
 
     print(f"serve CLI: {passed} passed, {failed} failed")
     return 0 if failed == 0 else 1
+
+
+def f32(x):
+    """x rounded to the nearest float32."""
+    return struct.unpack("f", struct.pack("f", x))[0]
+
+
+def digits(x):
+    """The significant digits of x's shortest form (a float32 needs 9 at
+    most; a double printed in full, 17)."""
+    m = repr(x).lstrip("-").split("e")[0].replace(".", "").lstrip("0")
+    return len(m.rstrip("0")) or 1
+
+
+def trajectories():
+    """/api/dataset/trajectories on a record of a recorded run (and one
+    that was not), held still (paused): every recorded genome's JSON
+    against oyk-export's JSON Lines of it, its Parquet against
+    oyk-export's byte for byte, and every error."""
+    rec = os.path.join(TMP, "rec", "rec.db")
+    os.makedirs(os.path.dirname(rec))
+    r = tool("oyk-evolve", "--db", rec, "--seed", "3", "--generations", "2", "--duration", "2",
+             "--record-trajectories", "--quiet")
+    eq("recorded run", (r.returncode, r.stderr), (0, ""))
+    r = tool("oyk-evolve", "--db", rec, "--seed", "4", "--generations", "1", "--duration", "1", "--quiet")
+    eq("a run not recorded", (r.returncode, r.stderr), (0, ""))
+    recorded = [i for (i,) in q(rec, "SELECT genome_id FROM trajectories ORDER BY rowid")]
+    unrecorded = [i for (i,) in q(rec, "SELECT id FROM genomes WHERE id NOT IN (SELECT genome_id FROM trajectories)")]
+    eq("recorded genomes", len(recorded), 20 + 15)
+    eq("unrecorded genomes", len(unrecorded), 20)
+    # two damaged: a blob cut short, a hash that is not its content's
+    cut, wrong = recorded[-1], recorded[-2]
+    c = sqlite3.connect(rec)
+    c.execute("UPDATE trajectories SET data = substr(data, 1, 40) WHERE genome_id = ?", (cut,))
+    c.execute("UPDATE trajectories SET sha256 = ? WHERE genome_id = ?", ("0" * 64, wrong))
+    c.commit()
+    c.close()
+    open(rec + ".paused", "w").close()
+    srv = Server(rec)
+
+    members = ["genome_id", "run_id", "generation", "hz", "n_joints", "n_samples", "fitness", "sha256", "columns"]
+    columns = ["t", "fitness_so_far", "joint_angles", "root_velocity", "actions", "root_pose"]
+    pose = ["root_x", "root_y", "root_z", "root_qw", "root_qx", "root_qy", "root_qz"]
+    for gid in recorded[:-2]:
+        status, h, body = http("GET", f"/api/dataset/trajectories?genome={gid}")
+        eq(f"trajectory {gid[:8]} headers", (status, h.get("content-type"), h.get("cache-control"),
+                                             h.get("access-control-allow-origin")),
+           (200, "application/json", "no-store", "*"))
+        tj = json.loads(body)
+        eq(f"trajectory {gid[:8]} members", list(tj), members)
+        eq(f"trajectory {gid[:8]} columns", list(tj["columns"]), columns)
+        row = q(rec, "SELECT t.run_id, t.generation, t.hz, t.n_joints, t.n_samples, g.fitness, t.sha256 "
+                "FROM trajectories t JOIN genomes g ON g.id = t.genome_id WHERE t.genome_id = ?", gid)[0]
+        eq(f"trajectory {gid[:8]} is the row's", (tj["genome_id"], tj["run_id"], tj["generation"], tj["hz"],
+           tj["n_joints"], tj["n_samples"], tj["fitness"], tj["sha256"]), (gid,) + row)
+        out = tool("oyk-export", "--db", rec, "--table", "trajectories", "--genome", gid, "--format", "jsonl")
+        rows = [json.loads(l) for l in out.stdout.splitlines()]
+        nj, n, col = tj["n_joints"], tj["n_samples"], tj["columns"]
+        eq(f"trajectory {gid[:8]} samples", (out.returncode, len(rows)), (0, n))
+        want = {"t": [x["t"] for x in rows], "fitness_so_far": [x["fitness_so_far"] for x in rows],
+                "joint_angles": [[x[f"obs_{j}"] for x in rows] for j in range(nj)],
+                "root_velocity": [[x[f"obs_{5 + k}"] for x in rows] for k in range(3)],
+                "actions": [[x[f"act_{j}"] for x in rows] for j in range(nj)],
+                "root_pose": [[x[p] for x in rows] for p in pose]}
+        eq(f"trajectory {gid[:8]} equals the export", col, want)
+        ok(f"trajectory {gid[:8]} no absent joints", all(x[f"obs_{j}"] is None and x[f"act_{j}"] is None
+                                                         for x in rows for j in range(nj, 5)))
+        eq(f"trajectory {gid[:8]} ends at its fitness", col["fitness_so_far"][-1], tj["fitness"])
+        floats = [v for k in columns[2:] for a in col[k] for v in a]
+        ok(f"trajectory {gid[:8]} float32 values", len(floats) == (2 * nj + 10) * n and
+           all(isinstance(v, float) and abs(f32(v) - v) <= abs(v) * 2**-24 and digits(v) <= 9
+               for v in floats), [v for v in floats if digits(v) > 9][:3])
+        # the Parquet file: oyk-export's, byte for byte
+        status, h, body = http("GET", f"/api/dataset/trajectories?genome={gid}&format=parquet")
+        eq(f"trajectory {gid[:8]} parquet headers", (status, h.get("content-type"), h.get("content-disposition"),
+                                                     h.get("cache-control"), h.get("transfer-encoding")),
+           (200, "application/vnd.apache.parquet", f'attachment; filename="trajectory-{gid}.parquet"',
+            "no-store", "chunked"))
+        cli = subprocess.run([os.path.join(BIN, "oyk-export"), "--db", rec, "--table", "trajectories",
+                              "--genome", gid, "--format", "parquet"], capture_output=True)
+        ok(f"trajectory {gid[:8]} parquet", body[:4] == b"PAR1" and body[-4:] == b"PAR1" and
+           cli.returncode == 0 and body == cli.stdout, (len(body), len(cli.stdout), body[:4]))
+    status, h, body = http("GET", f"/api/dataset/trajectories?genome={recorded[0]}&format=json")
+    eq("trajectory format=json", (status, json.loads(body)["genome_id"]), (200, recorded[0]))
+    status, h, body = http("HEAD", f"/api/dataset/trajectories?genome={recorded[0]}&format=parquet")
+    eq("trajectory parquet HEAD", (status, h.get("content-type"), body), (200, "application/vnd.apache.parquet", b""))
+
+    # errors: JSON {"error": ...}, before any byte of a file
+    def error(query, status, says):
+        code, h, body = http("GET", f"/api/dataset/trajectories{query}")
+        try:
+            err = json.loads(body)
+        except ValueError:
+            err = {}
+        ok(f"trajectory {status} {query}", code == status and h.get("content-type") == "application/json" and
+           "content-disposition" not in h and list(err) == ["error"] and says in err["error"],
+           (code, h.get("content-type"), body[:200]))
+        return err.get("error", "")
+    gid = recorded[0]
+    error("", 400, "genome is needed")
+    error("?format=parquet", 400, "genome is needed")
+    error("?genome=", 400, "genome")
+    error("?genome=xyz", 400, "'xyz' is not a genome id")
+    error(f"?genome={gid.upper()}", 400, "is not a genome id")
+    error(f"?genome={gid}0", 400, "is not a genome id")
+    error("?genome=xyz&format=parquet", 400, "is not a genome id")
+    error(f"?genome={gid}&format=xml", 400, "format: 'xml'")
+    error(f"?genome={gid}&format=csv", 400, "json, parquet")
+    error(f"?genome={gid}&genome={gid}", 400, "twice")
+    error(f"?genome={gid}&format=json&format=json", 400, "twice")
+    error(f"?genome={gid}&limit=5", 400, "'limit' is not a parameter")
+    error("?genome=%FF", 400, "cannot be read")
+    unknown = error("?genome=" + "0" * 32, 404, "no such genome")
+    error("?genome=" + "0" * 32 + "&format=parquet", 404, "no such genome")
+    missing = error(f"?genome={unrecorded[0]}", 404, "not recorded")
+    error(f"?genome={unrecorded[0]}&format=parquet", 404, "not recorded")
+    ok("not recorded is not unknown", unrecorded[0] in missing and missing != unknown, (missing, unknown))
+    for bad in (cut, wrong):
+        error(f"?genome={bad}", 500, bad)
+        error(f"?genome={bad}&format=parquet", 500, bad)
+    error(f"?genome={cut}", 500, "trajectory of")
+    error(f"?genome={wrong}", 500, "does not match")
+    eq("trajectory wrong method", (http("POST", f"/api/dataset/trajectories?genome={gid}", body=b"")[0],
+                                   http("DELETE", "/api/dataset/trajectories")[1].get("allow")),
+       (405, "GET, HEAD, OPTIONS"))
+    status, h, _ = http("OPTIONS", "/api/dataset/trajectories")
+    eq("trajectory preflight", (status, h.get("access-control-allow-methods")), (204, "GET, HEAD, OPTIONS"))
+    eq("trajectory unknown path", http("GET", f"/api/dataset/trajectories/{gid}")[0], 404)
+    eq("alive after the trajectories", get_json("/api/stats")[0], 200)
+    eq("stop the recorded record's server", srv.stop(), 0)
 
 
 def dump_logs():

@@ -1327,6 +1327,7 @@ static void unknown_endpoints(void **state)
 		"/api/stats", "/api/lineage", "/api/genome", "/api/genome/",
 		"/api/genome/abc", "/api/generations", "/api/biosphere",
 		"/api/run", "/api/dataset/genomes", "/api/dataset/exports",
+		"/api/dataset/trajectories",
 	};
 	for (size_t i = 0; i < sizeof known / sizeof *known; i++)
 		if (!oyk_api_known(known[i]))
@@ -1336,7 +1337,8 @@ static void unknown_endpoints(void **state)
 		"/api/run/pause", "/api/run/resume", "/api/runs", "", "/",
 		"/api/biospherex", "/stream", "/api/dataset", "/api/dataset/",
 		"/api/dataset/genomes/", "/api/dataset/genome",
-		"/api/dataset/exports/x",
+		"/api/dataset/exports/x", "/api/dataset/trajectories/",
+		"/api/dataset/trajectory",
 	};
 	for (size_t i = 0; i < sizeof unknown / sizeof *unknown; i++)
 		if (oyk_api_known(unknown[i]))

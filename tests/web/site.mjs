@@ -1,7 +1,9 @@
 // tests/web/site.mjs — the pages in a real browser (Debian's chromium,
 // driven by playwright-core) against a live oyk-serve on a temporary
 // record: the Lab, the World, the landing, docs and dataset pages, a
-// phone-sized screen, and reconnection after a server restart.
+// phone-sized screen, reconnection after a server restart, and then the
+// Lab's trajectory plot on a second record, made with
+// oyk-evolve --record-trajectories.
 // Screenshots go to $OYK_SHOTS (default build/screenshots).
 //
 // usage: OYK_BIN=build/bin node tests/web/site.mjs
@@ -52,9 +54,9 @@ async function until(what, fn, ms = 30000) {
 }
 
 let server = null;
-function startServer() {
+function startServer(record = db) {
 	const log = fs.openSync(path.join(tmp, 'serve.log'), 'a');
-	server = spawn(path.join(bin, 'oyk-serve'), ['--db', db, '--port', String(port),
+	server = spawn(path.join(bin, 'oyk-serve'), ['--db', record, '--port', String(port),
 		'--jobs', '1', '--duration', '2', '--web', web, '--admin-token-file', tokenFile],
 	{ stdio: ['ignore', 'ignore', log] });
 }
@@ -159,6 +161,12 @@ try {
 	const params = await lab.textContent('#params');
 	ok('PARAMETERS: segments, brain shape', params.includes(stored.brain.architecture.join(' → ')) &&
 		params.includes(`seg ${stored.body.segments.length - 1}`), params);
+	// this server's evolution records no trajectories: the Lab says so
+	ok('the genome has no trajectory', (await api(`/api/dataset/trajectories?genome=${pick}`)).status === 404);
+	ok('TRAJECTORY: the note for a genome not recorded', await until('the note', async () =>
+		(await lab.$(`#traj[data-genome="${pick}"][data-state="none"]`)) !== null, 5000) &&
+		(await lab.textContent('#traj-note')).includes('no trajectory recorded for this genome') &&
+		!(await lab.isVisible('#traj-plot')), await lab.textContent('#traj-note'));
 	// Export Genome downloads exactly /api/genome/:id
 	const [dl] = await Promise.all([lab.waitForEvent('download'), lab.click('#export')]);
 	const file = path.join(tmp, 'export.json');
@@ -371,6 +379,7 @@ try {
 			canvas: (() => { const c = document.querySelector('canvas'); const r = c.getBoundingClientRect(); return [r.width, r.height]; })() }));
 		ok(`${url} fits a phone`, m.scroll <= 390 && m.canvas[0] >= 300 && m.canvas[1] >= 200, m);
 		await p.screenshot({ path: path.join(shots, `${name}.png`) });
+		await p.context().close(); // each page renders on the CPU: fewer, faster
 	}
 
 	// ---- the server goes away and comes back: the pages say so, then reconnect ----
@@ -385,6 +394,47 @@ try {
 	ok('Lab reconnects', await until('OPEN again', async () => (await lab.textContent('#status')) === 'OPEN', 20000));
 	ok('World reconnects', await until('OPEN again', async () => (await world.textContent('#status')) === 'OPEN', 20000));
 	ok('World frames again', await until('residents', async () => (await world.$$('#residents li[data-id]')).length >= 8, 15000));
+
+	// ---- the Lab's trajectory plot: a record made with --record-trajectories ----
+	// (held still by its .paused file: the genomes listed are the recorded ones)
+	for (const p of [lab, world, home, docs, ds, dsPhone])
+		await p.context().close();
+	await stopServer();
+	const recorded = path.join(tmp, 'recorded.db');
+	execFileSync(path.join(bin, 'oyk-evolve'), ['--db', recorded, '--seed', '3', '--generations', '2',
+		'--duration', '3', '--record-trajectories', '--quiet'], { stdio: ['ignore', 'ignore', 'inherit'] });
+	fs.writeFileSync(recorded + '.paused', '');
+	startServer(recorded);
+	await until('the recorded record\'s server', async () => (await api('/api/stats')).status === 200, 20000);
+	const best = JSON.parse((await api('/api/lineage')).text).genomes;
+	const plotted = async (page, id) => until(`the plot of ${id.slice(0, 8)}`, async () =>
+		(await page.$(`#traj[data-genome="${id}"][data-state="plot"] canvas[data-genome="${id}"][data-samples]`)) !== null, 20000);
+	const labRec = await open('/lab');
+	ok('TRAJECTORY: the best genome plotted', !!await plotted(labRec, best[0].id));
+	const tj = JSON.parse((await api(`/api/dataset/trajectories?genome=${best[0].id}`)).text);
+	ok('TRAJECTORY: every sample', Number(await labRec.getAttribute('#traj-plot', 'data-samples')) === tj.n_samples,
+		[await labRec.getAttribute('#traj-plot', 'data-samples'), tj.n_samples]);
+	const plot = await canvasContent(labRec, '#traj-plot');
+	ok('TRAJECTORY: the plot is not blank', plot.share > 0.03 && plot.colours > 6, plot);
+	ok('TRAJECTORY: its caption', (await labRec.textContent('#traj-note')).includes(`${tj.n_samples} samples at ${tj.hz} Hz`),
+		await labRec.textContent('#traj-note'));
+	await labRec.screenshot({ path: path.join(shots, 'lab-trajectory.png') });
+	// another genome (the most joints, for the most lines) replaces it
+	const other = best.slice(1).sort((a, b) => b.n_joints - a.n_joints)[0];
+	await labRec.click(`#population li[data-id="${other.id}"]`);
+	ok('TRAJECTORY: a click plots that genome', !!await plotted(labRec, other.id));
+	const plot2 = await canvasContent(labRec, '#traj-plot');
+	ok('TRAJECTORY: its plot is not blank', plot2.share > 0.03 && plot2.colours > 6, plot2);
+	await (await labRec.$('#traj')).screenshot({ path: path.join(shots, 'lab-trajectory-plot.png') });
+	await labRec.context().close();
+	const labRecPhone = await open('/lab', { width: 390, height: 844 });
+	ok('TRAJECTORY on a phone', !!await plotted(labRecPhone, best[0].id));
+	const fit = await labRecPhone.evaluate(() => ({ scroll: document.documentElement.scrollWidth,
+		plot: document.getElementById('traj-plot').getBoundingClientRect().width }));
+	ok('TRAJECTORY fits a phone', fit.scroll <= 390 && fit.plot >= 300, fit);
+	const plot3 = await canvasContent(labRecPhone, '#traj-plot');
+	ok('TRAJECTORY on a phone is not blank', plot3.share > 0.03 && plot3.colours > 6, plot3);
+	await labRecPhone.screenshot({ path: path.join(shots, 'lab-trajectory-phone.png'), fullPage: true });
 	ok('no script errors, nothing refused', problems.length === 0, problems.slice(0, 5));
 } finally {
 	await browser.close();

@@ -1,5 +1,6 @@
 // The Lab: one creature at a time from /stream, the population and its
-// lineages, the active genome's parameters, and one tick per generation.
+// lineages, the active genome's parameters and recorded trajectory, and
+// one tick per generation.
 import { THREE, createViewer, Creature } from './scene.mjs';
 import { getJSON, Stream, poll, duration, count, el, download, showStreamState } from './net.mjs';
 
@@ -151,6 +152,7 @@ const axisName = (a) => (!a ? '—' : a[0] ? 'x' : a[1] ? 'y' : 'z');
 async function activate(id) {
 	state.active = id;
 	renderPopulation();
+	loadTrajectory(id);
 	let g;
 	try { g = await getJSON(`/api/genome/${id}`); } catch (e) {
 		$('params').replaceChildren(el('dt', {}, 'genome'), el('dd', {}, e.message));
@@ -179,6 +181,160 @@ async function activate(id) {
 	$('params').replaceChildren(...nodes);
 	$('params').dataset.genome = id;
 }
+
+// ---- the active genome's trajectory (oyk-evolve --record-trajectories) ----
+// one colour per joint (five at most), none of them the fitness's green
+const JOINT_COLOURS = ['#7cc4ff', '#ffc46b', '#ff7a7a', '#b39dff', '#e6e17a'];
+const FITNESS_COLOUR = '#5ed39a';
+let traj = null; // the plotted trajectory (/api/dataset/trajectories), or null
+
+async function loadTrajectory(id) {
+	const c = $('traj-plot'), note = $('traj-note');
+	let status = 0, body = null;
+	try {
+		const r = await fetch(`/api/dataset/trajectories?genome=${id}`, { cache: 'no-store' });
+		status = r.status;
+		body = await r.json();
+	} catch { /* the server is away, or the answer is not JSON */ }
+	if (state.active !== id)
+		return; // another genome was chosen meanwhile
+	const box = $('traj');
+	box.dataset.genome = id;
+	if (status === 200 && body && body.columns) {
+		box.dataset.state = 'plot';
+		traj = body;
+		c.hidden = false;
+		c.dataset.genome = id;
+		note.className = 'dim';
+		note.textContent = `${body.n_joints} joints · ${body.n_samples} samples at ${body.hz} Hz · ` +
+			`final ${fmt(body.columns.fitness_so_far[body.n_samples - 1])} m`;
+		drawTrajectory();
+		return;
+	}
+	traj = null;
+	box.dataset.state = status === 404 ? 'none' : 'error';
+	c.hidden = true;
+	delete c.dataset.genome;
+	note.className = status === 404 ? 'dim' : 'bad';
+	if (status === 404) // the flag kept on one line
+		note.replaceChildren('no trajectory recorded for this genome — run oyk-evolve with ',
+			el('span', { class: 'flag' }, '--record-trajectories'));
+	else
+		note.textContent = `cannot load the trajectory: ${status || 'no answer'}` +
+			`${body && body.error ? ` ${body.error}` : ''}`;
+}
+
+// The smallest of 1, 2, 2.5, 5 × 10^k that is at least v (v > 0).
+function niceCeil(v) {
+	const p = 10 ** Math.floor(Math.log10(v));
+	return [1, 2, 2.5, 5, 10].find((m) => m * p >= v * (1 - 1e-9)) * p;
+}
+const tick = (v) => String(Number(v.toPrecision(3)));
+
+// Joint angles over time above, the fitness so far below, on one canvas
+// sized to its box (both plots share the time axis).
+function drawTrajectory() {
+	const c = $('traj-plot');
+	const w = c.clientWidth, h = c.clientHeight;
+	if (!traj || c.hidden || !w || !h)
+		return;
+	const dpr = window.devicePixelRatio || 1;
+	if (c.width !== Math.round(w * dpr) || c.height !== Math.round(h * dpr)) {
+		c.width = Math.round(w * dpr);
+		c.height = Math.round(h * dpr);
+	}
+	const g = c.getContext('2d');
+	g.setTransform(dpr, 0, 0, dpr, 0, 0);
+	g.clearRect(0, 0, w, h);
+	g.font = '10px ui-monospace, "DejaVu Sans Mono", "Liberation Mono", monospace';
+	g.textBaseline = 'middle';
+	g.lineJoin = 'round';
+	const { t, fitness_so_far: fso, joint_angles: angles } = traj.columns;
+	const n = t.length, tmax = n > 1 ? t[n - 1] : 1;
+	const left = 44, right = 8;
+	const X = (s) => left + (s / tmax) * (w - left - right);
+	const top = { y0: 24, y1: Math.round(h * 0.56) };
+	const bottom = { y0: top.y1 + 30, y1: h - 22 };
+	// the angles' own range, to a tenth of a radian (hinges stop at ±1.57)
+	const amax = Math.ceil(10 * Math.max(0.1, ...angles.map((a) => Math.max(...a.map(Math.abs))))) / 10;
+	const fmax = niceCeil(Math.max(0.01, ...fso));
+
+	// time ticks, shared: about one per 60 px
+	const step = niceCeil(tmax / Math.max(1, Math.floor((w - left - right) / 60)));
+	g.strokeStyle = '#1b2129';
+	g.lineWidth = 1;
+	g.fillStyle = '#8792a2';
+	g.textAlign = 'center';
+	for (let s = 0; s <= tmax + 1e-9; s += step) {
+		const x = Math.round(X(s)) + 0.5;
+		for (const b of [top, bottom]) {
+			g.beginPath();
+			g.moveTo(x, b.y0);
+			g.lineTo(x, b.y1);
+			g.stroke();
+		}
+		g.fillText(tick(s), Math.min(x, w - right - 6), h - 10);
+	}
+	g.textAlign = 'right';
+	g.fillText('t (s)', left - 8, h - 10);
+
+	// one plot: its frame, value ticks at lo, the middle and hi, a title
+	const Y = (b, lo, hi) => (v) => b.y1 - ((v - lo) / (hi - lo)) * (b.y1 - b.y0);
+	function frame(b, lo, hi, labels, title) {
+		const y = Y(b, lo, hi);
+		g.strokeStyle = '#232a34';
+		g.strokeRect(left + 0.5, b.y0 + 0.5, w - left - right - 1, b.y1 - b.y0);
+		g.textAlign = 'right';
+		g.fillStyle = '#8792a2';
+		for (const [v, text] of labels) {
+			g.fillText(text, left - 4, y(v));
+			if (v !== lo && v !== hi) {
+				g.strokeStyle = '#2c3540';
+				g.beginPath();
+				g.moveTo(left, Math.round(y(v)) + 0.5);
+				g.lineTo(w - right, Math.round(y(v)) + 0.5);
+				g.stroke();
+			}
+		}
+		g.textAlign = 'left';
+		g.fillStyle = '#d8dee7';
+		g.fillText(title, 4, b.y0 - 13);
+		return y;
+	}
+	function line(values, y, colour) {
+		g.strokeStyle = colour;
+		g.lineWidth = 1.5;
+		g.beginPath();
+		values.forEach((v, i) => (i ? g.lineTo(X(t[i]), y(v)) : g.moveTo(X(t[i]), y(v))));
+		g.stroke();
+	}
+
+	const ya = frame(top, -amax, amax, [[amax, `+${tick(amax)}`], [0, '0'], [-amax, `−${tick(amax)}`]],
+		'joint angle (rad)');
+	g.save();
+	g.beginPath();
+	g.rect(left, top.y0, w - left - right, top.y1 - top.y0);
+	g.clip();
+	angles.forEach((a, j) => line(a, ya, JOINT_COLOURS[j % JOINT_COLOURS.length]));
+	g.restore();
+	// the legend: j0 j1 ... in their colours, right-aligned on the title row
+	g.textAlign = 'right';
+	let x = w - right;
+	for (let j = angles.length - 1; j >= 0; j--) {
+		g.fillStyle = JOINT_COLOURS[j % JOINT_COLOURS.length];
+		g.fillText(`j${j}`, x, top.y0 - 13);
+		x -= g.measureText(`j${j} `).width;
+	}
+
+	const yf = frame(bottom, 0, fmax, [[fmax, tick(fmax)], [fmax / 2, tick(fmax / 2)], [0, '0']],
+		'fitness so far (m)');
+	line(fso, yf, FITNESS_COLOUR);
+	g.textAlign = 'right';
+	g.fillStyle = FITNESS_COLOUR;
+	g.fillText(`${fmt(fso[n - 1])} m`, w - right, bottom.y0 - 13);
+	c.dataset.samples = n;
+}
+new ResizeObserver(drawTrajectory).observe($('traj-plot'));
 
 // ---- the run, its generations, the stats ----
 async function loadRun() {

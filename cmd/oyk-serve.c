@@ -66,6 +66,8 @@ static const char usage[] =
 
 static volatile int stop;
 static struct oyk_server *server;
+static struct oyk_site *site;
+static struct oyk_agents *agents;
 
 static void *wait_signals(void *arg)
 {
@@ -86,6 +88,30 @@ static void log_line(void *ctx, const char *msg)
 {
 	(void)ctx;
 	fprintf(stderr, "%s: %s\n", argv0, msg);
+}
+
+static int agents_world_write(void *ctx, const char *line, size_t len)
+{
+	(void)ctx;
+	return site ? oyk_site_world_write(site, line, len) : -1;
+}
+
+static void agents_wake(void *ctx)
+{
+	(void)ctx;
+	oyk_server_wake(server);
+}
+
+static void agent_line(void *ctx, const char *line, size_t len)
+{
+	(void)ctx;
+	oyk_agents_world_line(agents, line, len);
+}
+
+static void world_gone(void *ctx)
+{
+	(void)ctx;
+	oyk_agents_world_gone(agents);
 }
 
 static void live(void *ctx, struct oyk_live *out)
@@ -384,9 +410,25 @@ int main(int argc, char **argv)
 	struct oyk_api *api = oyk_api_new(db);
 	if (!hub || !api) {
 		fprintf(stderr, "%s: out of memory\n", argv0);
+		oyk_agents_free(agents);
+		return OYK_EXIT_FAILURE;
+	}
+	char biosphere_bin[PATH_MAX + 32];
+	snprintf(biosphere_bin, sizeof biosphere_bin, "%s/oyk-biosphere", dir);
+	if (!dir[0] || access(biosphere_bin, X_OK))
+		snprintf(biosphere_bin, sizeof biosphere_bin, "oyk-biosphere");
+	struct oyk_agents_opts ao = {
+		.db_path = db, .biosphere_bin = biosphere_bin,
+		.world_write = agents_world_write, .wake = agents_wake,
+		.log = log_line,
+	};
+	agents = oyk_agents_new(&ao, err, sizeof err);
+	if (!agents) {
+		fprintf(stderr, "%s: %s\n", argv0, err);
 		return OYK_EXIT_FAILURE;
 	}
 	struct oyk_serve_opts so = {
+		.agents = agents,
 		.host = host, .port = (int)port, .web_dir = web,
 		.admin_token = token_file ? token : NULL,
 		.idle_timeout = (int)idle, .hub = hub, .api = api,
@@ -394,11 +436,11 @@ int main(int argc, char **argv)
 	};
 	/* the site is made after the server (which must have the port
 	 * first), and the server needs the site for its callbacks */
-	struct oyk_site *site = NULL;
 	so.ctx = NULL;
 	server = oyk_server_new(&so, err, sizeof err);
 	if (!server) {
 		fprintf(stderr, "%s: %s\n", argv0, err);
+		oyk_agents_free(agents);
 		oyk_api_free(api);
 		oyk_hub_free(hub);
 		return OYK_EXIT_FAILURE;
@@ -410,12 +452,14 @@ int main(int argc, char **argv)
 		.db_path = db, .bin_dir = dir[0] ? dir : NULL, .jobs = (int)jobs,
 		.duration = duration, .residents = (int)residents,
 		.record_hz = (int)record_hz, .hub = hub,
-		.wake = wake, .log = log_line, .ctx = server,
+		.wake = wake, .log = log_line, .agent_line = agent_line,
+		.world_gone = world_gone, .ctx = server,
 	};
 	site = oyk_site_start(&to, err, sizeof err);
 	if (!site) {
 		fprintf(stderr, "%s: %s\n", argv0, err);
 		oyk_server_free(server);
+		oyk_agents_free(agents);
 		oyk_api_free(api);
 		oyk_hub_free(hub);
 		return OYK_EXIT_FAILURE;
@@ -429,10 +473,16 @@ int main(int argc, char **argv)
 	if (rc)
 		fprintf(stderr, "%s: the event loop failed\n", argv0);
 	fprintf(stderr, "%s: stopping\n", argv0);
-	oyk_site_stop(site);
+	/* the agents' bodies first, while the World can still hear it;
+	 * their sockets close with the server */
+	oyk_agents_shutdown(agents);
+	struct oyk_site *gone = site;
+	site = NULL;
+	oyk_site_stop(gone);
 	pthread_cancel(sig_thread);
 	pthread_join(sig_thread, NULL);
 	oyk_server_free(server);
+	oyk_agents_free(agents);
 	oyk_api_free(api);
 	oyk_hub_free(hub);
 	return rc ? OYK_EXIT_FAILURE : OYK_EXIT_OK;

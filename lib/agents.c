@@ -71,6 +71,7 @@ struct oyk_agents {
 	long next_slot;
 	int64_t next_session;
 	struct oyk_rng rng;      /* random bodies, sandbox seeds */
+	int down;                /* shut down: the site may be gone */
 };
 
 static double wall(void)
@@ -144,11 +145,8 @@ struct oyk_agents *oyk_agents_new(const struct oyk_agents_opts *o, char *err,
 		free(a);
 		return NULL;
 	}
-	a->db = oyk_db_open(o->db_path, OYK_DB_SHARED, err, errsz);
-	if (!a->db) {
-		free(a);
-		return NULL;
-	}
+	/* the db is opened at the first handshake (and tried again at the
+	 * next when it cannot be yet: oyk-evolve may be making it) */
 	pthread_mutex_init(&a->mu, NULL);
 	a->next_slot = 1;
 	a->next_session = 1;
@@ -157,6 +155,7 @@ struct oyk_agents *oyk_agents_new(const struct oyk_agents_opts *o, char *err,
 
 static void end_embodiment(struct oyk_agent *s, const char *reason,
 			   double lifespan, double distance, int tell_world);
+static double distance(const struct oyk_agent *s);
 
 void oyk_agents_free(struct oyk_agents *a)
 {
@@ -172,7 +171,31 @@ void oyk_agents_free(struct oyk_agents *a)
 int oyk_agents_auth(struct oyk_agents *a, const char *key,
 		    struct oyk_key_owner *owner, char *err, size_t errsz)
 {
+	if (a->down) {
+		memset(owner, 0, sizeof *owner);
+		owner->why = "the server is stopping";
+		return 0;
+	}
+	if (!a->db && !(a->db = oyk_db_open(a->o.db_path, OYK_DB_SHARED, err,
+					    errsz)))
+		return -1;
 	return oyk_key_check(a->db, key, owner, err, errsz);
+}
+
+void oyk_agents_shutdown(struct oyk_agents *a)
+{
+	for (struct oyk_agent *s = a->list; s; s = s->next) {
+		if (s->state == EMBODIED || s->state == RELEASING ||
+		    s->state == REQUESTED) {
+			s->req.auto_respawn = 0;
+			end_embodiment(s, "stopped", s->last_t, distance(s), 1);
+		}
+		s->state = CLOSING;
+		s->close_code = 1001; /* going away */
+		snprintf(s->close_reason, sizeof s->close_reason,
+			 "the server is stopping");
+	}
+	a->down = 1; /* nothing more goes to the World */
 }
 
 /* How many of the workspace's sessions hold or are getting a body. */
@@ -315,6 +338,8 @@ static int find_body(struct oyk_agent *s)
 
 static int world_write(struct oyk_agent *s, const struct oyk_buf *b)
 {
+	if (s->all->down)
+		return -1;
 	if (s->sandbox) {
 		pthread_mutex_lock(&s->all->mu);
 		int started = s->sandbox_started;

@@ -789,7 +789,11 @@ struct oyk_agent;
 /* NULL with a message when the db cannot be opened (OYK_DB_SHARED). */
 struct oyk_agents *oyk_agents_new(const struct oyk_agents_opts *o, char *err,
 				  size_t errsz);
-/* Ends every session (their bodies released, recorded as stopped). */
+/* Release every body (recorded as stopped) and mark every session to be
+ * closed (1001); from then on nothing is written to the World, so the
+ * site may be stopped. */
+void oyk_agents_shutdown(struct oyk_agents *a);
+/* Free the sessions left and a. */
 void oyk_agents_free(struct oyk_agents *a);
 /* A handshake's key: as oyk_key_check. */
 int oyk_agents_auth(struct oyk_agents *a, const char *key,
@@ -1258,6 +1262,7 @@ struct oyk_serve_opts {
 	void *ctx;
 	volatile int *stop;      /* oyk_server_run returns once it is set
 				    (and oyk_server_wake was called) */
+	struct oyk_agents *agents; /* /embed/v1; NULL: not served */
 };
 
 struct oyk_server;

@@ -4,12 +4,15 @@
  *
  * libwebsockets 4.1 binds a WebSocket that offers no subprotocol to the
  * first protocol, so there is one protocol for everything, and streams
- * are told apart by the request's path. */
+ * are told apart by the request's path. The embedding API's clients
+ * offer "oykos.embed.v1" (and their key as a second value): a second
+ * protocol of that name binds them, with the same callback. */
 #include <errno.h>
 #include <limits.h>
 #include <stdlib.h>
 #include <string.h>
 #include <sys/stat.h>
+#include <time.h>
 
 #include <libwebsockets.h>
 
@@ -18,7 +21,11 @@
 #define BODY_MAX 4096  /* request bodies (pause, resume need none) */
 #define WS_RX_MAX 4096 /* messages clients may send (they need send none) */
 
-enum { KIND_HTTP, KIND_WS };
+enum { KIND_HTTP, KIND_WS, KIND_EMBED };
+
+#define EMBED_PATH "/embed/v1"
+#define EMBED_PROTOCOL "oykos.embed.v1"
+#define EMBED_KEY_PREFIX "oykos.embed.v1+key."
 
 struct pss {
 	int kind;
@@ -42,6 +49,14 @@ struct pss {
 	struct oyk_hub_cursor cur;
 	size_t rx;
 	lws_usec_t took; /* when it last took messages, or had none due */
+	/* embed: the agent's session, its message being received, the
+	 * message being written (LWS_PRE first) */
+	struct oyk_agent *agent;
+	struct oyk_buf msg;
+	struct oyk_buf out;
+	unsigned char *wbuf;
+	size_t wcap;
+	lws_usec_t closing_since;
 };
 
 #define STALL_CHECK_US 1000000 /* how often a client is looked at */
@@ -51,7 +66,7 @@ struct pss {
 struct oyk_server {
 	struct oyk_serve_opts o;
 	struct lws_context *ctx;
-	struct lws_protocols protocols[2];
+	struct lws_protocols protocols[3];
 	char web[PATH_MAX];
 };
 
@@ -568,6 +583,162 @@ static int ws_check_stall(struct oyk_server *s, struct lws *wsi,
 	return 0;
 }
 
+/* ---- the embedding API ---- */
+
+static double wall_now(void)
+{
+	struct timespec ts;
+	clock_gettime(CLOCK_REALTIME, &ts);
+	return (double)ts.tv_sec + ts.tv_nsec / 1e9;
+}
+
+/* Bound to the embed protocol (each vhost has its own copy of the
+ * protocols: compare names, not pointers). */
+static int is_embed(struct lws *wsi)
+{
+	const struct lws_protocols *p = lws_get_protocol(wsi);
+	return p && p->name && !strcmp(p->name, EMBED_PROTOCOL);
+}
+
+/* The key among the offered subprotocols ("a, b+key.K"), into key. */
+static int embed_key(struct lws *wsi, char *key, size_t keysz)
+{
+	char offered[512];
+	key[0] = '\0';
+	if (lws_hdr_copy(wsi, offered, sizeof offered, WSI_TOKEN_PROTOCOL) <= 0)
+		return -1;
+	for (char *tok = strtok(offered, ","); tok; tok = strtok(NULL, ",")) {
+		while (*tok == ' ' || *tok == '\t')
+			tok++;
+		size_t n = strlen(tok);
+		while (n && (tok[n - 1] == ' ' || tok[n - 1] == '\t'))
+			tok[--n] = '\0';
+		size_t p = strlen(EMBED_KEY_PREFIX);
+		if (!strncmp(tok, EMBED_KEY_PREFIX, p)) {
+			snprintf(key, keysz, "%s", tok + p);
+			return 0;
+		}
+	}
+	return -1;
+}
+
+/* 1 with owner when the handshake's key is live; otherwise 0 and the
+ * handshake is refused with 401 and the reason. */
+static int embed_auth(struct oyk_server *s, struct lws *wsi,
+		      struct oyk_key_owner *owner)
+{
+	char key[160], err[300];
+	const char *why = "missing key: offer the subprotocols "
+			  "\"oykos.embed.v1, oykos.embed.v1+key.<api_key>\"";
+	int rc = 0;
+	if (!s->o.agents)
+		why = "this server has no embedding API";
+	else if (embed_key(wsi, key, sizeof key) == 0 &&
+		 (rc = oyk_agents_auth(s->o.agents, key, owner, err,
+				       sizeof err)) != 1)
+		why = rc < 0 ? "the record cannot be read: try again" : owner->why;
+	memset(key, 0, sizeof key);
+	if (rc == 1)
+		return 1;
+	/* libwebsockets 4.1 hangs up on a refused upgrade; the answer is
+	 * written first, raw, so a client can tell why */
+	unsigned char buf[LWS_PRE + 700];
+	int n = snprintf((char *)buf + LWS_PRE, sizeof buf - LWS_PRE,
+			 "HTTP/1.1 %s\r\nContent-Type: text/plain; "
+			 "charset=utf-8\r\nContent-Length: %zu\r\nConnection: "
+			 "close\r\n\r\n%s\n", rc < 0 ? "503 Service Unavailable"
+			 : "401 Unauthorized", strlen(why) + 1, why);
+	if (n > 0 && n < (int)(sizeof buf - LWS_PRE))
+		lws_write(wsi, buf + LWS_PRE, (size_t)n, LWS_WRITE_RAW);
+	return 0;
+}
+
+static void embed_timer(struct lws *wsi, struct pss *pss, double now)
+{
+	/* the next step's deadline, or a second for the stall check */
+	double d = oyk_agent_deadline(pss->agent) - now;
+	if (!(d < 1.0))
+		d = 1.0;
+	if (d < 0.0005)
+		d = 0.0005;
+	lws_set_timer_usecs(wsi, (lws_usec_t)(d * 1e6));
+}
+
+static int embed_writeable(struct lws *wsi, struct pss *pss)
+{
+	double now = wall_now();
+	oyk_agent_pump(pss->agent, now);
+	embed_timer(wsi, pss, now);
+	if (oyk_agent_take(pss->agent, &pss->out)) {
+		size_t need = LWS_PRE + pss->out.len;
+		if (need > pss->wcap) {
+			unsigned char *p = realloc(pss->wbuf, need);
+			if (!p)
+				return -1;
+			pss->wbuf = p;
+			pss->wcap = need;
+		}
+		memcpy(pss->wbuf + LWS_PRE, pss->out.data, pss->out.len);
+		int n = lws_write(wsi, pss->wbuf + LWS_PRE, pss->out.len,
+				  LWS_WRITE_TEXT);
+		if (n < (int)pss->out.len)
+			return -1;
+		pss->took = lws_now_usecs();
+		lws_callback_on_writable(wsi);
+		return 0;
+	}
+	pss->took = lws_now_usecs();
+	const char *reason;
+	int code = oyk_agent_close_code(pss->agent, &reason);
+	if (code) {
+		lws_close_reason(wsi, (enum lws_close_status)code,
+				 (unsigned char *)reason, strlen(reason));
+		return -1;
+	}
+	return 0;
+}
+
+static int embed_receive(struct lws *wsi, struct pss *pss, const void *in,
+			 size_t len)
+{
+	if (pss->msg.len + len > WS_RX_MAX) {
+		static const char why[] = "message too large";
+		lws_close_reason(wsi, LWS_CLOSE_STATUS_MESSAGE_TOO_LARGE,
+				 (unsigned char *)why, sizeof why - 1);
+		return -1;
+	}
+	oyk_buf_append(&pss->msg, in, len);
+	if (!lws_is_final_fragment(wsi))
+		return 0;
+	if (lws_frame_is_binary(wsi)) {
+		static const char m[] = "{\"type\":\"binary\"}";
+		oyk_agent_message(pss->agent, m, sizeof m - 1);
+	} else {
+		oyk_agent_message(pss->agent, pss->msg.data ? pss->msg.data : "",
+				  pss->msg.len);
+	}
+	oyk_buf_reset(&pss->msg);
+	lws_callback_on_writable(wsi);
+	return 0;
+}
+
+/* A client that stopped reading: its messages pile up and its actions
+ * stop, so the session ends by itself (skips, then 4029); what cannot be
+ * written is dropped with the socket after idle_timeout. */
+static int embed_timer_fired(struct oyk_server *s, struct lws *wsi,
+			     struct pss *pss)
+{
+	lws_usec_t now = lws_now_usecs();
+	int idle = s->o.idle_timeout > 0 ? s->o.idle_timeout : 30;
+	if (now - pss->took > (lws_usec_t)idle * 1000000) {
+		lws_set_timeout(wsi, PENDING_TIMEOUT_USER_OK, LWS_TO_KILL_ASYNC);
+		return 0;
+	}
+	lws_callback_on_writable(wsi); /* pumps, and sets the next timer */
+	embed_timer(wsi, pss, wall_now());
+	return 0;
+}
+
 static int callback(struct lws *wsi, enum lws_callback_reasons reason,
 		    void *user, void *in, size_t len)
 {
@@ -596,13 +767,41 @@ static int callback(struct lws *wsi, enum lws_callback_reasons reason,
 		if (pss && pss->kind == KIND_HTTP)
 			http_release(pss);
 		return 0;
-	case LWS_CALLBACK_FILTER_PROTOCOL_CONNECTION:
-		if (lws_hdr_copy(wsi, uri, sizeof uri, WSI_TOKEN_GET_URI) <= 0 ||
-		    stream_of(uri) < 0)
+	case LWS_CALLBACK_FILTER_PROTOCOL_CONNECTION: {
+		if (lws_hdr_copy(wsi, uri, sizeof uri, WSI_TOKEN_GET_URI) <= 0)
+			return 1;
+		int embed = !strcmp(uri, EMBED_PATH);
+		if (embed != is_embed(wsi))
+			return 1; /* a stream with the embed protocol, or
+				     the reverse */
+		if (embed) {
+			struct oyk_key_owner owner;
+			return embed_auth(s, wsi, &owner) ? 0 : 1;
+		}
+		if (stream_of(uri) < 0)
 			return 1; /* no such stream: the handshake is refused */
 		return 0;
+	}
 	case LWS_CALLBACK_ESTABLISHED:
 		memset(pss, 0, sizeof *pss);
+		if (is_embed(wsi)) {
+			struct oyk_key_owner owner;
+			char key[160], err[300];
+			pss->kind = KIND_EMBED;
+			/* the key again (checked at the handshake; revoked
+			 * since is refused here) */
+			if (embed_key(wsi, key, sizeof key) ||
+			    oyk_agents_auth(s->o.agents, key, &owner, err,
+					    sizeof err) != 1)
+				return -1;
+			memset(key, 0, sizeof key);
+			pss->agent = oyk_agent_open(s->o.agents, &owner, wsi);
+			if (!pss->agent)
+				return -1;
+			pss->took = lws_now_usecs();
+			lws_callback_on_writable(wsi);
+			return 0;
+		}
 		pss->kind = KIND_WS;
 		if (lws_hdr_copy(wsi, uri, sizeof uri, WSI_TOKEN_GET_URI) <= 0 ||
 		    (pss->stream = stream_of(uri)) < 0)
@@ -613,11 +812,28 @@ static int callback(struct lws *wsi, enum lws_callback_reasons reason,
 		lws_callback_on_writable(wsi);
 		return 0;
 	case LWS_CALLBACK_SERVER_WRITEABLE:
+		if (pss->kind == KIND_EMBED)
+			return embed_writeable(wsi, pss);
 		pss->took = lws_now_usecs();
 		return ws_writeable(s, wsi, pss);
 	case LWS_CALLBACK_TIMER:
+		if (pss->kind == KIND_EMBED)
+			return embed_timer_fired(s, wsi, pss);
 		return ws_check_stall(s, wsi, pss);
+	case LWS_CALLBACK_CLOSED:
+		if (pss && pss->kind == KIND_EMBED) {
+			if (pss->agent)
+				oyk_agent_close(pss->agent, 1);
+			pss->agent = NULL;
+			oyk_buf_free(&pss->msg);
+			oyk_buf_free(&pss->out);
+			free(pss->wbuf);
+			pss->wbuf = NULL;
+		}
+		return 0;
 	case LWS_CALLBACK_RECEIVE:
+		if (pss->kind == KIND_EMBED)
+			return embed_receive(wsi, pss, in, len);
 		/* clients have nothing to say yet; a flood is cut off */
 		pss->rx += len;
 		if (pss->rx > WS_RX_MAX) {
@@ -633,6 +849,10 @@ static int callback(struct lws *wsi, enum lws_callback_reasons reason,
 		/* the hub has news: every stream client gets a look */
 		lws_callback_on_writable_all_protocol(lws_get_context(wsi),
 						      &s->protocols[0]);
+		/* and every agent (a World's line may be for it) */
+		if (s->o.agents)
+			lws_callback_on_writable_all_protocol(
+				lws_get_context(wsi), &s->protocols[1]);
 		return 0;
 	default:
 		break;
@@ -663,6 +883,11 @@ struct oyk_server *oyk_server_new(const struct oyk_serve_opts *o, char *err,
 	}
 	s->protocols[0] = (struct lws_protocols){
 		.name = "oyk", .callback = callback,
+		.per_session_data_size = sizeof(struct pss),
+		.rx_buffer_size = WS_RX_MAX,
+	};
+	s->protocols[1] = (struct lws_protocols){
+		.name = EMBED_PROTOCOL, .callback = callback,
 		.per_session_data_size = sizeof(struct pss),
 		.rx_buffer_size = WS_RX_MAX,
 	};

@@ -29,6 +29,9 @@ edge(15, 0x5a6472);
 edge(14, 0x4a2f2f);
 
 const residents = new Map(); // creature_id → {creature, tag, row, info}
+// an embodied agent shows by its name (the embedding API), others by
+// their lineage
+const label = (r) => (r.name ? `▶ ${r.name}` : r.lineage);
 let focus = null;
 const events = [];
 // §5: the camera eases to the root + (2.5, 1.5, 3.0), in the viewer's
@@ -39,7 +42,7 @@ const projected = new THREE.Vector3();
 
 function setFocus(id) {
 	focus = id && residents.has(id) ? id : null;
-	$('focus').textContent = focus ? residents.get(focus).info.lineage : 'all';
+	$('focus').textContent = focus ? label(residents.get(focus).info) : 'all';
 	document.body.dataset.focus = focus || '';
 	renderList();
 	renderFocus();
@@ -53,7 +56,8 @@ function renderFocus() {
 		return;
 	}
 	const i = r.info;
-	const kv = [['creature', i.creature_id.slice(0, 8)], ['lineage', i.lineage],
+	const kv = [...(i.name ? [['agent', i.name]] : []),
+		['creature', i.creature_id.slice(0, 8)], ['lineage', i.lineage],
 		['fitness at origin', `${i.fitness_origin.toFixed(3)} m`],
 		['age', duration(i.age_seconds)], ['segments', i.bodies.length]];
 	$('focus-info').replaceChildren(...kv.flatMap(([k, v]) => [el('dt', {}, k), el('dd', {}, v)]));
@@ -64,7 +68,7 @@ function renderList() {
 		class: info.creature_id === focus ? 'active' : '',
 		'data-id': info.creature_id,
 		onclick: () => setFocus(focus === info.creature_id ? null : info.creature_id),
-	}, el('span', {}, info.lineage),
+	}, el('span', { class: info.name ? 'agent' : '' }, label(info)),
 	el('span', { class: 'f' }, `${info.fitness_origin.toFixed(2)} m`)));
 	$('residents').replaceChildren(...(rows.length ? rows
 		: [el('li', { class: 'empty' }, 'waiting for the World…')]));
@@ -80,7 +84,7 @@ function onFrame(f) {
 		seeded = true;
 		const now = Date.now();
 		for (const r of [...f.residents].sort((a, b) => b.age_seconds - a.age_seconds))
-			addEvent({ type: 'resident_spawned', creature_id: r.creature_id, lineage: r.lineage },
+			addEvent({ type: 'resident_spawned', creature_id: r.creature_id, lineage: r.lineage, name: r.name },
 				new Date(now - r.age_seconds * 1000));
 	}
 	const seen = new Set();
@@ -90,7 +94,7 @@ function onFrame(f) {
 		let x = residents.get(r.creature_id);
 		if (!x) {
 			x = { creature: new Creature(viewer.scene, r.creature_id),
-				tag: el('div', { class: 'tag', 'data-id': r.creature_id }, r.lineage) };
+				tag: el('div', { class: r.name ? 'tag agent' : 'tag', 'data-id': r.creature_id }, label(r)) };
 			$('tags').append(x.tag);
 			residents.set(r.creature_id, x);
 			changed = true;
@@ -133,7 +137,7 @@ function addEvent(e, at) {
 	$('events').replaceChildren(...events.map(({ at, e: ev }) => el('li', {},
 		el('span', { class: 'dim' }, at.toLocaleTimeString('en-GB'), ' '),
 		ev.type === 'resident_spawned'
-			? el('span', { class: 'sp' }, `+ ${ev.lineage}`)
+			? el('span', { class: 'sp' }, `+ ${label(ev)}`)
 			: el('span', { class: 'de' }, `− ${ev.creature_id.slice(0, 8)} ${ev.reason}`))));
 }
 

@@ -52,7 +52,18 @@ BENCHES  := $(patsubst tests/bench/%.c,$(B)/bench/%,$(BENCH_SRC))
 .DEFAULT_GOAL := all
 .SECONDARY:
 
-all: $(B)/lib/liboyk.a $(BINS) web
+EXAMPLES := $(B)/examples/embed-agent
+
+all: $(B)/lib/liboyk.a $(BINS) web $(EXAMPLES)
+
+# the embedding API's C agent: a client of the protocol, not of liboyk
+$(B)/examples/embed-agent: examples/embed-agent.c
+	@mkdir -p $(dir $@)
+	@echo "  CC      $<"
+	$(Q)$(CC) $(OPT) $(SAN) -std=c11 -D_GNU_SOURCE -Wall -Wextra -Werror \
+	  -DOYK_VERSION='"$(shell sed -n 's/^#define OYK_VERSION "\(.*\)"/\1/p' lib/oyk.h)"' \
+	  $(shell pkg-config --cflags libwebsockets jansson) -o $@ $< \
+	  $(shell pkg-config --libs libwebsockets jansson) $(LDFLAGS)
 
 help:
 	@echo "make            build build/lib/liboyk.a and build/bin/oyk-*"

@@ -541,11 +541,8 @@ int oyk_agent_message(struct oyk_agent *s, const char *text, size_t len)
 		request(s, &m.embody);
 		break;
 	case OYK_EMBED_ACTION:
-		if (s->state != EMBODIED) {
-			send_error(s, "not-embodied", "step_action without a body: "
-				   "send embody_request first");
-			break;
-		}
+		if (s->state != EMBODIED)
+			break; /* for a body just gone: nothing to answer */
 		if (m.step > s->steps.last_sent) {
 			char msg[120];
 			snprintf(msg, sizeof msg, "step %ld has not been observed "

@@ -21,6 +21,7 @@ static const char usage[] =
 	"                 [--jobs N] [--admin-token-file F] [--duration S]\n"
 	"                 [--residents N] [--idle-timeout S]\n"
 	"                 [--record-trajectories [--trajectory-hz HZ]]\n"
+	"                 [--age-out S]\n"
 	"       oyk-serve key add --workspace W [--tier free|paid] [--db PATH]\n"
 	"       oyk-serve key list [--workspace W] [--db PATH]\n"
 	"       oyk-serve key revoke ID|PREFIX [--db PATH]\n"
@@ -49,6 +50,8 @@ static const char usage[] =
 	"      --record-trajectories oyk-evolve stores each evaluation's\n"
 	"                            trajectory (the Lab plots it)\n"
 	"      --trajectory-hz HZ    their samples per sim second (default 60)\n"
+	"      --age-out S           the World's residents live S seconds\n"
+	"                            (default 300; for tests and studies)\n"
 	"      --idle-timeout S      close a WebSocket client that has not\n"
 	"                            answered a ping for S seconds (default\n"
 	"                            30)\n"
@@ -304,6 +307,7 @@ int main(int argc, char **argv)
 		{ "idle-timeout", required_argument, NULL, 'I' },
 		{ "record-trajectories", no_argument, NULL, 'T' },
 		{ "trajectory-hz", required_argument, NULL, 'Z' },
+		{ "age-out", required_argument, NULL, 'A' },
 		{ "help", no_argument, NULL, 'h' },
 		{ "version", no_argument, NULL, 'V' },
 		{ NULL, 0, NULL, 0 },
@@ -316,6 +320,7 @@ int main(int argc, char **argv)
 	double duration = OYK_EVAL_DURATION;
 	long record_hz = 0;
 	int record = 0;
+	double age_out = 0;
 	char err[600];
 	int c;
 	while ((c = getopt_long(argc, argv, "d:p:H:w:j:a:hV", opts, NULL)) != -1) {
@@ -356,6 +361,10 @@ int main(int argc, char **argv)
 			break;
 		case 'T':
 			record = 1;
+			break;
+		case 'A':
+			bad = oyk_parse_real(optarg, 0.1, 86400, &age_out,
+					     "--age-out", err, sizeof err);
 			break;
 		case 'Z':
 			bad = oyk_parse_long(optarg, 1, OYK_TRAJ_MAX_HZ,
@@ -451,7 +460,7 @@ int main(int argc, char **argv)
 	struct oyk_site_opts to = {
 		.db_path = db, .bin_dir = dir[0] ? dir : NULL, .jobs = (int)jobs,
 		.duration = duration, .residents = (int)residents,
-		.record_hz = (int)record_hz, .hub = hub,
+		.record_hz = (int)record_hz, .age_out = age_out, .hub = hub,
 		.wake = wake, .log = log_line, .agent_line = agent_line,
 		.world_gone = world_gone, .ctx = server,
 	};

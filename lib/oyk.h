@@ -1302,6 +1302,7 @@ struct oyk_site_opts {
 	int residents;        /* the World's; 0: 10 */
 	int record_hz;        /* oyk-evolve records trajectories at this
 				 rate; 0: not */
+	double age_out;       /* the World's residents' lifespan; 0: 300 s */
 	struct oyk_hub *hub;  /* OYK_STREAMS streams */
 	/* optional: the hub has news (from the children's threads); a
 	 * message worth logging */

@@ -18,8 +18,8 @@ struct oyk_site {
 	char bin[3][512];      /* the tools' paths (or names, for PATH) */
 	char paused_file[600];
 	char jobs[16], residents[16], duration[32], lab_duration[32];
-	char record_hz[16];
-	char *evolve_argv[16], *world_argv[8], *lab_argv[8];
+	char record_hz[16], age_out[32];
+	char *evolve_argv[16], *world_argv[10], *lab_argv[8];
 
 	pthread_mutex_t mu;
 	pthread_cond_t cv;
@@ -161,6 +161,10 @@ static char *const *world_args(void *ctx)
 	a[n++] = (char *)s->o.db_path;
 	a[n++] = "--residents";
 	a[n++] = s->residents;
+	if (s->o.age_out > 0) {
+		a[n++] = "--age-out";
+		a[n++] = s->age_out;
+	}
 	a[n] = NULL;
 	return a;
 }
@@ -468,6 +472,7 @@ struct oyk_site *oyk_site_start(const struct oyk_site_opts *o, char *err,
 	find_tool(s->bin[2], sizeof s->bin[2], o->bin_dir, "oyk-eval");
 	snprintf(s->jobs, sizeof s->jobs, "%d", o->jobs > 0 ? o->jobs : 1);
 	snprintf(s->record_hz, sizeof s->record_hz, "%d", o->record_hz);
+	snprintf(s->age_out, sizeof s->age_out, "%.17g", o->age_out);
 	snprintf(s->residents, sizeof s->residents, "%d",
 		 o->residents > 0 ? o->residents : OYK_RESIDENTS_DEFAULT);
 	double d = o->duration > 0 ? o->duration : OYK_EVAL_DURATION;

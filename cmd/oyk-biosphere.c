@@ -21,6 +21,7 @@ static const char usage[] =
 	"usage: oyk-biosphere [--db PATH] [--residents N] [--seed S] [--fast]\n"
 	"                     [--duration S] [--age-out S] [--roster FILE]\n"
 	"                     [--no-frames] [--stats-every S]\n"
+	"                     [--record PATH [--record-hz N]]\n"
 	"\n"
 	"Run the World: residents drawn from the database (40% the best of a\n"
 	"distinct lineage, 30% top-quartile genomes, 30% fresh random ones)\n"
@@ -48,20 +49,32 @@ static const char usage[] =
 	"      --no-frames      events and stats only\n"
 	"      --stats-every S  a biosphere_stats line every S seconds\n"
 	"                       (default 10)\n"
+	"      --record PATH    keep each resident's life as an episode, and\n"
+	"                       each contact between two residents, in the\n"
+	"                       World record PATH (SQLite; made when missing)\n"
+	"      --record-hz N    samples per sim second of an episode, 1 to\n"
+	"                       500 (default 60)\n"
 	"  -h, --help           show this help\n"
 	"  -V, --version        show the version\n"
 	"\n"
 	"stdin is the control channel, reserved: JSON lines with a \"type\"\n"
 	"are read without blocking the physics and ignored for now; other\n"
 	"lines are reported. SIGINT, SIGTERM or a closed stdout stop it.\n"
-	"Exit status: 0 stopped, 1 failure, 2 usage error, 3 some roster or\n"
-	"control lines were rejected, 4 MuJoCo cannot build any world.\n";
+	"Exit status: 0 stopped, 1 failure (the record could not be written\n"
+	"among them: the World then went on without it), 2 usage error, 3\n"
+	"some roster or control lines were rejected, 4 MuJoCo cannot build\n"
+	"any world.\n";
 
 static volatile sig_atomic_t stopping;
 
 static void on_signal(int sig)
 {
-	(void)sig;
+	/* A signal that lands in a write to a full pipe after part of it
+	 * went through only shortens it: stdio writes the rest, and blocks
+	 * again, for ever if nobody reads. The alarm interrupts that one
+	 * too, a second later. */
+	if (sig != SIGALRM && !stopping)
+		alarm(1);
 	stopping = 1;
 }
 
@@ -298,13 +311,15 @@ int main(int argc, char **argv)
 		{ "roster", required_argument, NULL, 'R' },
 		{ "no-frames", no_argument, NULL, 'N' },
 		{ "stats-every", required_argument, NULL, 'S' },
+		{ "record", required_argument, NULL, 'r' },
+		{ "record-hz", required_argument, NULL, 'H' },
 		{ "help", no_argument, NULL, 'h' },
 		{ "version", no_argument, NULL, 'V' },
 		{ NULL, 0, NULL, 0 },
 	};
 	const char *db = getenv("OYK_DB");
-	const char *roster = NULL;
-	long residents = OYK_RESIDENTS_DEFAULT;
+	const char *roster = NULL, *record = NULL;
+	long residents = OYK_RESIDENTS_DEFAULT, record_hz = 0;
 	uint64_t seed = 0;
 	int seeded = 0, fast = 0, frames = 1;
 	double duration = 0, age_out = OYK_AGE_OUT_SECS, stats_every = 10;
@@ -347,6 +362,14 @@ int main(int argc, char **argv)
 			bad = oyk_parse_real(optarg, 1e-3, 1e9, &stats_every,
 					     "--stats-every", err, sizeof err);
 			break;
+		case 'r':
+			record = optarg;
+			break;
+		case 'H':
+			bad = oyk_parse_long(optarg, 1, OYK_TRAJ_MAX_HZ,
+					     &record_hz, "--record-hz", err,
+					     sizeof err);
+			break;
 		default:
 			return tool_common_option(c, argv0, usage);
 		}
@@ -357,8 +380,15 @@ int main(int argc, char **argv)
 		snprintf(err, sizeof err, "unexpected argument '%s'", argv[optind]);
 		return tool_usage_error(argv0, err);
 	}
+	if (record_hz && !record)
+		return tool_usage_error(argv0, "--record-hz needs --record");
+	if (record && !*record)
+		return tool_usage_error(argv0, "--record: an empty path");
 	if (!db || !*db)
 		db = "data/oykos.db";
+	if (record && !strcmp(record, db))
+		return tool_usage_error(argv0, "--record: the World's record "
+					"cannot be the database it draws from");
 
 	/* A world is rebuilt on every despawn: let its few large blocks
 	 * come back from the heap instead of fresh pages from mmap, which
@@ -373,6 +403,7 @@ int main(int argc, char **argv)
 	 * way to the signal */
 	sigaction(SIGINT, &sa, NULL);
 	sigaction(SIGTERM, &sa, NULL);
+	sigaction(SIGALRM, &sa, NULL);
 
 	struct oyk_rng rng, id_rng;
 	if (seeded) {
@@ -402,8 +433,29 @@ int main(int argc, char **argv)
 		oyk_source_free(src);
 		return OYK_EXIT_FAILURE;
 	}
+	struct oyk_worldrec *rec = NULL;
+	int rec_failed = 0;
+	if (record) {
+		struct oyk_worldrec_session ses = {
+			.seeded = seeded, .seed = seed,
+			.hz = record_hz ? (int)record_hz : OYK_TRAJ_HZ,
+			.residents = (int)residents, .age_out = age_out,
+			.fast = fast, .db_path = db,
+		};
+		/* a file-size limit is one more write failure of the record,
+		 * not a reason for the World to die */
+		signal(SIGXFSZ, SIG_IGN);
+		if (!(rec = oyk_worldrec_open(record, &ses, err, sizeof err))) {
+			fprintf(stderr, "%s: %s\n", argv0, err);
+			oyk_biosphere_free(b);
+			oyk_source_free(src);
+			return OYK_EXIT_FAILURE;
+		}
+		oyk_worldrec_attach(rec, b);
+	}
 	int status = OYK_EXIT_OK;
 	if (roster && place_roster(b, roster, (int)residents, &status)) {
+		oyk_worldrec_close(rec);
 		oyk_biosphere_free(b);
 		oyk_source_free(src);
 		return OYK_EXIT_FAILURE;
@@ -457,6 +509,11 @@ int main(int argc, char **argv)
 				next_stats = now + stats_every;
 		}
 		control_poll(&ctl);
+		if (rec && oyk_worldrec_check(rec, err, sizeof err)) {
+			fprintf(stderr, "%s: %s: recording stopped, the World "
+				"goes on\n", argv0, err);
+			rec_failed = 1;
+		}
 		if (duration > 0 && now >= duration - 1e-9)
 			break;
 		frame++;
@@ -477,16 +534,17 @@ int main(int argc, char **argv)
 	}
 	/* stopped by a signal: the last lines get a second to be taken, not
 	 * for ever (a reader that stopped reading would hold the World) */
-	if (stopping) {
-		struct sigaction al;
-		memset(&al, 0, sizeof al);
-		al.sa_handler = on_signal; /* no SA_RESTART: the write gives way */
-		sigaction(SIGALRM, &al, NULL);
+	if (stopping)
 		alarm(1);
-	}
 	if (!o.failed && fflush(stdout) == EOF)
 		write_failed(&o);
 	alarm(0);
+	/* however the World stopped, those alive are written as stopped */
+	if (rec && oyk_worldrec_stop(rec, err, sizeof err)) {
+		fprintf(stderr, "%s: %s: recording stopped\n", argv0, err);
+		rec_failed = 1;
+	}
+	oyk_worldrec_close(rec);
 	oyk_buf_free(&line);
 	oyk_buf_free(&ctl.line);
 	oyk_biosphere_free(b);
@@ -497,6 +555,8 @@ int main(int argc, char **argv)
 		return o.closed ? status : OYK_EXIT_FAILURE;
 	if (failed)
 		return failed;
+	if (rec_failed)
+		return OYK_EXIT_FAILURE;
 	if (ctl.rejected)
 		status = OYK_EXIT_REJECTED;
 	return status;

@@ -38,6 +38,11 @@ struct oyk_biosphere {
 	 * finds the simulation unstable */
 	double *snap;
 	long snap_steps;
+	/* each resident's life number, beside r[] (the roster's order) */
+	long life[OYK_RESIDENTS_MAX];
+	long lives;
+	oyk_biosphere_watcher watch;
+	void *watch_ctx;
 };
 
 static const char *const despawn_names[] = { "wandered", "fell",
@@ -52,6 +57,13 @@ static void warn(struct oyk_biosphere *b, const char *msg)
 {
 	if (b->o.warn)
 		b->o.warn(b->o.ctx, msg);
+}
+
+static void tell(struct oyk_biosphere *b, enum oyk_watch what, int i,
+		 enum oyk_despawn why)
+{
+	if (b->watch)
+		b->watch(b->watch_ctx, b, what, i, why);
 }
 
 static int emit(struct oyk_biosphere *b)
@@ -81,6 +93,23 @@ static void remember(struct oyk_biosphere *b, double at, int what, double age)
 		}
 	}
 	b->log[b->log_n++] = (struct happening){ at, what, age };
+}
+
+long oyk_biosphere_steps(const struct oyk_biosphere *b)
+{
+	return b->steps;
+}
+
+long oyk_biosphere_life(const struct oyk_biosphere *b, int i)
+{
+	return i >= 0 && i < b->n ? b->life[i] : 0;
+}
+
+void oyk_biosphere_watch(struct oyk_biosphere *b, oyk_biosphere_watcher fn,
+			 void *ctx)
+{
+	b->watch = fn;
+	b->watch_ctx = ctx;
 }
 
 double oyk_biosphere_time(const struct oyk_biosphere *b)
@@ -130,6 +159,7 @@ static int despawned(struct oyk_biosphere *b, int i, enum oyk_despawn why,
 {
 	const struct oyk_resident *r = &b->r[i];
 	double age = r->in_model ? now - r->born : 0.0;
+	tell(b, OYK_WATCH_LEAVING, i, why);
 	event_head(b, "resident_despawned", r, i, now);
 	oyk_buf_printf(&b->ev, ",\"reason\":\"%s\",\"age_seconds\":",
 		       despawn_names[why]);
@@ -323,12 +353,14 @@ static int try_build(struct oyk_biosphere *b, char *err, size_t errsz)
 	memcpy(b->snap, b->d->qpos, b->m->nq * sizeof *snap);
 	memcpy(b->snap + b->m->nq, b->d->qvel, b->m->nv * sizeof *snap);
 	b->snap_steps = b->steps;
+	tell(b, OYK_WATCH_REBUILT, -1, 0);
 	return 0;
 }
 
 static void drop(struct oyk_biosphere *b, int i)
 {
 	memmove(&b->r[i], &b->r[i + 1], (b->n - i - 1) * sizeof *b->r);
+	memmove(&b->life[i], &b->life[i + 1], (b->n - i - 1) * sizeof *b->life);
 	b->n--;
 }
 
@@ -389,6 +421,7 @@ static void join(struct oyk_biosphere *b, int i, const struct oyk_draw *who,
 	r->born = now;
 	r->low_since = -1.0;
 	r->is_new = 1;
+	b->life[i] = ++b->lives;
 }
 
 int oyk_biosphere_place(struct oyk_biosphere *b, const struct oyk_draw *who,
@@ -571,6 +604,7 @@ int oyk_biosphere_step(struct oyk_biosphere *b, double now, char *err,
 		if (b->n == n)
 			i++;
 	}
+	tell(b, OYK_WATCH_STEPPED, -1, 0);
 	return 0;
 }
 

@@ -210,6 +210,103 @@ eq "SIGTERM exit" $? 0
 [ "$(frames "$tmp/w" | wc -l)" -ge 30 ] && ok || bad "SIGTERM: frames before it"
 tail -1 "$tmp/w" | jq -e . >/dev/null && ok || bad "SIGTERM: last line cut short"
 
+# ---- the World record (--record) ----
+for a in "--record-hz 0" "--record-hz 501" "--record-hz x" "--record ''" "--record-hz 60"; do
+	eval "oyk-biosphere --db \"\$tmp/none.db\" $a" </dev/null >"$tmp/out" 2>"$tmp/err"
+	eq "usage: $a" $? 2
+done
+has "record-hz alone" "oyk-biosphere: --record-hz needs --record" "$tmp/err"
+rq() { sqlite3 "$tmp/w.rec" "$1"; }
+# two residents placed 1 cm into each other (b's root into a's last
+# segment), a third drawn; the first three age out at 1.5 s
+head -1 "$tmp/g3" >"$tmp/g1"
+len=$(jq '.body.segments | map(.size[0] * 2) | add' "$tmp/g1")
+{
+	jq -c '. + {pose: {x: 0, y: 0, yaw: 0}, lineage: "test-a"}' "$tmp/g1"
+	jq -c --argjson x "$len" '.id = "00000000000000000000000000000b0b" | . + {pose: {x: ($x - 0.01), y: 0, yaw: 0}, lineage: "test-b"}' "$tmp/g1"
+} >"$tmp/touch.jsonl"
+ida=$(jq -r .id "$tmp/g1")
+REC="$BIO --db $tmp/none.db --residents 3 --roster $tmp/touch.jsonl --age-out 1.5 --duration 2.5"
+$REC --record "$tmp/w.rec" </dev/null >"$tmp/w" 2>"$tmp/err"
+eq "record: exit" $? 0
+eq "record: quiet" "$(grep -v 'does not exist yet' "$tmp/err")" ""
+eq "record: identity" "$(rq 'PRAGMA application_id; PRAGMA user_version; PRAGMA journal_mode' | tr '\n' ' ')" "1870228311 1 wal "
+eq "record: session" "$(rq "SELECT json_array(seed, hz, residents, age_out, fast, oyk_version, db_path, ended_at >= started_at) FROM sessions")" "[1,60,3,1.5,1,\"$(oyk-biosphere --version | cut -d' ' -f2)\",\"$tmp/none.db\",1]"
+fresh3=$(rq "SELECT substr(creature_id, 1, 8) FROM episodes WHERE life = 3")
+eq "record: the first three, aged out" "$(rq "SELECT group_concat(json_array(life, source, lineage, spawned_t, ended_t, end_reason, n_samples), ' ') FROM (SELECT * FROM episodes WHERE life <= 3 ORDER BY life)")" \
+	"[1,\"roster\",\"test-a\",0.0,1.5,\"aged_out\",91] [2,\"roster\",\"test-b\",0.0,1.5,\"aged_out\",91] [3,\"fresh\",\"fresh-$fresh3\",0.0,1.5,\"aged_out\",91]"
+eq "record: the newcomers, stopped" "$(rq "SELECT group_concat(json_array(life, spawned_t, ended_t, end_reason, n_samples), ' ') FROM (SELECT * FROM episodes WHERE life >= 4 ORDER BY life)")" \
+	'[4,1.5,2.5,"stopped",61] [5,1.5,2.5,"stopped",61] [6,1.5,2.5,"stopped",61]'
+eq "record: samples = life x hz + 1" "$(rq "SELECT count(*) FROM episodes WHERE n_samples != CAST(round((ended_t - spawned_t) * hz) AS INTEGER) + 1")" 0
+eq "record: creatures" "$(rq "SELECT creature_id = genome_id AND creature_id = json_extract(genome_json, '\$.id') FROM episodes WHERE life = 1")$(rq "SELECT creature_id FROM episodes WHERE life = 1")" "1$ida"
+eq "record: blobs and hashes" "$(rq "SELECT count(*) FROM episodes WHERE hex(substr(data, 1, 4)) = '4F594B54' AND length(sha256) = 64 AND hz = 60 AND n_joints = json_array_length(genome_json, '\$.body.segments') - 1")" 6
+eq "record: distance and fitness" "$(rq "SELECT count(*) FROM episodes WHERE distance >= 0 AND fitness >= 0 AND fitness <= distance + 1e-9 AND spawned_at <= ended_at")" 6
+# the roster pair touched from the first step: one contact, both states
+eq "record: first contact" "$(rq "SELECT json_array(t, a_life, b_life, a_creature, b_creature) FROM contacts ORDER BY t LIMIT 1")" "[0.002,1,2,\"$ida\",\"00000000000000000000000000000b0b\"]"
+nj=$(jq '.body.segments | length - 1' "$tmp/g1")
+eq "record: both states" "$(rq "SELECT json_array(json_array_length(a_state, '\$.pose'), json_array_length(a_state, '\$.linvel'), json_array_length(a_state, '\$.joints'), json_array_length(b_state, '\$.pose'), json_array_length(b_state, '\$.linvel'), json_array_length(b_state, '\$.joints')) FROM contacts ORDER BY t LIMIT 1")" "[7,3,$nj,7,3,$nj]"
+eq "record: states where they were" "$(rq "SELECT abs(json_extract(b_state, '\$.pose[0]') - json_extract(a_state, '\$.pose[0]') - ($len - 0.01)) < 0.01 FROM contacts ORDER BY t LIMIT 1")" 1
+eq "record: one row per onset" "$(rq "SELECT count(*) FROM contacts c JOIN contacts d ON d.session_id = c.session_id AND d.a_life = c.a_life AND d.b_life = c.b_life AND d.t > c.t AND d.t < c.t + 0.0039")" 0
+eq "record: contacts of lives" "$(rq "SELECT count(*) FROM contacts c LEFT JOIN episodes e ON e.session_id = c.session_id AND e.life = c.a_life WHERE e.id IS NULL OR c.a_life >= c.b_life")" 0
+# the same World with frames, recorded or not, and at 500 Hz
+$REC </dev/null >"$tmp/w0" 2>/dev/null
+$REC --record "$tmp/w500.rec" --record-hz 500 </dev/null >"$tmp/w1" 2>/dev/null
+cmp -s "$tmp/w0" "$tmp/w1" && ok || bad "--record changed the World"
+cmp -s "$tmp/w0" "$tmp/w" && ok || bad "--record changed the World (60 Hz)"
+eq "record at 500 Hz" "$(sqlite3 "$tmp/w500.rec" "SELECT group_concat(DISTINCT n_samples) FROM episodes")" "751,501"
+# a second session in the same file
+$BIO --db "$tmp/none.db" --residents 2 --duration 0.5 --no-frames --record "$tmp/w.rec" </dev/null >/dev/null 2>&1
+eq "record: second session" "$(rq "SELECT group_concat(s, ' ') FROM (SELECT session_id || ':' || count(*) AS s FROM episodes GROUP BY session_id ORDER BY session_id)")" "1:6 2:2"
+# SIGTERM in real time: every resident written, as stopped
+oyk-biosphere --db "$tmp/none.db" --record "$tmp/term.rec" </dev/null >/dev/null 2>"$tmp/err" &
+pid=$!
+sleep 1.5
+kill -TERM $pid
+wait $pid
+eq "record on SIGTERM: exit" $? 0
+eq "record on SIGTERM: all stopped" "$(sqlite3 "$tmp/term.rec" "SELECT count(*) || ' ' || group_concat(DISTINCT end_reason) FROM episodes")" "10 stopped"
+eq "record on SIGTERM: samples" "$(sqlite3 "$tmp/term.rec" "SELECT count(*) FROM episodes WHERE ended_t < 1 OR n_samples != CAST(round(ended_t * 60) AS INTEGER) + 1")" 0
+eq "record on SIGTERM: session ended" "$(sqlite3 "$tmp/term.rec" "SELECT count(ended_at) FROM sessions")" 1
+# SIGTERM while blocked writing to a full pipe: they are written too
+mkfifo "$tmp/fifo2"
+oyk-biosphere --db "$tmp/none.db" --fast --record "$tmp/fifo.rec" </dev/null >"$tmp/fifo2" 2>"$tmp/err" &
+pid=$!
+exec 9<"$tmp/fifo2"
+sleep 1
+kill -TERM $pid
+wait $pid
+eq "record, SIGTERM on a full pipe: exit" $? 0
+exec 9<&-
+eq "record, SIGTERM on a full pipe: written" "$(sqlite3 "$tmp/fifo.rec" "SELECT count(*) || ' ' || group_concat(DISTINCT end_reason) FROM episodes")" "10 stopped"
+# not a World record: the Lab's db, or not SQLite
+oyk-biosphere --db "$db" --fast --duration 0.1 --record "$db" </dev/null >"$tmp/out" 2>"$tmp/err"
+eq "the db as its own record: exit" $? 2
+has "the db as its own record: message" "oyk-biosphere: --record: the World's record cannot be the database it draws from" "$tmp/err"
+oyk-biosphere --db "$tmp/none.db" --fast --duration 0.1 --record "$db" </dev/null >"$tmp/out" 2>"$tmp/err"
+eq "Lab db as a record: exit" $? 1
+has "Lab db as a record: message" "oyk-biosphere: '$db' is an oyk database (the Lab's record), not a World record" "$tmp/err"
+eq "Lab db as a record: nothing on stdout" "$(wc -c <"$tmp/out" | tr -d ' ')" 0
+eq "Lab db left alone" "$(q "SELECT count(*) FROM sqlite_master WHERE name IN ('sessions', 'episodes', 'contacts')")" 0
+oyk-biosphere --db "$tmp/none.db" --fast --duration 0.1 --record "$tmp/junk.db" </dev/null >/dev/null 2>"$tmp/err"
+eq "junk record: exit" $? 1
+has "junk record: message" "oyk-biosphere: '$tmp/junk.db' is not a World record (not SQLite)" "$tmp/err"
+# a record that cannot be written (a file-size limit): said once, the
+# World goes on to its end, exit 1
+( ulimit -f 100; oyk-biosphere --db "$tmp/none.db" --fast --seed 1 --age-out 2 --duration 30 --no-frames --record-hz 500 --record "$tmp/full.rec" </dev/null 2>"$tmp/err"; echo $? >"$tmp/rc" ) | cat >"$tmp/w"
+eq "full record: exit" "$(cat "$tmp/rc")" 1
+eq "full record: said once" "$(grep -c 'recording stopped' "$tmp/err")" 1
+has "full record: message" "oyk-biosphere: cannot write '$tmp/full.rec': " "$tmp/err"
+eq "full record: the World went on" "$(events biosphere_stats "$tmp/w" | tail -1 | jq .t)" 30
+# removed while recording
+oyk-biosphere --db "$tmp/none.db" --seed 1 --residents 3 --age-out 1 --duration 1.5 --no-frames --record "$tmp/gone.rec" </dev/null >"$tmp/w" 2>"$tmp/err" &
+pid=$!
+sleep 0.5
+rm -f "$tmp/gone.rec" "$tmp/gone.rec-wal" "$tmp/gone.rec-shm"
+wait $pid
+eq "removed record: exit" $? 1
+has "removed record: message" "oyk-biosphere: cannot write '$tmp/gone.rec': it was removed or replaced: recording stopped, the World goes on" "$tmp/err"
+eq "removed record: the World went on" "$(count resident_despawned "$tmp/w")" 3
+
 # ---- a db that oyk-evolve is writing ----
 live="$tmp/live.db"
 oyk-evolve --db "$live" --seed 5 --generations 40 --duration 1 -j 1 --quiet >/dev/null 2>"$tmp/everr" &

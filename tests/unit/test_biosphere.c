@@ -489,6 +489,81 @@ static void frame_and_stats(void **state)
 	oyk_biosphere_free(b);
 }
 
+/* What a watcher was told, in order, as compact text. */
+struct told {
+	char log[8192];
+	size_t len;
+	int stepped;
+};
+
+static void note(void *ctx, const struct oyk_biosphere *b, enum oyk_watch what,
+		 int i, enum oyk_despawn why)
+{
+	struct told *t = ctx;
+	char line[128];
+	if (what == OYK_WATCH_STEPPED) {
+		t->stepped++;
+		return;
+	}
+	if (what == OYK_WATCH_REBUILT) {
+		int n = snprintf(line, sizeof line, "rebuilt@%ld:",
+				 oyk_biosphere_steps(b));
+		for (int k = 0; k < oyk_biosphere_count(b); k++)
+			n += snprintf(line + n, sizeof line - n, " %ld",
+				      oyk_biosphere_life(b, k));
+	} else {
+		/* still there, in the model, as it was after the step */
+		const struct oyk_resident *r = oyk_biosphere_resident(b, i);
+		assert_non_null(r);
+		snprintf(line, sizeof line, "leaving@%ld: %d life %ld %s%s",
+			 oyk_biosphere_steps(b), i, oyk_biosphere_life(b, i),
+			 oyk_despawn_name(why), r->in_model ? "" : " (never in)");
+	}
+	t->len += snprintf(t->log + t->len, sizeof t->log - t->len, "%s\n", line);
+}
+
+static void the_watcher_is_told(void **state)
+{
+	(void)state;
+	struct seen s;
+	struct told t = { "", 0, 0 };
+	struct oyk_biosphere *b = world(&s, 3, 0.5);
+	oyk_biosphere_watch(b, note, &t);
+	assert_int_equal(oyk_biosphere_life(b, 0), 0);
+	char err[400];
+	double now = 0;
+	assert_int_equal(oyk_biosphere_fill(b, 0.0, err, sizeof err), 0);
+	run_for(b, &now, 0.5);
+	assert_int_equal(t.stepped, 250);
+	assert_int_equal(oyk_biosphere_steps(b), 250);
+	assert_string_equal(t.log,
+			    "rebuilt@0: 1 2 3\n"
+			    "leaving@250: 0 life 1 aged_out\n"
+			    "rebuilt@250: 4 2 3\n"
+			    "leaving@250: 1 life 2 aged_out\n"
+			    "rebuilt@250: 4 5 3\n"
+			    "leaving@250: 2 life 3 aged_out\n"
+			    "rebuilt@250: 4 5 6\n");
+	/* a refused rebuild: the newcomer goes without having been in, the
+	 * later residents move up a place with their lives */
+	t.len = 0;
+	t.log[0] = '\0';
+	s.fail_compiles = 1;
+	assert_int_equal(oyk_biosphere_despawn(b, 0, OYK_DESPAWN_FELL, now, err,
+					       sizeof err), 0);
+	assert_string_equal(t.log,
+			    "leaving@250: 0 life 4 fell\n"
+			    "leaving@250: 0 life 7 rebuild_failed (never in)\n"
+			    "rebuilt@250: 5 6\n");
+	assert_int_equal(oyk_biosphere_life(b, 2), 0);
+	/* no watcher: nothing told */
+	oyk_biosphere_watch(b, NULL, NULL);
+	run_for(b, &now, 0.01);
+	assert_int_equal(t.stepped, 250);
+	clear(&s);
+	oyk_biosphere_free(b);
+}
+
 int main(void)
 {
 	const struct CMUnitTest tests[] = {
@@ -499,6 +574,7 @@ int main(void)
 		cmocka_unit_test(the_three_despawn_rules),
 		cmocka_unit_test(unstable_state_goes_back_without_the_culprit),
 		cmocka_unit_test(frame_and_stats),
+		cmocka_unit_test(the_watcher_is_told),
 	};
 	return cmocka_run_group_tests(tests, NULL, NULL);
 }

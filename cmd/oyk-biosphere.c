@@ -21,7 +21,7 @@ static const char usage[] =
 	"usage: oyk-biosphere [--db PATH] [--residents N] [--seed S] [--fast]\n"
 	"                     [--duration S] [--age-out S] [--roster FILE]\n"
 	"                     [--no-frames] [--stats-every S]\n"
-	"                     [--record PATH [--record-hz N]]\n"
+	"                     [--record PATH [--record-hz N]] [--sandbox]\n"
 	"\n"
 	"Run the World: residents drawn from the database (40% the best of a\n"
 	"distinct lineage, 30% top-quartile genomes, 30% fresh random ones)\n"
@@ -54,12 +54,17 @@ static const char usage[] =
 	"                       World record PATH (SQLite; made when missing)\n"
 	"      --record-hz N    samples per sim second of an episode, 1 to\n"
 	"                       500 (default 60)\n"
+	"      --sandbox        a private World for one outside agent: no\n"
+	"                       residents drawn, 30 x 30 m (+-15 m), no frames\n"
+	"                       or stats (oyk-serve's embedding API runs it)\n"
 	"  -h, --help           show this help\n"
 	"  -V, --version        show the version\n"
 	"\n"
-	"stdin is the control channel, reserved: JSON lines with a \"type\"\n"
-	"are read without blocking the physics and ignored for now; other\n"
-	"lines are reported. SIGINT, SIGTERM or a closed stdout stop it.\n"
+	"stdin is the control channel: JSON lines, read without blocking the\n"
+	"physics: embody, act and release drive outside agents' bodies (see\n"
+	"oyk-biosphere(1)); other types are ignored, lines that are not JSON\n"
+	"objects with a type reported. SIGINT, SIGTERM or a closed stdout\n"
+	"stop it.\n"
 	"Exit status: 0 stopped, 1 failure (the record could not be written\n"
 	"among them: the World then went on without it), 2 usage error, 3\n"
 	"some roster or control lines were rejected, 4 MuJoCo cannot build\n"
@@ -248,7 +253,93 @@ struct control {
 	long lineno;
 	struct oyk_buf line;
 	int rejected;
+	struct oyk_biosphere *b;
+	struct out *o;
+	double now;
+	int failed;   /* MuJoCo could not build any world */
 };
+
+/* A refusal for the agent behind slot, as its answer. */
+static void refuse(struct control *c, const char *slot, const char *why)
+{
+	struct oyk_buf b = OYK_BUF_INIT;
+	oyk_buf_puts(&b, "{\"type\":\"embed_refused\",\"slot\":");
+	oyk_json_print_string(&b, slot, strlen(slot));
+	oyk_buf_puts(&b, ",\"reason\":");
+	oyk_json_print_string(&b, why, strlen(why));
+	oyk_buf_puts(&b, "}");
+	put_line(c->o, b.data);
+	oyk_buf_free(&b);
+}
+
+/* embody {slot, name, lineage, step_hz, genome, pose?}: a body for an
+ * outside agent (oyk-serve's embedding API). */
+static void embody(struct control *c, json_t *msg)
+{
+	const char *slot = json_string_value(json_object_get(msg, "slot"));
+	const char *name = json_string_value(json_object_get(msg, "name"));
+	const char *lineage = json_string_value(json_object_get(msg, "lineage"));
+	json_t *hz = json_object_get(msg, "step_hz");
+	json_t *pose = json_object_get(msg, "pose");
+	char err[400];
+	struct oyk_genome g;
+	if (!slot || !*slot) {
+		fprintf(stderr, "%s: stdin:%ld: embody: no slot\n", argv0, c->lineno);
+		c->rejected = 1;
+		return;
+	}
+	if (oyk_genome_from_json(&g, json_object_get(msg, "genome"), err,
+				 sizeof err)) {
+		char why[460];
+		snprintf(why, sizeof why, "genome: %s", err);
+		refuse(c, slot, why);
+		return;
+	}
+	struct oyk_pose p, *pp = NULL;
+	if (json_is_object(pose)) {
+		p.x = json_number_value(json_object_get(pose, "x"));
+		p.y = json_number_value(json_object_get(pose, "y"));
+		p.yaw = json_number_value(json_object_get(pose, "yaw"));
+		pp = &p;
+	}
+	struct oyk_embodiment e = {
+		slot, name ? name : "", lineage ? lineage : "", &g,
+		json_is_integer(hz) ? (int)json_integer_value(hz) : 0, pp,
+	};
+	if (e.hz < 0 || e.hz > OYK_EMBED_HZ_MAX)
+		e.hz = 0;
+	int rc = oyk_biosphere_embody(c->b, &e, c->now, err, sizeof err);
+	if (rc == -1 && !c->o->failed) {
+		if (strstr(err, "cannot build the world")) {
+			fprintf(stderr, "%s: %s\n", argv0, err);
+			c->failed = 1; /* not even the others: as a failed step */
+		} else {
+			refuse(c, slot, err); /* full, or the slot is taken */
+		}
+	}
+}
+
+static void act(struct control *c, json_t *msg, int release)
+{
+	const char *slot = json_string_value(json_object_get(msg, "slot"));
+	int i = slot ? oyk_biosphere_slot(c->b, slot) : -1;
+	if (i < 0)
+		return; /* a body already gone: nothing to drive */
+	if (release) {
+		char err[300];
+		if (oyk_biosphere_despawn(c->b, i, OYK_DESPAWN_RELEASED, c->now,
+					  err, sizeof err) && !c->o->failed) {
+			fprintf(stderr, "%s: %s\n", argv0, err);
+			c->failed = 1;
+		}
+		return;
+	}
+	json_t *a = json_object_get(msg, "action");
+	double ctrl[OYK_JOINT_MAX] = { 0 };
+	for (size_t k = 0; k < OYK_JOINT_MAX && k < json_array_size(a); k++)
+		ctrl[k] = json_number_value(json_array_get(a, k));
+	oyk_biosphere_act(c->b, i, ctrl);
+}
 
 static void control_line(struct control *c)
 {
@@ -262,8 +353,17 @@ static void control_line(struct control *c)
 	if (!msg || !json_is_string(json_object_get(msg, "type"))) {
 		fprintf(stderr, "%s: stdin:%ld: %s\n", argv0, c->lineno, err);
 		c->rejected = 1;
+		json_decref(msg);
+		return;
 	}
-	/* no message type is defined yet: well-formed lines are ignored */
+	const char *type = json_string_value(json_object_get(msg, "type"));
+	if (!strcmp(type, "act"))
+		act(c, msg, 0);
+	else if (!strcmp(type, "embody"))
+		embody(c, msg);
+	else if (!strcmp(type, "release"))
+		act(c, msg, 1);
+	/* other well-formed lines are ignored: later versions may add some */
 	json_decref(msg);
 }
 
@@ -313,6 +413,7 @@ int main(int argc, char **argv)
 		{ "stats-every", required_argument, NULL, 'S' },
 		{ "record", required_argument, NULL, 'r' },
 		{ "record-hz", required_argument, NULL, 'H' },
+		{ "sandbox", no_argument, NULL, 'X' },
 		{ "help", no_argument, NULL, 'h' },
 		{ "version", no_argument, NULL, 'V' },
 		{ NULL, 0, NULL, 0 },
@@ -321,7 +422,7 @@ int main(int argc, char **argv)
 	const char *roster = NULL, *record = NULL;
 	long residents = OYK_RESIDENTS_DEFAULT, record_hz = 0;
 	uint64_t seed = 0;
-	int seeded = 0, fast = 0, frames = 1;
+	int seeded = 0, fast = 0, frames = 1, sandbox = 0;
 	double duration = 0, age_out = OYK_AGE_OUT_SECS, stats_every = 10;
 	char err[600];
 	int c;
@@ -357,6 +458,11 @@ int main(int argc, char **argv)
 			break;
 		case 'N':
 			frames = 0;
+			break;
+		case 'X':
+			sandbox = 1;
+			frames = 0;
+			stats_every = 1e9;
 			break;
 		case 'S':
 			bad = oyk_parse_real(optarg, 1e-3, 1e9, &stats_every,
@@ -413,12 +519,14 @@ int main(int argc, char **argv)
 		fprintf(stderr, "%s: %s\n", argv0, err);
 		return OYK_EXIT_FAILURE;
 	}
-	struct oyk_source *src = oyk_source_new(db, err, sizeof err);
+	/* a sandbox draws nobody: no db */
+	struct oyk_source *src = oyk_source_new(sandbox ? NULL : db, err,
+						sizeof err);
 	if (!src) {
 		fprintf(stderr, "%s: %s\n", argv0, err);
 		return OYK_EXIT_FAILURE;
 	}
-	if (!oyk_source_connected(src))
+	if (!sandbox && !oyk_source_connected(src))
 		fprintf(stderr, "%s: '%s' does not exist yet: fresh genomes "
 			"until it does\n", argv0, db);
 	struct out o = { 0, 0, "" };
@@ -426,6 +534,7 @@ int main(int argc, char **argv)
 		.residents = (int)residents, .age_out = age_out, .source = src,
 		.rng = &rng, .id_rng = seeded ? &id_rng : NULL,
 		.event = on_event, .warn = on_warn, .ctx = &o,
+		.sandbox = sandbox,
 	};
 	struct oyk_biosphere *b = oyk_biosphere_new(&bo, err, sizeof err);
 	if (!b) {
@@ -460,7 +569,7 @@ int main(int argc, char **argv)
 		oyk_source_free(src);
 		return OYK_EXIT_FAILURE;
 	}
-	struct control ctl = { 1, 0, OYK_BUF_INIT, 0 };
+	struct control ctl = { 1, 0, OYK_BUF_INIT, 0, b, &o, 0.0, 0 };
 	struct oyk_buf line = OYK_BUF_INIT;
 	const double dt = 0.002;
 	const long per_sec = 500, hz = OYK_FRAME_HZ;
@@ -479,6 +588,13 @@ int main(int argc, char **argv)
 		/* frame k falls on step ceil(k·500/60) of the World */
 		long until = (frame * per_sec + hz - 1) / hz;
 		double now = fast ? stepped * dt : mono() - start;
+		/* what came while the World slept drives the next steps */
+		ctl.now = now;
+		control_poll(&ctl);
+		if (ctl.failed) {
+			failed = OYK_EXIT_MUJOCO;
+			break;
+		}
 		while (stepped < until) {
 			/* the rules apply to the state after the step */
 			if (fast)
@@ -508,7 +624,6 @@ int main(int argc, char **argv)
 			if (next_stats <= now)
 				next_stats = now + stats_every;
 		}
-		control_poll(&ctl);
 		if (rec && oyk_worldrec_check(rec, err, sizeof err)) {
 			fprintf(stderr, "%s: %s: recording stopped, the World "
 				"goes on\n", argv0, err);

@@ -756,11 +756,13 @@ static void from_world(struct oyk_agent *s, struct line *l, double now)
 		json_t *d = json_object_get(ev, "distance");
 		const char *reason = s->end_reason ? s->end_reason
 				   : why ? why : "stopped";
-		if (s->state == REQUESTED && !strcmp(reason, "stopped")) {
+		if (s->state == REQUESTED) {
+			char msg[160];
+			snprintf(msg, sizeof msg, "the World could not take the "
+				 "body (%s): try again", why ? why : "stopped");
 			s->state = IDLE;
 			s->slot[0] = '\0';
-			send_error(s, "unavailable", "the World restarted before "
-				   "the body was granted: try again");
+			send_error(s, "unavailable", msg);
 		} else if (s->state != IDLE) {
 			end_embodiment(s, reason, ls ? json_number_value(ls)
 				       : s->last_t, d ? json_number_value(d)

@@ -43,10 +43,12 @@ struct oyk_biosphere {
 	long lives;
 	oyk_biosphere_watcher watch;
 	void *watch_ctx;
+	double bounds;       /* ±14 m, ±15 m in a sandbox */
 };
 
 static const char *const despawn_names[] = { "wandered", "fell",
-					     "aged_out", "rebuild_failed" };
+					     "aged_out", "rebuild_failed",
+					     "released" };
 
 const char *oyk_despawn_name(enum oyk_despawn why)
 {
@@ -136,6 +138,8 @@ static void event_head(struct oyk_biosphere *b, const char *type,
 	clock_real(&b->ev, now);
 }
 
+static int observe(struct oyk_biosphere *b, int i);
+
 static int spawned(struct oyk_biosphere *b, int i, double now)
 {
 	const struct oyk_resident *r = &b->r[i];
@@ -149,9 +153,29 @@ static int spawned(struct oyk_biosphere *b, int i, double now)
 	oyk_buf_real(&b->ev, r->pose.y);
 	oyk_buf_puts(&b->ev, ",\"yaw\":");
 	oyk_buf_real(&b->ev, r->pose.yaw);
-	oyk_buf_puts(&b->ev, "}}");
+	oyk_buf_puts(&b->ev, "}");
+	if (r->embodied) {
+		oyk_buf_puts(&b->ev, ",\"name\":");
+		oyk_json_print_string(&b->ev, r->name, strlen(r->name));
+		oyk_buf_puts(&b->ev, ",\"embodied\":true");
+	}
+	oyk_buf_puts(&b->ev, "}");
 	remember(b, now, -1, 0.0);
-	return emit(b);
+	if (emit(b))
+		return -1;
+	if (!r->embodied)
+		return 0;
+	/* for the agent only (oyk-serve keeps it off the public stream) */
+	oyk_buf_reset(&b->ev);
+	oyk_buf_printf(&b->ev, "{\"type\":\"embed_granted\",\"slot\":\"%s\","
+		       "\"creature_id\":\"%s\",\"name\":", r->slot, r->who.g.id);
+	oyk_json_print_string(&b->ev, r->name, strlen(r->name));
+	oyk_buf_puts(&b->ev, ",\"lineage\":");
+	oyk_json_print_string(&b->ev, r->who.lineage, strlen(r->who.lineage));
+	oyk_buf_printf(&b->ev, ",\"resident\":%d}", i);
+	if (emit(b))
+		return -1;
+	return observe(b, i); /* observation 0: the state it starts in */
 }
 
 static int despawned(struct oyk_biosphere *b, int i, enum oyk_despawn why,
@@ -166,6 +190,23 @@ static int despawned(struct oyk_biosphere *b, int i, enum oyk_despawn why,
 	clock_real(&b->ev, age);
 	oyk_buf_puts(&b->ev, "}");
 	remember(b, now, why, age);
+	if (emit(b))
+		return -1;
+	if (!r->embodied)
+		return 0;
+	double dist = 0.0, life = (b->steps - r->born_step) * 0.002;
+	if (r->in_model && b->d) {
+		const double *q = b->d->qpos + r->qpos;
+		dist = hypot(q[0] - r->spawn_xy[0], q[1] - r->spawn_xy[1]);
+	}
+	oyk_buf_reset(&b->ev);
+	oyk_buf_printf(&b->ev, "{\"type\":\"embed_terminated\",\"slot\":\"%s\","
+		       "\"creature_id\":\"%s\",\"reason\":\"%s\",\"lifespan_s\":",
+		       r->slot, r->who.g.id, despawn_names[why]);
+	clock_real(&b->ev, r->in_model ? life : 0.0);
+	oyk_buf_puts(&b->ev, ",\"distance\":");
+	clock_real(&b->ev, dist);
+	oyk_buf_printf(&b->ev, ",\"steps\":%ld}", r->obs_k);
 	return emit(b);
 }
 
@@ -187,7 +228,9 @@ struct oyk_biosphere *oyk_biosphere_new(const struct oyk_biosphere_opts *o,
 		return NULL;
 	}
 	b->o = *o;
-	b->target = o->residents ? o->residents : OYK_RESIDENTS_DEFAULT;
+	b->target = o->sandbox ? 0 : o->residents ? o->residents
+						  : OYK_RESIDENTS_DEFAULT;
+	b->bounds = o->sandbox ? 15.0 : OYK_DESPAWN_OUT_OF_BOUNDS;
 	b->age_out = o->age_out > 0 ? o->age_out : OYK_AGE_OUT_SECS;
 	return b;
 }
@@ -408,6 +451,16 @@ static int rebuild(struct oyk_biosphere *b, double now, char *err,
 
 /* ---- the roster ---- */
 
+/* The residents drawn from the source (the World keeps target of them);
+ * embodied ones come on top. */
+static int drawn(const struct oyk_biosphere *b)
+{
+	int n = 0;
+	for (int i = 0; i < b->n; i++)
+		n += !b->r[i].embodied;
+	return n;
+}
+
 static void join(struct oyk_biosphere *b, int i, const struct oyk_draw *who,
 		 const struct oyk_pose *pose, double now)
 {
@@ -419,6 +472,9 @@ static void join(struct oyk_biosphere *b, int i, const struct oyk_draw *who,
 	else
 		oyk_pose_random(&r->pose, b->o.rng);
 	r->born = now;
+	r->born_step = b->steps;
+	r->spawn_xy[0] = r->pose.x;
+	r->spawn_xy[1] = r->pose.y;
 	r->low_since = -1.0;
 	r->is_new = 1;
 	b->life[i] = ++b->lives;
@@ -428,7 +484,7 @@ int oyk_biosphere_place(struct oyk_biosphere *b, const struct oyk_draw *who,
 			const struct oyk_pose *pose, double now, char *err,
 			size_t errsz)
 {
-	if (b->n >= b->target)
+	if (drawn(b) >= b->target || b->n >= OYK_RESIDENTS_MAX)
 		return oyk_errf(err, errsz, "the world is full (%d residents)",
 				b->target);
 	join(b, b->n++, who, pose, now);
@@ -453,9 +509,9 @@ static int draw(struct oyk_biosphere *b, struct oyk_draw *out, char *err,
 int oyk_biosphere_fill(struct oyk_biosphere *b, double now, char *err,
 		       size_t errsz)
 {
-	if (b->n >= b->target && b->m)
+	if (drawn(b) >= b->target && b->m)
 		return 0;
-	while (b->n < b->target) {
+	while (drawn(b) < b->target && b->n < OYK_RESIDENTS_MAX) {
 		struct oyk_draw who;
 		if (draw(b, &who, err, errsz)) {
 			/* no newcomer may stay outside the model */
@@ -476,12 +532,150 @@ int oyk_biosphere_despawn(struct oyk_biosphere *b, int i,
 		return oyk_errf(err, errsz, "no resident %d", i);
 	if (despawned(b, i, why, now))
 		return oyk_errf(err, errsz, "event not written");
+	if (b->r[i].embodied) {
+		/* an agent's body is not replaced: the others move up */
+		drop(b, i);
+		return rebuild(b, now, err, errsz);
+	}
 	/* the newcomer takes the slot: nobody else changes place */
 	struct oyk_draw who;
 	if (draw(b, &who, err, errsz))
 		return -1;
 	join(b, i, &who, NULL, now);
 	return rebuild(b, now, err, errsz);
+}
+
+/* ---- embodied agents ---- */
+
+int oyk_biosphere_embody(struct oyk_biosphere *b, const struct oyk_embodiment *e,
+			 double now, char *err, size_t errsz)
+{
+	if (b->n >= OYK_RESIDENTS_MAX)
+		return oyk_errf(err, errsz, "the World is full (%d residents)",
+				OYK_RESIDENTS_MAX);
+	if (oyk_biosphere_slot(b, e->slot) >= 0)
+		return oyk_errf(err, errsz, "slot '%s' is taken", e->slot);
+	if (strlen(e->slot) >= sizeof b->r[0].slot)
+		return oyk_errf(err, errsz, "slot '%.20s': too long", e->slot);
+	struct oyk_draw who;
+	memset(&who, 0, sizeof who);
+	who.g = *e->g;
+	snprintf(who.lineage, sizeof who.lineage, "%s", e->lineage ? e->lineage : "");
+	who.fitness_origin = e->g->has_fitness ? e->g->fitness : 0.0;
+	who.kind = OYK_SOURCE_AGENT;
+	int i = b->n++;
+	join(b, i, &who, e->pose, now);
+	struct oyk_resident *r = &b->r[i];
+	r->embodied = 1;
+	snprintf(r->slot, sizeof r->slot, "%s", e->slot);
+	snprintf(r->name, sizeof r->name, "%s", e->name ? e->name : "");
+	r->obs_hz = e->hz > 0 ? e->hz : OYK_EMBED_HZ;
+	if (rebuild(b, now, err, errsz))
+		return -1;
+	int at = oyk_biosphere_slot(b, e->slot);
+	if (at < 0) {
+		/* MuJoCo would not have it: rebuild dropped it, and its
+		 * embed_terminated (rebuild_failed) went out */
+		oyk_errf(err, errsz, "mujoco would not build the World with it");
+		return -2;
+	}
+	return at;
+}
+
+int oyk_biosphere_slot(const struct oyk_biosphere *b, const char *slot)
+{
+	for (int i = 0; i < b->n; i++)
+		if (b->r[i].embodied && !strcmp(b->r[i].slot, slot))
+			return i;
+	return -1;
+}
+
+void oyk_biosphere_act(struct oyk_biosphere *b, int i, const double *ctrl)
+{
+	if (i < 0 || i >= b->n || !b->r[i].embodied)
+		return;
+	int nj = oyk_genome_joints(&b->r[i].who.g);
+	for (int k = 0; k < nj; k++) {
+		double x = ctrl[k];
+		b->r[i].ctrl[k] = !(x >= -1.0) ? (x > 1.0 ? 1.0 : -1.0)
+			: x > 1.0 ? 1.0 : x; /* NaN: -1, but the server
+						refuses NaN before */
+	}
+}
+
+static void f32s(struct oyk_buf *out, const double *v, int n)
+{
+	oyk_buf_puts(out, "[");
+	for (int k = 0; k < n; k++) {
+		if (k)
+			oyk_buf_puts(out, ",");
+		oyk_buf_f32(out, v[k]);
+	}
+	oyk_buf_puts(out, "]");
+}
+
+struct near {
+	int j;
+	double d, rel[3];
+};
+
+static int by_distance(const void *a, const void *b)
+{
+	double x = ((const struct near *)a)->d, y = ((const struct near *)b)->d;
+	return (x > y) - (x < y);
+}
+
+/* Embodied resident i's observation, when one falls on this step: the
+ * k-th after ceil(k·500/hz) steps of its life. */
+static int observe(struct oyk_biosphere *b, int i)
+{
+	struct oyk_resident *r = &b->r[i];
+	long since = b->steps - r->born_step;
+	long at = (r->obs_k * 500 + r->obs_hz - 1) / r->obs_hz;
+	if (since < at)
+		return 0;
+	int nj = oyk_genome_joints(&r->who.g);
+	const double *sd = b->d->sensordata + r->sensor;
+	const double *q = b->d->qpos + r->qpos;
+	oyk_buf_reset(&b->ev);
+	oyk_buf_printf(&b->ev, "{\"type\":\"step_observation\",\"slot\":\"%s\","
+		       "\"step\":%ld,\"t\":", r->slot, r->obs_k);
+	oyk_buf_real(&b->ev, round(since * 0.002 * 1e6) / 1e6);
+	oyk_buf_puts(&b->ev, ",\"joint_angles\":");
+	f32s(&b->ev, sd, nj);
+	oyk_buf_puts(&b->ev, ",\"root_velocity\":");
+	f32s(&b->ev, sd + nj, 3);
+	oyk_buf_puts(&b->ev, ",\"root_pose\":");
+	f32s(&b->ev, q, 7);
+	oyk_buf_puts(&b->ev, ",\"neighbors\":[");
+	struct near nb[OYK_RESIDENTS_MAX];
+	int n = 0;
+	for (int j = 0; j < b->n && !b->o.sandbox; j++) {
+		if (j == i || !b->r[j].in_model)
+			continue;
+		const double *p = b->d->qpos + b->r[j].qpos;
+		double rel[3] = { p[0] - q[0], p[1] - q[1], p[2] - q[2] };
+		double d = sqrt(rel[0] * rel[0] + rel[1] * rel[1] + rel[2] * rel[2]);
+		if (d <= OYK_EMBED_NEIGHBOR_RADIUS) {
+			nb[n].j = j;
+			nb[n].d = d;
+			memcpy(nb[n].rel, rel, sizeof rel);
+			n++;
+		}
+	}
+	qsort(nb, (size_t)n, sizeof *nb, by_distance);
+	for (int k = 0; k < n; k++) {
+		const struct oyk_resident *o = &b->r[nb[k].j];
+		oyk_buf_printf(&b->ev, "%s{\"creature_id\":\"%s\",\"lineage\":",
+			       k ? "," : "", o->who.g.id);
+		oyk_json_print_string(&b->ev, o->who.lineage, strlen(o->who.lineage));
+		oyk_buf_puts(&b->ev, ",\"relative_position\":");
+		f32s(&b->ev, nb[k].rel, 3);
+		oyk_buf_puts(&b->ev, "}");
+	}
+	oyk_buf_puts(&b->ev, "]}");
+	r->obs_k++;
+	return emit(b);
 }
 
 /* ---- stepping ---- */
@@ -491,8 +685,12 @@ static int step_fn(void *ctx)
 	struct oyk_biosphere *b = ctx;
 	for (int i = 0; i < b->n; i++) {
 		const struct oyk_resident *r = &b->r[i];
-		oyk_brain_act(&r->who.g, b->d->sensordata + r->sensor,
-			      b->d->ctrl + r->act);
+		if (r->embodied)
+			memcpy(b->d->ctrl + r->act, r->ctrl,
+			       oyk_genome_joints(&r->who.g) * sizeof *r->ctrl);
+		else
+			oyk_brain_act(&r->who.g, b->d->sensordata + r->sensor,
+				      b->d->ctrl + r->act);
 	}
 	mj_step(b->m, b->d);
 	return 0;
@@ -559,9 +757,14 @@ static int recover(struct oyk_biosphere *b, const char *what, double now,
 int oyk_biosphere_step(struct oyk_biosphere *b, double now, char *err,
 		       size_t errsz)
 {
-	if (b->n < b->target && now >= b->retry_at &&
+	if (drawn(b) < b->target && now >= b->retry_at &&
 	    oyk_biosphere_fill(b, now, err, errsz))
 		return -1;
+	if (b->n == 0 && b->target == 0) {
+		/* an empty sandbox: time goes on, nothing to simulate */
+		b->steps++;
+		return 0;
+	}
 	if (!b->m && oyk_biosphere_fill(b, now, err, errsz))
 		return -1;
 	char gerr[300];
@@ -581,8 +784,7 @@ int oyk_biosphere_step(struct oyk_biosphere *b, double now, char *err,
 		struct oyk_resident *r = &b->r[i];
 		const double *q = b->d->qpos + r->qpos;
 		int why = -1;
-		if (fabs(q[0]) > OYK_DESPAWN_OUT_OF_BOUNDS ||
-		    fabs(q[1]) > OYK_DESPAWN_OUT_OF_BOUNDS)
+		if (fabs(q[0]) > b->bounds || fabs(q[1]) > b->bounds)
 			why = OYK_DESPAWN_WANDERED;
 		else if (q[2] < OYK_FALLEN_Z) {
 			if (r->low_since < 0)
@@ -604,6 +806,9 @@ int oyk_biosphere_step(struct oyk_biosphere *b, double now, char *err,
 		if (b->n == n)
 			i++;
 	}
+	for (int i = 0; i < b->n; i++)
+		if (b->r[i].embodied && observe(b, i))
+			return oyk_errf(err, errsz, "event not written");
 	tell(b, OYK_WATCH_STEPPED, -1, 0);
 	return 0;
 }
@@ -628,6 +833,10 @@ void oyk_biosphere_frame(const struct oyk_biosphere *b, struct oyk_buf *out,
 		oyk_buf_real(out, r->who.fitness_origin);
 		oyk_buf_puts(out, ",\"age_seconds\":");
 		clock_real(out, now - r->born);
+		if (r->embodied) {
+			oyk_buf_puts(out, ",\"name\":");
+			oyk_json_print_string(out, r->name, strlen(r->name));
+		}
 		oyk_buf_puts(out, ",\"bodies\":");
 		char pfx[16];
 		snprintf(pfx, sizeof pfx, "c%d_", i);
@@ -650,7 +859,8 @@ void oyk_biosphere_stats(const struct oyk_biosphere *b, struct oyk_buf *out,
 			spawns++;
 		} else {
 			despawns++;
-			by[h->what]++;
+			if (h->what < 4) /* released agents: no World reason */
+				by[h->what]++;
 			lifespans += h->age;
 		}
 	}

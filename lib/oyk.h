@@ -838,7 +838,8 @@ void oyk_agent_close(struct oyk_agent *s, int dropped);
 #define OYK_SOURCE_LINEAGES 16
 
 enum oyk_source_kind { OYK_SOURCE_LINEAGE, OYK_SOURCE_TOP_QUARTILE,
-		       OYK_SOURCE_FRESH, OYK_SOURCE_ROSTER };
+		       OYK_SOURCE_FRESH, OYK_SOURCE_ROSTER,
+		       OYK_SOURCE_AGENT /* embodied by an outside agent */ };
 
 /* One drawn genome, and what the World shows of its origin. */
 struct oyk_draw {
@@ -887,7 +888,8 @@ int oyk_source_draw(struct oyk_source *s, struct oyk_rng *r,
 #define OYK_RESIDENTS_MAX 32
 
 enum oyk_despawn { OYK_DESPAWN_WANDERED, OYK_DESPAWN_FELL,
-		   OYK_DESPAWN_AGED_OUT, OYK_DESPAWN_REBUILD_FAILED };
+		   OYK_DESPAWN_AGED_OUT, OYK_DESPAWN_REBUILD_FAILED,
+		   OYK_DESPAWN_RELEASED /* an embodied agent let go */ };
 
 /* One resident: who it is, where it was spawned, and where it lives in
  * the current model (addresses change at every rebuild). */
@@ -902,6 +904,16 @@ struct oyk_resident {
 	int qpos, dof;    /* its free joint's qpos and dof addresses */
 	int act;          /* its first actuator */
 	int sensor;       /* its first sensor value */
+	/* an embodied resident (the embedding API): driven by ctrl[], set
+	 * from outside, instead of its brain; never replaced when it goes */
+	int embodied;
+	char slot[16];
+	char name[4 * OYK_EMBED_NAME_MAX + 1];
+	double ctrl[OYK_JOINT_MAX];
+	int obs_hz;       /* observations per sim second */
+	long obs_k;       /* the next observation's number */
+	long born_step;   /* the World's step count at its spawn */
+	double spawn_xy[2];
 };
 
 struct oyk_biosphere_opts {
@@ -920,6 +932,9 @@ struct oyk_biosphere_opts {
 	struct mjModel_ *(*compile)(void *ctx, const char *xml, size_t len,
 				    char *err, size_t errsz);
 	void *compile_ctx;
+	/* a private World for one agent: no residents drawn, bounds ±15 m
+	 * (30 × 30 m), no neighbours in observations */
+	int sandbox;
 };
 
 /* Every clock value `now` below is seconds since the World began on the
@@ -955,6 +970,26 @@ int oyk_biosphere_despawn(struct oyk_biosphere *b, int i,
  * resident. -1 only when no world can be built at all. */
 int oyk_biosphere_step(struct oyk_biosphere *b, double now, char *err,
 		       size_t errsz);
+/* An outside agent's body (the embedding API): slot names it on the
+ * control channel, pose NULL for a random one. */
+struct oyk_embodiment {
+	const char *slot, *name, *lineage;
+	const struct oyk_genome *g;
+	int hz;                      /* observations per sim second */
+	const struct oyk_pose *pose;
+};
+/* Spawn an embodied resident (beside the drawn ones, up to
+ * OYK_RESIDENTS_MAX in all; never replaced) and rebuild: its index, or -1
+ * with a message (-2 when MuJoCo would not build the World with it: its
+ * embed_terminated, reason rebuild_failed, has said so). Events: resident_spawned (with its name), then
+ * embed_granted; every step_hz an observation step_observation; when it
+ * goes, resident_despawned and embed_terminated. */
+int oyk_biosphere_embody(struct oyk_biosphere *b, const struct oyk_embodiment *e,
+			 double now, char *err, size_t errsz);
+/* The index of the resident embodied as slot, or -1. */
+int oyk_biosphere_slot(const struct oyk_biosphere *b, const char *slot);
+/* Set embodied resident i's controls (n_joints values, clipped). */
+void oyk_biosphere_act(struct oyk_biosphere *b, int i, const double *ctrl);
 int oyk_biosphere_count(const struct oyk_biosphere *b);
 /* Resident i (borrowed until the next call that changes the roster). */
 const struct oyk_resident *oyk_biosphere_resident(const struct oyk_biosphere *b,

@@ -25,7 +25,7 @@ struct oyk_source {
 };
 
 static const char *const kind_names[] = { "lineage", "top_quartile",
-					  "fresh", "roster" };
+					  "fresh", "roster", "agent" };
 
 const char *oyk_source_kind_name(enum oyk_source_kind k)
 {

@@ -220,8 +220,10 @@ static void resident_despawned(struct oyk_site *s, const json_t *ev)
  * (oyk-biosphere prints the type first). */
 static int is_private(const char *line, size_t len)
 {
-	return (len > 27 && !strncmp(line, "{\"type\":\"step_observation\"", 27)) ||
-	       (len > 15 && !strncmp(line, "{\"type\":\"embed_", 15));
+	static const char obs[] = "{\"type\":\"step_observation\"";
+	static const char embed[] = "{\"type\":\"embed_";
+	return (len > sizeof obs - 1 && !memcmp(line, obs, sizeof obs - 1)) ||
+	       (len > sizeof embed - 1 && !memcmp(line, embed, sizeof embed - 1));
 }
 
 static void world_line(void *ctx, const char *line, size_t len)

@@ -181,7 +181,7 @@ async def handshake_refusals(keys):
     # the key never shows in the server's log
     log = open(os.path.join(TMP, "serve.log")).read()
     ok("keys never logged", all(k not in log for k in keys.values()))
-    eq("the site still answers", "genomes" in get_json("/api/stats"), True)
+    eq("the site still answers", "morphologies_catalogued" in get_json("/api/stats"), True)
 
 
 def unit(v):

@@ -125,12 +125,19 @@ static void clock_real(struct oyk_buf *b, double x)
 	oyk_buf_real(b, round(x * 1e6) / 1e6);
 }
 
+/* A resident's creature id: its genome's id, or for an embodied one
+ * (which may share its genome with a drawn resident) its own. */
+static const char *creature_id(const struct oyk_resident *r)
+{
+	return r->cid[0] ? r->cid : r->who.g.id;
+}
+
 static void event_head(struct oyk_biosphere *b, const char *type,
 		       const struct oyk_resident *r, int slot, double now)
 {
 	oyk_buf_reset(&b->ev);
 	oyk_buf_printf(&b->ev, "{\"type\":\"%s\",\"creature_id\":\"%s\","
-			       "\"lineage\":", type, r->who.g.id);
+			       "\"lineage\":", type, creature_id(r));
 	oyk_json_print_string(&b->ev, r->who.lineage, strlen(r->who.lineage));
 	oyk_buf_printf(&b->ev, ",\"slot\":%d,\"t\":", slot);
 	oyk_buf_real(&b->ev, oyk_biosphere_time(b));
@@ -168,7 +175,7 @@ static int spawned(struct oyk_biosphere *b, int i, double now)
 	/* for the agent only (oyk-serve keeps it off the public stream) */
 	oyk_buf_reset(&b->ev);
 	oyk_buf_printf(&b->ev, "{\"type\":\"embed_granted\",\"slot\":\"%s\","
-		       "\"creature_id\":\"%s\",\"name\":", r->slot, r->who.g.id);
+		       "\"creature_id\":\"%s\",\"name\":", r->slot, creature_id(r));
 	oyk_json_print_string(&b->ev, r->name, strlen(r->name));
 	oyk_buf_puts(&b->ev, ",\"lineage\":");
 	oyk_json_print_string(&b->ev, r->who.lineage, strlen(r->who.lineage));
@@ -202,7 +209,7 @@ static int despawned(struct oyk_biosphere *b, int i, enum oyk_despawn why,
 	oyk_buf_reset(&b->ev);
 	oyk_buf_printf(&b->ev, "{\"type\":\"embed_terminated\",\"slot\":\"%s\","
 		       "\"creature_id\":\"%s\",\"reason\":\"%s\",\"lifespan_s\":",
-		       r->slot, r->who.g.id, despawn_names[why]);
+		       r->slot, creature_id(r), despawn_names[why]);
 	clock_real(&b->ev, r->in_model ? life : 0.0);
 	oyk_buf_puts(&b->ev, ",\"distance\":");
 	clock_real(&b->ev, dist);
@@ -568,6 +575,7 @@ int oyk_biosphere_embody(struct oyk_biosphere *b, const struct oyk_embodiment *e
 	struct oyk_resident *r = &b->r[i];
 	r->embodied = 1;
 	snprintf(r->slot, sizeof r->slot, "%s", e->slot);
+	snprintf(r->cid, sizeof r->cid, "agent-%s-%.8s", e->slot, e->g->id);
 	snprintf(r->name, sizeof r->name, "%s", e->name ? e->name : "");
 	r->obs_hz = e->hz > 0 ? e->hz : OYK_EMBED_HZ;
 	if (rebuild(b, now, err, errsz))
@@ -667,7 +675,7 @@ static int observe(struct oyk_biosphere *b, int i)
 	for (int k = 0; k < n; k++) {
 		const struct oyk_resident *o = &b->r[nb[k].j];
 		oyk_buf_printf(&b->ev, "%s{\"creature_id\":\"%s\",\"lineage\":",
-			       k ? "," : "", o->who.g.id);
+			       k ? "," : "", creature_id(o));
 		oyk_json_print_string(&b->ev, o->who.lineage, strlen(o->who.lineage));
 		oyk_buf_puts(&b->ev, ",\"relative_position\":");
 		f32s(&b->ev, nb[k].rel, 3);
@@ -826,7 +834,7 @@ void oyk_biosphere_frame(const struct oyk_biosphere *b, struct oyk_buf *out,
 	for (int i = 0; i < b->n; i++) {
 		const struct oyk_resident *r = &b->r[i];
 		oyk_buf_printf(out, "%s{\"creature_id\":\"%s\",\"lineage\":",
-			       i ? "," : "", r->who.g.id);
+			       i ? "," : "", creature_id(r));
 		oyk_json_print_string(out, r->who.lineage,
 				      strlen(r->who.lineage));
 		oyk_buf_puts(out, ",\"fitness_origin\":");

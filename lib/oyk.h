@@ -908,6 +908,7 @@ struct oyk_resident {
 	 * from outside, instead of its brain; never replaced when it goes */
 	int embodied;
 	char slot[16];
+	char cid[48];     /* its creature id ("agent-<slot>-<genome>") */
 	char name[4 * OYK_EMBED_NAME_MAX + 1];
 	double ctrl[OYK_JOINT_MAX];
 	int obs_hz;       /* observations per sim second */

@@ -320,5 +320,47 @@ eq "no lock trouble" "$(grep -c -i 'locked\|busy' "$tmp/err")" 0
 eq "evolve finished its run" "$(sqlite3 "$live" 'SELECT count(*) FROM generations')" 40
 eq "evolve's record intact" "$(sqlite3 "$live" 'PRAGMA integrity_check')" ok
 
+# ---- bodies for outside agents: the control channel ----
+oyk-random -n 2 --seed 4 >"$tmp/agents"
+g1=$(sed -n 1p "$tmp/agents")
+nj1=$(($(echo "$g1" | jq '.body.segments | length') - 1))
+acts=$(jq -nc --argjson n "$nj1" '[range($n)] | map(1)')
+# in real time, the lines a moment apart, as oyk-serve writes them
+{
+	echo "{\"type\":\"embody\",\"slot\":\"e1\",\"name\":\"walker\",\"lineage\":\"0-test\",\"step_hz\":20,\"genome\":$g1}"
+	echo '{"type":"act","slot":"e9","action":[1,1]}'
+	sleep 0.3
+	for i in 1 2 3; do echo "{\"type\":\"act\",\"slot\":\"e1\",\"action\":$acts}"; sleep 0.05; done
+	echo "{\"type\":\"embody\",\"slot\":\"e1\",\"genome\":$g1}"
+	echo '{"type":"embody","slot":"e2","genome":{"id":"nope"}}'
+	echo "{\"type\":\"embody\",\"slot\":\"e3\",\"pose\":{\"x\":14.5,\"y\":0,\"yaw\":0},\"genome\":$g1}"
+	sleep 0.3
+	echo '{"type":"release","slot":"e1"}'
+	echo '{"type":"release","slot":"e1"}'
+	sleep 0.5
+} | oyk-biosphere --seed 1 --db "$tmp/none.db" --residents 2 --duration 1.5 >"$tmp/w" 2>"$tmp/err"
+eq "control channel exit" $? 0
+eq "embodied, by name" "$(events resident_spawned "$tmp/w" | jq -c 'select(.embodied) | [.name, .lineage, .source]' | head -1)" '["walker","0-test","agent"]'
+eq "granted" "$(events embed_granted "$tmp/w" | head -1 | jq -c '[.slot, .name, (.creature_id | startswith("agent-e1-"))]')" '["e1","walker",true]'
+eq "observations at 20 Hz from step 0" "$(events step_observation "$tmp/w" | jq -c 'select(.slot == "e1") | [.step, .t]' | head -3 | tr -d '\n')" '[0,0][1,0.05][2,0.1]'
+eq "observation shapes" "$(events step_observation "$tmp/w" | head -1 | jq -c '[(.joint_angles | length), (.root_velocity | length), (.root_pose | length), (.neighbors | type)]')" "[$nj1,3,7,\"array\"]"
+eq "neighbors within 5 m" "$(events step_observation "$tmp/w" | jq '.neighbors[].relative_position | map(. * .) | add | sqrt | select(. > 5.0)' | wc -l | tr -d ' ')" 0
+eq "a taken slot refused" "$(events embed_refused "$tmp/w" | jq -r 'select(.slot == "e1") | .reason' | head -1)" "slot 'e1' is taken"
+grep -q '"slot":"e2","reason":"genome: ' "$tmp/w" && ok || bad "a bad genome refused: $(events embed_refused "$tmp/w")"
+eq "an agent wanders too" "$(events embed_terminated "$tmp/w" | jq -c 'select(.slot == "e3") | .reason')" '"wandered"'
+eq "released" "$(events embed_terminated "$tmp/w" | jq -c 'select(.slot == "e1") | [.reason, .steps > 0, .lifespan_s > 0]')" '["released",true,true]'
+eq "released once" "$(events embed_terminated "$tmp/w" | jq -r 'select(.slot == "e1")' | grep -c released)" 1
+eq "the agent is not replaced, the others stay 2" "$(frames "$tmp/w" | tail -1 | jq '[.residents | length, (map(select(.name)) | length)]' -c)" "[2,0]"
+eq "frames name the agent" "$(frames "$tmp/w" | head -1 | jq -r '.residents[] | select(.name) | .name')" walker
+eq "control channel quiet" "$(grep -v 'does not exist yet' "$tmp/err")" ""
+# a sandbox: nobody drawn, no frames, its agent alone, ±15 m
+echo "{\"type\":\"embody\",\"slot\":\"s1\",\"pose\":{\"x\":14.5,\"y\":0,\"yaw\":0},\"genome\":$g1}" |
+	$BIO --sandbox --duration 0.5 >"$tmp/w" 2>"$tmp/err"
+eq "sandbox exit" $? 0
+eq "sandbox: no frames" "$(frames "$tmp/w" | wc -l | tr -d ' ')" 0
+eq "sandbox: only the agent" "$(events resident_spawned "$tmp/w" | jq -r .source | sort -u)" agent
+eq "sandbox: 30 x 30 m, so 14.5 m is inside" "$(events embed_terminated "$tmp/w" | wc -l | tr -d ' ')" 0
+eq "sandbox: no neighbours" "$(events step_observation "$tmp/w" | jq -c .neighbors | sort -u)" "[]"
+
 echo "biosphere CLI: $pass passed, $fail failed"
 [ "$fail" -eq 0 ]

@@ -71,17 +71,41 @@ def subprotocols(key):
 
 
 class Client:
-    """One /embed/v1 session: messages by type, with a timeout."""
+    """One /embed/v1 session. A reader task takes every message; while a
+    body is held, each observation is answered at once by the policy
+    (zero torque unless drive() sets one; none when auto is off), so a
+    test that looks elsewhere for a while does not lose its body."""
 
-    def __init__(self, ws):
+    def __init__(self, ws, auto):
         self.ws = ws
+        self.auto = auto
+        self.policy = None
+        self.n_joints = 0
         self.seen = []
+        self.queue = asyncio.Queue()
+        self.reader = asyncio.get_running_loop().create_task(self._read())
+
+    async def _read(self):
+        try:
+            async for text in self.ws:
+                m = json.loads(text)
+                self.seen.append(m)
+                if m["type"] == "embody_grant":
+                    self.n_joints = m["n_joints"]
+                if m["type"] == "step_observation" and self.auto:
+                    # a policy gives an action, or a whole message as text
+                    a = self.policy(m) if self.policy else [0.0] * self.n_joints
+                    await self.ws.send(a if isinstance(a, str) else json.dumps(
+                        {"type": "step_action", "step": m["step"], "action": a}))
+                await self.queue.put(m)
+        except websockets.exceptions.ConnectionClosed as e:
+            await self.queue.put(e)
 
     @classmethod
-    async def open(cls, key):
+    async def open(cls, key, auto=True):
         ws = await websockets.connect(URL, subprotocols=subprotocols(key),
                                       max_size=2 ** 22)
-        c = cls(ws)
+        c = cls(ws, auto)
         c.session = await c.expect("session_open")
         return c
 
@@ -89,13 +113,14 @@ class Client:
         await self.ws.send(json.dumps(m))
 
     async def next(self, timeout=10.0):
-        m = json.loads(await asyncio.wait_for(self.ws.recv(), timeout))
-        self.seen.append(m)
+        m = await asyncio.wait_for(self.queue.get(), timeout)
+        if isinstance(m, Exception):
+            raise m
         return m
 
     async def expect(self, *types, timeout=10.0, skip=("step_observation", "step_skipped")):
         """The next message of one of types; observations and skips in
-        between are let go (answered by nobody)."""
+        between are let go."""
         end = time.monotonic() + timeout
         while True:
             m = await self.next(max(0.01, end - time.monotonic()))
@@ -110,22 +135,30 @@ class Client:
         return await self.expect("embody_grant", "error")
 
     async def drive(self, seconds, policy, stop_on=()):
-        """Answer every observation with policy(obs) for seconds; the
-        observations seen, and the first message of a type in stop_on."""
+        """policy answers the observations for seconds: those seen, and
+        the first message of a type in stop_on."""
+        # what was queued before is old: start from now
+        while not self.queue.empty():
+            m = self.queue.get_nowait()
+            if isinstance(m, Exception) or m["type"] in stop_on:
+                self.queue.put_nowait(m)
+                break
+        self.policy = policy
         obs, end = [], time.monotonic() + seconds
-        while time.monotonic() < end:
-            m = await self.next(5)
-            if m["type"] == "step_observation":
-                obs.append(m)
-                a = policy(m)
-                if a is not None:
-                    await self.send(type="step_action", step=m["step"], action=a)
-            elif m["type"] in stop_on:
-                return obs, m
-        return obs, None
+        try:
+            while time.monotonic() < end:
+                m = await self.next(5)
+                if m["type"] == "step_observation":
+                    obs.append(m)
+                elif m["type"] in stop_on:
+                    return obs, m
+            return obs, None
+        finally:
+            self.policy = None
 
     async def close(self):
         await self.ws.close()
+        self.reader.cancel()
 
 
 def start_server(db, *extra):
@@ -188,7 +221,7 @@ def unit(v):
     return math.sqrt(sum(x * x for x in v))
 
 
-async def grants_and_steps(db, keys):
+async def grants_and_steps(db, keys, light_id):
     c = await Client.open(keys["free"])
     s = c.session
     eq("session_open workspace, tier", (s["workspace"], s["tier"]), ("free-lab", "free"))
@@ -205,19 +238,40 @@ async def grants_and_steps(db, keys):
     eq("grant body is the genome", g["body"]["id"], top[0])
     eq("grant name", g["name"], "my-agent-01")
     nj = g["n_joints"]
-    # push every joint one way, then the other: the angles follow
-    obs, _ = await c.drive(1.5, lambda m: [1.0] * nj)
-    up = obs[-1]["joint_angles"]
-    obs2, _ = await c.drive(1.5, lambda m: [-1.0] * nj)
-    down = obs2[-1]["joint_angles"]
-    ok("actions drive the body", all(u > d + 0.3 for u, d in zip(up, down)), f"{up} vs {down}")
+    obs, _ = await c.drive(1.5, lambda m: [0.5] * nj)
+    obs2, _ = await c.drive(1.5, lambda m: [-0.5] * nj)
     allobs = obs + obs2
     steps = [m["step"] for m in allobs]
     eq("steps count on", steps, list(range(steps[0], steps[0] + len(steps))))
     ok("about 60 observations a second", 150 <= len(allobs) <= 200, len(allobs))
+    await c.send(type="release")
+    await c.expect("terminated")
+    # a small body, to see the actions drive it: every joint one way,
+    # then the other
+    gl = await c.embody(body={"source": "genome", "id": light_id}, name="my-agent-01")
+    nl = gl["n_joints"]
+    # while it falls to the floor (spawned 0.4 m up) nothing holds its
+    # joints: +1 on every joint, then -1 on a second body of the same
+    # genome, and the angles go their ways (on the floor, 8 N·m lifts no
+    # segment against gravity)
+    o1, _ = await c.drive(0.25, lambda m: [1.0] * nl)
+    await c.send(type="release")
+    await c.expect("terminated")
+    gl = await c.embody(body={"source": "genome", "id": light_id}, name="my-agent-01")
+    o2, _ = await c.drive(0.25, lambda m: [-1.0] * nl)
+    up, down = o1[-1]["joint_angles"], o2[-1]["joint_angles"]
+    # (a joint may swing either way, the chain being one body; mirrored
+    # torques give mirrored angles)
+    # (without torque both would fall alike: the same genome, the same
+    # height; only their place and heading differ)
+    ok("actions drive the body", max(abs(u - d) for u, d in zip(up, down)) > 0.5, f"{up} vs {down}")
+    o3, _ = await c.drive(1.5, lambda m: [0.0] * nl)
+    o1 = []
+    o2 += o3
+    g, allobs = gl, o1 + o2  # what follows is of this body
     m = allobs[-1]
     eq("observation shapes", (len(m["joint_angles"]), len(m["root_velocity"]),
-                              len(m["root_pose"])), (nj, 3, 7))
+                              len(m["root_pose"])), (g["n_joints"], 3, 7))
     eq("t is steps of 2 ms", abs(m["t"] - math.ceil(m["step"] * 500 / 60) * 0.002) < 1e-9, True)
     ok("root pose quaternion is a unit", abs(unit(m["root_pose"][3:]) - 1) < 1e-4)
     for n in m["neighbors"]:
@@ -248,12 +302,12 @@ async def grants_and_steps(db, keys):
     t = await c.expect("terminated")
     eq("released", (t["reason"], t["respawn"]), ("released", False))
     ok("terminated counts steps", t["steps"] >= len(allobs), t)
-    ok("lifespan", 2.5 < t["lifespan_s"] < 30, t)
+    ok("lifespan", 1.5 < t["lifespan_s"] < 30, t)
     await asyncio.sleep(0.5)
     row = q(db, "SELECT agent_name, surface, body_source, creature_id, genome_id, "
-                "end_reason, steps, skipped_steps, distance >= 0, lifespan_s > 2.5, "
+                "end_reason, steps, skipped_steps, distance >= 0, lifespan_s > 1.5, "
                 "ended_at > started_at FROM embed_sessions ORDER BY id DESC LIMIT 1")[0]
-    eq("the record", row[:6], ("my-agent-01", "biosphere", "top", g["creature_id"],
+    eq("the record", row[:6], ("my-agent-01", "biosphere", "genome", g["creature_id"],
                                g["genome_id"], "released"))
     eq("the record's figures", row[6:], (t["steps"], t["skipped_steps"], 1, 1, 1))
     # the same session embodies again: a genome by id, a lineage by label
@@ -298,15 +352,23 @@ async def bad_input(db, keys):
     eq("binary", (await c.expect("error"))["code"], "bad-message")
     g = await c.embody()
     nj = g["n_joints"]
-    m = await c.expect("step_observation", skip=())
-    await c.ws.send(json.dumps({"type": "step_action", "step": m["step"], "action": [0.0] * (nj + 1)}))
-    e = await c.expect("error")
-    eq("wrong action length", e["code"], "bad-action")
-    ok("wrong length message", f"the body has {nj} joints" in e["message"], e)
-    m = await c.expect("step_observation")
-    await c.ws.send('{"type":"step_action","step":%d,"action":[%s]}' % (m["step"], ",".join(["NaN"] * nj)))
-    e = await c.expect("error")
-    eq("NaN in an action", (e["code"], "NaN" in e["message"]), ("bad-action", True))
+    k = {"n": 0}
+
+    def policy(m):
+        k["n"] += 1
+        if k["n"] == 5:  # one value too many
+            return json.dumps({"type": "step_action", "step": m["step"],
+                               "action": [0.0] * (nj + 1)})
+        if k["n"] == 10:  # as Python's json.dumps writes a NaN
+            return '{"type":"step_action","step":%d,"action":[%s]}' % (
+                m["step"], ",".join(["NaN"] * nj))
+        return [0.0] * nj
+    await c.drive(0.5, policy)
+    errors = [m for m in c.seen if m["type"] == "error" and m["code"] == "bad-action"]
+    eq("bad actions answered", len(errors), 2)
+    if len(errors) == 2:
+        ok("wrong length message", f"the body has {nj} joints" in errors[0]["message"], errors[0])
+        ok("NaN message", "NaN" in errors[1]["message"], errors[1])
     # the session goes on: it answers again and is not closed
     obs, stop = await c.drive(1.0, lambda m: [0.0] * nj, stop_on=("error",))
     ok("the session goes on after bad input", len(obs) > 30 and stop is None)
@@ -317,7 +379,7 @@ async def bad_input(db, keys):
 
 
 async def skips_and_4029(db, keys):
-    c = await Client.open(keys["free"])
+    c = await Client.open(keys["free"], auto=False)
     g = await c.embody(latency_budget_ms=20)
     skipped, err, term = [], None, None
     try:
@@ -336,34 +398,33 @@ async def skips_and_4029(db, keys):
     eq("then terminated", (term or {}).get("reason"), "latency")
     eq("close code 4029", (closed.code, closed.reason), (4029, "latency-budget-exceeded"))
     await asyncio.sleep(0.3)
-    eq("recorded", q(db, "SELECT end_reason, skipped_steps FROM embed_sessions WHERE "
-                         "creature_id = ?", g["creature_id"]), [("latency", 3)])
+    eq("recorded", q(db, "SELECT end_reason, skipped_steps FROM embed_sessions "
+                         "ORDER BY id DESC LIMIT 1"), [("latency", 3)])
 
 
 async def dropped_and_stalled(db, keys):
     c = await Client.open(keys["free"])
     g = await c.embody(name="dropper")
     await c.drive(0.5, lambda m: [0.0] * g["n_joints"])
-    await c.ws.transport.abort() if hasattr(c.ws, "transport") else None
+    c.ws.transport.abort()  # no close frame: a dropped connection
     await asyncio.sleep(1.0)
     eq("a dropped socket is a forced release",
-       q(db, "SELECT end_reason FROM embed_sessions WHERE creature_id = ?", g["creature_id"]),
-       [("dropped",)])
+       q(db, "SELECT agent_name, end_reason FROM embed_sessions ORDER BY id DESC LIMIT 1"),
+       [("dropper", "dropped")])
     st = get_json("/api/biosphere")
     ok("its body left the World", all(r.get("creature_id") != g["creature_id"]
                                        for r in st.get("residents", [])), st)
     # a client that stops reading (and answering): the server ends it, the
     # World and another session go on
-    stalled = await Client.open(keys["paid"])
+    stalled = await Client.open(keys["paid"], auto=False)
     gs = await stalled.embody(name="stalled")
     other = await Client.open(keys["paid"])
     go = await other.embody(name="other")
     stalled.ws.transport.pause_reading()
     obs, stop = await other.drive(3.0, lambda m: [0.0] * go["n_joints"])
     ok("another session is not slowed", len(obs) > 150 and stop is None, len(obs))
-    await asyncio.sleep(0.5)
     eq("the stalled one was ended", q(db, "SELECT end_reason FROM embed_sessions WHERE "
-                                          "creature_id = ?", gs["creature_id"]), [("latency",)])
+                                          "agent_name = 'stalled'"), [("latency",)])
     await other.send(type="release")
     await other.expect("terminated")
     await other.close()
@@ -407,7 +468,7 @@ async def sandbox(db, keys):
 
 
 async def world_rules(db, keys, fall_id):
-    # the server runs with --age-out 4: aged_out, and the respawn it brings
+    # the server runs with --age-out 7: aged_out, and the respawn it brings
     c = await Client.open(keys["paid"])
     g = await c.embody(auto_respawn=True, lock_body=True, name="phoenix")
     nj = g["n_joints"]
@@ -428,13 +489,38 @@ async def world_rules(db, keys, fall_id):
     await c.close()
 
 
+def make_light(db):
+    """A small creature (every half-extent 0.12 m): the gear's 8 N·m move
+    its joints at once, whatever its brain would have done."""
+    row = q(db, "SELECT genome_json FROM genomes WHERE n_joints >= 2 ORDER BY rowid LIMIT 1")[0][0]
+    g = json.loads(row)
+    g["id"] = "11947" + "0" * 27
+    for seg in g["body"]["segments"]:
+        seg["size"] = [0.12, 0.12, 0.12]
+    for k, c in enumerate(g["body"]["connections"]):
+        c["anchor"] = [0.12, 0, 0]
+    g["parent_id"] = None
+    g["generation"] = 0
+    con = sqlite3.connect(db, timeout=10)
+    con.execute("INSERT INTO genomes (id, run_id, parent_id, generation, fitness, n_segments, "
+                "n_joints, genome_json, created_at) VALUES (?, 1, NULL, 0, 0, ?, ?, ?, 0)",
+                (g["id"], len(g["body"]["segments"]), len(g["body"]["segments"]) - 1,
+                 json.dumps(g, separators=(",", ":"))))
+    con.execute("INSERT INTO lineage VALUES (?, 1, ?, ?, 0)", (g["id"], g["id"], "0-11947000"))
+    con.commit()
+    con.close()
+    return g["id"]
+
+
 def make_faller(db):
-    """A genome whose root is 0.10 m half-high, added to the record as a
+    """A flat genome (every half-height 0.10 m), added to the record as a
     founder of its own (the writer's lock is free: evolution is paused)."""
     row = q(db, "SELECT genome_json FROM genomes ORDER BY rowid LIMIT 1")[0][0]
     g = json.loads(row)
     g["id"] = "fa11" + "0" * 28
-    g["body"]["segments"][0]["size"][2] = 0.10
+    for seg in g["body"]["segments"]:
+        seg["size"][1] = seg["size"][2] = 0.10  # flat and narrow: it
+        # cannot stand, nor lie on its side
     g["parent_id"] = None
     g["generation"] = 0
     con = sqlite3.connect(db, timeout=10)
@@ -455,6 +541,7 @@ def main():
     eq("fixture", r.returncode, 0)
     open(db + ".paused", "w").write("paused\n")  # the record holds still
     fall_id = make_faller(db)
+    light_id = make_light(db)
     keys = {}
     for name, ws, tier in [("free", "free-lab", "free"), ("paid", "paid-lab", "paid"),
                            ("revoked", "gone", "free")]:
@@ -471,10 +558,10 @@ def main():
     eq("key add without workspace", tool("oyk-serve", "key", "add", "--db", db).returncode, 2)
     eq("key revoke unknown", tool("oyk-serve", "key", "revoke", "oyk_ffffffff", "--db", db).returncode, 1)
 
-    server = start_server(db, "--age-out", "4")
+    server = start_server(db, "--age-out", "7")
     try:
         asyncio.run(handshake_refusals(keys))
-        asyncio.run(grants_and_steps(db, keys))
+        asyncio.run(grants_and_steps(db, keys, light_id))
         asyncio.run(bad_input(db, keys))
         asyncio.run(skips_and_4029(db, keys))
         asyncio.run(dropped_and_stalled(db, keys))

@@ -21,6 +21,8 @@
 
 enum state { IDLE, REQUESTED, EMBODIED, RELEASING, CLOSING };
 
+#define RTT_KEEP 4096
+
 struct line {
 	struct line *next;
 	size_t len;
@@ -42,6 +44,10 @@ struct oyk_agent {
 	int n_joints;
 	int64_t record_id;
 	struct oyk_embed_steps steps;
+	/* round trips (observation out, its action in) of the answered
+	 * steps, the last RTT_KEEP of them, in ms */
+	float rtt[RTT_KEEP];
+	long rtt_n;
 	double granted_at;       /* wall */
 	double last_t;           /* sim seconds of the last observation */
 	double first_xy[2], last_xy[2];
@@ -552,8 +558,11 @@ int oyk_agent_message(struct oyk_agent *s, const char *text, size_t len)
 			break;
 		}
 		/* a late answer is dropped: its step was skipped already */
-		if (oyk_embed_answered(&s->steps, m.step))
+		double sent = oyk_embed_sent_at(&s->steps, m.step);
+		if (oyk_embed_answered(&s->steps, m.step)) {
 			world_say(s, "act", m.action);
+			s->rtt[s->rtt_n++ % RTT_KEEP] = (float)((wall() - sent) * 1e3);
+		}
 		break;
 	case OYK_EMBED_RELEASE:
 		if (s->state != EMBODIED && s->state != REQUESTED) {
@@ -691,6 +700,34 @@ static double distance(const struct oyk_agent *s)
 			  : 0.0;
 }
 
+static int by_value(const void *a, const void *b)
+{
+	float x = *(const float *)a, y = *(const float *)b;
+	return (x > y) - (x < y);
+}
+
+/* {"median","p99","max"} of the answered steps' round trips, or null. */
+static void round_trips(struct oyk_agent *s, struct oyk_buf *b)
+{
+	long n = s->rtt_n < RTT_KEEP ? s->rtt_n : RTT_KEEP;
+	if (n == 0) {
+		oyk_buf_puts(b, "null");
+		return;
+	}
+	float *v = malloc((size_t)n * sizeof *v);
+	if (!v) {
+		oyk_buf_puts(b, "null");
+		return;
+	}
+	memcpy(v, s->rtt, (size_t)n * sizeof *v);
+	qsort(v, (size_t)n, sizeof *v, by_value);
+	oyk_buf_printf(b, "{\"median\":%.3f,\"p99\":%.3f,\"max\":%.3f,"
+		       "\"answered\":%ld}", v[n / 2], v[(n * 99) / 100], v[n - 1],
+		       s->rtt_n);
+	free(v);
+	s->rtt_n = 0;
+}
+
 /* The body is gone: tell the client, close the record, respawn when
  * asked (and the World's rules ended it). */
 static void end_embodiment(struct oyk_agent *s, const char *reason,
@@ -716,8 +753,10 @@ static void end_embodiment(struct oyk_agent *s, const char *reason,
 		oyk_buf_puts(&b, ",\"distance_traveled\":");
 		oyk_buf_real(&b, round(dist * 1e6) / 1e6);
 		oyk_buf_printf(&b, ",\"steps\":%ld,\"skipped_steps\":%ld,"
-			       "\"respawn\":%s}", s->steps.sent, s->steps.skipped,
-			       respawn ? "true" : "false");
+			       "\"respawn\":%s,\"round_trip_ms\":", s->steps.sent,
+			       s->steps.skipped, respawn ? "true" : "false");
+		round_trips(s, &b);
+		oyk_buf_puts(&b, "}");
 		send_buf(s, &b);
 		oyk_buf_free(&b);
 	}

@@ -259,6 +259,16 @@ int oyk_embed_answered(struct oyk_embed_steps *s, long step)
 	return 0; /* already skipped, or never sent */
 }
 
+double oyk_embed_sent_at(const struct oyk_embed_steps *s, long step)
+{
+	for (int i = 0; i < s->n; i++) {
+		int k = (s->head + i) % OYK_EMBED_WAITING;
+		if (s->step[k] == step)
+			return s->deadline[k] - s->budget;
+	}
+	return NAN;
+}
+
 long oyk_embed_overdue(struct oyk_embed_steps *s, double now)
 {
 	if (s->n == 0 || s->deadline[s->head] > now)

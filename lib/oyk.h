@@ -723,6 +723,8 @@ void oyk_embed_sent(struct oyk_embed_steps *s, long step, double now);
 /* The action for step came: 1 when it was waiting (in time: the count of
  * skips in a row restarts), 0 when it was already skipped or never sent. */
 int oyk_embed_answered(struct oyk_embed_steps *s, long step);
+/* When step went out, while it waits; NAN otherwise. */
+double oyk_embed_sent_at(const struct oyk_embed_steps *s, long step);
 /* A refused action for step counts as a skip. */
 void oyk_embed_miss(struct oyk_embed_steps *s, long step);
 /* The oldest step past its deadline at now, taken as skipped; -1 when

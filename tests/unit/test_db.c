@@ -43,11 +43,14 @@ static void create_then_reopen(void **state)
 	struct oyk_db *db = oyk_db_open(path("a.db"), 0, err, sizeof err);
 	assert_non_null(db);
 	assert_int_equal(scalar(db, "PRAGMA user_version"), oyk_db_schema_version());
-	assert_int_equal(scalar(db, "SELECT count(*) FROM sqlite_master WHERE type = 'table'"), 9);
+	/* §12's three, sqlite_sequence, populations, checkpoints,
+	 * run_settings, lineage, lineage_best, trajectories, and the
+	 * embedding API's workspaces, api_keys, embed_sessions */
+	assert_int_equal(scalar(db, "SELECT count(*) FROM sqlite_master WHERE type = 'table'"), 13);
 	oyk_db_close(db);
 	db = oyk_db_open(path("a.db"), 0, err, sizeof err);
 	assert_non_null(db); /* migrating twice is a no-op */
-	assert_int_equal(scalar(db, "SELECT count(*) FROM sqlite_master WHERE type = 'table'"), 9);
+	assert_int_equal(scalar(db, "SELECT count(*) FROM sqlite_master WHERE type = 'table'"), 13);
 	oyk_db_close(db);
 	oyk_db_close(NULL);
 }
@@ -89,8 +92,28 @@ static void who_may_open(void **state)
 	sqlite3_exec(oyk_db_handle(w), "PRAGMA user_version = 7", NULL, NULL, NULL);
 	oyk_db_close(w);
 	assert_null(oyk_db_open(path("c.db"), 0, err, sizeof err));
-	assert_non_null(strstr(err, "has schema version 7; this oyk knows up to 3"));
+	assert_non_null(strstr(err, "has schema version 7; this oyk knows up to 5"));
 	assert_null(oyk_db_open(path("c.db"), OYK_DB_READONLY, err, sizeof err));
+
+	/* beside the writer: shared opens while it writes, makes a file the
+	 * writer can then take, and leaves an old schema to the writer */
+	struct oyk_db *s1 = oyk_db_open(path("s.db"), OYK_DB_SHARED, err, sizeof err);
+	assert_non_null(s1); /* made, and migrated */
+	assert_int_equal(scalar(s1, "PRAGMA user_version"), oyk_db_schema_version());
+	w = oyk_db_open(path("s.db"), 0, err, sizeof err);
+	assert_non_null(w); /* shared holds no writer's lock */
+	struct oyk_db *s2 = oyk_db_open(path("s.db"), OYK_DB_SHARED, err, sizeof err);
+	assert_non_null(s2);
+	assert_int_equal(sqlite3_exec(oyk_db_handle(s2), "INSERT INTO workspaces "
+				      "(name, tier, created_at) VALUES ('w', 'free', 0)",
+				      NULL, NULL, NULL), SQLITE_OK);
+	oyk_db_close(s2);
+	sqlite3_exec(oyk_db_handle(w), "PRAGMA user_version = 4", NULL, NULL, NULL);
+	assert_null(oyk_db_open(path("s.db"), OYK_DB_SHARED, err, sizeof err));
+	assert_non_null(strstr(err, "in use by oyk-evolve, which upgrades it"));
+	sqlite3_exec(oyk_db_handle(w), "PRAGMA user_version = 5", NULL, NULL, NULL);
+	oyk_db_close(w);
+	oyk_db_close(s1);
 }
 
 static void rows_round_trip(void **state)

@@ -467,6 +467,40 @@ async def sandbox(db, keys):
                                                  capture_output=True).returncode, 1)
 
 
+async def quotas(db, keys):
+    # the paid tier's four agents, and a fifth refused
+    cs = [await Client.open(keys["paid"]) for _ in range(5)]
+    grants = [await c.embody(body={"source": "random"}) for c in cs[:4]]
+    eq("four paid agents", [g["type"] for g in grants], ["embody_grant"] * 4)
+    e = await cs[4].embody(body={"source": "random"})
+    eq("a fifth refused", (e["type"], e.get("code")), ("error", "concurrent-agents"))
+    ok("the refusal says why", "4 live agents" in e.get("message", ""), e)
+    for c in cs[:4]:
+        await c.send(type="release")
+        await c.expect("terminated")
+    for c in cs:
+        await c.close()
+    # the free tier's 60 minutes: a day's use recorded, then refused
+    wid = q(db, "SELECT id FROM workspaces WHERE name = 'free-lab'")[0][0]
+    kid = q(db, "SELECT id FROM api_keys WHERE workspace_id = ?", wid)[0][0]
+    now = time.time()
+    con = sqlite3.connect(db, timeout=10)
+    con.execute("INSERT INTO embed_sessions (workspace_id, key_id, agent_name, surface, "
+                "body_source, started_at, ended_at, end_reason) VALUES (?, ?, 'long', "
+                "'biosphere', 'top', ?, ?, 'released')", (wid, kid, now - 3700, now - 10))
+    con.commit()
+    c = await Client.open(keys["free"])
+    ok("the day's minutes in session_open", c.session["quota"]["minutes_used_today"] >= 60
+       or time.gmtime(now - 3700).tm_mday != time.gmtime(now).tm_mday, c.session["quota"])
+    e = await c.embody()
+    if time.gmtime(now - 3700).tm_mday == time.gmtime(now).tm_mday:
+        eq("daily quota refused", (e["type"], e.get("code")), ("error", "daily-quota"))
+    await c.close()
+    con.execute("DELETE FROM embed_sessions WHERE agent_name = 'long'")
+    con.commit()
+    con.close()
+
+
 async def world_rules(db, keys, fall_id):
     # the server runs with --age-out 7: aged_out, and the respawn it brings
     c = await Client.open(keys["paid"])
@@ -567,6 +601,7 @@ def main():
         asyncio.run(dropped_and_stalled(db, keys))
         asyncio.run(sandbox(db, keys))
         asyncio.run(world_rules(db, keys, fall_id))
+        asyncio.run(quotas(db, keys))
         # the SDK, and §11's example program
         label = q(db, "SELECT label FROM lineage_best ORDER BY fitness DESC LIMIT 1")[0][0]
         gid = q(db, "SELECT id FROM genomes ORDER BY rowid LIMIT 1")[0][0]

@@ -92,7 +92,9 @@ eq "lineage_best holds a genome of its lineage" "$(q "$db" "SELECT count(*) FROM
 eq "lineage_best: the first to reach the best" "$(q "$db" "SELECT count(*) FROM lineage_best b JOIN genomes w ON w.id = b.genome_id JOIN lineage l ON l.root_id = b.root_id JOIN genomes g ON g.id = l.genome_id WHERE g.fitness = b.fitness AND g.rowid < w.rowid")" 0
 # a schema-1 db (an older oyk's) is upgraded by the writer, backfilled
 cp "$db" "$tmp/v1.db"
-sqlite3 "$tmp/v1.db" 'DROP TABLE lineage_best; DROP INDEX idx_genomes_fitness_all; DROP INDEX idx_genomes_founders; PRAGMA user_version = 1'
+# (the later migrations' tables go too: what a schema-1 file had not)
+later='DROP TABLE trajectories; DROP TABLE embed_sessions; DROP TABLE api_keys; DROP TABLE workspaces;'
+sqlite3 "$tmp/v1.db" "DROP TABLE lineage_best; DROP INDEX idx_genomes_fitness_all; DROP INDEX idx_genomes_founders; $later PRAGMA user_version = 1"
 oyk-biosphere --db "$tmp/v1.db" --fast --duration 0.1 >/dev/null 2>"$tmp/err"; eq "reader refuses schema 1" $? 1
 grep -qF "has schema version 1: run oyk-evolve on it once" "$tmp/err" && ok || bad "schema 1 message: $(cat "$tmp/err")"
 oyk-evolve --db "$tmp/v1.db" --resume --generations 12 --quiet >/dev/null 2>"$tmp/err"; eq "upgrade by resume" $? 0
@@ -100,7 +102,7 @@ eq "upgraded version" "$(q "$tmp/v1.db" 'PRAGMA user_version')" 5
 eq "backfilled lineage_best" "$(q "$tmp/v1.db" "SELECT root_id, label, fitness FROM lineage_best ORDER BY 1")" "$(q "$db" "$best_by_scan")"
 # a schema-2 db gains the founders' index
 cp "$db" "$tmp/v2.db"
-sqlite3 "$tmp/v2.db" 'DROP INDEX idx_genomes_founders; PRAGMA user_version = 2'
+sqlite3 "$tmp/v2.db" "DROP INDEX idx_genomes_founders; $later PRAGMA user_version = 2"
 oyk-evolve --db "$tmp/v2.db" --resume --generations 12 --quiet >/dev/null 2>"$tmp/err"; eq "upgrade from schema 2" $? 0
 eq "founders' index made" "$(q "$tmp/v2.db" "SELECT count(*) FROM sqlite_master WHERE name = 'idx_genomes_founders'")" 1
 eq "fresh labels" "$(q "$db" "SELECT DISTINCT substr(label, 1, 3) FROM lineage WHERE genome_id IN (SELECT genome_id FROM populations WHERE origin = 'fresh')")" "10-"
@@ -267,7 +269,7 @@ eq "not ours untouched" "$(q "$tmp/other.db" 'SELECT t, (SELECT user_version FRO
 cp "$tmp/r.db" "$tmp/new.db"
 sqlite3 "$tmp/new.db" 'PRAGMA user_version = 99'
 fault "newer schema" "$tmp/new.db" oyk-evolve --db "$tmp/new.db" --resume --generations 20
-grep -qF "has schema version 99; this oyk knows up to 3" "$tmp/err" && ok || bad "newer schema message: $(cat "$tmp/err")"
+grep -qF "has schema version 99; this oyk knows up to 5" "$tmp/err" && ok || bad "newer schema message: $(cat "$tmp/err")"
 # a second writer is refused while the first runs
 oyk-evolve --db "$tmp/l.db" --seed 1 --duration $D --quiet >"$tmp/evl" 2>&1 &
 pid=$!

@@ -149,7 +149,16 @@ static int evaluate_pool(struct evolution *e, struct oyk_member *m, int n,
 		oyk_buf_free(&traj[dst - m].blob);
 		traj[dst - m] = it.traj;
 		collected++;
-		if (it.rc && !failed) {
+		if (it.rc && !failed && strstr(it.err, "simulation unstable")) {
+			/* a body MuJoCo cannot keep stable scores nothing:
+			 * stopping would stop the run for good, as the same
+			 * genome comes back on resume */
+			char msg[600];
+			snprintf(msg, sizeof msg, "genome %s of generation %ld: "
+				 "%s: fitness 0", it.g.id, e->next, it.err);
+			warn(e, msg);
+			dst->g.fitness = 0.0;
+		} else if (it.rc && !failed) {
 			/* as through --eval-cmd, where oyk-eval gives no answer
 			 * for it: the run stops, whatever the evaluator */
 			snprintf(err, errsz, "genome %s of generation %ld: %s; "

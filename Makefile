@@ -136,7 +136,7 @@ tests/node_modules/.package-lock.json: tests/package.json tests/package-lock.jso
 	$(Q)cd tests && npm ci --silent --no-audit --no-fund
 
 # The server's tests run Debian's python3, which has python3-websockets.
-test-cli: $(BINS) $(UNITS) tests/node_modules/.package-lock.json
+test-cli: $(BINS) $(UNITS) $(EXAMPLES) tests/node_modules/.package-lock.json
 	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin sh tests/cli/run.sh
 	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin sh tests/cli/evolve.sh
 	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin sh tests/cli/trajectories.sh
@@ -155,6 +155,7 @@ test-cli: $(BINS) $(UNITS) tests/node_modules/.package-lock.json
 test-web: $(BINS) web tests/node_modules/.package-lock.json
 	$(Q)node --test tests/web/coords.test.mjs
 	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin node tests/web/site.mjs
+	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin node tests/web/agent.mjs
 
 # The same unit and CLI tests, built with AddressSanitizer and
 # UndefinedBehaviorSanitizer; any report fails the run.

@@ -1,4 +1,4 @@
-#!/bin/sh
+#!/bin/bash
 # tests/bench/trajectories.sh — what recording trajectories costs, and
 # exporting them:
 #   1. evaluation with recording at 60 Hz and 500 Hz against plain
@@ -76,15 +76,16 @@ samples=$(q 'SELECT sum(n_samples) FROM trajectories')
 echo "  record: $got trajectories, $samples samples, $(du -m "$tmp/r.db" | cut -f1) MB, made in $(($(date +%s) - start)) s"
 cat "$tmp/r.db" >/dev/null
 for f in jsonl csv parquet; do
-	# to a pipe: the rows are counted, never kept on disk
+	# to a pipe: counted (bytes, and lines of the JSON Lines), never kept
 	"$gnutime" -f '%e %M' -o "$tmp/time" "$bin/oyk-export" --db "$tmp/r.db" \
-		--table trajectories --format "$f" | wc -c >"$tmp/bytes" ||
+		--table trajectories --format "$f" |
+		tee >(wc -l >"$tmp/lines.$f") | wc -c >"$tmp/bytes" ||
 		die "oyk-export $f failed"
 	set -- $(tail -n 1 "$tmp/time")
 	awk -v r="$samples" -v s="$1" -v k="$2" -v f="$f" -v b="$(cat "$tmp/bytes")" 'BEGIN {
 		printf "  %-8s %9.0f rows/s (%d rows in %.1f s, %.0f MB), peak RSS %.1f MB\n",
 			f, r / s, r, s, b / 1048576, k / 1024 }'
 done
-"$bin/oyk-export" --db "$tmp/r.db" --table trajectories --format jsonl | wc -l >"$tmp/rows"
-[ "$(cat "$tmp/rows")" -eq "$samples" ] || { echo "ERROR: jsonl: $(cat "$tmp/rows") rows, not $samples" >&2; status=1; }
+sleep 1 # the line counts' subshells
+[ "$(cat "$tmp/lines.jsonl")" -eq "$samples" ] || { echo "ERROR: jsonl: $(cat "$tmp/lines.jsonl") rows, not $samples" >&2; status=1; }
 exit "$status"

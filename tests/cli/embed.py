@@ -137,12 +137,6 @@ class Client:
     async def drive(self, seconds, policy, stop_on=()):
         """policy answers the observations for seconds: those seen, and
         the first message of a type in stop_on."""
-        # what was queued before is old: start from now
-        while not self.queue.empty():
-            m = self.queue.get_nowait()
-            if isinstance(m, Exception) or m["type"] in stop_on:
-                self.queue.put_nowait(m)
-                break
         self.policy = policy
         obs, end = [], time.monotonic() + seconds
         try:

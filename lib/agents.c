@@ -62,7 +62,6 @@ struct oyk_agent {
 	int sandbox_started;
 	/* from the World's thread, under all->mu */
 	struct line *in_head, **in_tail;
-	int news;
 	/* to the client */
 	struct line *out_head, **out_tail;
 	int close_code;
@@ -605,7 +604,6 @@ void oyk_agents_world_line(struct oyk_agents *a, const char *line, size_t len)
 		struct line *l = line_new(line, len);
 		*s->in_tail = l;
 		s->in_tail = &l->next;
-		s->news = 1;
 	}
 	pthread_mutex_unlock(&a->mu);
 	if (s && a->o.wake)
@@ -625,7 +623,6 @@ void oyk_agents_world_gone(struct oyk_agents *a)
 		struct line *l = line_new(text, (size_t)n);
 		*s->in_tail = l;
 		s->in_tail = &l->next;
-		s->news = 1;
 	}
 	pthread_mutex_unlock(&a->mu);
 	if (a->o.wake)
@@ -829,7 +826,6 @@ void oyk_agent_pump(struct oyk_agent *s, double now)
 	struct line *in = s->in_head;
 	s->in_head = NULL;
 	s->in_tail = &s->in_head;
-	s->news = 0;
 	pthread_mutex_unlock(&a->mu);
 	for (struct line *l = in; l; l = l->next)
 		if (s->state != CLOSING)
@@ -869,14 +865,6 @@ void oyk_agent_pump(struct oyk_agent *s, double now)
 			s->state = RELEASING;
 		}
 	}
-}
-
-int oyk_agent_news(struct oyk_agent *s)
-{
-	pthread_mutex_lock(&s->all->mu);
-	int n = s->news;
-	pthread_mutex_unlock(&s->all->mu);
-	return n;
 }
 
 double oyk_agent_deadline(const struct oyk_agent *s)

@@ -333,12 +333,14 @@ static int fsync_path(const char *path, int dir)
 
 /* ---- HDF5 pieces ---- */
 
-static int attr_i64(struct w *w, hid_t loc, const char *name, int64_t v)
+/* A scalar attribute of file type ft, from *v of memory type mt. */
+static int attr_scalar(struct w *w, hid_t loc, const char *name, hid_t ft,
+		       hid_t mt, const void *v)
 {
 	hid_t sp = H5Screate(H5S_SCALAR);
-	hid_t a = sp < 0 ? -1 : H5Acreate2(loc, name, H5T_STD_I64LE, sp,
-					   H5P_DEFAULT, H5P_DEFAULT);
-	herr_t rc = a < 0 ? -1 : H5Awrite(a, H5T_NATIVE_INT64, &v);
+	hid_t a = sp < 0 ? -1 : H5Acreate2(loc, name, ft, sp, H5P_DEFAULT,
+					   H5P_DEFAULT);
+	herr_t rc = a < 0 ? -1 : H5Awrite(a, mt, v);
 	if (a >= 0)
 		H5Aclose(a);
 	if (sp >= 0)
@@ -346,17 +348,14 @@ static int attr_i64(struct w *w, hid_t loc, const char *name, int64_t v)
 	return rc < 0 ? h5_fail(w, "write an attribute") : 0;
 }
 
+static int attr_i64(struct w *w, hid_t loc, const char *name, int64_t v)
+{
+	return attr_scalar(w, loc, name, H5T_STD_I64LE, H5T_NATIVE_INT64, &v);
+}
+
 static int attr_f64(struct w *w, hid_t loc, const char *name, double v)
 {
-	hid_t sp = H5Screate(H5S_SCALAR);
-	hid_t a = sp < 0 ? -1 : H5Acreate2(loc, name, H5T_IEEE_F64LE, sp,
-					   H5P_DEFAULT, H5P_DEFAULT);
-	herr_t rc = a < 0 ? -1 : H5Awrite(a, H5T_NATIVE_DOUBLE, &v);
-	if (a >= 0)
-		H5Aclose(a);
-	if (sp >= 0)
-		H5Sclose(sp);
-	return rc < 0 ? h5_fail(w, "write an attribute") : 0;
+	return attr_scalar(w, loc, name, H5T_IEEE_F64LE, H5T_NATIVE_DOUBLE, &v);
 }
 
 /* A variable-length UTF-8 string, as h5py writes a str (and reads back

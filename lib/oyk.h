@@ -779,7 +779,8 @@ struct oyk_agents_opts {
 	/* one line to the shared World's control channel (stdin); -1 when
 	 * the World is not running (service thread) */
 	int (*world_write)(void *ctx, const char *line, size_t len);
-	/* from other threads: some session has news (oyk_agent_news) */
+	/* from other threads: some session has lines from the World (the
+	 * caller then pumps its sessions) */
 	void (*wake)(void *ctx);
 	void (*log)(void *ctx, const char *msg);
 	void *ctx;
@@ -813,12 +814,10 @@ struct oyk_agent *oyk_agent_open(struct oyk_agents *a,
 void *oyk_agent_user(const struct oyk_agent *s);
 /* A text message from the client. */
 int oyk_agent_message(struct oyk_agent *s, const char *text, size_t len);
-/* 1 when the World queued lines for it (call oyk_agent_pump). */
-int oyk_agent_news(struct oyk_agent *s);
 /* Take the World's lines and the steps past their budget (at now, wall
- * seconds); call when oyk_agent_news or at oyk_agent_deadline. */
+ * seconds); call after a wake and at oyk_agent_deadline. */
 void oyk_agent_pump(struct oyk_agent *s, double now);
-/* When to pump next at the latest; INFINITY: only on news. */
+/* When to pump next at the latest; INFINITY: only after a wake. */
 double oyk_agent_deadline(const struct oyk_agent *s);
 /* Move the next message for the client into out: 1, or 0 when none. */
 int oyk_agent_take(struct oyk_agent *s, struct oyk_buf *out);

@@ -517,49 +517,42 @@ async def world_rules(db, keys, fall_id):
     await c.close()
 
 
-def make_light(db):
-    """A small creature (every half-extent 0.12 m): the gear's 8 N·m move
-    its joints at once, whatever its brain would have done."""
-    row = q(db, "SELECT genome_json FROM genomes WHERE n_joints >= 2 ORDER BY rowid LIMIT 1")[0][0]
-    g = json.loads(row)
-    g["id"] = "11947" + "0" * 27
-    for seg in g["body"]["segments"]:
-        seg["size"] = [0.12, 0.12, 0.12]
-    for k, c in enumerate(g["body"]["connections"]):
-        c["anchor"] = [0.12, 0, 0]
-    g["parent_id"] = None
-    g["generation"] = 0
+def add_founder(db, gid, reshape, where=""):
+    """A stored genome (the first one, of `where`), reshaped, added to the
+    record as a founder of its own, id gid (the writer's lock is free:
+    evolution is paused)."""
+    g = json.loads(q(db, f"SELECT genome_json FROM genomes {where} ORDER BY rowid LIMIT 1")[0][0])
+    g["id"], g["parent_id"], g["generation"] = gid, None, 0
+    reshape(g)
+    n = len(g["body"]["segments"])
     con = sqlite3.connect(db, timeout=10)
     con.execute("INSERT INTO genomes (id, run_id, parent_id, generation, fitness, n_segments, "
                 "n_joints, genome_json, created_at) VALUES (?, 1, NULL, 0, 0, ?, ?, ?, 0)",
-                (g["id"], len(g["body"]["segments"]), len(g["body"]["segments"]) - 1,
-                 json.dumps(g, separators=(",", ":"))))
-    con.execute("INSERT INTO lineage VALUES (?, 1, ?, ?, 0)", (g["id"], g["id"], "0-11947000"))
+                (gid, n, n - 1, json.dumps(g, separators=(",", ":"))))
+    con.execute("INSERT INTO lineage VALUES (?, 1, ?, ?, 0)", (gid, gid, "0-" + gid[:8]))
     con.commit()
     con.close()
-    return g["id"]
+    return gid
+
+
+def make_light(db):
+    """A small creature (every half-extent 0.12 m): the gear's 8 N·m move
+    its joints while it falls, whatever its brain would have done."""
+    def small(g):
+        for seg in g["body"]["segments"]:
+            seg["size"] = [0.12, 0.12, 0.12]
+        for c in g["body"]["connections"]:
+            c["anchor"] = [0.12, 0, 0]
+    return add_founder(db, "11947" + "0" * 27, small, "WHERE n_joints >= 2")
 
 
 def make_faller(db):
-    """A flat genome (every half-height 0.10 m), added to the record as a
-    founder of its own (the writer's lock is free: evolution is paused)."""
-    row = q(db, "SELECT genome_json FROM genomes ORDER BY rowid LIMIT 1")[0][0]
-    g = json.loads(row)
-    g["id"] = "fa11" + "0" * 28
-    for seg in g["body"]["segments"]:
-        seg["size"][1] = seg["size"][2] = 0.10  # flat and narrow: it
-        # cannot stand, nor lie on its side
-    g["parent_id"] = None
-    g["generation"] = 0
-    con = sqlite3.connect(db, timeout=10)
-    con.execute("INSERT INTO genomes (id, run_id, parent_id, generation, fitness, n_segments, "
-                "n_joints, genome_json, created_at) VALUES (?, 1, NULL, 0, 0, ?, ?, ?, 0)",
-                (g["id"], len(g["body"]["segments"]), len(g["body"]["segments"]) - 1,
-                 json.dumps(g, separators=(",", ":"))))
-    con.execute("INSERT INTO lineage VALUES (?, 1, ?, ?, 0)", (g["id"], g["id"], "0-fa110000"))
-    con.commit()
-    con.close()
-    return g["id"]
+    """A flat and narrow genome (every half-height and half-width 0.10 m):
+    it cannot stand, nor lie on its side."""
+    def flat(g):
+        for seg in g["body"]["segments"]:
+            seg["size"][1] = seg["size"][2] = 0.10
+    return add_founder(db, "fa11" + "0" * 28, flat)
 
 
 def main():

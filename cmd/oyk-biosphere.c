@@ -142,6 +142,22 @@ static void sleep_until(double at)
 		;
 }
 
+/* An optional "density" member (kg/m³, the body's run's physics) into
+ * *out; 0 when absent. */
+static int body_density(const json_t *obj, double *out, char *err,
+			size_t errsz)
+{
+	const json_t *v = json_object_get(obj, "density");
+	*out = 0;
+	if (!v)
+		return 0;
+	double d = json_number_value(v);
+	if (!json_is_number(v) || !(d >= OYK_DENSITY_MIN && d <= OYK_DENSITY_MAX))
+		return oyk_errf(err, errsz, "density: not a number in [10, 10000]");
+	*out = d;
+	return 0;
+}
+
 /* ---- the roster file ---- */
 
 static int roster_extras(const json_t *obj, struct oyk_draw *who,
@@ -169,6 +185,8 @@ static int roster_extras(const json_t *obj, struct oyk_draw *who,
 		}
 		*has_pose = 1;
 	}
+	if (body_density(obj, &who->density, err, errsz))
+		return -1;
 	const json_t *l = json_object_get(obj, "lineage");
 	if (l) {
 		if (!json_is_string(l) || json_string_length(l) == 0 ||
@@ -272,7 +290,7 @@ static void refuse(struct control *c, const char *slot, const char *why)
 	oyk_buf_free(&b);
 }
 
-/* embody {slot, name, lineage, step_hz, genome, pose?}: a body for an
+/* embody {slot, name, lineage, step_hz, genome, pose?, density?}: a body for an
  * outside agent (oyk-serve's embedding API). */
 static void embody(struct control *c, json_t *msg)
 {
@@ -304,10 +322,14 @@ static void embody(struct control *c, json_t *msg)
 	}
 	struct oyk_embodiment e = {
 		slot, name ? name : "", lineage ? lineage : "", &g,
-		json_is_integer(hz) ? (int)json_integer_value(hz) : 0, pp,
+		json_is_integer(hz) ? (int)json_integer_value(hz) : 0, pp, 0,
 	};
 	if (e.hz < 0 || e.hz > OYK_EMBED_HZ_MAX)
 		e.hz = 0;
+	if (body_density(msg, &e.density, err, sizeof err)) {
+		refuse(c, slot, err);
+		return;
+	}
 	int rc = oyk_biosphere_embody(c->b, &e, c->now, err, sizeof err);
 	if (rc == -1 && !c->o->failed) {
 		if (strstr(err, "cannot build the world")) {

@@ -14,7 +14,8 @@
 static const char *argv0 = "oyk-eval";
 
 static const char usage[] =
-	"usage: oyk-eval [-j N] [--duration S] [--frames [--realtime]] [FILE]\n"
+	"usage: oyk-eval [-j N] [--duration S] [--density KG_M3]\n"
+	"                [--frames [--realtime]] [FILE]\n"
 	"       oyk-eval --verify [--db PATH] [--run ID | --genome ID]\n"
 	"                [--sample N [--seed S]] [-j N]\n"
 	"\n"
@@ -27,6 +28,8 @@ static const char usage[] =
 	"                    CPUs); the output does not depend on N\n"
 	"  -d, --duration S  seconds of sim time per evaluation (default:\n"
 	"                    $OYK_EVAL_DURATION, else 15)\n"
+	"      --density KG_M3  creature geom density in [10, 10000] (default:\n"
+	"                    $OYK_EVAL_DENSITY, else 100)\n"
 	"  -f, --frames      write the /stream frames of each evaluation at\n"
 	"                    60 Hz of sim time, then an eval_complete line,\n"
 	"                    instead of the genomes; one genome at a time\n"
@@ -285,6 +288,7 @@ int main(int argc, char **argv)
 	static const struct option opts[] = {
 		{ "jobs", required_argument, NULL, 'j' },
 		{ "duration", required_argument, NULL, 'd' },
+		{ "density", required_argument, NULL, 'p' },
 		{ "frames", no_argument, NULL, 'f' },
 		{ "realtime", no_argument, NULL, 'r' },
 		{ "verify", no_argument, NULL, 'v' },
@@ -300,17 +304,24 @@ int main(int argc, char **argv)
 	long online = sysconf(_SC_NPROCESSORS_ONLN);
 	long jobs = online > 0 ? online : 1;
 	int frames = 0, realtime = 0, verifying = 0, c;
-	int verify_opts = 0, seeded = 0;
+	int verify_opts = 0, seeded = 0, density_set = 0;
 	struct oyk_verify_opts vo = { .seed = 1 };
 	const char *db_path = getenv("OYK_DB");
 	long n;
-	struct oyk_eval_opts eo = { OYK_EVAL_DURATION, OYK_FRAME_HZ, NULL, NULL };
+	struct oyk_eval_opts eo = { OYK_EVAL_DURATION, OYK_FRAME_HZ, NULL, NULL,
+				    OYK_DENSITY };
 	char err[512];
 
 	/* oyk-evolve --eval-cmd tells its evaluator the run's duration */
 	const char *env = getenv("OYK_EVAL_DURATION");
 	if (env && *env && oyk_parse_real(env, 0.002, 3600, &eo.duration,
 					  "OYK_EVAL_DURATION", err, sizeof err))
+		goto bad;
+	/* ... and its physics */
+	env = getenv("OYK_EVAL_DENSITY");
+	if (env && *env && oyk_parse_real(env, OYK_DENSITY_MIN, OYK_DENSITY_MAX,
+					  &eo.density, "OYK_EVAL_DENSITY", err,
+					  sizeof err))
 		goto bad;
 	while ((c = getopt_long(argc, argv, "j:d:frhV", opts, NULL)) != -1) {
 		switch (c) {
@@ -323,6 +334,13 @@ int main(int argc, char **argv)
 			if (oyk_parse_real(optarg, 0.002, 3600, &eo.duration,
 					   "--duration", err, sizeof err))
 				goto bad;
+			break;
+		case 'p':
+			if (oyk_parse_real(optarg, OYK_DENSITY_MIN,
+					   OYK_DENSITY_MAX, &eo.density,
+					   "--density", err, sizeof err))
+				goto bad;
+			density_set = 1;
 			break;
 		case 'f':
 			frames = 1;
@@ -386,6 +404,11 @@ int main(int argc, char **argv)
 	if (verifying) {
 		if (frames) {
 			snprintf(err, sizeof err, "--verify and --frames");
+			goto bad;
+		}
+		if (density_set) {
+			snprintf(err, sizeof err, "--verify uses each run's own "
+				 "density, not --density");
 			goto bad;
 		}
 		if (vo.run && vo.genome) {

@@ -16,6 +16,7 @@ static const char *argv0 = "oyk-evolve";
 static const char usage[] =
 	"usage: oyk-evolve [--db PATH] [--seed S] [--generations N] [-j N]\n"
 	"                  [--resume [RUN_ID]] [--eval-cmd CMD] [--duration S]\n"
+	"                  [--density KG_M3]\n"
 	"                  [--record-trajectories [--trajectory-hz HZ]]\n"
 	"                  [--progress | --quiet]\n"
 	"\n"
@@ -39,6 +40,9 @@ static const char usage[] =
 	"      --duration S     seconds of sim time per evaluation (default\n"
 	"                       15; stored with the run, and given to the\n"
 	"                       eval-cmd as $OYK_EVAL_DURATION)\n"
+	"      --density KG_M3  creature geom density, 10 to 10000 (default\n"
+	"                       100; stored with the run, and given to the\n"
+	"                       eval-cmd as $OYK_EVAL_DENSITY)\n"
 	"  -T, --record-trajectories\n"
 	"                       store each evaluation's trajectory (t,\n"
 	"                       observation, action, fitness so far, root\n"
@@ -132,6 +136,7 @@ int main(int argc, char **argv)
 		{ "resume", optional_argument, NULL, 'r' },
 		{ "eval-cmd", required_argument, NULL, 'e' },
 		{ "duration", required_argument, NULL, 'D' },
+		{ "density", required_argument, NULL, 'P' },
 		{ "record-trajectories", no_argument, NULL, 'T' },
 		{ "trajectory-hz", required_argument, NULL, 'H' },
 		{ "progress", no_argument, NULL, 'p' },
@@ -186,6 +191,12 @@ int main(int argc, char **argv)
 		case 'D':
 			if (oyk_parse_real(optarg, 0.002, 3600, &o.duration,
 					   "--duration", err, sizeof err))
+				goto bad;
+			break;
+		case 'P':
+			if (oyk_parse_real(optarg, OYK_DENSITY_MIN,
+					   OYK_DENSITY_MAX, &o.density,
+					   "--density", err, sizeof err))
 				goto bad;
 			break;
 		case 'T':

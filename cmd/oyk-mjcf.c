@@ -10,7 +10,7 @@
 static const char *argv0 = "oyk-mjcf";
 
 static const char usage[] =
-	"usage: oyk-mjcf [--world] [--seed S] [FILE]\n"
+	"usage: oyk-mjcf [--world] [--seed S] [--density KG_M3] [FILE]\n"
 	"\n"
 	"Read genomes (JSON Lines) from FILE or stdin and write MJCF XML to\n"
 	"stdout: the model of the one genome, byte for byte what oyk-eval\n"
@@ -19,6 +19,8 @@ static const char usage[] =
 	"\n"
 	"  -w, --world    one model of all input genomes (at most 64)\n"
 	"  -s, --seed S   seed the spawn poses of --world (default: the OS)\n"
+	"      --density KG_M3  every creature geom's density, in [10, 10000]\n"
+	"                 (default 100)\n"
 	"  -h, --help     show this help\n"
 	"  -V, --version  show the version\n"
 	"\n"
@@ -31,12 +33,14 @@ int main(int argc, char **argv)
 	static const struct option opts[] = {
 		{ "world", no_argument, NULL, 'w' },
 		{ "seed", required_argument, NULL, 's' },
+		{ "density", required_argument, NULL, 'p' },
 		{ "help", no_argument, NULL, 'h' },
 		{ "version", no_argument, NULL, 'V' },
 		{ NULL, 0, NULL, 0 },
 	};
 	int world = 0, seeded = 0, c;
 	uint64_t seed = 0;
+	double density = OYK_DENSITY;
 	char err[512];
 
 	while ((c = getopt_long(argc, argv, "ws:hV", opts, NULL)) != -1) {
@@ -49,6 +53,12 @@ int main(int argc, char **argv)
 					   sizeof err))
 				goto bad;
 			seeded = 1;
+			break;
+		case 'p':
+			if (oyk_parse_real(optarg, OYK_DENSITY_MIN,
+					   OYK_DENSITY_MAX, &density,
+					   "--density", err, sizeof err))
+				goto bad;
 			break;
 		default:
 			return tool_common_option(c, argv0, usage);
@@ -110,11 +120,14 @@ int main(int argc, char **argv)
 			fprintf(stderr, "%s: %s\n", argv0, err);
 			return OYK_EXIT_FAILURE;
 		}
-		for (int i = 0; i < n; i++)
+		double rho[OYK_WORLD_MAX];
+		for (int i = 0; i < n; i++) {
 			oyk_pose_random(&poses[i], &rng);
-		oyk_mjcf_world(&out, g, poses, n);
+			rho[i] = density;
+		}
+		oyk_mjcf_world(&out, g, poses, rho, n);
 	} else {
-		oyk_mjcf_creature(&out, g);
+		oyk_mjcf_creature(&out, g, density);
 	}
 	int werr = fwrite(out.data, 1, out.len, stdout) != out.len;
 	oyk_buf_free(&out);

@@ -19,6 +19,7 @@ static const char *argv0 = "oyk-serve";
 static const char usage[] =
 	"usage: oyk-serve [--db PATH] [--port N] [--host ADDR] [--web DIR]\n"
 	"                 [--jobs N] [--admin-token-file F] [--duration S]\n"
+	"                 [--density KG_M3]\n"
 	"                 [--residents N] [--idle-timeout S]\n"
 	"                 [--record-trajectories [--trajectory-hz HZ]]\n"
 	"                 [--age-out S]\n"
@@ -46,6 +47,8 @@ static const char usage[] =
 	"                            they answer 403)\n"
 	"      --duration S          seconds per evaluation of a new run\n"
 	"                            (default 15)\n"
+	"      --density KG_M3       creature geom density of a new run, 10 to\n"
+	"                            10000 (default 100)\n"
 	"      --residents N         the World's residents (default 10)\n"
 	"      --record-trajectories oyk-evolve stores each evaluation's\n"
 	"                            trajectory (the Lab plots it)\n"
@@ -303,6 +306,7 @@ int main(int argc, char **argv)
 		{ "jobs", required_argument, NULL, 'j' },
 		{ "admin-token-file", required_argument, NULL, 'a' },
 		{ "duration", required_argument, NULL, 'D' },
+		{ "density", required_argument, NULL, 'P' },
 		{ "residents", required_argument, NULL, 'n' },
 		{ "idle-timeout", required_argument, NULL, 'I' },
 		{ "record-trajectories", no_argument, NULL, 'T' },
@@ -317,7 +321,7 @@ int main(int argc, char **argv)
 	long port = 8765, residents = OYK_RESIDENTS_DEFAULT, idle = 30;
 	long cpus = sysconf(_SC_NPROCESSORS_ONLN);
 	long jobs = cpus > 1 ? cpus - 1 : 1;
-	double duration = OYK_EVAL_DURATION;
+	double duration = OYK_EVAL_DURATION, density = OYK_DENSITY;
 	long record_hz = 0;
 	int record = 0;
 	double age_out = 0;
@@ -349,6 +353,11 @@ int main(int argc, char **argv)
 		case 'D':
 			bad = oyk_parse_real(optarg, 0.002, 3600, &duration,
 					     "--duration", err, sizeof err);
+			break;
+		case 'P':
+			bad = oyk_parse_real(optarg, OYK_DENSITY_MIN,
+					     OYK_DENSITY_MAX, &density,
+					     "--density", err, sizeof err);
 			break;
 		case 'n':
 			bad = oyk_parse_long(optarg, 1, OYK_RESIDENTS_MAX,
@@ -459,7 +468,8 @@ int main(int argc, char **argv)
 	oyk_api_warm(api);
 	struct oyk_site_opts to = {
 		.db_path = db, .bin_dir = dir[0] ? dir : NULL, .jobs = (int)jobs,
-		.duration = duration, .residents = (int)residents,
+		.duration = duration, .density = density,
+		.residents = (int)residents,
 		.record_hz = (int)record_hz, .age_out = age_out, .hub = hub,
 		.wake = wake, .log = log_line, .agent_line = agent_line,
 		.world_gone = world_gone, .ctx = server,

@@ -39,6 +39,7 @@ struct oyk_agent {
 	struct oyk_embed_request req;
 	char slot[16];           /* "e<N>" while REQUESTED .. RELEASING */
 	struct oyk_genome body;
+	double density; /* the body's run's, kg/m³ (0: fresh, the pinned one) */
 	char lineage[32];
 	char creature_id[48];
 	int n_joints;
@@ -286,16 +287,22 @@ static int find_body(struct oyk_agent *s)
 			return -1;
 		}
 		oyk_lineage_label(s->lineage, 0, s->body.id);
+		s->density = 0;
 		return 0;
 	}
+	/* a body keeps its own run's physics (a run that stored none had
+	 * MuJoCo's default) */
+#define BODY_DENSITY \
+	"coalesce((SELECT density FROM run_settings WHERE run_id = g.run_id), " \
+	OYK_DENSITY_LEGACY_SQL ")"
 	static const char *const sql[] = {
 		/* the lineage's best (lineage_best is kept by the writer) */
-		"SELECT g.genome_json, l.label FROM lineage_best b JOIN genomes g "
+		"SELECT g.genome_json, l.label, " BODY_DENSITY " FROM lineage_best b JOIN genomes g "
 		"ON g.id = b.genome_id JOIN lineage l ON l.genome_id = g.id WHERE "
 		"b.label = ?1 ORDER BY b.fitness DESC LIMIT 1",
-		"SELECT g.genome_json, l.label FROM genomes g JOIN lineage l ON "
+		"SELECT g.genome_json, l.label, " BODY_DENSITY " FROM genomes g JOIN lineage l ON "
 		"l.genome_id = g.id WHERE g.id = ?1",
-		"SELECT g.genome_json, l.label FROM genomes g JOIN lineage l ON "
+		"SELECT g.genome_json, l.label, " BODY_DENSITY " FROM genomes g JOIN lineage l ON "
 		"l.genome_id = g.id ORDER BY g.fitness DESC LIMIT 1",
 	};
 	sqlite3 *h = oyk_db_handle(a->db);
@@ -333,6 +340,7 @@ static int find_body(struct oyk_agent *s)
 	int bad = oyk_genome_parse(&s->body, json, (size_t)sqlite3_column_bytes(st, 0),
 				   err, sizeof err);
 	snprintf(s->lineage, sizeof s->lineage, "%s", label ? label : "");
+	s->density = sqlite3_column_double(st, 2);
 	sqlite3_finalize(st);
 	if (bad) {
 		send_error(s, "unavailable", "the stored genome does not parse");
@@ -448,8 +456,14 @@ static void embody(struct oyk_agent *s, int respawn)
 	oyk_buf_printf(&b, "{\"type\":\"embody\",\"slot\":\"%s\",\"name\":",
 		       s->slot);
 	oyk_json_print_string(&b, name, strlen(name));
-	oyk_buf_printf(&b, ",\"step_hz\":%d,\"lineage\":\"%s\",\"genome\":",
+	oyk_buf_printf(&b, ",\"step_hz\":%d,\"lineage\":\"%s\",",
 		       s->req.step_hz, s->lineage);
+	if (s->density > 0) {
+		oyk_buf_puts(&b, "\"density\":");
+		oyk_buf_real(&b, s->density);
+		oyk_buf_puts(&b, ",");
+	}
+	oyk_buf_puts(&b, "\"genome\":");
 	oyk_genome_print(&b, &s->body, NULL);
 	oyk_buf_puts(&b, "}\n");
 	s->state = REQUESTED;

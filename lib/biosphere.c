@@ -340,6 +340,15 @@ static int settle(void *ctx)
 			carry(&b->r[i], &k->next[i], b->d, k->d);
 	k->d->time = b->steps * k->m->opt.timestep;
 	mj_forward(k->m, k->d);
+	/* mj_forward normalises free joints' quaternions in qpos, in place,
+	 * and normalising twice is not always the identity: put back the
+	 * positions exactly as they were, so that a survivor's next step is
+	 * the one it would have taken without the rebuild */
+	for (int i = 0; i < b->n; i++)
+		if (b->r[i].in_model)
+			memcpy(k->d->qpos + k->next[i].qpos, b->d->qpos + b->r[i].qpos,
+			       (7 + oyk_genome_joints(&b->r[i].who.g)) *
+				       sizeof(mjtNum));
 	return 0;
 }
 
@@ -357,12 +366,14 @@ static int try_build(struct oyk_biosphere *b, char *err, size_t errsz)
 {
 	struct oyk_genome g[OYK_RESIDENTS_MAX];
 	struct oyk_pose p[OYK_RESIDENTS_MAX];
+	double rho[OYK_RESIDENTS_MAX];
 	for (int i = 0; i < b->n; i++) {
 		g[i] = b->r[i].who.g;
 		p[i] = b->r[i].pose;
+		rho[i] = b->r[i].who.density; /* each its own run's physics */
 	}
 	oyk_buf_reset(&b->xml);
-	oyk_mjcf_world(&b->xml, g, p, b->n);
+	oyk_mjcf_world(&b->xml, g, p, rho, b->n);
 	struct build k = { b, NULL, NULL, NULL };
 	struct oyk_resident next[OYK_RESIDENTS_MAX];
 	k.next = next;
@@ -570,6 +581,7 @@ int oyk_biosphere_embody(struct oyk_biosphere *b, const struct oyk_embodiment *e
 	snprintf(who.lineage, sizeof who.lineage, "%s", e->lineage ? e->lineage : "");
 	who.fitness_origin = e->g->has_fitness ? e->g->fitness : 0.0;
 	who.kind = OYK_SOURCE_AGENT;
+	who.density = e->density;
 	int i = b->n++;
 	join(b, i, &who, e->pose, now);
 	struct oyk_resident *r = &b->r[i];

@@ -164,6 +164,9 @@ static const char *const migrations[] = {
 	");\n"
 	"CREATE INDEX idx_embed_sessions_workspace\n"
 	"  ON embed_sessions(workspace_id, started_at);\n",
+	/* 6: the physics a run evaluates with. Runs made before it have
+	 * NULL: MuJoCo's default density, OYK_DENSITY_LEGACY (1000) */
+	"ALTER TABLE run_settings ADD COLUMN density REAL;\n",
 };
 #define N_MIGRATIONS ((int)(sizeof migrations / sizeof *migrations))
 
@@ -462,7 +465,8 @@ static int run(struct oyk_db *db, sqlite3_stmt **out, const char *sql,
 }
 
 int64_t oyk_db_run_create(struct oyk_db *db, uint64_t seed, long target,
-			  double duration, double now, char *err, size_t errsz)
+			  double duration, double density, double now,
+			  char *err, size_t errsz)
 {
 	if (oyk_db_begin(db, err, errsz))
 		return -1;
@@ -474,8 +478,9 @@ int64_t oyk_db_run_create(struct oyk_db *db, uint64_t seed, long target,
 	}
 	int64_t id = sqlite3_last_insert_rowid(db->h);
 	if (run(db, NULL, "INSERT INTO run_settings (run_id, generations_target,"
-		" eval_duration, oyk_version) VALUES (?, ?, ?, ?)", "indt", err,
-		errsz, id, (int64_t)target, duration, OYK_VERSION)) {
+		" eval_duration, oyk_version, density) VALUES (?, ?, ?, ?, ?)",
+		"indtd", err, errsz, id, (int64_t)target, duration, OYK_VERSION,
+		density > 0 ? density : OYK_DENSITY)) {
 		oyk_db_rollback(db);
 		return -1;
 	}
@@ -491,6 +496,7 @@ int oyk_db_run_find(struct oyk_db *db, int64_t run_id, struct oyk_run_info *ri,
 	memset(ri, 0, sizeof *ri);
 	if (run(db, &st,
 		"SELECT r.id, r.seed, s.generations_target, s.eval_duration,"
+		" coalesce(s.density, " OYK_DENSITY_LEGACY_SQL "),"
 		" (SELECT max(generation) FROM checkpoints c WHERE c.run_id = r.id),"
 		" (SELECT max(best_fitness) FROM generations g WHERE g.run_id = r.id)"
 		" FROM runs r LEFT JOIN run_settings s ON s.run_id = r.id"
@@ -510,11 +516,12 @@ int oyk_db_run_find(struct oyk_db *db, int64_t run_id, struct oyk_run_info *ri,
 			     ? 0
 			     : (long)sqlite3_column_int64(st, 2);
 	ri->duration = sqlite3_column_double(st, 3);
-	ri->last_generation = sqlite3_column_type(st, 4) == SQLITE_NULL
+	ri->density = sqlite3_column_double(st, 4);
+	ri->last_generation = sqlite3_column_type(st, 5) == SQLITE_NULL
 				      ? -1
-				      : (long)sqlite3_column_int64(st, 4);
-	ri->has_best = sqlite3_column_type(st, 5) != SQLITE_NULL;
-	ri->best = sqlite3_column_double(st, 5);
+				      : (long)sqlite3_column_int64(st, 5);
+	ri->has_best = sqlite3_column_type(st, 6) != SQLITE_NULL;
+	ri->best = sqlite3_column_double(st, 6);
 	sqlite3_finalize(st);
 	return 0;
 }

@@ -107,14 +107,14 @@ int oyk_eval_run(struct oyk_evaluator *ev, const struct oyk_genome *g,
 		 const struct oyk_eval_opts *opts, struct oyk_eval_result *res,
 		 char *err, size_t errsz)
 {
-	static const struct oyk_eval_opts defaults = { 0, 0, NULL, NULL };
+	static const struct oyk_eval_opts defaults = { 0, 0, NULL, NULL, 0 };
 	const struct oyk_eval_opts *o = opts ? opts : &defaults;
 	double duration = o->duration > 0 ? o->duration : OYK_EVAL_DURATION;
 	if (errsz)
 		err[0] = '\0';
 
 	oyk_buf_reset(&ev->xml);
-	oyk_mjcf_creature(&ev->xml, g);
+	oyk_mjcf_creature(&ev->xml, g, o->density);
 	mjModel *m = oyk_sim_compile(ev->xml.data, ev->xml.len, err, errsz);
 	if (!m)
 		return -1;

@@ -20,6 +20,7 @@ struct evolution {
 	int64_t run_id;
 	long target;
 	double duration;
+	double density;
 	struct oyk_rng rng;
 	struct oyk_member pop[OYK_POP_SIZE]; /* sorted, best first */
 	long next;                           /* generation to make */
@@ -410,7 +411,16 @@ static int start(struct evolution *e, char *err, size_t errsz)
 		e->run_id = ri.run_id;
 		seed = ri.seed;
 		e->duration = ri.duration;
+		e->density = ri.density;
 		e->target = o->generations ? o->generations : ri.target;
+		if (o->density > 0 && o->density != ri.density) {
+			char a[32], c[32];
+			snprintf(err, errsz, "run %lld was made with --density "
+				 "%s, not %s: a resumed run keeps its own",
+				 (long long)e->run_id, oyk_fmt_real(a, ri.density),
+				 oyk_fmt_real(c, o->density));
+			return -1;
+		}
 		if (o->duration > 0 && o->duration != ri.duration) {
 			char a[32], c[32];
 			snprintf(err, errsz, "run %lld was made with --duration "
@@ -460,8 +470,10 @@ static int start(struct evolution *e, char *err, size_t errsz)
 		}
 		e->target = o->generations;
 		e->duration = o->duration > 0 ? o->duration : OYK_EVAL_DURATION;
+		e->density = o->density > 0 ? o->density : OYK_DENSITY;
 		e->run_id = oyk_db_run_create(e->db, seed, e->target, e->duration,
-					      now_unix(), err, errsz);
+					      e->density, now_unix(), err,
+					      errsz);
 		if (e->run_id < 0)
 			return -1;
 		oyk_rng_seed(&e->rng, seed);
@@ -491,8 +503,16 @@ int oyk_evolve(const struct oyk_evolve_opts *o, char *err, size_t errsz)
 	if (rc == 0 && o->record_hz > OYK_TRAJ_MAX_HZ)
 		rc = oyk_errf(err, errsz, "a trajectory rate of %d Hz is above "
 			      "%d", o->record_hz, OYK_TRAJ_MAX_HZ);
+	if (rc == 0 && o->eval_cmd) {
+		/* an outside evaluator (oyk-eval by default) evaluates with
+		 * the run's physics: its --density default comes from here,
+		 * as --duration's comes from OYK_EVAL_DURATION */
+		char d[32];
+		setenv("OYK_EVAL_DENSITY", oyk_fmt_real(d, e.density), 1);
+	}
 	if (rc == 0 && !o->eval_cmd) {
-		struct oyk_eval_opts eo = { e.duration, 0, NULL, NULL };
+		struct oyk_eval_opts eo = { e.duration, 0, NULL, NULL,
+					    e.density };
 		e.pool = oyk_pool_new(o->jobs, &eo, err, errsz);
 		if (!e.pool)
 			rc = -1;

@@ -44,8 +44,11 @@ static void indent(struct oyk_buf *b, int depth)
  * segment nested in its parent, placed so its -X face meets the parent's
  * +X face, hinged at that face. */
 static void bodies(struct oyk_buf *b, const struct oyk_genome *g,
-		   const char *pfx, const struct oyk_pose *pose)
+		   const char *pfx, const struct oyk_pose *pose, double density)
 {
+	/* on every geom rather than in <default>: the creatures of a world
+	 * may come from runs of different physics */
+	double rho = density > 0 ? density : OYK_DENSITY;
 	int n = g->n_segments;
 	for (int k = 0; k < n; k++) {
 		const struct oyk_segment *s = &g->seg[k];
@@ -89,6 +92,8 @@ static void bodies(struct oyk_buf *b, const struct oyk_genome *g,
 		oyk_buf_printf(b, "<geom name=\"%sgeom_%d\" type=\"box\" "
 				  "size=\"", pfx, k);
 		reals(b, s->size, 3);
+		oyk_buf_puts(b, "\" density=\"");
+		reals(b, &rho, 1);
 		oyk_buf_puts(b, "\"/>\n");
 	}
 	for (int k = n - 1; k >= 0; k--) {
@@ -118,7 +123,8 @@ static void sensors(struct oyk_buf *b, const struct oyk_genome *g,
 }
 
 static void model(struct oyk_buf *b, const struct oyk_genome *g,
-		  const struct oyk_pose *poses, int n, int world)
+		  const struct oyk_pose *poses, const double *density, int n,
+		  int world)
 {
 	oyk_buf_printf(b, "<mujoco model=\"%s\">\n"
 			  "  <compiler angle=\"radian\"/>\n"
@@ -157,7 +163,8 @@ static void model(struct oyk_buf *b, const struct oyk_genome *g,
 		char p[16] = "";
 		if (world)
 			snprintf(p, sizeof p, "c%d_", i);
-		bodies(b, &g[i], p, world ? &poses[i] : NULL);
+		bodies(b, &g[i], p, world ? &poses[i] : NULL,
+		       density ? density[i] : 0.0);
 	}
 	oyk_buf_puts(b, "  </worldbody>\n  <actuator>\n");
 	for (int i = 0; i < n; i++) {
@@ -176,13 +183,14 @@ static void model(struct oyk_buf *b, const struct oyk_genome *g,
 	oyk_buf_puts(b, "  </sensor>\n</mujoco>\n");
 }
 
-void oyk_mjcf_creature(struct oyk_buf *b, const struct oyk_genome *g)
+void oyk_mjcf_creature(struct oyk_buf *b, const struct oyk_genome *g,
+		       double density)
 {
-	model(b, g, NULL, 1, 0);
+	model(b, g, NULL, &density, 1, 0);
 }
 
 void oyk_mjcf_world(struct oyk_buf *b, const struct oyk_genome *g,
-		    const struct oyk_pose *poses, int n)
+		    const struct oyk_pose *poses, const double *density, int n)
 {
-	model(b, g, poses, n, 1);
+	model(b, g, poses, density, n, 1);
 }

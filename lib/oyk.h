@@ -222,6 +222,15 @@ int oyk_genome_mutate(struct oyk_genome *child,
 #define OYK_MJCF_ROWS 250    /* <size njmax>, per creature */
 #define OYK_WORLD_CONTACTS 15 /* <size nconmax> of a world, per creature */
 #define OYK_WORLD_ROWS 60     /* <size njmax> of a world, per creature */
+/* Creature geom density, kg/m³ (oyk(7) PHYSICS). 100 is the pinned value:
+ * at MuJoCo's default, water's 1000, no gear-8 motor lifts a segment. A
+ * run stores the density it evaluates with; a record made before runs
+ * stored one means OYK_DENSITY_LEGACY. */
+#define OYK_DENSITY 100.0
+#define OYK_DENSITY_LEGACY 1000.0
+#define OYK_DENSITY_LEGACY_SQL "1000.0" /* the same, in SQL text */
+#define OYK_DENSITY_MIN 10.0
+#define OYK_DENSITY_MAX 10000.0
 
 /* Where a creature of a world starts: root at (x, y) with heading yaw
  * (radians about +z); z always comes from its segment heights. */
@@ -233,12 +242,15 @@ struct oyk_pose {
 void oyk_pose_random(struct oyk_pose *p, struct oyk_rng *r);
 /* Root height at spawn: Σ size[2] + 0.4. */
 double oyk_spawn_z(const struct oyk_genome *g);
-/* Append the MJCF of one creature (names unprefixed, root at (0, 0, z)). */
-void oyk_mjcf_creature(struct oyk_buf *b, const struct oyk_genome *g);
+/* Append the MJCF of one creature (names unprefixed, root at (0, 0, z)),
+ * every geom of density kg/m³ (0: OYK_DENSITY). */
+void oyk_mjcf_creature(struct oyk_buf *b, const struct oyk_genome *g,
+		       double density);
 /* Append the MJCF of n creatures in one model; creature i has every name
- * prefixed "c{i}_" and starts at poses[i]. */
+ * prefixed "c{i}_", starts at poses[i] and has geoms of density[i] kg/m³
+ * (density NULL, or an entry 0: OYK_DENSITY). */
 void oyk_mjcf_world(struct oyk_buf *b, const struct oyk_genome *g,
-		    const struct oyk_pose *poses, int n);
+		    const struct oyk_pose *poses, const double *density, int n);
 
 /* ------------------------------------------------------------------ */
 /* brain — the MLP controller                                          */
@@ -300,6 +312,7 @@ struct oyk_eval_opts {
 	int sample_hz;            /* observer rate; 0 means OYK_FRAME_HZ */
 	oyk_eval_observer observe; /* may be NULL */
 	void *ctx;
+	double density;           /* kg/m³; 0 means OYK_DENSITY */
 };
 
 struct oyk_eval_result {
@@ -388,7 +401,7 @@ int oyk_traj_observe(void *ctx, const struct oyk_eval_sample *s);
 /* Evaluate g recording at hz into t (re-initialised) and encode it into
  * rec when rec is non-NULL; as oyk_eval_run otherwise. */
 int oyk_traj_eval(struct oyk_evaluator *ev, const struct oyk_genome *g,
-		  double duration, int hz, struct oyk_traj *t,
+		  double duration, double density, int hz, struct oyk_traj *t,
 		  struct oyk_traj_record *rec, struct oyk_eval_result *res,
 		  char *err, size_t errsz);
 
@@ -418,6 +431,9 @@ struct oyk_pool *oyk_pool_new(int jobs, const struct oyk_eval_opts *opts,
 /* Evaluate for this many seconds of sim time (0: the pool's opts) from
  * the next submission on. */
 void oyk_pool_duration(struct oyk_pool *p, double duration);
+/* Evaluate with geoms of this density, kg/m³ (0: the pool's opts) from
+ * the next submission on. */
+void oyk_pool_density(struct oyk_pool *p, double density);
 /* Record every evaluation's trajectory at hz (0: stop recording) from the
  * next submission on; the pool's own observer, if any, is then not
  * called. */
@@ -537,6 +553,8 @@ struct oyk_run_info {
 	uint64_t seed;
 	long target;          /* generations the run is meant to have; 0: open */
 	double duration;      /* seconds of sim time per evaluation */
+	double density;       /* creature geoms, kg/m³ (OYK_DENSITY_LEGACY
+				 for a run that stored none) */
 	long last_generation; /* the last committed one; -1 when none */
 	int has_best;
 	double best;          /* the best fitness so far */
@@ -559,9 +577,11 @@ struct sqlite3 *oyk_db_handle(struct oyk_db *db);
 int oyk_db_begin(struct oyk_db *db, char *err, size_t errsz);
 int oyk_db_commit(struct oyk_db *db, char *err, size_t errsz);
 void oyk_db_rollback(struct oyk_db *db);
-/* A new run (its own transaction); returns its id, or -1. */
+/* A new run (its own transaction) evaluated for duration seconds with
+ * geoms of density kg/m³ (0: OYK_DENSITY); returns its id, or -1. */
 int64_t oyk_db_run_create(struct oyk_db *db, uint64_t seed, long target,
-			  double duration, double now, char *err, size_t errsz);
+			  double duration, double density, double now,
+			  char *err, size_t errsz);
 /* Facts of run run_id, or of the latest run when run_id is 0. */
 int oyk_db_run_find(struct oyk_db *db, int64_t run_id,
 		    struct oyk_run_info *ri, char *err, size_t errsz);
@@ -848,6 +868,8 @@ struct oyk_draw {
 	char lineage[40];      /* "<gen>-<short id>" or "fresh-<short id>" */
 	double fitness_origin; /* its recorded fitness; 0 when fresh */
 	enum oyk_source_kind kind;
+	double density;        /* its geoms, kg/m³: its run's (0: the
+				  pinned OYK_DENSITY, as for fresh ones) */
 };
 
 struct oyk_source;
@@ -979,6 +1001,7 @@ struct oyk_embodiment {
 	const struct oyk_genome *g;
 	int hz;                      /* observations per sim second */
 	const struct oyk_pose *pose;
+	double density;              /* its geoms, kg/m³; 0: OYK_DENSITY */
 };
 /* Spawn an embodied resident (beside the drawn ones, up to
  * OYK_RESIDENTS_MAX in all; never replaced) and rebuild: its index, or -1
@@ -1336,6 +1359,7 @@ struct oyk_site_opts {
 	const char *bin_dir;  /* where the oyk-* tools are; NULL: PATH */
 	int jobs;             /* oyk-evolve's threads */
 	double duration;      /* seconds per evaluation of a new run; 0: 15 */
+	double density;       /* creature geoms of a new run, kg/m³; 0: 100 */
 	int residents;        /* the World's; 0: 10 */
 	int record_hz;        /* oyk-evolve records trajectories at this
 				 rate; 0: not */
@@ -1423,6 +1447,8 @@ struct oyk_evolve_opts {
 	long generations;    /* the run's total; 0: until stopped */
 	int jobs;            /* evaluation threads */
 	double duration;     /* seconds per evaluation; 0: 15 */
+	double density;      /* creature geoms, kg/m³, of a new run; 0:
+				OYK_DENSITY (a resumed run keeps its own) */
 	int resume;          /* continue run resume_run (0: the latest) */
 	int64_t resume_run;
 	const char *eval_cmd; /* evaluate through this command instead */

@@ -13,6 +13,7 @@ struct slot {
 	enum slot_state state;
 	int record_hz; /* as the pool was set when it was submitted */
 	double duration;
+	double density;
 	struct oyk_pool_item item;
 };
 
@@ -28,6 +29,7 @@ struct oyk_pool {
 	struct oyk_eval_opts opts;
 	int record_hz;
 	double duration;
+	double density;
 	pthread_t *threads;
 	int nthreads;
 };
@@ -49,6 +51,8 @@ static void *worker(void *arg)
 		struct oyk_eval_opts o = p->opts;
 		if (s->duration > 0)
 			o.duration = s->duration;
+		if (s->density > 0)
+			o.density = s->density;
 		pthread_mutex_unlock(&p->lock);
 		struct oyk_pool_item *it = &s->item;
 		if (!ev) {
@@ -56,7 +60,7 @@ static void *worker(void *arg)
 			snprintf(it->err, sizeof it->err, "out of memory");
 		} else if (hz > 0) {
 			/* encoded here, in parallel, not by the collector */
-			it->rc = oyk_traj_eval(ev, &it->g, o.duration, hz,
+			it->rc = oyk_traj_eval(ev, &it->g, o.duration, o.density, hz,
 					       &traj, &it->traj, &it->res,
 					       it->err, sizeof it->err);
 			oyk_traj_clear(&traj);
@@ -128,6 +132,13 @@ void oyk_pool_duration(struct oyk_pool *p, double duration)
 	pthread_mutex_unlock(&p->lock);
 }
 
+void oyk_pool_density(struct oyk_pool *p, double density)
+{
+	pthread_mutex_lock(&p->lock);
+	p->density = density > 0 ? density : 0;
+	pthread_mutex_unlock(&p->lock);
+}
+
 int oyk_pool_full(struct oyk_pool *p)
 {
 	pthread_mutex_lock(&p->lock);
@@ -149,6 +160,7 @@ int oyk_pool_submit(struct oyk_pool *p, const struct oyk_genome *g, void *tag)
 	s->item.tag = tag;
 	s->record_hz = p->record_hz;
 	s->duration = p->duration;
+	s->density = p->density;
 	s->state = SLOT_PENDING;
 	p->tail++;
 	pthread_cond_signal(&p->work);

@@ -18,8 +18,9 @@ struct oyk_site {
 	char bin[3][512];      /* the tools' paths (or names, for PATH) */
 	char paused_file[600];
 	char jobs[16], residents[16], duration[32], lab_duration[32];
+	char density[32], lab_density[32];
 	char record_hz[16], age_out[32];
-	char *evolve_argv[16], *world_argv[10], *lab_argv[8];
+	char *evolve_argv[24], *world_argv[10], *lab_argv[10];
 
 	pthread_mutex_t mu;
 	pthread_cond_t cv;
@@ -33,6 +34,7 @@ struct oyk_site {
 	int lab_busy;
 	int lab_running;
 	double lab_run_duration;      /* the duration the renderer runs with */
+	double lab_run_density;       /* and the density */
 	int stopping;
 	pthread_t lab_thread;
 	int lab_thread_started;
@@ -89,6 +91,8 @@ static char *const *evolve_args(void *ctx)
 	} else {
 		a[n++] = "--duration";
 		a[n++] = s->duration;
+		a[n++] = "--density";
+		a[n++] = s->density;
 	}
 	if (s->o.record_hz > 0) {
 		a[n++] = "--record-trajectories";
@@ -272,6 +276,8 @@ static char *const *lab_args(void *ctx)
 	pthread_mutex_lock(&s->mu);
 	snprintf(s->lab_duration, sizeof s->lab_duration, "%.17g",
 		 s->lab_run_duration);
+	snprintf(s->lab_density, sizeof s->lab_density, "%.17g",
+		 s->lab_run_density);
 	pthread_mutex_unlock(&s->mu);
 	char **a = s->lab_argv;
 	int n = 0;
@@ -280,6 +286,8 @@ static char *const *lab_args(void *ctx)
 	a[n++] = "--realtime";
 	a[n++] = "--duration";
 	a[n++] = s->lab_duration;
+	a[n++] = "--density";
+	a[n++] = s->lab_density;
 	a[n] = NULL;
 	return a;
 }
@@ -322,13 +330,16 @@ static struct oyk_db *record(struct oyk_db **db, const char *path)
 	return *db;
 }
 
-/* The stored genome and its run's evaluation duration; 0 when found. */
+/* The stored genome and its run's evaluation duration and density; 0 when
+ * found. */
 static int fetch(struct oyk_db **db, const char *path, const char *id,
-		 struct oyk_buf *json, double *duration)
+		 struct oyk_buf *json, double *duration, double *density)
 {
 	sqlite3_stmt *st = NULL;
 	if (!record(db, path) || sqlite3_prepare_v2(oyk_db_handle(*db),
-			       "SELECT g.genome_json, s.eval_duration FROM genomes "
+			       "SELECT g.genome_json, s.eval_duration, "
+			       "coalesce(s.density, " OYK_DENSITY_LEGACY_SQL ") "
+			       "FROM genomes "
 			       "g JOIN run_settings s ON s.run_id = g.run_id "
 			       "WHERE g.id = ?", -1, &st, NULL) != SQLITE_OK) {
 		sqlite3_finalize(st);
@@ -342,6 +353,7 @@ static int fetch(struct oyk_db **db, const char *path, const char *id,
 			       sqlite3_column_bytes(st, 0));
 		oyk_buf_puts(json, "\n");
 		*duration = sqlite3_column_double(st, 1);
+		*density = sqlite3_column_double(st, 2);
 		rc = 0;
 	}
 	sqlite3_finalize(st);
@@ -407,8 +419,9 @@ static void *lab_loop(void *arg)
 		s->showing_best = is_best;
 		pthread_mutex_unlock(&s->mu);
 
-		double duration = 0;
-		int found = fetch(&db, s->o.db_path, id, &json, &duration) == 0;
+		double duration = 0, density = 0;
+		int found = fetch(&db, s->o.db_path, id, &json, &duration,
+				  &density) == 0;
 		pthread_mutex_lock(&s->mu);
 		if (!found) {
 			s->lab_busy = 0; /* not in the record (yet): skip it */
@@ -416,11 +429,13 @@ static void *lab_loop(void *arg)
 				s->shown[0] = '\0';
 			continue;
 		}
-		if (duration != s->lab_run_duration) {
-			/* a run of another duration: the renderer must match
-			 * it, or its last fitness_so_far would not be the
-			 * recorded fitness */
+		if (duration != s->lab_run_duration ||
+		    density != s->lab_run_density) {
+			/* a run of another duration or physics: the renderer
+			 * must match it, or its last fitness_so_far would not
+			 * be the recorded fitness */
 			s->lab_run_duration = duration;
+			s->lab_run_density = density;
 			snprintf(is_best ? s->best : s->latest, OYK_ID_LEN + 1,
 				 "%s", id);
 			oyk_child_restart(s->lab, SIGTERM);
@@ -480,6 +495,9 @@ struct oyk_site *oyk_site_start(const struct oyk_site_opts *o, char *err,
 	double d = o->duration > 0 ? o->duration : OYK_EVAL_DURATION;
 	snprintf(s->duration, sizeof s->duration, "%.17g", d);
 	s->lab_run_duration = d;
+	double rho = o->density > 0 ? o->density : OYK_DENSITY;
+	snprintf(s->density, sizeof s->density, "%.17g", rho);
+	s->lab_run_density = rho;
 	snprintf(s->paused_file, sizeof s->paused_file, "%s.paused", o->db_path);
 	s->live.paused = access(s->paused_file, F_OK) == 0;
 	pthread_mutex_init(&s->mu, NULL);

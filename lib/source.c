@@ -103,8 +103,14 @@ static sqlite3_stmt *prepare(struct oyk_source *s, const char *sql)
 	return st;
 }
 
+/* The density of genome g's run: a run that stored none was evaluated at
+ * MuJoCo's default. */
+#define DENSITY_SQL \
+	"coalesce((SELECT density FROM run_settings WHERE run_id = g.run_id), " \
+	OYK_DENSITY_LEGACY_SQL ") "
+
 /* One genome row of st into out: columns genome_json, fitness, label
- * (label may be NULL, as in a record another writer made). 1 when a row
+ * (label may be NULL, as in a record another writer made), density. 1 when a row
  * was read, 0 when none, -1 with a note. The caller finalizes st. */
 static int read_genome(struct oyk_source *s, sqlite3_stmt *st,
 		       struct oyk_draw *out, char *note, size_t notesz)
@@ -125,6 +131,7 @@ static int read_genome(struct oyk_source *s, sqlite3_stmt *st,
 	out->fitness_origin = sqlite3_column_double(st, 1);
 	out->g.has_fitness = 1;
 	out->g.fitness = out->fitness_origin;
+	out->density = sqlite3_column_double(st, 3);
 	const char *label = (const char *)sqlite3_column_text(st, 2);
 	if (label)
 		snprintf(out->lineage, sizeof out->lineage, "%s", label);
@@ -170,7 +177,7 @@ static int draw_lineage(struct oyk_source *s, struct oyk_rng *r,
 		return 0;
 	int pick = n_absent ? absent[oyk_rng_below(r, n_absent)]
 			    : (int)oyk_rng_below(r, n);
-	st = prepare(s, "SELECT g.genome_json, g.fitness, l.label FROM genomes "
+	st = prepare(s, "SELECT g.genome_json, g.fitness, l.label, " DENSITY_SQL " FROM genomes "
 		     "g LEFT JOIN lineage l ON l.genome_id = g.id WHERE g.id = ?");
 	if (!st)
 		return sql_fail(s, st, note, notesz);
@@ -217,7 +224,7 @@ static int draw_top_quartile(struct oyk_source *s, struct oyk_rng *r,
 		s->quartile_rows = rows;
 		sqlite3_finalize(st);
 	}
-	sqlite3_stmt *st = prepare(s, "SELECT g.genome_json, g.fitness, l.label "
+	sqlite3_stmt *st = prepare(s, "SELECT g.genome_json, g.fitness, l.label, " DENSITY_SQL " "
 				   "FROM genomes g LEFT JOIN lineage l ON "
 				   "l.genome_id = g.id WHERE g.rowid = ? AND "
 				   "g.fitness >= ?");
@@ -236,7 +243,7 @@ static int draw_top_quartile(struct oyk_source *s, struct oyk_rng *r,
 	}
 	sqlite3_finalize(st);
 	/* rowids with holes (rows deleted by hand): the best will do */
-	st = prepare(s, "SELECT g.genome_json, g.fitness, l.label FROM genomes "
+	st = prepare(s, "SELECT g.genome_json, g.fitness, l.label, " DENSITY_SQL " FROM genomes "
 		     "g LEFT JOIN lineage l ON l.genome_id = g.id ORDER BY "
 		     "g.fitness DESC LIMIT 1");
 	if (!st)

@@ -310,13 +310,14 @@ int oyk_traj_observe(void *ctx, const struct oyk_eval_sample *s)
 }
 
 int oyk_traj_eval(struct oyk_evaluator *ev, const struct oyk_genome *g,
-		  double duration, int hz, struct oyk_traj *t,
+		  double duration, double density, int hz, struct oyk_traj *t,
 		  struct oyk_traj_record *rec, struct oyk_eval_result *res,
 		  char *err, size_t errsz)
 {
 	oyk_traj_init(t, oyk_genome_joints(g), hz, 0.0);
 	struct oyk_traj_recorder r = { t, g, 0 };
-	struct oyk_eval_opts o = { duration, hz, oyk_traj_observe, &r };
+	struct oyk_eval_opts o = { duration, hz, oyk_traj_observe, &r,
+				   density };
 	if (oyk_eval_run(ev, g, &o, res, err, errsz)) {
 		if (r.failed)
 			snprintf(err, errsz, "out of memory");

@@ -103,7 +103,9 @@ struct oyk_verify *oyk_verify_new(struct oyk_db *db,
 	if (sqlite3_prepare_v2(v->h,
 			       "SELECT g.id, g.run_id, g.genome_json, g.fitness, "
 			       "s.eval_duration, l.born_generation, t.hz, "
-			       "t.n_samples, t.sha256, t.data FROM genomes g "
+			       "t.n_samples, t.sha256, t.data, "
+			       "coalesce(s.density, " OYK_DENSITY_LEGACY_SQL ") "
+			       "FROM genomes g "
 			       "LEFT JOIN run_settings s ON s.run_id = g.run_id "
 			       "LEFT JOIN lineage l ON l.genome_id = g.id "
 			       "LEFT JOIN trajectories t ON t.genome_id = g.id "
@@ -151,6 +153,7 @@ static int submit(struct oyk_verify *v, int64_t rowid, struct pending *p,
 	r->run_id = sqlite3_column_int64(v->row, 1);
 	r->fitness = sqlite3_column_double(v->row, 3);
 	double duration = sqlite3_column_double(v->row, 4);
+	double density = sqlite3_column_double(v->row, 10);
 	r->generation = (long)sqlite3_column_int64(v->row, 5);
 	struct oyk_genome g;
 	char gerr[256];
@@ -183,6 +186,7 @@ static int submit(struct oyk_verify *v, int64_t rowid, struct pending *p,
 		}
 	}
 	oyk_pool_duration(v->pool, duration);
+	oyk_pool_density(v->pool, density);
 	oyk_pool_record(v->pool, hz);
 	oyk_pool_submit(v->pool, &g, p);
 	return 0;

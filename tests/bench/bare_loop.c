@@ -260,7 +260,7 @@ int main(int argc, char **argv)
 		struct item *it = &items[i];
 		double t0 = bench_now();
 		oyk_buf_reset(&xml);
-		oyk_mjcf_creature(&xml, &it->g);
+		oyk_mjcf_creature(&xml, &it->g, 0);
 		double t1 = bench_now();
 		it->m = oyk_sim_compile(xml.data, xml.len, err, sizeof err);
 		double t2 = bench_now();
@@ -283,7 +283,7 @@ int main(int argc, char **argv)
 				  (it->nu ? it->nu : 1));
 		if (!it->ctrl)
 			die("out of memory%s%s", "", "");
-		struct oyk_eval_opts o = { 0, (int)per_sec, record, it };
+		struct oyk_eval_opts o = { 0, (int)per_sec, record, it, 0 };
 		struct oyk_eval_result res;
 		double t4 = bench_now();
 		if (oyk_eval_run(ev, &it->g, &o, &res, err, sizeof err))

@@ -45,7 +45,7 @@ int main(int argc, char **argv)
 			if (oyk_eval_run(ev, &g[i], NULL, &res, err, sizeof err))
 				return fprintf(stderr, "trajectory: %s\n", err), 1;
 			double t1 = now_s();
-			if (oyk_traj_eval(ev, &g[i], 0, 60, &t, &rec, &res, err,
+			if (oyk_traj_eval(ev, &g[i], 0, 0, 60, &t, &rec, &res, err,
 					  sizeof err))
 				return fprintf(stderr, "trajectory: %s\n", err), 1;
 			double t2 = now_s();
@@ -55,7 +55,7 @@ int main(int argc, char **argv)
 			samples60 += t.n;
 			raw60 += t.n * (4 + 8 + 4.0 * (2 * t.n_joints + 3) +
 					4 * OYK_TRAJ_POSE);
-			if (oyk_traj_eval(ev, &g[i], 0, 500, &t, &rec, &res, err,
+			if (oyk_traj_eval(ev, &g[i], 0, 0, 500, &t, &rec, &res, err,
 					  sizeof err))
 				return fprintf(stderr, "trajectory: %s\n", err), 1;
 			double t4 = now_s();

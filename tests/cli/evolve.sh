@@ -54,7 +54,7 @@ db="$tmp/a.db"
 oyk-evolve --db "$db" --seed 7 --generations 12 -j 2 --duration $D --quiet >"$tmp/ev" 2>"$tmp/err"
 eq "run exit" $? 0
 eq "quiet stderr" "$(cat "$tmp/err")" ""
-eq "schema version" "$(q "$db" 'PRAGMA user_version')" 5
+eq "schema version" "$(q "$db" 'PRAGMA user_version')" 6
 eq "journal mode" "$(q "$db" 'PRAGMA journal_mode')" wal
 # §12, column for column: name, type, not null, primary key
 cols() { q "$db" "SELECT group_concat(name || ':' || type || ':' || \"notnull\" || ':' || pk, ' ') FROM pragma_table_info('$1')"; }
@@ -93,12 +93,12 @@ eq "lineage_best: the first to reach the best" "$(q "$db" "SELECT count(*) FROM 
 # a schema-1 db (an older oyk's) is upgraded by the writer, backfilled
 cp "$db" "$tmp/v1.db"
 # (the later migrations' tables go too: what a schema-1 file had not)
-later='DROP TABLE trajectories; DROP TABLE embed_sessions; DROP TABLE api_keys; DROP TABLE workspaces;'
+later='DROP TABLE trajectories; DROP TABLE embed_sessions; DROP TABLE api_keys; DROP TABLE workspaces; ALTER TABLE run_settings DROP COLUMN density;'
 sqlite3 "$tmp/v1.db" "DROP TABLE lineage_best; DROP INDEX idx_genomes_fitness_all; DROP INDEX idx_genomes_founders; $later PRAGMA user_version = 1"
 oyk-biosphere --db "$tmp/v1.db" --fast --duration 0.1 >/dev/null 2>"$tmp/err"; eq "reader refuses schema 1" $? 1
 grep -qF "has schema version 1: run oyk-evolve on it once" "$tmp/err" && ok || bad "schema 1 message: $(cat "$tmp/err")"
 oyk-evolve --db "$tmp/v1.db" --resume --generations 12 --quiet >/dev/null 2>"$tmp/err"; eq "upgrade by resume" $? 0
-eq "upgraded version" "$(q "$tmp/v1.db" 'PRAGMA user_version')" 5
+eq "upgraded version" "$(q "$tmp/v1.db" 'PRAGMA user_version')" 6
 eq "backfilled lineage_best" "$(q "$tmp/v1.db" "SELECT root_id, label, fitness FROM lineage_best ORDER BY 1")" "$(q "$db" "$best_by_scan")"
 # a schema-2 db gains the founders' index
 cp "$db" "$tmp/v2.db"
@@ -269,7 +269,7 @@ eq "not ours untouched" "$(q "$tmp/other.db" 'SELECT t, (SELECT user_version FRO
 cp "$tmp/r.db" "$tmp/new.db"
 sqlite3 "$tmp/new.db" 'PRAGMA user_version = 99'
 fault "newer schema" "$tmp/new.db" oyk-evolve --db "$tmp/new.db" --resume --generations 20
-grep -qF "has schema version 99; this oyk knows up to 5" "$tmp/err" && ok || bad "newer schema message: $(cat "$tmp/err")"
+grep -qF "has schema version 99; this oyk knows up to 6" "$tmp/err" && ok || bad "newer schema message: $(cat "$tmp/err")"
 # a second writer is refused while the first runs
 oyk-evolve --db "$tmp/l.db" --seed 1 --duration $D --quiet >"$tmp/evl" 2>&1 &
 pid=$!
@@ -336,6 +336,49 @@ integrity "closed stdout" "$tmp/h.db"
 eq "makes the db folder" "$(q "$tmp/sub/new.db" 'SELECT count(*) FROM generations')" 1
 oyk-evolve --db "$tmp/sub/new.db" --resume --quiet >/dev/null 2>"$tmp/err"
 grep -qF "run 1 already has its 1 generations" "$tmp/err" && ok || bad "finished run message: $(cat "$tmp/err")"
+
+# ---- physics: the density travels with the run ----
+oyk-evolve --db "$tmp/dn.db" --density 5 --generations 1 2>"$tmp/err"; eq "--density 5" $? 2
+grep -qF "oyk-evolve: --density: 5.0 is outside [10.0, 10000.0]" "$tmp/err" && ok || bad "--density range message: $(cat "$tmp/err")"
+oyk-evolve --db "$tmp/dn.db" --density heavy --generations 1 2>/dev/null; eq "--density heavy" $? 2
+oyk-eval --density 20000 <"$here/../fixtures/g4.json" 2>"$tmp/err"; eq "oyk-eval --density 20000" $? 2
+grep -qF "oyk-eval: --density: 20000.0 is outside [10.0, 10000.0]" "$tmp/err" && ok || bad "oyk-eval range: $(cat "$tmp/err")"
+oyk-mjcf --density 0 <"$here/../fixtures/g4.json" 2>/dev/null; eq "oyk-mjcf --density 0" $? 2
+eq "mjcf: every geom at the density" "$(oyk-mjcf --density 250 <"$here/../fixtures/g4.json" | grep -c 'type="box" size="[^"]*" density="250"')" 4
+eq "mjcf: the pinned density by default" "$(oyk-mjcf <"$here/../fixtures/g4.json" | grep -c 'density="100"')" 4
+eq "mjcf --world: every creature" "$(cat "$here/../fixtures/g4.json" "$here/../fixtures/g4.json" | oyk-mjcf --world --seed 1 --density 300 | grep -c 'density="300"')" 8
+# the default is the pinned 100; a run keeps what it was made with
+oyk-evolve --db "$tmp/dn.db" --seed 3 --generations 2 --duration $D --quiet >/dev/null; eq "default density run" $? 0
+eq "stored default density" "$(q "$tmp/dn.db" 'SELECT density FROM run_settings')" 100.0
+oyk-evolve --db "$tmp/dh.db" --seed 3 --generations 2 --duration $D --density 400 --quiet >/dev/null
+eq "stored --density" "$(q "$tmp/dh.db" 'SELECT density FROM run_settings')" 400.0
+eq "the run evaluated at its density" "$(q "$tmp/dh.db" "SELECT genome_json FROM genomes ORDER BY rowid LIMIT 6" | oyk-eval --duration $D --density 400 | jq -r .fitness)" \
+	"$(q "$tmp/dh.db" "SELECT fitness FROM genomes ORDER BY rowid LIMIT 6")"
+[ "$(q "$tmp/dn.db" "SELECT group_concat(fitness) FROM (SELECT fitness FROM genomes ORDER BY rowid LIMIT 6)")" != \
+  "$(q "$tmp/dh.db" "SELECT group_concat(fitness) FROM (SELECT fitness FROM genomes ORDER BY rowid LIMIT 6)")" ] && ok || bad "density 400 changed nothing"
+oyk-evolve --db "$tmp/dh.db" --resume --generations 3 --density 100 --quiet >/dev/null 2>"$tmp/err"; eq "resume with another density" $? 1
+grep -qF "oyk-evolve: run 1 was made with --density 400.0, not 100.0: a resumed run keeps its own" "$tmp/err" && ok || bad "density conflict message: $(cat "$tmp/err")"
+eq "refused resume wrote nothing" "$(q "$tmp/dh.db" 'SELECT count(*) FROM generations')" 2
+oyk-evolve --db "$tmp/dh.db" --resume --generations 3 --density 400 --quiet >/dev/null; eq "resume with its own density" $? 0
+oyk-evolve --db "$tmp/dh.db" --resume --generations 4 --quiet >/dev/null; eq "resume keeps it" $? 0
+eq "resumed run's fitnesses at 400" "$(q "$tmp/dh.db" "SELECT genome_json FROM genomes WHERE generation >= 2 ORDER BY rowid LIMIT 5" | oyk-eval --duration $D --density 400 | jq -r .fitness)" \
+	"$(q "$tmp/dh.db" "SELECT fitness FROM genomes WHERE generation >= 2 ORDER BY rowid LIMIT 5")"
+# an eval command gets the run's density, as it gets its duration
+oyk-evolve --db "$tmp/de.db" --seed 3 --generations 2 --duration $D --density 400 --eval-cmd 'oyk-eval -j 1' --quiet >/dev/null; eq "eval-cmd run" $? 0
+eq "eval-cmd at the run's density" "$(q "$tmp/de.db" "SELECT fitness FROM genomes ORDER BY rowid")" "$(q "$tmp/dh.db" "SELECT fitness FROM genomes ORDER BY rowid LIMIT 35")"
+# a record of schema 5 (made before runs stored a density) means 1000:
+# it upgrades, and verifies to the bit at MuJoCo's default
+oyk-evolve --db "$tmp/v5.db" --seed 4 --generations 2 --duration $D --density 1000 --quiet >/dev/null
+sqlite3 "$tmp/v5.db" "ALTER TABLE run_settings DROP COLUMN density; PRAGMA user_version = 5"
+oyk-eval --verify --db "$tmp/v5.db" >/dev/null 2>"$tmp/err"; eq "reader of schema 5" $? 1
+grep -qF "has schema version 5: run oyk-evolve on it once to upgrade it" "$tmp/err" && ok || bad "schema 5 reader message: $(cat "$tmp/err")"
+oyk-evolve --db "$tmp/v5.db" --resume --quiet >/dev/null 2>&1
+eq "schema 5 upgraded" "$(q "$tmp/v5.db" 'PRAGMA user_version')" 6
+eq "no stored density" "$(q "$tmp/v5.db" 'SELECT density IS NULL FROM run_settings')" 1
+oyk-eval --verify --db "$tmp/v5.db" >"$tmp/out" 2>"$tmp/err"; eq "schema 5 record verifies" $? 0
+eq "schema 5 verdicts" "$(jq -r .ok "$tmp/out" | sort | uniq -c | tr -s ' ')" " 35 true"
+oyk-eval --verify --db "$tmp/dh.db" >"$tmp/out" 2>&1; eq "density 400 record verifies" $? 0
+oyk-eval --verify --density 100 --db "$tmp/dh.db" 2>"$tmp/err"; eq "--verify --density" $? 2
 
 # ---- the example runs as documented ----
 OYK_GENERATIONS=2 OYK_DURATION=$D sh "$here/../../examples/distributed.sh" "$tmp/x.db" >"$tmp/out" 2>"$tmp/err"

@@ -98,7 +98,7 @@ static struct oyk_db *prepare(const char *file, struct record *rec)
 	assert_non_null(db);
 	oyk_rng_seed(&rec->rng, 11);
 	struct oyk_rng *r = &rec->rng;
-	rec->run1 = oyk_db_run_create(db, 1, 0, 15.0, 0.0, err, sizeof err);
+	rec->run1 = oyk_db_run_create(db, 1, 0, 15.0, 0, 0.0, err, sizeof err);
 	assert_int_equal(rec->run1, 1);
 	assert_int_equal(oyk_db_begin(db, err, sizeof err), 0);
 	struct stored f1[R1_FOUNDERS];
@@ -110,7 +110,7 @@ static struct oyk_db *prepare(const char *file, struct record *rec)
 	add_generation(db, rec->run1, 1, 61.0, 55.5, r);
 	assert_int_equal(oyk_db_commit(db, err, sizeof err), 0);
 
-	rec->run2 = oyk_db_run_create(db, 2, 0, 15.0, 0.0, err, sizeof err);
+	rec->run2 = oyk_db_run_create(db, 2, 0, 15.0, 0, 0.0, err, sizeof err);
 	assert_int_equal(rec->run2, 2);
 	assert_int_equal(oyk_db_begin(db, err, sizeof err), 0);
 	for (int i = 0; i < R2_GENOMES; i++) {
@@ -253,7 +253,7 @@ static void stats_counts_and_live(void **state)
 	check_stats(a, &live, 19, 6, 8);
 	check_stats(a, &live, 19, 6, 8); /* nothing new: nothing changes */
 	/* a new run, its first generation */
-	int64_t run3 = oyk_db_run_create(db, 3, 0, 15.0, 0.0, err, sizeof err);
+	int64_t run3 = oyk_db_run_create(db, 3, 0, 15.0, 0, 0.0, err, sizeof err);
 	assert_int_equal(run3, 3);
 	assert_int_equal(oyk_db_begin(db, err, sizeof err), 0);
 	for (int i = 0; i < 4; i++)
@@ -484,7 +484,7 @@ static void generations_with_arguments(void **state)
 
 	/* a run without generations yet */
 	char err[600];
-	assert_int_equal(oyk_db_run_create(db, 3, 0, 15.0, 0.0, err, sizeof err),
+	assert_int_equal(oyk_db_run_create(db, 3, 0, 15.0, 0, 0.0, err, sizeof err),
 			 3);
 	check_generations(get(a, "/api/generations", NULL, NULL, 200), 3, -1,
 			  NULL, 0);
@@ -578,7 +578,7 @@ static void biosphere_and_run_shapes(void **state)
 	char err[600];
 	db = oyk_db_open(path("shapes.db"), 0, err, sizeof err);
 	assert_non_null(db);
-	assert_int_equal(oyk_db_run_create(db, 9, 0, 15.0, 1765800000.5, err,
+	assert_int_equal(oyk_db_run_create(db, 9, 0, 15.0, 0, 1765800000.5, err,
 					   sizeof err), 3);
 	v = get(a, "/api/run", NULL, &live, 200);
 	assert_int_equal(int_of(v, "run_id"), 3);
@@ -711,7 +711,7 @@ static void counts_whole_then_incremental(void **state)
 	check_stats(a, &live, 17, 5, 7);
 	/* a third run: 2 founders and a child, two generations */
 	char err[600];
-	int64_t run = oyk_db_run_create(db, 9, 0, 15.0, 0.0, err, sizeof err);
+	int64_t run = oyk_db_run_create(db, 9, 0, 15.0, 0, 0.0, err, sizeof err);
 	assert_int_equal(run, 3);
 	assert_int_equal(oyk_db_begin(db, err, sizeof err), 0);
 	struct stored f1;

@@ -312,6 +312,41 @@ static void flat(struct oyk_draw *who, int seed)
 	who->kind = OYK_SOURCE_ROSTER;
 }
 
+/* Residents of runs with different physics share the World, each body
+ * with its own run's density, through every rebuild. */
+static void each_resident_keeps_its_density(void **state)
+{
+	(void)state;
+	struct seen s;
+	char err[400];
+	struct oyk_biosphere *b = world(&s, 3, 0);
+	struct oyk_draw who[2];
+	flat(&who[0], 1);
+	flat(&who[1], 2);
+	who[0].density = OYK_DENSITY_LEGACY;
+	who[1].density = 0; /* a fresh one: the pinned density */
+	struct oyk_pose p0 = { 2, 0, 0 }, p1 = { -2, 0, 0 };
+	assert_int_equal(oyk_biosphere_place(b, &who[0], &p0, 0, err, sizeof err), 0);
+	assert_int_equal(oyk_biosphere_place(b, &who[1], &p1, 0, err, sizeof err), 0);
+	for (int round = 0; round < 2; round++) {
+		const mjModel *m = oyk_biosphere_model(b);
+		for (int i = 0; i < 2; i++) {
+			const struct oyk_resident *r = oyk_biosphere_resident(b, i);
+			double rho = i == 0 ? OYK_DENSITY_LEGACY : OYK_DENSITY;
+			for (int k = 0; k < r->who.g.n_segments; k++) {
+				const double *h = r->who.g.seg[k].size;
+				assert_near(m->body_mass[r->body + k],
+					    rho * 8 * h[0] * h[1] * h[2], 1e-9);
+			}
+		}
+		/* a third resident makes the World rebuild */
+		assert_int_equal(oyk_biosphere_fill(b, 0, err, sizeof err), 0);
+		assert_int_equal(oyk_biosphere_count(b), 3);
+	}
+	clear(&s);
+	oyk_biosphere_free(b);
+}
+
 static void the_three_despawn_rules(void **state)
 {
 	(void)state;
@@ -571,6 +606,7 @@ int main(void)
 		cmocka_unit_test(each_brain_drives_its_own_slice),
 		cmocka_unit_test(rebuild_keeps_every_survivors_state),
 		cmocka_unit_test(a_failed_rebuild_drops_the_newcomer),
+		cmocka_unit_test(each_resident_keeps_its_density),
 		cmocka_unit_test(the_three_despawn_rules),
 		cmocka_unit_test(unstable_state_goes_back_without_the_culprit),
 		cmocka_unit_test(frame_and_stats),

@@ -89,10 +89,10 @@ static void who_may_open(void **state)
 	assert_non_null(strstr(err, "is not an oyk database"));
 
 	w = oyk_db_open(path("c.db"), 0, err, sizeof err);
-	sqlite3_exec(oyk_db_handle(w), "PRAGMA user_version = 7", NULL, NULL, NULL);
+	sqlite3_exec(oyk_db_handle(w), "PRAGMA user_version = 99", NULL, NULL, NULL);
 	oyk_db_close(w);
 	assert_null(oyk_db_open(path("c.db"), 0, err, sizeof err));
-	assert_non_null(strstr(err, "has schema version 7; this oyk knows up to 5"));
+	assert_non_null(strstr(err, "has schema version 99; this oyk knows up to 6"));
 	assert_null(oyk_db_open(path("c.db"), OYK_DB_READONLY, err, sizeof err));
 
 	/* beside the writer: shared opens while it writes, makes a file the
@@ -111,7 +111,7 @@ static void who_may_open(void **state)
 	sqlite3_exec(oyk_db_handle(w), "PRAGMA user_version = 4", NULL, NULL, NULL);
 	assert_null(oyk_db_open(path("s.db"), OYK_DB_SHARED, err, sizeof err));
 	assert_non_null(strstr(err, "in use by oyk-evolve, which upgrades it"));
-	sqlite3_exec(oyk_db_handle(w), "PRAGMA user_version = 5", NULL, NULL, NULL);
+	sqlite3_exec(oyk_db_handle(w), "PRAGMA user_version = 6", NULL, NULL, NULL);
 	oyk_db_close(w);
 	oyk_db_close(s1);
 }
@@ -122,7 +122,7 @@ static void rows_round_trip(void **state)
 	char err[600];
 	struct oyk_db *db = oyk_db_open(path("d.db"), 0, err, sizeof err);
 	assert_non_null(db);
-	int64_t run = oyk_db_run_create(db, UINT64_MAX - 1, 50, 2.5, 1e9, err, sizeof err);
+	int64_t run = oyk_db_run_create(db, UINT64_MAX - 1, 50, 2.5, 0, 1e9, err, sizeof err);
 	assert_int_equal(run, 1);
 	struct oyk_rng r;
 	oyk_rng_seed(&r, 5);

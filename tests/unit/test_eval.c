@@ -6,9 +6,12 @@
 #include "helpers.h"
 
 /* The fixture's fitness with Debian's MuJoCo 2.2.2, recorded when the
- * rule was implemented. A change here means evaluation changed: every
- * stored fitness would stop being reproducible. */
-#define G4_FITNESS 0.002926404631502656
+ * rule was implemented, at the pinned density (100 kg/m³) and at MuJoCo's
+ * default (1000, every record made before runs stored a density). A
+ * change here means evaluation changed: every stored fitness would stop
+ * being reproducible. */
+#define G4_FITNESS 0.01488930938644187
+#define G4_FITNESS_1000 0.002926404631502656
 
 static void fixture_fitness_is_stable(void **state)
 {
@@ -24,6 +27,14 @@ static void fixture_fitness_is_stable(void **state)
 	assert_false(r1.fell);
 	assert_int_equal(oyk_eval_run(ev, &g, NULL, &r2, err, sizeof err), 0);
 	assert_true(r1.fitness == r2.fitness);
+	/* 0 means the pinned density; 1000 is the records of before */
+	struct oyk_eval_opts o100 = { 0, 0, NULL, NULL, OYK_DENSITY };
+	struct oyk_eval_opts o1000 = { 0, 0, NULL, NULL, OYK_DENSITY_LEGACY };
+	assert_int_equal(oyk_eval_run(ev, &g, &o100, &r2, err, sizeof err), 0);
+	assert_true(r2.fitness == G4_FITNESS);
+	assert_int_equal(oyk_eval_run(ev, &g, &o1000, &r2, err, sizeof err), 0);
+	assert_true(r2.fitness == G4_FITNESS_1000);
+	assert_int_equal(r2.steps, 7500);
 	oyk_evaluator_free(ev);
 	oyk_evaluator_free(NULL);
 }
@@ -61,7 +72,7 @@ static void samples_at_60_hz(void **state)
 	struct oyk_evaluator *ev = oyk_evaluator_new();
 	static struct samples c;
 	memset(&c, 0, sizeof c);
-	struct oyk_eval_opts o = { 0, 60, collect, &c };
+	struct oyk_eval_opts o = { 0, 60, collect, &c, 0 };
 	struct oyk_eval_result r;
 	char err[300];
 	assert_int_equal(oyk_eval_run(ev, &g, &o, &r, err, sizeof err), 0);
@@ -86,7 +97,7 @@ static void a_fall_ends_it_at_half_credit(void **state)
 	struct oyk_evaluator *ev = oyk_evaluator_new();
 	static struct samples c;
 	memset(&c, 0, sizeof c);
-	struct oyk_eval_opts o = { 0, 60, collect, &c };
+	struct oyk_eval_opts o = { 0, 60, collect, &c, 0 };
 	struct oyk_eval_result r;
 	char err[300];
 	assert_int_equal(oyk_eval_run(ev, &g, &o, &r, err, sizeof err), 0);
@@ -106,7 +117,7 @@ static void duration_and_observer_stop(void **state)
 	struct oyk_genome g;
 	fixture_genome(&g);
 	struct oyk_evaluator *ev = oyk_evaluator_new();
-	struct oyk_eval_opts o = { 1.0, 0, NULL, NULL };
+	struct oyk_eval_opts o = { 1.0, 0, NULL, NULL, 0 };
 	struct oyk_eval_result r;
 	char err[300];
 	assert_int_equal(oyk_eval_run(ev, &g, &o, &r, err, sizeof err), 0);
@@ -114,7 +125,7 @@ static void duration_and_observer_stop(void **state)
 	static struct samples c;
 	memset(&c, 0, sizeof c);
 	c.stop_at = 100;
-	struct oyk_eval_opts stop = { 0, 60, collect, &c };
+	struct oyk_eval_opts stop = { 0, 60, collect, &c, 0 };
 	assert_int_equal(oyk_eval_run(ev, &g, &stop, &r, err, sizeof err), -1);
 	assert_string_equal(err, "stopped by observer");
 	oyk_evaluator_free(ev);
@@ -220,7 +231,7 @@ static void frames_have_the_stream_shape(void **state)
 	fixture_genome(&g);
 	struct frame_ctx f = { &g, OYK_BUF_INIT, 0 };
 	struct oyk_evaluator *ev = oyk_evaluator_new();
-	struct oyk_eval_opts o = { 0, 60, check_frame, &f };
+	struct oyk_eval_opts o = { 0, 60, check_frame, &f, 0 };
 	struct oyk_eval_result r;
 	char err[300];
 	assert_int_equal(oyk_eval_run(ev, &g, &o, &r, err, sizeof err), 0);

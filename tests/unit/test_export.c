@@ -29,7 +29,7 @@ static struct oyk_db *record(const char *name, int n)
 	snprintf(path, sizeof path, "%s/%s", dir, name);
 	struct oyk_db *db = oyk_db_open(path, 0, err, sizeof err);
 	assert_non_null(db);
-	int64_t run = oyk_db_run_create(db, 42, 0, 15.0, 100.0, err, sizeof err);
+	int64_t run = oyk_db_run_create(db, 42, 0, 15.0, 0, 100.0, err, sizeof err);
 	assert_int_equal(run, 1);
 	struct oyk_rng r;
 	oyk_rng_seed(&r, 3);

@@ -26,7 +26,7 @@ static void put(struct oyk_db *db, int64_t run, long gen, int i)
 	struct oyk_evaluator *ev = oyk_evaluator_new();
 	struct oyk_traj_record rec = { 0 };
 	struct oyk_eval_result res;
-	assert_int_equal(oyk_traj_eval(ev, &g[i], duration, 30, &t[i], &rec,
+	assert_int_equal(oyk_traj_eval(ev, &g[i], duration, 0, 30, &t[i], &rec,
 				       &res, err, sizeof err), 0);
 	oyk_evaluator_free(ev);
 	g[i].fitness = res.fitness;
@@ -66,8 +66,8 @@ static int setup(void **state)
 
 	struct oyk_db *db = oyk_db_open(dbpath, 0, err, sizeof err);
 	assert_non_null(db);
-	int64_t run1 = oyk_db_run_create(db, seed1, 2, duration, 0, err, sizeof err);
-	int64_t run2 = oyk_db_run_create(db, 7, 2, duration, 0, err, sizeof err);
+	int64_t run1 = oyk_db_run_create(db, seed1, 2, duration, 0, 0, err, sizeof err);
+	int64_t run2 = oyk_db_run_create(db, 7, 2, duration, 0, 0, err, sizeof err);
 	assert_int_equal(run1, 1);
 	assert_int_equal(run2, 2);
 	assert_int_equal(oyk_db_begin(db, err, sizeof err), 0);

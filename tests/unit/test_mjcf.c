@@ -18,7 +18,7 @@ static void creature_model_is_pinned(void **state)
 	struct oyk_genome g;
 	fixture_genome(&g);
 	struct oyk_buf b = OYK_BUF_INIT;
-	oyk_mjcf_creature(&b, &g);
+	oyk_mjcf_creature(&b, &g, 0);
 	assert_non_null(strstr(b.data, "<compiler angle=\"radian\"/>"));
 	mjModel *m = compile(&b);
 	assert_near(m->opt.timestep, 0.002, 0);
@@ -77,11 +77,84 @@ static void creature_model_is_pinned(void **state)
 	assert_int_equal(m->sensor_type[3], mjSENS_FRAMELINVEL);
 	assert_int_equal(m->sensor_objid[3], b0);
 	assert_int_equal(m->sensor_adr[3], 3);
-	/* MuJoCo's default density and friction */
+	/* MuJoCo's default friction; the pinned density, 100 kg/m³ */
 	assert_near(m->geom_friction[3], 1.0, 0);
-	assert_near(m->body_mass[b0], 1000 * 8 * 0.25 * 0.2 * 0.15, 1e-9);
+	assert_near(m->body_mass[b0], 100 * 8 * 0.25 * 0.2 * 0.15, 1e-12);
 	/* the floor */
 	assert_int_equal(m->geom_type[0], mjGEOM_PLANE);
+	mj_deleteModel(m);
+	oyk_buf_free(&b);
+}
+
+/* Every body's mass is density × its box's volume, as MuJoCo compiled it. */
+static void masses_follow_the_density(void **state)
+{
+	(void)state;
+	struct oyk_genome g;
+	struct oyk_rng r;
+	char err[256];
+	oyk_rng_seed(&r, 11);
+	const double rho[] = { OYK_DENSITY, OYK_DENSITY_LEGACY, 250 };
+	for (int t = 0; t < 8; t++) {
+		if (t == 0)
+			fixture_genome(&g);
+		else
+			assert_int_equal(oyk_genome_random(&g, &r, 0, &r, err,
+							   sizeof err), 0);
+		for (int k = 0; k < 3; k++) {
+			struct oyk_buf b = OYK_BUF_INIT;
+			oyk_mjcf_creature(&b, &g, rho[k]);
+			mjModel *m = compile(&b);
+			assert_int_equal(m->nbody, g.n_segments + 1);
+			for (int s = 0; s < g.n_segments; s++) {
+				const double *h = g.seg[s].size;
+				double v = 8 * h[0] * h[1] * h[2];
+				assert_near(m->body_mass[s + 1], rho[k] * v,
+					    1e-12 * rho[k]);
+			}
+			mj_deleteModel(m);
+			oyk_buf_free(&b);
+		}
+	}
+	/* 0 is the pinned density */
+	struct oyk_buf a = OYK_BUF_INIT, b = OYK_BUF_INIT;
+	oyk_mjcf_creature(&a, &g, 0);
+	oyk_mjcf_creature(&b, &g, OYK_DENSITY);
+	assert_string_equal(a.data, b.data);
+	oyk_buf_free(&a);
+	oyk_buf_free(&b);
+}
+
+/* A world holds creatures of runs with different physics: each keeps its
+ * own density. */
+static void a_world_of_two_densities(void **state)
+{
+	(void)state;
+	struct oyk_genome g[2];
+	fixture_genome(&g[0]);
+	fixture_genome(&g[1]);
+	struct oyk_pose poses[2] = { { 1, 2, 0 }, { -3, 4, 1 } };
+	const double rho[2] = { OYK_DENSITY_LEGACY, OYK_DENSITY };
+	struct oyk_buf b = OYK_BUF_INIT;
+	oyk_mjcf_world(&b, g, poses, rho, 2);
+	mjModel *m = compile(&b);
+	for (int i = 0; i < 2; i++)
+		for (int s = 0; s < g[i].n_segments; s++) {
+			char name[32];
+			snprintf(name, sizeof name, "c%d_seg_%d", i, s);
+			int id = mj_name2id(m, mjOBJ_BODY, name);
+			assert_true(id > 0);
+			const double *h = g[i].seg[s].size;
+			assert_near(m->body_mass[id], rho[i] * 8 * h[0] * h[1] * h[2],
+				    1e-12 * rho[i]);
+		}
+	mj_deleteModel(m);
+	/* NULL densities: every creature at the pinned one */
+	oyk_buf_reset(&b);
+	oyk_mjcf_world(&b, g, poses, NULL, 2);
+	m = compile(&b);
+	int id = mj_name2id(m, mjOBJ_BODY, "c1_seg_0");
+	assert_near(m->body_mass[id], OYK_DENSITY * 8 * 0.25 * 0.2 * 0.15, 1e-12);
 	mj_deleteModel(m);
 	oyk_buf_free(&b);
 }
@@ -98,7 +171,7 @@ static void world_prefixes_and_poses(void **state)
 	oyk_genome_random(&g[2], &r, 3, &r, err, sizeof err);
 	struct oyk_pose poses[3] = { { 1, 2, 0 }, { -3, 4, M_PI / 2 }, { 0, -5, 1 } };
 	struct oyk_buf b = OYK_BUF_INIT;
-	oyk_mjcf_world(&b, g, poses, 3);
+	oyk_mjcf_world(&b, g, poses, NULL, 3);
 	mjModel *m = compile(&b);
 	assert_int_equal(m->nbody, 1 + 4 + 6 + 3);
 	assert_int_equal(m->nu, 3 + 5 + 2);
@@ -132,8 +205,8 @@ static void mjcf_is_deterministic(void **state)
 	struct oyk_genome g;
 	fixture_genome(&g);
 	struct oyk_buf a = OYK_BUF_INIT, b = OYK_BUF_INIT;
-	oyk_mjcf_creature(&a, &g);
-	oyk_mjcf_creature(&b, &g);
+	oyk_mjcf_creature(&a, &g, 0);
+	oyk_mjcf_creature(&b, &g, 0);
 	assert_string_equal(a.data, b.data);
 	size_t n;
 	char *want = fixture("g4.xml", &n);
@@ -163,6 +236,8 @@ int main(void)
 {
 	const struct CMUnitTest tests[] = {
 		cmocka_unit_test(creature_model_is_pinned),
+		cmocka_unit_test(masses_follow_the_density),
+		cmocka_unit_test(a_world_of_two_densities),
 		cmocka_unit_test(world_prefixes_and_poses),
 		cmocka_unit_test(mjcf_is_deterministic),
 		cmocka_unit_test(spawn_poses),

@@ -755,7 +755,7 @@ static struct oyk_db *record_of(const char *file, int n)
 	assert_non_null(db);
 	struct oyk_rng r;
 	oyk_rng_seed(&r, 5);
-	assert_int_equal(oyk_db_run_create(db, 5, 0, 15.0, 0.0, err, sizeof err),
+	assert_int_equal(oyk_db_run_create(db, 5, 0, 15.0, 0, 0.0, err, sizeof err),
 			 1);
 	assert_int_equal(oyk_db_begin(db, err, sizeof err), 0);
 	for (int i = 0; i < n; i++) {
@@ -884,7 +884,7 @@ static int held_within(const char *file, int want, double secs)
 static void touch(struct oyk_db *db)
 {
 	char err[600];
-	assert_int_equal(oyk_db_run_create(db, 9, 0, 15.0, 0.0, err, sizeof err)
+	assert_int_equal(oyk_db_run_create(db, 9, 0, 15.0, 0, 0.0, err, sizeof err)
 			 > 0, 1);
 }
 

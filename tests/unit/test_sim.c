@@ -46,7 +46,7 @@ static void non_finite_state_is_unstable(void **state)
 	struct oyk_genome g;
 	fixture_genome(&g);
 	struct oyk_buf b = OYK_BUF_INIT;
-	oyk_mjcf_creature(&b, &g);
+	oyk_mjcf_creature(&b, &g, 0);
 	char err[600];
 	mjModel *m = oyk_sim_compile(b.data, b.len, err, sizeof err);
 	assert_non_null(m);

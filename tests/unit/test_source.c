@@ -38,7 +38,7 @@ static void prepare(const char *file, char labels[LINEAGES][32])
 	char err[600];
 	struct oyk_db *db = oyk_db_open(file, 0, err, sizeof err);
 	assert_non_null(db);
-	int64_t run = oyk_db_run_create(db, 1, 0, 15.0, 0.0, err, sizeof err);
+	int64_t run = oyk_db_run_create(db, 1, 0, 15.0, 0, 0.0, err, sizeof err);
 	assert_true(run > 0);
 	struct oyk_rng r;
 	oyk_rng_seed(&r, 5);

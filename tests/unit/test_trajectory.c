@@ -10,7 +10,7 @@ static void record(struct oyk_traj *t, struct oyk_traj_record *rec,
 	struct oyk_evaluator *ev = oyk_evaluator_new();
 	struct oyk_eval_result res;
 	char err[300];
-	assert_int_equal(oyk_traj_eval(ev, g, duration, hz, t, rec, &res, err,
+	assert_int_equal(oyk_traj_eval(ev, g, duration, 0, hz, t, rec, &res, err,
 				       sizeof err), 0);
 	assert_true(rec == NULL || rec->fitness == res.fitness);
 	oyk_evaluator_free(ev);
@@ -181,7 +181,7 @@ static void pool_records_and_db_keeps_it(void **state)
 	snprintf(path, sizeof path, "%s/t.db", dir);
 	struct oyk_genome g;
 	fixture_genome(&g);
-	struct oyk_eval_opts eo = { 1.0, 0, NULL, NULL };
+	struct oyk_eval_opts eo = { 1.0, 0, NULL, NULL, 0 };
 	struct oyk_pool *p = oyk_pool_new(2, &eo, err, sizeof err);
 	assert_non_null(p);
 	oyk_pool_record(p, 30);
@@ -204,7 +204,7 @@ static void pool_records_and_db_keeps_it(void **state)
 
 	struct oyk_db *db = oyk_db_open(path, 0, err, sizeof err);
 	assert_non_null(db);
-	int64_t run = oyk_db_run_create(db, 1, 1, 1.0, 0, err, sizeof err);
+	int64_t run = oyk_db_run_create(db, 1, 1, 1.0, 0, 0, err, sizeof err);
 	assert_true(run > 0);
 	struct oyk_lineage l = { "", "0-x", 0 };
 	memcpy(l.root_id, g.id, sizeof l.root_id);

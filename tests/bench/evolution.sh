@@ -12,19 +12,21 @@
 #  3. Evaluation speed at 100 against 1000 (goal: lighter bodies cost at
 #     most 3% more), interleaved rounds, best of each side.
 #
-# Two runs go at a time (each oyk-evolve -j 1: the record does not depend
-# on -j), so the 10 runs take about 2 x 10 x 200 generations of work.
+# OYK_BENCH_EVO_PARALLEL runs go at a time (default 2, each oyk-evolve
+# -j 1: the record does not depend on -j).
 #
 # Environment: OYK_BIN (the tools, set by make bench);
 # OYK_BENCH_EVO_SEEDS ("1 2 3 4 5"), OYK_BENCH_EVO_GENERATIONS (200),
-# OYK_BENCH_EVO_DENSITIES ("100 1000"), OYK_BENCH_EVO_DIR (keep the
-# records there, and reuse a record that already has its generations;
+# OYK_BENCH_EVO_DENSITIES ("100 1000"), OYK_BENCH_EVO_PARALLEL (2),
+# OYK_BENCH_EVO_DIR (keep the records there, reuse a record that already
+# has its generations and resume one that is partial;
 # default: a temporary folder, the SVG in build/bench/).
 set -eu
 bin=${OYK_BIN:-build/bin}
 seeds=${OYK_BENCH_EVO_SEEDS:-1 2 3 4 5}
 gens=${OYK_BENCH_EVO_GENERATIONS:-200}
 densities=${OYK_BENCH_EVO_DENSITIES:-100 1000}
+parallel=${OYK_BENCH_EVO_PARALLEL:-2}
 here=$(cd "$(dirname "$0")" && pwd)
 for t in oyk-evolve oyk-eval oyk-random; do
 	[ -x "$bin/$t" ] || { echo "bench: $bin/$t is missing (make first)" >&2; exit 1; }
@@ -46,16 +48,21 @@ for d in $densities; do
 		if [ -f "$db" ] && [ "$(q "$db" 'SELECT count(*) FROM generations')" -ge "$gens" ] 2>/dev/null; then
 			continue
 		fi
-		rm -f "$db" "$db-wal" "$db-shm"
 		jobs="$jobs $d:$s"
 	done
 done
 t0=$(date +%s)
+# a record left partial (a bench stopped midway) is resumed: the run is
+# the same as one never stopped
 # shellcheck disable=SC2086
-printf '%s\n' $jobs | grep . | xargs -P 2 -I{} sh -c '
-	d=${1%%:*} s=${1#*:}
-	"$2/oyk-evolve" --db "$3/d$d-s$s.db" --seed "$s" --density "$d" \
-		--generations "$4" -j 1 --quiet >/dev/null ||
+printf '%s\n' $jobs | grep . | xargs -P "$parallel" -I{} sh -c '
+	d=${1%%:*} s=${1#*:} bin=$2 db="$3/d${1%%:*}-s${1#*:}.db" g=$4
+	if [ -s "$db" ]; then
+		set -- --db "$db" --resume --generations "$g"
+	else
+		set -- --db "$db" --seed "$s" --density "$d" --generations "$g"
+	fi
+	"$bin/oyk-evolve" "$@" -j 1 --quiet >/dev/null ||
 		{ echo "bench: evolution d=$d seed $s failed" >&2; exit 255; }
 	echo "  done: density $d, seed $s"' sh {} "$bin" "$dir" "$gens" ||
 	{ echo "bench: an evolution failed" >&2; exit 1; }

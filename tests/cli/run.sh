@@ -127,13 +127,17 @@ err_has "mjcf --world 65" "oyk-mjcf: stdin:65: more than 64 genomes in one world
 
 # ---- oyk-eval ----
 check_status "eval g4" 0 "oyk-eval <'$fix/g4.json'"
-eq "eval g4 fitness" "$(jq .fitness "$tmp/out")" 0.002926404631502656
+eq "eval g4 fitness" "$(jq .fitness "$tmp/out")" 0.01488930938644187
+# at MuJoCo's default density, the records made before runs stored one
+eq "eval g4 fitness at 1000" "$(oyk-eval --density 1000 "$fix/g4.json" | jq .fitness)" 0.002926404631502656
+eq "eval g4 fitness from the environment" "$(OYK_EVAL_DENSITY=1000 oyk-eval "$fix/g4.json" | jq .fitness)" 0.002926404631502656
+OYK_EVAL_DENSITY=1 oyk-eval "$fix/g4.json" >/dev/null 2>"$tmp/err"; eq "OYK_EVAL_DENSITY out of range" $? 2
 # the record comes back unchanged but for the fitness
 eq "eval keeps the genome" "$(jq -c 'del(.fitness)' "$tmp/out")" "$(jq -c . "$fix/g4.json")"
 # unknown members ride along; an old fitness is replaced
 echo "$g4" | jq -c '. + {tag: "x,y", fitness: 99, note: {w: 0.1, n: [1, "\u0001"]}}' | oyk-eval >"$tmp/out"
-eq "eval extra member" "$(jq -c '[.tag, .fitness, .note]' "$tmp/out")" '["x,y",0.002926404631502656,{"w":0.1,"n":[1,"\u0001"]}]'
-grep -qF '"note":{"w":0.1,"n":[1,"\u0001"]},"fitness":0.002926404631502656}' "$tmp/out" && ok || bad "extra members not printed as given: $(cut -c 2400- "$tmp/out")"
+eq "eval extra member" "$(jq -c '[.tag, .fitness, .note]' "$tmp/out")" '["x,y",0.01488930938644187,{"w":0.1,"n":[1,"\u0001"]}]'
+grep -qF '"note":{"w":0.1,"n":[1,"\u0001"]},"fitness":0.01488930938644187}' "$tmp/out" && ok || bad "extra members not printed as given: $(cut -c 2400- "$tmp/out")"
 oyk-random -n 12 --seed 10 | oyk-mutate -n 2 --seed 11 >"$tmp/e_in"
 oyk-eval -j 1 <"$tmp/e_in" >"$tmp/e1"
 oyk-eval -j 2 <"$tmp/e_in" >"$tmp/e2"
@@ -148,8 +152,8 @@ oyk-eval --duration 1 <"$fix/g4.json" | jq -e '.fitness >= 0' >/dev/null && ok |
 # frames: t = 0 and 900 more at 60 Hz; the last fitness_so_far is the fitness
 check_status "eval --frames" 0 "oyk-eval --frames <'$fix/g4.json'"
 eq "frames count" "$(grep -c '"bodies"' "$tmp/out")" 901
-eq "frames complete" "$(tail -1 "$tmp/out" | jq -c '[.type, .fitness, .steps, .fell]')" '["eval_complete",0.002926404631502656,7500,false]'
-eq "frames last fitness_so_far" "$(tail -2 "$tmp/out" | head -1 | jq .fitness_so_far)" 0.002926404631502656
+eq "frames complete" "$(tail -1 "$tmp/out" | jq -c '[.type, .fitness, .steps, .fell]')" '["eval_complete",0.01488930938644187,7500,false]'
+eq "frames last fitness_so_far" "$(tail -2 "$tmp/out" | head -1 | jq .fitness_so_far)" 0.01488930938644187
 eq "frames shape" "$(sed -n 2p "$tmp/out" | jq -c '[keys_unsorted, (.bodies | length), (.bodies[0] | keys_unsorted), .bodies[2].id, .bodies[0].size]')" \
 	'[["t","generation","creature_id","fitness_so_far","bodies"],4,["id","pos","quat","size"],"seg_2",[0.5,0.4,0.3]]'
 eq "frames t" "$(sed -n 61p "$tmp/out" | jq .t)" 1

@@ -90,7 +90,9 @@ cmp -s "$tmp/last" "$tmp/fit" && ok || bad "last fitness_so_far is not the fitne
 eq "steps count from 0, t from 0" "$(jq -c 'select(.step == 0) | [.t, .fitness_so_far]' "$tmp/t.jsonl" | sort -u)" "[0,0]"
 eq "t is step / 60 at 60 Hz" "$(jq -r 'select(.step == 60) | .t' "$tmp/t.jsonl" | sort -u)" 1
 eq "actions in [-1, 1]" "$(jq -c '[.act_0, .act_1, .act_2, .act_3, .act_4] | map(select(. != null and (. < -1 or . > 1))) | length' "$tmp/t.jsonl" | sort -u)" 0
-eq "joint angles within the ±1.57 range (and a little)" "$(jq -c '[.obs_0, .obs_1] | map(select(. < -1.7 or . > 1.7)) | length' "$tmp/t.jsonl" | sort -u)" 0
+# (MuJoCo's joint limits are soft: at 100 kg/m3 a gear-8 motor pushes a
+# light segment up to about 0.5 rad past the ±1.57 range, never round)
+eq "joint angles within the ±1.57 range (and the limit's give)" "$(jq -c '[.obs_0, .obs_1] | map(select(. < -2.4 or . > 2.4)) | length' "$tmp/t.jsonl" | sort -u)" 0
 # the start pose: at the origin, upright, at the spawn height
 eq "start at the origin, unrotated" "$(jq -c 'select(.step == 0) | [.root_x, .root_y, .root_qw, .root_qx, .root_qy, .root_qz]' "$tmp/t.jsonl" | sort -u)" "[0,0,1,0,0,0]"
 

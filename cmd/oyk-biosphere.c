@@ -22,12 +22,17 @@ static const char usage[] =
 	"                     [--duration S] [--age-out S] [--roster FILE]\n"
 	"                     [--no-frames] [--stats-every S]\n"
 	"                     [--record PATH [--record-hz N]] [--sandbox]\n"
+	"                     [--no-sustain-filter | --sustain-min M]\n"
+	"                     [--stall-distance M] [--stall-window S]\n"
 	"\n"
 	"Run the World: residents drawn from the database (40% the best of a\n"
 	"distinct lineage, 30% top-quartile genomes, 30% fresh random ones)\n"
 	"share one 30 m x 30 m plane, each driven by its own brain, at 500 Hz\n"
 	"of physics. A resident that leaves +-14 m (wandered), keeps its root\n"
-	"below 0.10 m for 5 s (fell) or lives 300 s (aged_out) is replaced.\n"
+	"below 0.10 m for 5 s (fell), lives 300 s (aged_out) or stays within\n"
+	"5 cm for 20 s (stalled) is replaced. A candidate that stops after\n"
+	"its first 15 s (sustained distance from 15 to 60 s under 1 m) is\n"
+	"drawn again by the same rule, up to 3 times.\n"
 	"Writes JSON Lines to stdout: a /biosphere/stream frame every 1/60 s,\n"
 	"resident_spawned and resident_despawned events, biosphere_stats.\n"
 	"\n"
@@ -54,6 +59,15 @@ static const char usage[] =
 	"                       World record PATH (SQLite; made when missing)\n"
 	"      --record-hz N    samples per sim second of an episode, 1 to\n"
 	"                       500 (default 60)\n"
+	"      --no-sustain-filter  the reference's plain draw: no candidate is\n"
+	"                       drawn again for stopping after 15 s\n"
+	"      --sustain-min M  the sustained distance (m, from 15 s to 60 s)\n"
+	"                       under which a candidate is drawn again\n"
+	"                       (default 1)\n"
+	"      --stall-distance M  a resident whose root stays within M metres\n"
+	"                       of one point ... (default 0.05)\n"
+	"      --stall-window S ... for S seconds is despawned as stalled\n"
+	"                       (default 20; 0: never)\n"
 	"      --sandbox        a private World for one outside agent: no\n"
 	"                       residents drawn, 30 x 30 m (+-15 m), no frames\n"
 	"                       or stats (oyk-serve's embedding API runs it)\n"
@@ -436,6 +450,10 @@ int main(int argc, char **argv)
 		{ "record", required_argument, NULL, 'r' },
 		{ "record-hz", required_argument, NULL, 'H' },
 		{ "sandbox", no_argument, NULL, 'X' },
+		{ "no-sustain-filter", no_argument, NULL, 'U' },
+		{ "sustain-min", required_argument, NULL, 'M' },
+		{ "stall-distance", required_argument, NULL, 'L' },
+		{ "stall-window", required_argument, NULL, 'W' },
 		{ "help", no_argument, NULL, 'h' },
 		{ "version", no_argument, NULL, 'V' },
 		{ NULL, 0, NULL, 0 },
@@ -446,6 +464,9 @@ int main(int argc, char **argv)
 	uint64_t seed = 0;
 	int seeded = 0, fast = 0, frames = 1, sandbox = 0;
 	double duration = 0, age_out = OYK_AGE_OUT_SECS, stats_every = 10;
+	double sustain_min = OYK_SUSTAIN_MIN, stall_d = OYK_STALL_DISTANCE;
+	double stall_w = OYK_STALL_SECS;
+	int sustain_filter = 1;
 	char err[600];
 	int c;
 	while ((c = getopt_long(argc, argv, "d:n:s:ft:hV", opts, NULL)) != -1) {
@@ -485,6 +506,21 @@ int main(int argc, char **argv)
 			sandbox = 1;
 			frames = 0;
 			stats_every = 1e9;
+			break;
+		case 'U':
+			sustain_filter = 0;
+			break;
+		case 'M':
+			bad = oyk_parse_real(optarg, 1e-6, 1e6, &sustain_min,
+					     "--sustain-min", err, sizeof err);
+			break;
+		case 'L':
+			bad = oyk_parse_real(optarg, 1e-6, 100, &stall_d,
+					     "--stall-distance", err, sizeof err);
+			break;
+		case 'W':
+			bad = oyk_parse_real(optarg, 0, 1e9, &stall_w,
+					     "--stall-window", err, sizeof err);
 			break;
 		case 'S':
 			bad = oyk_parse_real(optarg, 1e-3, 1e9, &stats_every,
@@ -552,15 +588,33 @@ int main(int argc, char **argv)
 		fprintf(stderr, "%s: '%s' does not exist yet: fresh genomes "
 			"until it does\n", argv0, db);
 	struct out o = { 0, 0, "" };
+	/* measuring a candidate takes a second of CPU: off the real-time
+	 * loop, in a thread; a batch run waits for it, and stays
+	 * reproducible */
+	struct oyk_sustain *sus = NULL;
+	if (sustain_filter && !sandbox) {
+		struct oyk_sustain_opts so = {
+			.db_path = db, .threshold = sustain_min,
+			.background = !fast, .warn = on_warn, .ctx = &o,
+		};
+		if (!(sus = oyk_sustain_new(&so, err, sizeof err))) {
+			fprintf(stderr, "%s: %s\n", argv0, err);
+			oyk_sustain_free(sus);
+			oyk_source_free(src);
+			return OYK_EXIT_FAILURE;
+		}
+	}
 	struct oyk_biosphere_opts bo = {
 		.residents = (int)residents, .age_out = age_out, .source = src,
 		.rng = &rng, .id_rng = seeded ? &id_rng : NULL,
 		.event = on_event, .warn = on_warn, .ctx = &o,
-		.sandbox = sandbox,
+		.sandbox = sandbox, .stall_distance = stall_d,
+		.stall_window = stall_w > 0 ? stall_w : -1, .sustain = sus,
 	};
 	struct oyk_biosphere *b = oyk_biosphere_new(&bo, err, sizeof err);
 	if (!b) {
 		fprintf(stderr, "%s: %s\n", argv0, err);
+		oyk_sustain_free(sus);
 		oyk_source_free(src);
 		return OYK_EXIT_FAILURE;
 	}
@@ -579,6 +633,7 @@ int main(int argc, char **argv)
 		if (!(rec = oyk_worldrec_open(record, &ses, err, sizeof err))) {
 			fprintf(stderr, "%s: %s\n", argv0, err);
 			oyk_biosphere_free(b);
+			oyk_sustain_free(sus);
 			oyk_source_free(src);
 			return OYK_EXIT_FAILURE;
 		}
@@ -588,6 +643,7 @@ int main(int argc, char **argv)
 	if (roster && place_roster(b, roster, (int)residents, &status)) {
 		oyk_worldrec_close(rec);
 		oyk_biosphere_free(b);
+		oyk_sustain_free(sus);
 		oyk_source_free(src);
 		return OYK_EXIT_FAILURE;
 	}
@@ -685,6 +741,7 @@ int main(int argc, char **argv)
 	oyk_buf_free(&line);
 	oyk_buf_free(&ctl.line);
 	oyk_biosphere_free(b);
+	oyk_sustain_free(sus);
 	oyk_source_free(src);
 	/* a failed write stops the World from inside too ("event not
 	 * written"): what matters is why it failed */

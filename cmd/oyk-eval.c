@@ -15,7 +15,7 @@ static const char *argv0 = "oyk-eval";
 
 static const char usage[] =
 	"usage: oyk-eval [-j N] [--duration S] [--density KG_M3]\n"
-	"                [--frames [--realtime]] [FILE]\n"
+	"                [--sustain[=S] | --frames [--realtime]] [FILE]\n"
 	"       oyk-eval --verify [--db PATH] [--run ID | --genome ID]\n"
 	"                [--sample N [--seed S]] [-j N]\n"
 	"\n"
@@ -30,6 +30,10 @@ static const char usage[] =
 	"                    $OYK_EVAL_DURATION, else 15)\n"
 	"      --density KG_M3  creature geom density in [10, 10000] (default:\n"
 	"                    $OYK_EVAL_DENSITY, else 100)\n"
+	"      --sustain[=S]  go on with each simulation past the evaluation\n"
+	"                    to S seconds (default 60) and add\n"
+	"                    \"sustained_distance\", the root's travel from the\n"
+	"                    evaluation's end to S; fitness is unchanged\n"
 	"  -f, --frames      write the /stream frames of each evaluation at\n"
 	"                    60 Hz of sim time, then an eval_complete line,\n"
 	"                    instead of the genomes; one genome at a time\n"
@@ -77,6 +81,13 @@ static void emit(struct out *o, struct oyk_pool_item *it)
 		o->status = OYK_EXIT_MUJOCO;
 	} else if (!o->write_failed) {
 		oyk_buf_reset(&o->buf);
+		if (it->res.has_sustained) {
+			/* beside the fitness, in place of an old one */
+			json_t *v = json_real(it->res.sustained_distance);
+			if (!r->json)
+				r->json = json_object();
+			json_object_set_new(r->json, "sustained_distance", v);
+		}
 		oyk_genome_print(&o->buf, &it->g, r->json);
 		if (oyk_write_line(stdout, &o->buf))
 			o->write_failed = 1;
@@ -289,6 +300,7 @@ int main(int argc, char **argv)
 		{ "jobs", required_argument, NULL, 'j' },
 		{ "duration", required_argument, NULL, 'd' },
 		{ "density", required_argument, NULL, 'p' },
+		{ "sustain", optional_argument, NULL, 'u' },
 		{ "frames", no_argument, NULL, 'f' },
 		{ "realtime", no_argument, NULL, 'r' },
 		{ "verify", no_argument, NULL, 'v' },
@@ -309,7 +321,7 @@ int main(int argc, char **argv)
 	const char *db_path = getenv("OYK_DB");
 	long n;
 	struct oyk_eval_opts eo = { OYK_EVAL_DURATION, OYK_FRAME_HZ, NULL, NULL,
-				    OYK_DENSITY };
+				    OYK_DENSITY, 0 };
 	char err[512];
 
 	/* oyk-evolve --eval-cmd tells its evaluator the run's duration */
@@ -341,6 +353,13 @@ int main(int argc, char **argv)
 					   "--density", err, sizeof err))
 				goto bad;
 			density_set = 1;
+			break;
+		case 'u':
+			eo.sustain = OYK_SUSTAIN_SECS;
+			if (optarg && oyk_parse_real(optarg, 0.002, 3600,
+						     &eo.sustain, "--sustain",
+						     err, sizeof err))
+				goto bad;
 			break;
 		case 'f':
 			frames = 1;
@@ -387,6 +406,18 @@ int main(int argc, char **argv)
 		default:
 			return tool_common_option(c, argv0, usage);
 		}
+	}
+	if (eo.sustain > 0 && eo.sustain <= eo.duration) {
+		char a[32], b[32];
+		snprintf(err, sizeof err, "--sustain %s is not past the "
+			 "evaluation's %s s", oyk_fmt_real(a, eo.sustain),
+			 oyk_fmt_real(b, eo.duration));
+		goto bad;
+	}
+	if (eo.sustain > 0 && (frames || verifying)) {
+		snprintf(err, sizeof err, "--sustain goes with evaluation, not "
+			 "--frames or --verify");
+		goto bad;
 	}
 	if (realtime && !frames) {
 		snprintf(err, sizeof err, "--realtime needs --frames");

@@ -44,11 +44,19 @@ struct oyk_biosphere {
 	oyk_biosphere_watcher watch;
 	void *watch_ctx;
 	double bounds;       /* ±14 m, ±15 m in a sandbox */
+	double stall_distance, stall_window; /* window 0: no stalled rule */
 };
 
 static const char *const despawn_names[] = { "wandered", "fell",
 					     "aged_out", "rebuild_failed",
-					     "released" };
+					     "released", "stalled" };
+/* the World's own reasons, in biosphere_stats (released agents are
+ * not the World's doing) */
+static const int world_reasons[] = { OYK_DESPAWN_WANDERED, OYK_DESPAWN_FELL,
+				     OYK_DESPAWN_AGED_OUT,
+				     OYK_DESPAWN_REBUILD_FAILED,
+				     OYK_DESPAWN_STALLED };
+#define N_WORLD_REASONS 5
 
 const char *oyk_despawn_name(enum oyk_despawn why)
 {
@@ -239,6 +247,11 @@ struct oyk_biosphere *oyk_biosphere_new(const struct oyk_biosphere_opts *o,
 						  : OYK_RESIDENTS_DEFAULT;
 	b->bounds = o->sandbox ? 15.0 : OYK_DESPAWN_OUT_OF_BOUNDS;
 	b->age_out = o->age_out > 0 ? o->age_out : OYK_AGE_OUT_SECS;
+	b->stall_distance = o->stall_distance > 0 ? o->stall_distance
+						   : OYK_STALL_DISTANCE;
+	b->stall_window = o->stall_window < 0 ? 0
+			  : o->stall_window > 0 ? o->stall_window
+						: OYK_STALL_SECS;
 	return b;
 }
 
@@ -494,6 +507,7 @@ static void join(struct oyk_biosphere *b, int i, const struct oyk_draw *who,
 	r->spawn_xy[0] = r->pose.x;
 	r->spawn_xy[1] = r->pose.y;
 	r->low_since = -1.0;
+	r->still_since = -1.0; /* from its first step */
 	r->is_new = 1;
 	b->life[i] = ++b->lives;
 }
@@ -516,12 +530,20 @@ static int draw(struct oyk_biosphere *b, struct oyk_draw *out, char *err,
 	for (int i = 0; i < b->n; i++)
 		labels[i] = b->r[i].who.lineage;
 	char note[400];
-	if (oyk_source_draw(b->o.source, b->o.rng, b->o.id_rng, labels, b->n,
-			    out, note, sizeof note))
-		return oyk_errf(err, errsz, "%s", note);
-	if (note[0])
-		warn(b, note);
-	return 0;
+	enum oyk_source_kind kind = oyk_source_pick(b->o.rng);
+	int redraws = b->o.sustain ? oyk_sustain_redraws(b->o.sustain) : 0;
+	for (int k = 0;; k++) {
+		if (oyk_source_draw_kind(b->o.source, kind, b->o.rng,
+					 b->o.id_rng, labels, b->n, out, note,
+					 sizeof note))
+			return oyk_errf(err, errsz, "%s", note);
+		if (note[0])
+			warn(b, note);
+		/* a statue is drawn again by the same rule, a few times */
+		double d;
+		if (k == redraws || oyk_sustain_check(b->o.sustain, out, &d))
+			return 0;
+	}
 }
 
 int oyk_biosphere_fill(struct oyk_biosphere *b, double now, char *err,
@@ -817,6 +839,18 @@ int oyk_biosphere_step(struct oyk_biosphere *b, double now, char *err,
 		}
 		if (why < 0 && now - r->born >= b->age_out - CLOCK_SLACK)
 			why = OYK_DESPAWN_AGED_OUT;
+		if (why < 0 && !r->embodied && b->stall_window > 0) {
+			if (r->still_since < 0 ||
+			    hypot(q[0] - r->still_xy[0], q[1] - r->still_xy[1]) >
+				    b->stall_distance) {
+				r->still_xy[0] = q[0];
+				r->still_xy[1] = q[1];
+				r->still_since = now;
+			} else if (now - r->still_since >=
+				   b->stall_window - CLOCK_SLACK) {
+				why = OYK_DESPAWN_STALLED;
+			}
+		}
 		int n = b->n;
 		if (why >= 0 &&
 		    oyk_biosphere_despawn(b, i, why, now, err, errsz))
@@ -869,7 +903,7 @@ void oyk_biosphere_frame(const struct oyk_biosphere *b, struct oyk_buf *out,
 void oyk_biosphere_stats(const struct oyk_biosphere *b, struct oyk_buf *out,
 			 double now)
 {
-	long spawns = 0, despawns = 0, by[4] = { 0, 0, 0, 0 };
+	long spawns = 0, despawns = 0, by[OYK_DESPAWN_STALLED + 1] = { 0 };
 	double lifespans = 0.0;
 	for (size_t k = 0; k < b->log_n; k++) {
 		const struct happening *h = &b->log[k];
@@ -879,7 +913,7 @@ void oyk_biosphere_stats(const struct oyk_biosphere *b, struct oyk_buf *out,
 			spawns++;
 		} else {
 			despawns++;
-			if (h->what < 4) /* released agents: no World reason */
+			if (h->what <= OYK_DESPAWN_STALLED)
 				by[h->what]++;
 			lifespans += h->age;
 		}
@@ -894,9 +928,10 @@ void oyk_biosphere_stats(const struct oyk_biosphere *b, struct oyk_buf *out,
 	oyk_buf_printf(out, ",\"residents_count\":%d,\"spawns_last_hour\":%ld,"
 			    "\"despawns_last_hour\":%ld,\"despawns_by_reason\":{",
 		       b->n, spawns, despawns);
-	for (int w = 0; w < 4; w++)
-		oyk_buf_printf(out, "%s\"%s\":%ld", w ? "," : "",
-			       despawn_names[w], by[w]);
+	for (int k = 0; k < N_WORLD_REASONS; k++)
+		oyk_buf_printf(out, "%s\"%s\":%ld", k ? "," : "",
+			       despawn_names[world_reasons[k]],
+			       by[world_reasons[k]]);
 	oyk_buf_puts(out, "},\"mean_resident_age\":");
 	clock_real(out, b->n ? ages / b->n : 0.0);
 	oyk_buf_puts(out, ",\"mean_lifespan\":");

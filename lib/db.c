@@ -167,6 +167,17 @@ static const char *const migrations[] = {
 	/* 6: the physics a run evaluates with. Runs made before it have
 	 * NULL: MuJoCo's default density, OYK_DENSITY_LEGACY (1000) */
 	"ALTER TABLE run_settings ADD COLUMN density REAL;\n",
+	/* 7: how far a genome goes after its evaluation (oyk-eval
+	 * --sustain), measured for the World's draws and kept for every
+	 * World to share; written beside the evolution (OYK_DB_SHARED) */
+	"CREATE TABLE sustain (\n"
+	"  genome_id TEXT PRIMARY KEY REFERENCES genomes(id),\n"
+	"  duration REAL NOT NULL,\n"
+	"  seconds REAL NOT NULL,\n"
+	"  density REAL NOT NULL,\n"
+	"  distance REAL NOT NULL,\n"
+	"  computed_at REAL NOT NULL\n"
+	") WITHOUT ROWID;\n",
 };
 #define N_MIGRATIONS ((int)(sizeof migrations / sizeof *migrations))
 

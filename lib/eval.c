@@ -34,6 +34,7 @@ struct run {
 	struct oyk_eval_result *res;
 	char *err;
 	size_t errsz;
+	long sustain_steps;
 };
 
 static int observe(struct run *r, long step, double fitness_so_far, int final)
@@ -44,6 +45,36 @@ static int observe(struct run *r, long step, double fitness_so_far, int final)
 		snprintf(r->err, r->errsz, "stopped by observer");
 		return -1;
 	}
+	return 0;
+}
+
+/* The same simulation on past the evaluation: to the evaluation's end
+ * first when the fall rule stopped it early, then to sustain_steps; the
+ * distance is measured from where the root was at the evaluation's end. */
+static int sustain(struct run *r, long step)
+{
+	const mjModel *m = r->m;
+	mjData *d = r->d;
+	double x0 = 0, y0 = 0;
+	for (;;) {
+		if (step == r->steps) {
+			x0 = d->qpos[0];
+			y0 = d->qpos[1];
+		}
+		if (step >= r->sustain_steps)
+			break;
+		oyk_brain_act(r->g, d->sensordata, d->ctrl);
+		mj_step(m, d);
+		step++;
+		if (oyk_sim_unstable(d)) {
+			/* the fitness stands; the creature did not keep going */
+			r->res->has_sustained = 1;
+			r->res->sustained_distance = 0.0;
+			return 0;
+		}
+	}
+	r->res->has_sustained = 1;
+	r->res->sustained_distance = hypot(d->qpos[0] - x0, d->qpos[1] - y0);
 	return 0;
 }
 
@@ -100,6 +131,8 @@ static int run_fn(void *ctx)
 	r->res->fell = fell;
 	if (observing && step > 0 && observe(r, step, r->res->fitness, 1))
 		return -1;
+	if (r->sustain_steps > r->steps && !observing)
+		return sustain(r, step);
 	return 0;
 }
 
@@ -107,7 +140,7 @@ int oyk_eval_run(struct oyk_evaluator *ev, const struct oyk_genome *g,
 		 const struct oyk_eval_opts *opts, struct oyk_eval_result *res,
 		 char *err, size_t errsz)
 {
-	static const struct oyk_eval_opts defaults = { 0, 0, NULL, NULL, 0 };
+	static const struct oyk_eval_opts defaults = { 0, 0, NULL, NULL, 0, 0 };
 	const struct oyk_eval_opts *o = opts ? opts : &defaults;
 	double duration = o->duration > 0 ? o->duration : OYK_EVAL_DURATION;
 	if (errsz)
@@ -134,7 +167,9 @@ int oyk_eval_run(struct oyk_evaluator *ev, const struct oyk_genome *g,
 	}
 	memset(res, 0, sizeof *res);
 	struct run r = { g, o, m, d, lround(duration / m->opt.timestep), res,
-			 err, errsz };
+			 err, errsz,
+			 o->sustain > duration ? lround(o->sustain / m->opt.timestep)
+					       : 0 };
 	char gerr[300] = "";
 	int rc = oyk_sim_guard(run_fn, &r, gerr, sizeof gerr);
 	if (rc && errsz && !err[0])

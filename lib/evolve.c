@@ -512,7 +512,7 @@ int oyk_evolve(const struct oyk_evolve_opts *o, char *err, size_t errsz)
 	}
 	if (rc == 0 && !o->eval_cmd) {
 		struct oyk_eval_opts eo = { e.duration, 0, NULL, NULL,
-					    e.density };
+					    e.density, 0 };
 		e.pool = oyk_pool_new(o->jobs, &eo, err, errsz);
 		if (!e.pool)
 			rc = -1;

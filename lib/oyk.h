@@ -313,12 +313,23 @@ struct oyk_eval_opts {
 	oyk_eval_observer observe; /* may be NULL */
 	void *ctx;
 	double density;           /* kg/m³; 0 means OYK_DENSITY */
+	/* when > duration: go on with the same simulation to this many
+	 * seconds after the evaluation and measure sustained_distance;
+	 * the fitness is what it would be without (not with an observer) */
+	double sustain;
 };
+
+#define OYK_SUSTAIN_SECS 60.0 /* oyk-eval --sustain's default */
 
 struct oyk_eval_result {
 	double fitness;
-	long steps;       /* physics steps taken */
+	long steps;       /* physics steps taken for the fitness */
 	int fell;         /* 1 when the early-termination rule ended it */
+	/* with opts.sustain: the root's horizontal (x, y) displacement from
+	 * the end of the evaluation (its duration, fallen or not: the
+	 * sustained part ignores the fall rule) to opts.sustain seconds */
+	int has_sustained;
+	double sustained_distance;
 };
 
 /* Scratch space for evaluations (the MJCF text), reusable across calls and
@@ -896,6 +907,57 @@ int oyk_source_draw(struct oyk_source *s, struct oyk_rng *r,
 		    struct oyk_rng *id_rng, const char *const *labels,
 		    int n_labels, struct oyk_draw *out, char *note,
 		    size_t notesz);
+/* The two halves of oyk_source_draw: the kind, by the §5 odds (one
+ * uniform of r), then a genome of that kind (a fresh one when the record
+ * has none of it), so that a candidate can be drawn again by the same
+ * rule. */
+enum oyk_source_kind oyk_source_pick(struct oyk_rng *r);
+int oyk_source_draw_kind(struct oyk_source *s, enum oyk_source_kind kind,
+			 struct oyk_rng *r, struct oyk_rng *id_rng,
+			 const char *const *labels, int n_labels,
+			 struct oyk_draw *out, char *note, size_t notesz);
+
+/* ------------------------------------------------------------------ */
+/* sustain — do a genome's gaits last? (the World's filter)            */
+/* ------------------------------------------------------------------ */
+
+/* Our extension (oyk(7) THE WORLD): a candidate resident whose sustained
+ * distance (oyk-eval --sustain: root travel from 15 s to 60 s) is under
+ * 1 m is drawn again by the same rule, up to 3 times, then taken anyway. */
+#define OYK_SUSTAIN_MIN 1.0
+#define OYK_SUSTAIN_REDRAWS 3
+
+struct oyk_sustain_opts {
+	/* the Lab's record, where measures of its genomes are kept (table
+	 * sustain, written beside the evolution); NULL: memory only */
+	const char *db_path;
+	double seconds;   /* S; 0: OYK_SUSTAIN_SECS */
+	double threshold; /* metres; 0: OYK_SUSTAIN_MIN */
+	int redraws;      /* 0: OYK_SUSTAIN_REDRAWS; < 0: none */
+	/* 1: a candidate not measured yet is queued for a worker thread
+	 * and taken (real time: the World never waits); 0: measured at
+	 * once (batch runs, where waiting costs nothing and the draws stay
+	 * reproducible) */
+	int background;
+	void (*warn)(void *ctx, const char *msg); /* optional, any thread */
+	void *ctx;
+};
+
+struct oyk_sustain;
+
+/* A filter (opts copied; strings borrowed); NULL with a message. */
+struct oyk_sustain *oyk_sustain_new(const struct oyk_sustain_opts *o,
+				    char *err, size_t errsz);
+void oyk_sustain_free(struct oyk_sustain *s);
+/* 1 when candidate d may be taken (it keeps moving, or, in the
+ * background mode, is not measured yet), 0 when it is a known statue;
+ * *distance is its sustained distance, or -1 when unknown. */
+int oyk_sustain_check(struct oyk_sustain *s, const struct oyk_draw *d,
+		      double *distance);
+/* The redraws allowed per draw. */
+int oyk_sustain_redraws(const struct oyk_sustain *s);
+/* Measures taken (computed here, not found in the record) and found. */
+void oyk_sustain_counts(struct oyk_sustain *s, long *measured, long *known);
 
 /* ------------------------------------------------------------------ */
 /* biosphere — the World: residents in one model, despawned, replaced  */
@@ -909,10 +971,16 @@ int oyk_source_draw(struct oyk_source *s, struct oyk_rng *r,
 #define OYK_AGE_OUT_SECS 300.0
 #define OYK_RESIDENTS_DEFAULT 10
 #define OYK_RESIDENTS_MAX 32
+/* Our extension of §5's despawn rules (oyk(7) THE WORLD): a resident
+ * whose root stays within this many metres (horizontally) of one point
+ * for this long is a statue, despawned as "stalled". */
+#define OYK_STALL_DISTANCE 0.05
+#define OYK_STALL_SECS 20.0
 
 enum oyk_despawn { OYK_DESPAWN_WANDERED, OYK_DESPAWN_FELL,
 		   OYK_DESPAWN_AGED_OUT, OYK_DESPAWN_REBUILD_FAILED,
-		   OYK_DESPAWN_RELEASED /* an embodied agent let go */ };
+		   OYK_DESPAWN_RELEASED, /* an embodied agent let go */
+		   OYK_DESPAWN_STALLED };
 
 /* One resident: who it is, where it was spawned, and where it lives in
  * the current model (addresses change at every rebuild). */
@@ -921,6 +989,8 @@ struct oyk_resident {
 	struct oyk_pose pose;
 	double born;      /* clock at spawn */
 	double low_since; /* clock when its root went below 0.10 m; < 0 above */
+	double still_xy[2]; /* where its root has stayed since still_since */
+	double still_since;
 	int in_model;     /* 0 until a rebuild has placed it */
 	int is_new;       /* its resident_spawned is still to be written */
 	int body;         /* body id of its seg_0 */
@@ -959,6 +1029,12 @@ struct oyk_biosphere_opts {
 	/* a private World for one agent: no residents drawn, bounds ±15 m
 	 * (30 × 30 m), no neighbours in observations */
 	int sandbox;
+	/* the stalled rule: 0 means OYK_STALL_DISTANCE / OYK_STALL_SECS; a
+	 * window below 0 turns it off */
+	double stall_distance, stall_window;
+	/* optional: the sustain filter for draws (borrowed); NULL: the
+	 * reference's plain draw */
+	struct oyk_sustain *sustain;
 };
 
 /* Every clock value `now` below is seconds since the World began on the
@@ -967,7 +1043,8 @@ struct oyk_biosphere_opts {
 
 struct oyk_biosphere;
 
-/* "wandered", "fell", "aged_out" or "rebuild_failed" (static). */
+/* "wandered", "fell", "aged_out", "rebuild_failed", "released" or
+ * "stalled" (static). */
 const char *oyk_despawn_name(enum oyk_despawn why);
 /* An empty World (opts copied; what they point to is borrowed). */
 struct oyk_biosphere *oyk_biosphere_new(const struct oyk_biosphere_opts *o,
@@ -1059,7 +1136,8 @@ long oyk_biosphere_life(const struct oyk_biosphere *b, int i);
  * to 50 when an unstable simulation was undone). */
 long oyk_biosphere_steps(const struct oyk_biosphere *b);
 
-#define OYK_WORLDREC_VERSION 1 /* the record's PRAGMA user_version */
+#define OYK_WORLDREC_VERSION 2 /* the record's PRAGMA user_version (2:
+				   episodes may end "stalled") */
 /* At most this many pairs of residents touch at once. */
 #define OYK_TOUCH_MAX (OYK_RESIDENTS_MAX * (OYK_RESIDENTS_MAX - 1) / 2)
 

@@ -253,21 +253,35 @@ static int draw_top_quartile(struct oyk_source *s, struct oyk_rng *r,
 	return rc;
 }
 
+enum oyk_source_kind oyk_source_pick(struct oyk_rng *r)
+{
+	double u = oyk_rng_uniform(r);
+	return u < OYK_SOURCE_LINEAGE_P ? OYK_SOURCE_LINEAGE
+		: u < OYK_SOURCE_LINEAGE_P + OYK_SOURCE_TOP_P
+			? OYK_SOURCE_TOP_QUARTILE
+			: OYK_SOURCE_FRESH;
+}
+
 int oyk_source_draw(struct oyk_source *s, struct oyk_rng *r,
 		    struct oyk_rng *id_rng, const char *const *labels,
 		    int n_labels, struct oyk_draw *out, char *note,
 		    size_t notesz)
 {
+	/* the kind is drawn first, whatever the db holds, so that a draw
+	 * uses the generator the same way each time */
+	enum oyk_source_kind kind = oyk_source_pick(r);
+	return oyk_source_draw_kind(s, kind, r, id_rng, labels, n_labels, out,
+				    note, notesz);
+}
+
+int oyk_source_draw_kind(struct oyk_source *s, enum oyk_source_kind kind,
+			 struct oyk_rng *r, struct oyk_rng *id_rng,
+			 const char *const *labels, int n_labels,
+			 struct oyk_draw *out, char *note, size_t notesz)
+{
 	if (notesz)
 		note[0] = '\0';
 	memset(out, 0, sizeof *out);
-	/* the kind is drawn first, whatever the db holds, so that a draw
-	 * uses the generator the same way each time */
-	double u = oyk_rng_uniform(r);
-	enum oyk_source_kind kind = u < OYK_SOURCE_LINEAGE_P ? OYK_SOURCE_LINEAGE
-		: u < OYK_SOURCE_LINEAGE_P + OYK_SOURCE_TOP_P
-			? OYK_SOURCE_TOP_QUARTILE
-			: OYK_SOURCE_FRESH;
 	if (kind != OYK_SOURCE_FRESH && s && s->path) {
 		int rc = connect_db(s, note, notesz);
 		if (rc == 0 && s->db)

@@ -317,7 +317,7 @@ int oyk_traj_eval(struct oyk_evaluator *ev, const struct oyk_genome *g,
 	oyk_traj_init(t, oyk_genome_joints(g), hz, 0.0);
 	struct oyk_traj_recorder r = { t, g, 0 };
 	struct oyk_eval_opts o = { duration, hz, oyk_traj_observe, &r,
-				   density };
+				   density, 0 };
 	if (oyk_eval_run(ev, g, &o, res, err, errsz)) {
 		if (r.failed)
 			snprintf(err, errsz, "out of memory");

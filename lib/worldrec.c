@@ -55,7 +55,7 @@ static const char schema[] =
 	"  ended_at REAL NOT NULL,\n"
 	"  end_reason TEXT NOT NULL\n"
 	"    CHECK (end_reason IN ('wandered', 'fell', 'aged_out',\n"
-	"                          'rebuild_failed', 'stopped')),\n"
+	"                          'rebuild_failed', 'stopped', 'stalled')),\n"
 	"  hz INTEGER NOT NULL,\n"
 	"  n_joints INTEGER NOT NULL,\n"
 	"  n_samples INTEGER NOT NULL,\n"
@@ -180,6 +180,32 @@ static int identity(struct oyk_worldrec *w, int *app, int *version,
 	return 0;
 }
 
+/* Version 1 knew no "stalled": its episodes table is made again with the
+ * CHECK of today's schema (SQLite cannot alter one), rows kept. */
+static int upgrade_v1(struct oyk_worldrec *w, char *err, size_t errsz)
+{
+	const char *from = strstr(schema, "CREATE TABLE episodes (");
+	const char *idx = strstr(schema, "CREATE INDEX idx_episodes_creature");
+	const char *to = strstr(schema, "CREATE TABLE contacts (");
+	struct oyk_buf sql = OYK_BUF_INIT;
+	oyk_buf_puts(&sql, "CREATE TABLE episodes_v2 (");
+	from += strlen("CREATE TABLE episodes (");
+	oyk_buf_append(&sql, from, (size_t)(idx - from));
+	oyk_buf_puts(&sql, "INSERT INTO episodes_v2 SELECT * FROM episodes;\n"
+			   "DROP TABLE episodes;\n"
+			   "ALTER TABLE episodes_v2 RENAME TO episodes;\n");
+	/* its indexes went with it */
+	oyk_buf_append(&sql, idx, (size_t)(to - idx));
+	oyk_buf_puts(&sql, "PRAGMA user_version = 2;\n");
+	int rc = exec(w, "BEGIN IMMEDIATE", "upgrade", err, errsz);
+	if (rc == 0 && (rc = exec(w, sql.data, "upgrade", err, errsz)) == 0)
+		rc = exec(w, "COMMIT", "upgrade", err, errsz);
+	if (rc)
+		sqlite3_exec(w->h, "ROLLBACK", NULL, NULL, NULL);
+	oyk_buf_free(&sql);
+	return rc;
+}
+
 static int check_identity(struct oyk_worldrec *w, char *err, size_t errsz)
 {
 	int app, version, tables;
@@ -227,6 +253,8 @@ static int check_identity(struct oyk_worldrec *w, char *err, size_t errsz)
 		return oyk_errf(err, errsz, "'%s' is a World record of version "
 				"%d; this oyk knows up to %d: use a newer oyk",
 				w->path, version, OYK_WORLDREC_VERSION);
+	if (version < 2)
+		return upgrade_v1(w, err, errsz);
 	return 0;
 }
 
@@ -561,8 +589,10 @@ static int contacts_insert(struct oyk_worldrec *w, char *err, size_t errsz)
 	return 0;
 }
 
+/* by enum oyk_despawn, but for 4: the World stopped (a released agent's
+ * body is not recorded) */
 static const char *const reasons[] = { "wandered", "fell", "aged_out",
-				       "rebuild_failed", "stopped" };
+				       "rebuild_failed", "stopped", "stalled" };
 #define REASON_STOPPED 4
 
 static int episode_insert(struct oyk_worldrec *w, const struct life *e,

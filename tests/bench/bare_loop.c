@@ -283,7 +283,7 @@ int main(int argc, char **argv)
 				  (it->nu ? it->nu : 1));
 		if (!it->ctrl)
 			die("out of memory%s%s", "", "");
-		struct oyk_eval_opts o = { 0, (int)per_sec, record, it, 0 };
+		struct oyk_eval_opts o = { 0, (int)per_sec, record, it, 0, 0 };
 		struct oyk_eval_result res;
 		double t4 = bench_now();
 		if (oyk_eval_run(ev, &it->g, &o, &res, err, sizeof err))

@@ -230,7 +230,7 @@ REC="$BIO --db $tmp/none.db --residents 3 --roster $tmp/touch.jsonl --age-out 1.
 $REC --record "$tmp/w.rec" </dev/null >"$tmp/w" 2>"$tmp/err"
 eq "record: exit" $? 0
 eq "record: quiet" "$(grep -v 'does not exist yet' "$tmp/err")" ""
-eq "record: identity" "$(rq 'PRAGMA application_id; PRAGMA user_version; PRAGMA journal_mode' | tr '\n' ' ')" "1870228311 1 wal "
+eq "record: identity" "$(rq 'PRAGMA application_id; PRAGMA user_version; PRAGMA journal_mode' | tr '\n' ' ')" "1870228311 2 wal "
 eq "record: session" "$(rq "SELECT json_array(seed, hz, residents, age_out, fast, oyk_version, db_path, ended_at >= started_at) FROM sessions")" "[1,60,3,1.5,1,\"$(oyk-biosphere --version | cut -d' ' -f2)\",\"$tmp/none.db\",1]"
 fresh3=$(rq "SELECT substr(creature_id, 1, 8) FROM episodes WHERE life = 3")
 eq "record: the first three, aged out" "$(rq "SELECT group_concat(json_array(life, source, lineage, spawned_t, ended_t, end_reason, n_samples), ' ') FROM (SELECT * FROM episodes WHERE life <= 3 ORDER BY life)")" \

@@ -54,7 +54,7 @@ db="$tmp/a.db"
 oyk-evolve --db "$db" --seed 7 --generations 12 -j 2 --duration $D --quiet >"$tmp/ev" 2>"$tmp/err"
 eq "run exit" $? 0
 eq "quiet stderr" "$(cat "$tmp/err")" ""
-eq "schema version" "$(q "$db" 'PRAGMA user_version')" 6
+eq "schema version" "$(q "$db" 'PRAGMA user_version')" 7
 eq "journal mode" "$(q "$db" 'PRAGMA journal_mode')" wal
 # §12, column for column: name, type, not null, primary key
 cols() { q "$db" "SELECT group_concat(name || ':' || type || ':' || \"notnull\" || ':' || pk, ' ') FROM pragma_table_info('$1')"; }
@@ -93,12 +93,12 @@ eq "lineage_best: the first to reach the best" "$(q "$db" "SELECT count(*) FROM 
 # a schema-1 db (an older oyk's) is upgraded by the writer, backfilled
 cp "$db" "$tmp/v1.db"
 # (the later migrations' tables go too: what a schema-1 file had not)
-later='DROP TABLE trajectories; DROP TABLE embed_sessions; DROP TABLE api_keys; DROP TABLE workspaces; ALTER TABLE run_settings DROP COLUMN density;'
+later='DROP TABLE trajectories; DROP TABLE embed_sessions; DROP TABLE api_keys; DROP TABLE workspaces; ALTER TABLE run_settings DROP COLUMN density; DROP TABLE sustain;'
 sqlite3 "$tmp/v1.db" "DROP TABLE lineage_best; DROP INDEX idx_genomes_fitness_all; DROP INDEX idx_genomes_founders; $later PRAGMA user_version = 1"
 oyk-biosphere --db "$tmp/v1.db" --fast --duration 0.1 >/dev/null 2>"$tmp/err"; eq "reader refuses schema 1" $? 1
 grep -qF "has schema version 1: run oyk-evolve on it once" "$tmp/err" && ok || bad "schema 1 message: $(cat "$tmp/err")"
 oyk-evolve --db "$tmp/v1.db" --resume --generations 12 --quiet >/dev/null 2>"$tmp/err"; eq "upgrade by resume" $? 0
-eq "upgraded version" "$(q "$tmp/v1.db" 'PRAGMA user_version')" 6
+eq "upgraded version" "$(q "$tmp/v1.db" 'PRAGMA user_version')" 7
 eq "backfilled lineage_best" "$(q "$tmp/v1.db" "SELECT root_id, label, fitness FROM lineage_best ORDER BY 1")" "$(q "$db" "$best_by_scan")"
 # a schema-2 db gains the founders' index
 cp "$db" "$tmp/v2.db"
@@ -269,7 +269,7 @@ eq "not ours untouched" "$(q "$tmp/other.db" 'SELECT t, (SELECT user_version FRO
 cp "$tmp/r.db" "$tmp/new.db"
 sqlite3 "$tmp/new.db" 'PRAGMA user_version = 99'
 fault "newer schema" "$tmp/new.db" oyk-evolve --db "$tmp/new.db" --resume --generations 20
-grep -qF "has schema version 99; this oyk knows up to 6" "$tmp/err" && ok || bad "newer schema message: $(cat "$tmp/err")"
+grep -qF "has schema version 99; this oyk knows up to 7" "$tmp/err" && ok || bad "newer schema message: $(cat "$tmp/err")"
 # a second writer is refused while the first runs
 oyk-evolve --db "$tmp/l.db" --seed 1 --duration $D --quiet >"$tmp/evl" 2>&1 &
 pid=$!
@@ -369,11 +369,11 @@ eq "eval-cmd at the run's density" "$(q "$tmp/de.db" "SELECT fitness FROM genome
 # a record of schema 5 (made before runs stored a density) means 1000:
 # it upgrades, and verifies to the bit at MuJoCo's default
 oyk-evolve --db "$tmp/v5.db" --seed 4 --generations 2 --duration $D --density 1000 --quiet >/dev/null
-sqlite3 "$tmp/v5.db" "ALTER TABLE run_settings DROP COLUMN density; PRAGMA user_version = 5"
+sqlite3 "$tmp/v5.db" "ALTER TABLE run_settings DROP COLUMN density; DROP TABLE sustain; PRAGMA user_version = 5"
 oyk-eval --verify --db "$tmp/v5.db" >/dev/null 2>"$tmp/err"; eq "reader of schema 5" $? 1
 grep -qF "has schema version 5: run oyk-evolve on it once to upgrade it" "$tmp/err" && ok || bad "schema 5 reader message: $(cat "$tmp/err")"
 oyk-evolve --db "$tmp/v5.db" --resume --quiet >/dev/null 2>&1
-eq "schema 5 upgraded" "$(q "$tmp/v5.db" 'PRAGMA user_version')" 6
+eq "schema 5 upgraded" "$(q "$tmp/v5.db" 'PRAGMA user_version')" 7
 eq "no stored density" "$(q "$tmp/v5.db" 'SELECT density IS NULL FROM run_settings')" 1
 oyk-eval --verify --db "$tmp/v5.db" >"$tmp/out" 2>"$tmp/err"; eq "schema 5 record verifies" $? 0
 eq "schema 5 verdicts" "$(jq -r .ok "$tmp/out" | sort | uniq -c | tr -s ' ')" " 35 true"

@@ -347,6 +347,46 @@ static void each_resident_keeps_its_density(void **state)
 	oyk_biosphere_free(b);
 }
 
+/* Our stalled rule: a resident whose root stays within 5 cm of one point
+ * for the window is despawned as "stalled"; with the rule off it stays. */
+static void a_statue_is_stalled(void **state)
+{
+	(void)state;
+	for (int on = 0; on < 2; on++) {
+		struct seen s;
+		char err[400];
+		memset(&s, 0, sizeof s);
+		oyk_rng_seed(&rng, 11);
+		struct oyk_biosphere_opts o = {
+			.residents = 1, .rng = &rng, .id_rng = &rng,
+			.event = on_event, .warn = on_warn, .ctx = &s,
+			.stall_window = on ? 3.0 : -1,
+		};
+		struct oyk_biosphere *b = oyk_biosphere_new(&o, err, sizeof err);
+		assert_non_null(b);
+		struct oyk_draw who;
+		memset(&who, 0, sizeof who);
+		fixture_genome(&who.g); /* stands: its root rests at 0.15 m */
+		memset(who.g.w1, 0, sizeof who.g.w1);
+		memset(who.g.b1, 0, sizeof who.g.b1);
+		snprintf(who.lineage, sizeof who.lineage, "test-still");
+		who.kind = OYK_SOURCE_ROSTER;
+		struct oyk_pose mid = { 0, 0, 0 };
+		assert_int_equal(oyk_biosphere_place(b, &who, &mid, 0, err,
+						     sizeof err), 0);
+		clear(&s);
+		double now = 0;
+		run_for(b, &now, 5.0); /* it lands within a second or two */
+		int stalled = 0;
+		for (int k = 0; k < s.n; k++)
+			if (!strcmp(ev_str(&s, k, "type"), "resident_despawned"))
+				stalled += !strcmp(ev_str(&s, k, "reason"), "stalled");
+		assert_int_equal(stalled, on);
+		clear(&s);
+		oyk_biosphere_free(b);
+	}
+}
+
 static void the_three_despawn_rules(void **state)
 {
 	(void)state;
@@ -608,6 +648,7 @@ int main(void)
 		cmocka_unit_test(a_failed_rebuild_drops_the_newcomer),
 		cmocka_unit_test(each_resident_keeps_its_density),
 		cmocka_unit_test(the_three_despawn_rules),
+		cmocka_unit_test(a_statue_is_stalled),
 		cmocka_unit_test(unstable_state_goes_back_without_the_culprit),
 		cmocka_unit_test(frame_and_stats),
 		cmocka_unit_test(the_watcher_is_told),

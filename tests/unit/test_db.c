@@ -45,12 +45,13 @@ static void create_then_reopen(void **state)
 	assert_int_equal(scalar(db, "PRAGMA user_version"), oyk_db_schema_version());
 	/* §12's three, sqlite_sequence, populations, checkpoints,
 	 * run_settings, lineage, lineage_best, trajectories, and the
-	 * embedding API's workspaces, api_keys, embed_sessions */
-	assert_int_equal(scalar(db, "SELECT count(*) FROM sqlite_master WHERE type = 'table'"), 13);
+	 * embedding API's workspaces, api_keys, embed_sessions, and the
+	 * World's sustain measures */
+	assert_int_equal(scalar(db, "SELECT count(*) FROM sqlite_master WHERE type = 'table'"), 14);
 	oyk_db_close(db);
 	db = oyk_db_open(path("a.db"), 0, err, sizeof err);
 	assert_non_null(db); /* migrating twice is a no-op */
-	assert_int_equal(scalar(db, "SELECT count(*) FROM sqlite_master WHERE type = 'table'"), 13);
+	assert_int_equal(scalar(db, "SELECT count(*) FROM sqlite_master WHERE type = 'table'"), 14);
 	oyk_db_close(db);
 	oyk_db_close(NULL);
 }
@@ -92,7 +93,7 @@ static void who_may_open(void **state)
 	sqlite3_exec(oyk_db_handle(w), "PRAGMA user_version = 99", NULL, NULL, NULL);
 	oyk_db_close(w);
 	assert_null(oyk_db_open(path("c.db"), 0, err, sizeof err));
-	assert_non_null(strstr(err, "has schema version 99; this oyk knows up to 6"));
+	assert_non_null(strstr(err, "has schema version 99; this oyk knows up to 7"));
 	assert_null(oyk_db_open(path("c.db"), OYK_DB_READONLY, err, sizeof err));
 
 	/* beside the writer: shared opens while it writes, makes a file the
@@ -111,7 +112,7 @@ static void who_may_open(void **state)
 	sqlite3_exec(oyk_db_handle(w), "PRAGMA user_version = 4", NULL, NULL, NULL);
 	assert_null(oyk_db_open(path("s.db"), OYK_DB_SHARED, err, sizeof err));
 	assert_non_null(strstr(err, "in use by oyk-evolve, which upgrades it"));
-	sqlite3_exec(oyk_db_handle(w), "PRAGMA user_version = 6", NULL, NULL, NULL);
+	sqlite3_exec(oyk_db_handle(w), "PRAGMA user_version = 7", NULL, NULL, NULL);
 	oyk_db_close(w);
 	oyk_db_close(s1);
 }

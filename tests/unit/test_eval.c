@@ -28,8 +28,8 @@ static void fixture_fitness_is_stable(void **state)
 	assert_int_equal(oyk_eval_run(ev, &g, NULL, &r2, err, sizeof err), 0);
 	assert_true(r1.fitness == r2.fitness);
 	/* 0 means the pinned density; 1000 is the records of before */
-	struct oyk_eval_opts o100 = { 0, 0, NULL, NULL, OYK_DENSITY };
-	struct oyk_eval_opts o1000 = { 0, 0, NULL, NULL, OYK_DENSITY_LEGACY };
+	struct oyk_eval_opts o100 = { 0, 0, NULL, NULL, OYK_DENSITY, 0 };
+	struct oyk_eval_opts o1000 = { 0, 0, NULL, NULL, OYK_DENSITY_LEGACY, 0 };
 	assert_int_equal(oyk_eval_run(ev, &g, &o100, &r2, err, sizeof err), 0);
 	assert_true(r2.fitness == G4_FITNESS);
 	assert_int_equal(oyk_eval_run(ev, &g, &o1000, &r2, err, sizeof err), 0);
@@ -37,6 +37,39 @@ static void fixture_fitness_is_stable(void **state)
 	assert_int_equal(r2.steps, 7500);
 	oyk_evaluator_free(ev);
 	oyk_evaluator_free(NULL);
+}
+
+/* --sustain goes on with the same simulation: the fitness is the same to
+ * the bit, and a creature that stands still goes nowhere after 15 s. */
+static void sustain_leaves_the_fitness(void **state)
+{
+	(void)state;
+	struct oyk_genome g;
+	fixture_genome(&g);
+	struct oyk_evaluator *ev = oyk_evaluator_new();
+	struct oyk_eval_result r;
+	char err[300];
+	struct oyk_eval_opts o = { 0, 0, NULL, NULL, 0, OYK_SUSTAIN_SECS };
+	assert_int_equal(oyk_eval_run(ev, &g, &o, &r, err, sizeof err), 0);
+	assert_true(r.fitness == G4_FITNESS);
+	assert_int_equal(r.steps, 7500);
+	assert_int_equal(r.has_sustained, 1);
+	assert_true(r.sustained_distance >= 0 && r.sustained_distance < 0.05);
+	/* without it, no distance */
+	assert_int_equal(oyk_eval_run(ev, &g, NULL, &r, err, sizeof err), 0);
+	assert_int_equal(r.has_sustained, 0);
+	/* a brain that never moves a joint: a statue, under a centimetre */
+	memset(g.w1, 0, sizeof g.w1);
+	memset(g.b1, 0, sizeof g.b1);
+	assert_int_equal(oyk_eval_run(ev, &g, &o, &r, err, sizeof err), 0);
+	assert_true(r.sustained_distance < 0.01);
+	/* a fall ends the fitness, not the sustained part */
+	for (int k = 0; k < g.n_segments; k++)
+		g.seg[k].size[2] = 0.10;
+	assert_int_equal(oyk_eval_run(ev, &g, &o, &r, err, sizeof err), 0);
+	assert_true(r.fell);
+	assert_int_equal(r.has_sustained, 1);
+	oyk_evaluator_free(ev);
 }
 
 struct samples {
@@ -72,7 +105,7 @@ static void samples_at_60_hz(void **state)
 	struct oyk_evaluator *ev = oyk_evaluator_new();
 	static struct samples c;
 	memset(&c, 0, sizeof c);
-	struct oyk_eval_opts o = { 0, 60, collect, &c, 0 };
+	struct oyk_eval_opts o = { 0, 60, collect, &c, 0, 0 };
 	struct oyk_eval_result r;
 	char err[300];
 	assert_int_equal(oyk_eval_run(ev, &g, &o, &r, err, sizeof err), 0);
@@ -97,7 +130,7 @@ static void a_fall_ends_it_at_half_credit(void **state)
 	struct oyk_evaluator *ev = oyk_evaluator_new();
 	static struct samples c;
 	memset(&c, 0, sizeof c);
-	struct oyk_eval_opts o = { 0, 60, collect, &c, 0 };
+	struct oyk_eval_opts o = { 0, 60, collect, &c, 0, 0 };
 	struct oyk_eval_result r;
 	char err[300];
 	assert_int_equal(oyk_eval_run(ev, &g, &o, &r, err, sizeof err), 0);
@@ -117,7 +150,7 @@ static void duration_and_observer_stop(void **state)
 	struct oyk_genome g;
 	fixture_genome(&g);
 	struct oyk_evaluator *ev = oyk_evaluator_new();
-	struct oyk_eval_opts o = { 1.0, 0, NULL, NULL, 0 };
+	struct oyk_eval_opts o = { 1.0, 0, NULL, NULL, 0, 0 };
 	struct oyk_eval_result r;
 	char err[300];
 	assert_int_equal(oyk_eval_run(ev, &g, &o, &r, err, sizeof err), 0);
@@ -125,7 +158,7 @@ static void duration_and_observer_stop(void **state)
 	static struct samples c;
 	memset(&c, 0, sizeof c);
 	c.stop_at = 100;
-	struct oyk_eval_opts stop = { 0, 60, collect, &c, 0 };
+	struct oyk_eval_opts stop = { 0, 60, collect, &c, 0, 0 };
 	assert_int_equal(oyk_eval_run(ev, &g, &stop, &r, err, sizeof err), -1);
 	assert_string_equal(err, "stopped by observer");
 	oyk_evaluator_free(ev);
@@ -231,7 +264,7 @@ static void frames_have_the_stream_shape(void **state)
 	fixture_genome(&g);
 	struct frame_ctx f = { &g, OYK_BUF_INIT, 0 };
 	struct oyk_evaluator *ev = oyk_evaluator_new();
-	struct oyk_eval_opts o = { 0, 60, check_frame, &f, 0 };
+	struct oyk_eval_opts o = { 0, 60, check_frame, &f, 0, 0 };
 	struct oyk_eval_result r;
 	char err[300];
 	assert_int_equal(oyk_eval_run(ev, &g, &o, &r, err, sizeof err), 0);
@@ -244,6 +277,7 @@ int main(void)
 {
 	const struct CMUnitTest tests[] = {
 		cmocka_unit_test(fixture_fitness_is_stable),
+		cmocka_unit_test(sustain_leaves_the_fitness),
 		cmocka_unit_test(samples_at_60_hz),
 		cmocka_unit_test(a_fall_ends_it_at_half_credit),
 		cmocka_unit_test(duration_and_observer_stop),

@@ -11,7 +11,7 @@ static void order_and_results(void **state)
 	char err[300];
 	double want[N];
 	struct oyk_evaluator *ev = oyk_evaluator_new();
-	struct oyk_eval_opts o = { 2.0, 0, NULL, NULL, 0 };
+	struct oyk_eval_opts o = { 2.0, 0, NULL, NULL, 0, 0 };
 	for (int i = 0; i < N; i++) {
 		oyk_genome_random(&g[i], &r, 0, &r, err, sizeof err);
 		struct oyk_eval_result res;

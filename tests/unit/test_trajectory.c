@@ -181,7 +181,7 @@ static void pool_records_and_db_keeps_it(void **state)
 	snprintf(path, sizeof path, "%s/t.db", dir);
 	struct oyk_genome g;
 	fixture_genome(&g);
-	struct oyk_eval_opts eo = { 1.0, 0, NULL, NULL, 0 };
+	struct oyk_eval_opts eo = { 1.0, 0, NULL, NULL, 0, 0 };
 	struct oyk_pool *p = oyk_pool_new(2, &eo, err, sizeof err);
 	assert_non_null(p);
 	oyk_pool_record(p, 30);

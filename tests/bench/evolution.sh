@@ -20,7 +20,8 @@
 # OYK_BENCH_EVO_DENSITIES ("100 1000"), OYK_BENCH_EVO_PARALLEL (2),
 # OYK_BENCH_EVO_DIR (keep the records there, reuse a record that already
 # has its generations and resume one that is partial;
-# default: a temporary folder, the SVG in build/bench/).
+# default: a temporary folder); OYK_BENCH_EVO_OUT (where evolution.svg
+# goes; default build/bench/).
 set -eu
 bin=${OYK_BIN:-build/bin}
 seeds=${OYK_BENCH_EVO_SEEDS:-1 2 3 4 5}
@@ -36,7 +37,7 @@ trap 'rm -rf "$tmp"' EXIT
 trap 'exit 130' INT
 trap 'exit 143' TERM
 dir=${OYK_BENCH_EVO_DIR:-$tmp}
-out=${OYK_BENCH_EVO_DIR:-$(dirname "$bin")/bench}
+out=${OYK_BENCH_EVO_OUT:-$(dirname "$bin")/bench}
 mkdir -p "$dir" "$out"
 q() { /usr/bin/python3 "$here/../cli/sq.py" "$1" "$2"; }
 

@@ -254,6 +254,14 @@ OYK_BIN="$bin" sh "$(dirname "$0")/export.sh" || status=1
 OYK_BIN="$bin" OYK_BENCH="$bench" bash "$(dirname "$0")/trajectories.sh" || status=1
 OYK_BIN="$bin" /usr/bin/python3 "$(dirname "$0")/embed.py" || status=1
 
+# evolution quality (5 seeds x 200 generations at two densities: the
+# longest part, about 20 minutes of two cores), then the World on one of
+# its records
+echo
+evo="$tmp/evolution"
+OYK_BIN="$bin" OYK_BENCH_EVO_DIR="$evo" sh "$(dirname "$0")/evolution.sh" || status=1
+OYK_BIN="$bin" OYK_BENCH_EVO_DIR="$evo" sh "$(dirname "$0")/liveliness.sh" || status=1
+
 echo
 if [ "$status" -ne 0 ]; then
 	echo "bench: errors above (results were wrong, not merely slow)" >&2

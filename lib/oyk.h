@@ -950,7 +950,8 @@ struct oyk_sustain *oyk_sustain_new(const struct oyk_sustain_opts *o,
 				    char *err, size_t errsz);
 void oyk_sustain_free(struct oyk_sustain *s);
 /* 1 when candidate d may be taken (it keeps moving, or, in the
- * background mode, is not measured yet), 0 when it is a known statue;
+ * background mode, is not measured yet, or it is a fresh genome, which
+ * is never measured), 0 when it is a known statue;
  * *distance is its sustained distance, or -1 when unknown. */
 int oyk_sustain_check(struct oyk_sustain *s, const struct oyk_draw *d,
 		      double *distance);

@@ -291,9 +291,7 @@ int oyk_sustain_check(struct oyk_sustain *s, const struct oyk_draw *d,
 	pthread_mutex_lock(&s->mu);
 	double v = cached(s, d->g.id, rho);
 	if (v < 0 && s->has_worker && in_record) {
-		/* queued (once), and taken meanwhile: the World never waits.
-		 * (A fresh genome is never drawn twice: measuring it later
-		 * would help nobody, so in real time it is simply taken.) */
+		/* queued (once), and taken meanwhile: the World never waits */
 		int queued = 0;
 		for (int k = 0; k < s->q_len; k++)
 			if (!strcmp(s->queue[(s->q_head + k) % QUEUE].g.id, d->g.id))
@@ -307,7 +305,7 @@ int oyk_sustain_check(struct oyk_sustain *s, const struct oyk_draw *d,
 		}
 	}
 	pthread_mutex_unlock(&s->mu);
-	if (v < 0 && !s->has_worker) {
+	if (v < 0 && !s->has_worker && in_record) {
 		if (in_record && record(s, &s->db))
 			v = stored(s, s->db, d->g.id, rho);
 		int fresh = v < 0;
@@ -323,6 +321,9 @@ int oyk_sustain_check(struct oyk_sustain *s, const struct oyk_draw *d,
 			s->known++;
 		pthread_mutex_unlock(&s->mu);
 	}
+	/* a fresh genome is taken as drawn: it is never drawn again, so a
+	 * measure (a second of CPU) would help no later draw, and the
+	 * reference's share of novelty stays what it is */
 	*distance = v;
 	return v < 0 || v >= s->o.threshold;
 }

@@ -362,5 +362,43 @@ eq "sandbox: only the agent" "$(events resident_spawned "$tmp/w" | jq -r .source
 eq "sandbox: 30 x 30 m, so 14.5 m is inside" "$(events embed_terminated "$tmp/w" | wc -l | tr -d ' ')" 0
 eq "sandbox: no neighbours" "$(events step_observation "$tmp/w" | jq -c .neighbors | sort -u)" "[]"
 
+# ---- gaits that last: the sustain filter and the stalled rule ----
+here=$(cd "$(dirname "$0")" && pwd)
+sq() { /usr/bin/python3 "$here/sq.py" "$1" "$2"; }
+oyk-evolve --db "$tmp/s.db" --seed 2 --generations 1 --duration 1 --quiet >/dev/null
+walker=$(sq "$tmp/s.db" "SELECT genome_id FROM lineage_best ORDER BY fitness DESC LIMIT 1 OFFSET 5")
+# every genome of the record a known statue but one walker
+sqlite3 "$tmp/s.db" "INSERT INTO sustain SELECT id, 15.0, 60.0, 100.0, CASE WHEN id = '$walker' THEN 5.0 ELSE 0.001 END, 0 FROM genomes"
+spawns() { # FILE: how many record draws were the walker, of how many
+	echo "$(jq -r "select(.type == \"resident_spawned\" and .creature_id == \"$walker\") | 1" "$1" | wc -l | tr -d ' ')/$(jq -r 'select(.type == "resident_spawned" and (.source == "lineage" or .source == "top_quartile")) | 1' "$1" | wc -l | tr -d ' ')"
+}
+$BIO --db "$tmp/s.db" --residents 4 --age-out 1 --duration 40 --no-frames --stall-window 0 </dev/null >"$tmp/sf" 2>"$tmp/err"; eq "filtered World" $? 0
+$BIO --db "$tmp/s.db" --residents 4 --age-out 1 --duration 40 --no-frames --stall-window 0 --no-sustain-filter </dev/null >"$tmp/su" 2>"$tmp/err"; eq "plain World" $? 0
+f=$(spawns "$tmp/sf") u=$(spawns "$tmp/su")
+# with 3 redraws a statue is taken only when four draws in a row are statues
+awk -v f="$f" -v u="$u" 'BEGIN { split(f, a, "/"); split(u, b, "/"); exit !(a[2] > 50 && b[2] > 50 && a[1] / a[2] > 3 * b[1] / b[2] && a[1] / a[2] > 0.15) }' &&
+	ok || bad "the filter does not prefer the walker: filtered $f, plain $u"
+eq "the measures were read, not made" "$(sq "$tmp/s.db" "SELECT count(*) FROM sustain WHERE computed_at > 0")" 0
+# unknown genomes are measured once and kept in the record
+sqlite3 "$tmp/s.db" "DELETE FROM sustain WHERE genome_id != '$walker'"
+$BIO --db "$tmp/s.db" --residents 3 --duration 2 --no-frames </dev/null >/dev/null 2>"$tmp/err"; eq "measuring World" $? 0
+n=$(sq "$tmp/s.db" "SELECT count(*) FROM sustain WHERE computed_at > 0 AND duration = 15.0 AND seconds = 60.0 AND density = 100.0")
+[ "$n" -ge 1 ] && ok || bad "no measure kept in the record"
+eq "a kept measure is oyk-eval's" "$(sq "$tmp/s.db" "SELECT g.genome_json FROM sustain s JOIN genomes g ON g.id = s.genome_id WHERE s.computed_at > 0 LIMIT 1" | oyk-eval --sustain | jq .sustained_distance)" \
+	"$(sq "$tmp/s.db" "SELECT s.distance FROM sustain s WHERE s.computed_at > 0 LIMIT 1")"
+# stalled: a brain that moves no joint, on its feet, goes after the window
+jq -c '.brain.weights[1] |= map(map(0)) | .brain.biases[1] |= map(0) | .lineage = "still"' "$here/../fixtures/g4.json" >"$tmp/still.jsonl"
+$BIO --db "$tmp/none.db" --residents 1 --roster "$tmp/still.jsonl" --duration 12 --stall-window 6 --no-frames </dev/null >"$tmp/st" 2>/dev/null
+eq "stalled" "$(events resident_despawned "$tmp/st" | jq -r 'select(.lineage == "still") | .reason')" stalled
+events resident_despawned "$tmp/st" | jq -e 'select(.lineage == "still") | .age_seconds >= 6 and .age_seconds < 8' >/dev/null && ok || bad "stalled at the window's end: $(events resident_despawned "$tmp/st" | head -1)"
+events biosphere_stats "$tmp/st" | tail -1 | jq -e '.despawns_by_reason.stalled >= 1' >/dev/null && ok || bad "stats count stalled"
+$BIO --db "$tmp/none.db" --residents 1 --roster "$tmp/still.jsonl" --duration 12 --stall-window 0 --no-frames </dev/null >"$tmp/st0" 2>/dev/null
+eq "no stalled with the rule off" "$(events resident_despawned "$tmp/st0" | jq -r 'select(.lineage == "still") | .reason')" ""
+oyk-biosphere --db "$tmp/none.db" --stall-window -1 </dev/null >/dev/null 2>&1; eq "--stall-window -1" $? 2
+oyk-biosphere --db "$tmp/none.db" --sustain-min x </dev/null >/dev/null 2>&1; eq "--sustain-min x" $? 2
+# the World record knows the reason
+$BIO --db "$tmp/none.db" --residents 1 --roster "$tmp/still.jsonl" --duration 8 --stall-window 3 --no-frames --record "$tmp/st.rec" </dev/null >/dev/null 2>&1
+eq "record: stalled" "$(sqlite3 "$tmp/st.rec" "SELECT end_reason FROM episodes WHERE lineage = 'still' ORDER BY id LIMIT 1")" stalled
+
 echo "biosphere CLI: $pass passed, $fail failed"
 [ "$fail" -eq 0 ]

@@ -47,8 +47,8 @@ BINS     := $(patsubst %,$(B)/bin/%,$(TOOLS))
 UNITS    := $(patsubst tests/unit/%.c,$(B)/tests/%,$(UNIT_SRC))
 BENCHES  := $(patsubst tests/bench/%.c,$(B)/bench/%,$(BENCH_SRC))
 
-.PHONY: all help deps test test-unit test-cli test-asan test-web bench run \
-        install uninstall clean web
+.PHONY: all help deps test test-unit test-cli test-asan test-web test-doc \
+        test-clients bench run install uninstall clean web
 .DEFAULT_GOAL := all
 .SECONDARY:
 
@@ -131,7 +131,9 @@ $(B)/web/index.html: $(WEB_SRC) $(MAN_PAGES) web/node_modules/.package-lock.json
 test-unit: $(UNITS)
 	$(Q)sh tests/run-unit.sh $(UNITS)
 
-# The test clients' npm packages (tests/package.json, pinned by its lock).
+# The test clients' npm packages (tests/package.json, pinned by its lock);
+# `make test-clients` alone installs them (examples/duckdb.mjs uses DuckDB's).
+test-clients: tests/node_modules/.package-lock.json
 tests/node_modules/.package-lock.json: tests/package.json tests/package-lock.json
 	$(Q)cd tests && npm ci --silent --no-audit --no-fund
 
@@ -181,11 +183,15 @@ bench: deps
 # The live site on the embedded record (data/oykos.db, made when missing).
 # The demo records trajectories (for the Lab's plot) at 20 Hz: about 0.5 GB
 # an hour on two cores; `make run SERVE_FLAGS=` records none.
+# RUN_DB and RUN_PORT move it (the doc test runs `make run` in a scratch
+# folder on a free port).
 SERVE_FLAGS ?= --record-trajectories --trajectory-hz 20
+RUN_DB   ?= data/oykos.db
+RUN_PORT ?= 8765
 run: deps
 	$(Q)$(MAKE) --no-print-directory all
-	@echo "open http://127.0.0.1:8765/  (the Lab at /lab, the World at /world; ^C stops)"
-	$(Q)$(B)/bin/oyk-serve --db data/oykos.db --web $(B)/web $(SERVE_FLAGS)
+	@echo "open http://127.0.0.1:$(RUN_PORT)/  (the Lab at /lab, the World at /world; ^C stops)"
+	$(Q)$(B)/bin/oyk-serve --db $(RUN_DB) --port $(RUN_PORT) --web $(B)/web $(SERVE_FLAGS)
 
 install: all
 	$(Q)mkdir -p $(DESTDIR)$(BINDIR) $(DESTDIR)$(MANDIR)/man1 \

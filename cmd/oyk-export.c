@@ -17,13 +17,13 @@ static const char *argv0 = "oyk-export";
 
 static const char usage[] =
 	"usage: oyk-export --db PATH --table TABLE [--format FORMAT] [-o FILE]\n"
-	"                  [--run ID] [--generation MIN:MAX] [--fitness MIN:MAX]\n"
+	"                  [--force] [--run ID] [--generation MIN:MAX] [--fitness MIN:MAX]\n"
 	"                  [--lineage LABEL] [--genome ID] [--joints N]\n"
 	"       oyk-export --db PATH --format minari -o DIR [--dataset-id ID]\n"
 	"                  [--force] [--run ID] [--generation MIN:MAX]\n"
 	"                  [--fitness MIN:MAX] [--lineage LABEL] [--genome ID]\n"
 	"                  [--joints N]\n"
-	"       oyk-export --db PATH --card [-o FILE]\n"
+	"       oyk-export --db PATH --card [-o FILE [--force]]\n"
 	"\n"
 	"Write one table of the record, read in one snapshot while oyk-evolve\n"
 	"may go on writing, to stdout or FILE, in constant memory: genomes\n"
@@ -40,8 +40,9 @@ static const char usage[] =
 	"  -f, --format FORMAT    jsonl (default), csv or parquet; minari (no\n"
 	"                         --table: the trajectories as a Minari dataset)\n"
 	"  -o, --output FILE      write FILE (whole or not at all) instead of\n"
-	"                         stdout; minari: the folder DIR the dataset\n"
-	"                         goes in (required)\n"
+	"                         stdout; an existing FILE only if it is an\n"
+	"                         oyk-export output (or empty); minari: the\n"
+	"                         folder DIR the dataset goes in (required)\n"
 	"  -r, --run ID           rows of that run only\n"
 	"  -g, --generation MIN:MAX  rows of those generations (either side\n"
 	"                         may be left empty)\n"
@@ -56,13 +57,16 @@ static const char usage[] =
 	"                         when the trajectories have several counts)\n"
 	"      --dataset-id ID    minari: the dataset id, (NAMESPACE/)NAME-vN\n"
 	"                         (default: oykos/lab-j<N>-v0)\n"
-	"      --force            minari: replace an existing DIR/ID\n"
+	"      --force            replace an existing FILE that is not an\n"
+	"                         oyk-export output; minari: replace an\n"
+	"                         existing DIR/ID\n"
 	"  -c, --card             write the dataset card\n"
 	"  -h, --help             show this help\n"
 	"  -V, --version          show the version\n"
 	"\n"
-	"Exit status: 0 success, 1 failure (the record, a write; minari:\n"
-	"nothing selected, DIR/ID exists), 2 usage error (a bad filter, one\n"
+	"Exit status: 0 success, 1 failure (the record, a write, FILE exists\n"
+	"and is not an oyk-export output; minari: nothing selected, DIR/ID\n"
+	"exists), 2 usage error (a bad filter, one\n"
 	"the table does not have; minari: several joint counts and no\n"
 	"--joints), 3 damaged trajectories were left out (minari: the rest\n"
 	"were written).\n";
@@ -304,9 +308,11 @@ int main(int argc, char **argv)
 		     filter.lineage || filter.genome || filter.joints))
 		return tool_usage_error(argv0, "--card takes no table, format "
 					"or filter");
-	if (!minari && (dataset_id || force))
-		return tool_usage_error(argv0, "--dataset-id and --force are "
-					"for --format minari");
+	if (!minari && dataset_id)
+		return tool_usage_error(argv0, "--dataset-id is for --format "
+					"minari");
+	if (!minari && force && (!output || !*output))
+		return tool_usage_error(argv0, "--force is for -o FILE");
 	if (minari) {
 		if (table >= 0)
 			return tool_usage_error(argv0, "--format minari writes "
@@ -354,12 +360,28 @@ int main(int argc, char **argv)
 	/* (no SIGPIPE: a reader that went away is an EPIPE, handled below) */
 	signal(SIGPIPE, SIG_IGN);
 	int exists = 0, in_place = 0;
+	const char *named = output; /* as given, for the messages */
 	if (output && realpath(output, real) && stat(real, &st) == 0) {
 		exists = 1;
 		if (S_ISREG(st.st_mode))
 			output = real; /* (through a link: the file it names) */
 		else
 			in_place = 1; /* a device, a FIFO */
+	}
+	if (exists && !in_place && !force) {
+		/* a file oyk-export did not write (README.md, say) is kept */
+		int own = oyk_export_is_own(output, err, sizeof err);
+		if (own <= 0) {
+			if (own < 0)
+				fprintf(stderr, "%s: '%s': %s\n", argv0, named, err);
+			else
+				fprintf(stderr, "%s: '%s': exists and is not an "
+					"oyk-export output (--force replaces "
+					"it)\n", argv0, named);
+			oyk_export_free(e);
+			oyk_db_close(db);
+			return OYK_EXIT_FAILURE;
+		}
 	} else if (output && lstat(output, &st) == 0) {
 		in_place = 1; /* a link to nothing yet */
 	}

@@ -6,6 +6,7 @@
  * Every table is one SELECT whose columns are described once below (name,
  * type, nullable); the three writers follow that description. */
 #include <errno.h>
+#include <jansson.h>
 #include <limits.h>
 #include <math.h>
 #include <stdint.h>
@@ -1127,4 +1128,120 @@ int oyk_export_card(struct oyk_db *db, struct oyk_buf *out, char *err,
 		"oyk.version, oyk.db_schema, oyk.table, oyk.runs (ids, seeds, "
 		"start times) and oyk.filter.\n");
 	return 0;
+}
+
+/* ---- is this file one of ours? (oyk-export -o replaces only those) ---- */
+
+#define OWN_LINE_MAX (1u << 20) /* a first line longer is not ours */
+#define OWN_FOOTER_MAX (64u << 20)
+
+/* Whether the JSON object line's keys are, in order, one table's columns
+ * (cols, n), as jsonl_row names them. */
+static int keys_are(json_t *o, const struct col *cols, int n)
+{
+	void *it = json_object_iter(o);
+	for (int i = 0; i < n; i++, it = json_object_iter_next(o, it)) {
+		const char *want = cols[i].type == C_JSON ? "genome" : cols[i].name;
+		if (!it || strcmp(json_object_iter_key(it), want))
+			return 0;
+	}
+	return it == NULL;
+}
+
+static int header_is(const char *line, const struct col *cols, int n)
+{
+	for (int i = 0; i < n; i++) {
+		if (i && *line++ != ',')
+			return 0;
+		size_t len = strlen(cols[i].name);
+		if (strncmp(line, cols[i].name, len))
+			return 0;
+		line += len;
+	}
+	return !strcmp(line, "\r\n") || !strcmp(line, "\n") || !*line;
+}
+
+/* The first line of a JSON Lines or CSV file against every table's
+ * columns (the trajectories' for every joints filter). */
+static int first_line_is_ours(const char *line)
+{
+	json_t *o = line[0] == '{' ? json_loads(line, JSON_DISABLE_EOF_CHECK,
+						NULL) : NULL;
+	if (line[0] == '{' && !json_is_object(o)) {
+		json_decref(o);
+		return 0;
+	}
+	struct oyk_export *shape = calloc(1, sizeof *shape);
+	int own = 0;
+	for (int t = 0; shape && !own && t < N(tables); t++) {
+		for (int j = 0; !own && j <= OYK_JOINT_MAX; j++) {
+			const struct col *cols = tables[t].cols;
+			int n = tables[t].ncols;
+			if (t == OYK_TABLE_TRAJECTORIES) {
+				if (j == 1)
+					continue; /* (no creature has 1 joint) */
+				traj_columns(shape, j);
+				cols = shape->cols, n = shape->ncols;
+			} else if (j) {
+				break;
+			}
+			own = o ? keys_are(o, cols, n) : header_is(line, cols, n);
+		}
+	}
+	free(shape);
+	json_decref(o);
+	return own;
+}
+
+int oyk_export_is_own(const char *path, char *err, size_t errsz)
+{
+	FILE *f = fopen(path, "rb");
+	if (!f)
+		return oyk_errf(err, errsz, "cannot read it: %s", strerror(errno));
+	char *buf = malloc(OWN_LINE_MAX + 1);
+	int own = -1;
+	if (!buf) {
+		oyk_errf(err, errsz, "out of memory");
+		goto out;
+	}
+	size_t n = fread(buf, 1, OWN_LINE_MAX, f);
+	if (ferror(f)) {
+		oyk_errf(err, errsz, "cannot read it: %s", strerror(errno));
+		goto out;
+	}
+	buf[n] = '\0';
+	own = 0;
+	if (n == 0) { /* empty: nothing to lose */
+		own = 1;
+	} else if (n >= 12 && !memcmp(buf, "PAR1", 4)) {
+		/* Parquet: the footer (its length, then PAR1, at the end)
+		 * holds our writer's key-value metadata */
+		unsigned char tail[8];
+		if (fseeko(f, -8, SEEK_END) || fread(tail, 1, 8, f) != 8 ||
+		    memcmp(tail + 4, "PAR1", 4))
+			goto out;
+		uint32_t len = (uint32_t)tail[0] | (uint32_t)tail[1] << 8 |
+			       (uint32_t)tail[2] << 16 | (uint32_t)tail[3] << 24;
+		off_t size = ftello(f);
+		if (len > OWN_FOOTER_MAX || (off_t)len + 12 > size)
+			goto out;
+		char *footer = malloc(len ? len : 1);
+		if (footer && !fseeko(f, size - 8 - (off_t)len, SEEK_SET) &&
+		    fread(footer, 1, len, f) == len)
+			own = memmem(footer, len, "oyk.dataset_schema", 18) != NULL;
+		free(footer);
+	} else if (!strncmp(buf, "# oyk dataset\n", 14)) {
+		own = strstr(buf, "Made by oyk ") != NULL; /* the card */
+	} else {
+		char *nl = memchr(buf, '\n', n);
+		if (nl)
+			nl[1] = '\0';
+		else if (n == OWN_LINE_MAX)
+			goto out; /* no line ends in the first MiB */
+		own = first_line_is_ours(buf);
+	}
+out:
+	free(buf);
+	fclose(f);
+	return own;
 }

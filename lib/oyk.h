@@ -1620,6 +1620,13 @@ void oyk_export_free(struct oyk_export *e);
  * counts, provenance, how to load the files. */
 int oyk_export_card(struct oyk_db *db, struct oyk_buf *out, char *err,
 		    size_t errsz);
+/* Whether the file at path is one oyk-export writes, so that -o may
+ * replace it: empty; Parquet whose footer has the key oyk.dataset_schema;
+ * a card (first line "# oyk dataset", then "Made by oyk "); CSV whose
+ * first line is a table's header; JSON Lines whose first line is an
+ * object with exactly a table's columns, in order. 1 yes, 0 no, -1 with
+ * a message when it cannot be read. */
+int oyk_export_is_own(const char *path, char *err, size_t errsz);
 
 /* ------------------------------------------------------------------ */
 /* minari — the trajectories as a Minari dataset (HDF5)                */

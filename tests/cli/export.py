@@ -366,10 +366,11 @@ def main():
 
     # ---- -o: whole or not at all ----
     out = os.path.join(TMP, "keep.jsonl")
-    with open(out, "w") as f:
-        f.write("older\n")
+    eq("an older export", export("--db", db, "--table", "generations", "-o", out).returncode, 0)
+    with open(out) as f:
+        older = f.read()
     r = export("--db", os.path.join(TMP, "none.db"), "--table", "genomes", "-o", out)
-    eq("a failed export leaves FILE as it was", open(out).read(), "older\n")
+    eq("a failed export leaves FILE as it was", open(out).read(), older)
     r = export("--db", db, "--table", "runs", "-o", out)
     eq("a good one replaces it", len(open(out).read().splitlines()), 2)
     ok("no temporary left", [n for n in os.listdir(TMP) if ".tmp-" in n] == [], os.listdir(TMP))
@@ -496,6 +497,54 @@ def main():
     undated = lambda text: re.sub(r"on \d{4}-\d\d-\d\dT[\d:]+Z", "on DATE", text)
     eq("card -o: exit", export("--db", db, "--card", "-o", out).returncode, 0)
     eq("card -o: the card", undated(open(out).read()), undated(card))
+
+    # ---- -o replaces only its own outputs, unless --force ----
+    foreign = {
+        "README.md": b"# oyk\n\nThe project's README.\n",
+        "notes.csv": b"id,name\r\n1,x\r\n",
+        "data.jsonl": b'{"id":"x","run_id":1}\n',
+        "other.parquet": b"PAR1" + b"\0" * 16 + b"\x10\0\0\0PAR1",
+        "card-like.md": b"# oyk dataset\n\nwritten by hand\n",
+        "one-line": b"x" * 100,
+    }
+    for name, content in foreign.items():
+        path = os.path.join(TMP, name)
+        with open(path, "wb") as f:
+            f.write(content)
+        for args in (["--card"], ["--table", "runs"], ["--table", "genomes", "--format", "parquet"]):
+            r = export("--db", db, *args, "-o", path)
+            eq(f"-o foreign {name} {args[-1]}: refused",
+               (r.returncode, r.stderr.decode()),
+               (1, f"oyk-export: '{path}': exists and is not an oyk-export output "
+                   f"(--force replaces it)\n"))
+            eq(f"-o foreign {name}: kept", open(path, "rb").read(), content)
+        eq(f"-o foreign {name}: nothing beside it",
+           [n for n in os.listdir(TMP) if n.startswith(name + ".tmp")], [])
+    path = os.path.join(TMP, "README.md")
+    eq("--force: exit", export("--db", db, "--card", "-o", path, "--force").returncode, 0)
+    eq("--force: the card", undated(open(path).read()), undated(card))
+    link = os.path.join(TMP, "link.md")
+    os.symlink("notes.csv", link)
+    eq("-o a link to a foreign file: refused", export("--db", db, "--card", "-o", link).returncode, 1)
+    eq("-o a link: kept", open(os.path.join(TMP, "notes.csv"), "rb").read(), foreign["notes.csv"])
+    r = export("--db", db, "--table", "runs", "--force")
+    eq("--force without -o", (r.returncode, b"--force is for -o FILE" in r.stderr), (2, True))
+    # every output of every table and format is its own to replace, also by another
+    own = os.path.join(TMP, "own")
+    for table in TABLES:
+        for fmt in ("jsonl", "csv", "parquet"):
+            eq(f"own {table} {fmt}: first", export("--db", db, "--table", table, "--format", fmt,
+                                                   "-o", own).returncode, 0)
+            for other in (["--table", table, "--format", fmt], ["--card"], ["--table", "runs"]):
+                r = export("--db", db, *other, "-o", own)
+                eq(f"own {table} {fmt}: replaced by {' '.join(other)}",
+                   (r.returncode, r.stderr), (0, b""))
+                eq(f"own {table} {fmt}: back", export("--db", db, "--table", table, "--format", fmt,
+                                                      "-o", own).returncode, 0)
+    r = export("--db", db, "--table", "trajectories", "--joints", "3", "--format", "csv", "-o", own)
+    eq("own trajectories --joints 3: replaced", export("--db", db, "--card", "-o", own).returncode, 0)
+    open(own, "w").close()
+    eq("an empty file is replaced", export("--db", db, "--table", "runs", "-o", own).returncode, 0)
 
     print(f"export CLI: {passed} passed, {failed} failed")
     return 0 if failed == 0 else 1

@@ -45,7 +45,8 @@ static const char synopsis[] =
 	"                   [--surface biosphere|sandbox] [--name NAME]\n"
 	"                   [--steps N] [--policy zero|sine] [-v]\n";
 static const char options_text[] =
-	"  --url URL       default ws://127.0.0.1:8765/embed/v1\n"
+	"  --url URL       default: $OYKOS_URL, else\n"
+	"                  ws://127.0.0.1:8765/embed/v1\n"
 	"  --key KEY       the workspace's API key (default: $OYKOS_KEY; the\n"
 	"                  environment keeps it out of ps)\n"
 	"  --body SOURCE   top (default), random, genome:ID or lineage:LABEL\n"
@@ -534,7 +535,9 @@ static void print_summary(void)
 
 int main(int argc, char **argv)
 {
-	const char *url = "ws://127.0.0.1:8765/embed/v1", *key = getenv("OYKOS_KEY");
+	const char *url = getenv("OYKOS_URL"), *key = getenv("OYKOS_KEY");
+	if (!url || !*url)
+		url = "ws://127.0.0.1:8765/embed/v1";
 	const char *body = "top", *surface = "biosphere", *name = NULL;
 	int verbose = 0;
 	A.max_steps = 600;

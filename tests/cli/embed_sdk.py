@@ -466,34 +466,61 @@ def test_sleeper():
     w.close()
 
 
-def test_example():
-    _, label = record_refs()
-    if not label:
-        skip("§11 example", "no lineage label to stand in for 0-7886132e")
-        return
-    with open(os.path.join(ROOT, "examples", "python", "example.py")) as f:
-        code = f.read()
-    ok("example names §11's lineage", '"0-7886132e"' in code)
-    tmp = tempfile.mkdtemp(prefix="oyk-embed-sdk-")
-    path = os.path.join(tmp, "example.py")
-    with open(path, "w") as f:
-        f.write(code.replace('"0-7886132e"', json.dumps(label)))
+def top_lineage_now():
+    with urllib.request.urlopen(http_base() + "/api/lineage", timeout=5) as r:
+        return json.load(r)["genomes"][0]["lineage"]
+
+
+def run_example(**env_extra):
     env = dict(os.environ, OYKOS_URL=URL, OYKOS_KEY=KEY, OYKOS_TIMEOUT_S="3",
                PYTHONPATH=os.path.join(ROOT, "examples", "python"))
+    env.pop("OYKOS_LINEAGE", None)
+    env.update(env_extra)
     t0 = time.monotonic()
-    r = subprocess.run(["/usr/bin/python3", path], capture_output=True, text=True, env=env, timeout=60)
-    wall = time.monotonic() - t0
-    eq("example exit", (r.returncode, r.stderr), (0, ""))
-    m = re.fullmatch(r"(?:Agent fell\. Server will respawn me at the next slot\.\n)?"
-                     r"Survived (\d+\.\d)s, travelled (\d+\.\d\d)m, closed connection after "
-                     r"(\d+\.\d)s wall-clock\.\n", r.stdout)
-    ok("example summary", m is not None, repr(r.stdout))
+    r = subprocess.run(["/usr/bin/python3", os.path.join(ROOT, "examples", "python", "example.py")],
+                       capture_output=True, text=True, env=env, timeout=60)
+    return r, time.monotonic() - t0
+
+
+SUMMARY = (r"(?:Agent fell\. Server will respawn me at the next slot\.\n)?"
+           r"Took (\d+) steps\. Survived (\d+\.\d)s, travelled (\d+\.\d\d)m, closed connection "
+           r"after (\d+\.\d)s wall-clock\.\n")
+
+
+def check_example(name, r, wall, first_line):
+    eq(f"{name}: exit", (r.returncode, r.stderr), (0, ""))
+    lines = r.stdout.split("\n", 1)
+    eq(f"{name}: says which lineage", lines[0], first_line)
+    m = re.fullmatch(SUMMARY, lines[1] if len(lines) > 1 else "")
+    ok(f"{name}: summary (steps, lifespan, distance)", m is not None, repr(r.stdout))
     if m:
-        ok("example lifespan", 0 < float(m.group(1)) <= 3.5, m.group(1))
-        ok("example wall clock", 2.5 <= float(m.group(3)) <= 4.5 or "fell" in r.stdout, m.group(3))
-    ok("example quick", wall < 20, wall)
-    os.remove(path)
-    os.rmdir(tmp)
+        ok(f"{name}: steps", int(m.group(1)) > 0, m.group(1))
+        ok(f"{name}: lifespan", 0 < float(m.group(2)) <= 3.5, m.group(2))
+        ok(f"{name}: wall clock", 2.5 <= float(m.group(4)) <= 4.5 or "fell" in r.stdout, m.group(4))
+    ok(f"{name}: quick", wall < 20, wall)
+
+
+def test_example():
+    """§11's example: the lineage from OYKOS_LINEAGE, else the top of
+    /api/lineage (the reference's 0-7886132e is no lineage of a new record)."""
+    _, label = record_refs()
+    if not label:
+        skip("§11 example", "no lineage in the record")
+        return
+    r, wall = run_example(OYKOS_LINEAGE=label)
+    check_example("example, OYKOS_LINEAGE", r, wall,
+                  f"Embodying the top of lineage {label} (OYKOS_LINEAGE).")
+    before = top_lineage_now()
+    r, wall = run_example()
+    after = top_lineage_now()
+    api = http_base() + "/api/lineage"
+    first = r.stdout.split("\n", 1)[0]
+    want = [f"Embodying the top of lineage {t} (the best of {api})." for t in (before, after)]
+    check_example("example, /api/lineage", r, wall, first if first in want else want[0])
+    # a lineage the record does not have: the SDK's error, not a hang
+    r, _ = run_example(OYKOS_LINEAGE="0-7886132e")
+    ok("example, an unknown lineage: fails", r.returncode != 0 and "unknown-lineage" in r.stderr,
+       (r.returncode, r.stderr[-300:]))
 
 
 def main():

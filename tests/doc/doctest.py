@@ -47,7 +47,8 @@ block (the README carries a short version of this in an HTML comment):
   examples/subscriber.py, examples/python/ or build/examples/embed-agent)
   and does not start oyk-serve itself gets one: the harness starts
   `oyk-serve --db data/oykos.db` (as `make run` does, on the session's
-  data/oykos.db) before the block and stops it after.
+  data/oykos.db) before the block, waits until its record has a first
+  generation (/api/lineage lists a genome), and stops it after.
 
 * Rewrites (the only changes made to a command; each is printed with -v):
   - port: 8765 in a command becomes a free loopback port P (and P in the
@@ -65,17 +66,21 @@ block (the README carries a short version of this in an HTML comment):
     gets longer. (20 generations or fewer run as written: an example with
     shown outputs of an evolution keeps to that.) An `oyk-evolve` with no --generations and no
     --resume (one that runs until stopped) gets `--generations 1`.
-  - `oyk-biosphere` without --fast (real time, until ^C) runs under
-    `timeout -s INT OYK_DOCTEST_SECONDS`; with --fast, a `--duration T`
+  - `oyk-biosphere` without --fast (real time, until ^C) and
+    `examples/subscriber.py` (until ^C) run OYK_DOCTEST_SECONDS, then get
+    a ^C (timeout -s INT), which counts as a success; with --fast, a `--duration T`
     over OYK_DOCTEST_SIM_SECONDS (default 60) becomes that.
   - `--realtime` (oyk-eval's 15 s paced frames) gets `--duration
     OYK_DOCTEST_SECONDS` in front of it.
   - OYKOS_TIMEOUT_S (how long examples/python/example.py runs, 600 s as
     written) is set to OYK_DOCTEST_SECONDS.
-  - `man` runs with MANPAGER=cat.
-  A command that a rewrite changed and that shows an output has that
-  output not compared: it is listed as such and counted, never passed
-  silently. Keep shown outputs on commands that run as written.
+  - `man` runs with MANPAGER=cat; `make TARGET` runs in the repository
+    (make -C ROOT TARGET).
+  A command that a shortening changed (any rewrite but the port, the
+  waits, a foreground oyk-serve's ^C and make's folder) and that shows an
+  output has that output not compared: it is listed as such and counted,
+  never passed silently. Keep shown outputs on commands that run as
+  written.
 
 * Directives, on a line just before the block (README: an HTML comment
   `<!-- doctest: ... -->`; man: a roff comment `.\\" doctest: ...`):
@@ -96,6 +101,7 @@ scratch folder). Exit status 0 when every run block passed, 1 otherwise.
 """
 import difflib
 import glob
+import json
 import math
 import os
 import re
@@ -128,6 +134,7 @@ class Block:
         self.lines = lines            # the content, unescaped
         self.directives = directives  # {"skip": reason, ...}
         self.items = []               # (line, command text, expected lines or None, first out line)
+        self.indent = 0               # of a README block in a list item
 
     def where(self):
         return f"{self.source}:{self.start}-{self.end}"
@@ -151,14 +158,17 @@ def readme_blocks(path, rel):
             parse_directive(m.group(1), pending)
             i += 1
             continue
-        m = re.match(r"^(```+|~~~+)\s*(\S*)", line)
+        m = re.match(r"^( *)(```+|~~~+)\s*(\S*)", line)
         if m:
-            fence, lang = m.group(1), m.group(2)
+            indent, fence, lang = len(m.group(1)), m.group(2), m.group(3)
             j = i + 1
-            while j < len(lines) and not lines[j].startswith(fence):
+            while j < len(lines) and not lines[j].lstrip(" ").startswith(fence):
                 j += 1
             if lang == "sh":
-                blocks.append(Block(rel, i + 2, j, lines[i + 1:j], pending))
+                # (a block in a list item: its indent is not part of it)
+                body = [l[indent:] if l[:indent].strip() == "" else l for l in lines[i + 1:j]]
+                blocks.append(Block(rel, i + 2, j, body, pending))
+                blocks[-1].indent = indent
             pending = {}
             i = j + 1
             continue
@@ -252,6 +262,11 @@ def rewrite(cmd, port, root):
               lambda m: (f"{m.group(1)}oyk_doctest_until_serving {port} make --no-print-directory "
                          f"-C {root} run RUN_DB=$PWD/data/oykos.db RUN_PORT={port}{m.group(2)}"),
               "make run: until it serves, then ^C", new)
+    new = sub(r"(?m)^(\s*)make (?!(?:run|test)(?:\s|$))([\w-]+)",
+              rf"\1make --no-print-directory -C {root} \2", "make: in the repository", new)
+    new = sub(r"((?:/usr/bin/)?python3 examples/subscriber\.py)",
+              rf"oyk_doctest_for {SECONDS:g} \1",
+              f"examples/subscriber.py: ^C after {SECONDS:g} s", new)
     # oyk-serve that serves (not `key`): the port; backgrounded: wait for it;
     # foreground: until it serves, then ^C
     def serve(m):
@@ -289,7 +304,7 @@ def rewrite(cmd, port, root):
             return seg
         if "--fast" not in seg:
             notes.append(f"oyk-biosphere in real time: ^C after {SECONDS:g} s")
-            return f"timeout -s INT {SECONDS:g} {seg}"
+            return f"oyk_doctest_for {SECONDS:g} {seg}"
         def dur(d):
             if float(d.group(2)) <= SIM_SECONDS:
                 return d.group(0)
@@ -302,7 +317,14 @@ def rewrite(cmd, port, root):
     return new, notes
 
 
+# rewrites that change nothing a reader would see (the port is read back)
+TRANSPARENT = ("port 8765", "oyk-serve &: wait", "oyk-serve: until it serves", "make: in the")
+
 PRELUDE = r"""
+oyk_doctest_for() { # S CMD...: CMD for S seconds, then ^C (stopped so: success)
+  timeout -s INT "$@"; _rc=$?
+  [ $_rc = 124 ] && return 0; return $_rc
+}
 oyk_doctest_wait_port() { # PORT: until the site there answers (30 s at most)
   _i=0
   while [ $_i -lt 300 ]; do
@@ -367,17 +389,22 @@ class Site:
              "--web", os.path.join(ROOT, "build", "web"), "--record-trajectories",
              "--trajectory-hz", "20"],
             cwd=cwd, stdout=self.log, stderr=subprocess.STDOUT, start_new_session=True)
-        deadline = time.monotonic() + 30
+        # up, and with a first generation in its record (what a reader's
+        # `make run` has by the time they get to the block)
+        deadline = time.monotonic() + 90
         while time.monotonic() < deadline:
             try:
-                urllib.request.urlopen(f"http://127.0.0.1:{port}/api/stats", timeout=2).read()
-                return
-            except OSError:
+                with urllib.request.urlopen(f"http://127.0.0.1:{port}/api/lineage",
+                                            timeout=2) as r:
+                    if json.load(r).get("genomes"):
+                        return
+            except (OSError, ValueError):
                 if self.proc.poll() is not None:
                     break
-                time.sleep(0.1)
+            time.sleep(0.2)
         self.stop()
-        raise RuntimeError(f"the live site did not start on port {port}")
+        raise RuntimeError(f"the live site on port {port} did not start, or made no "
+                           "generation within 90 s (see .doctest-site.log)")
 
     def stop(self):
         if self.proc.poll() is None:
@@ -532,7 +559,11 @@ def run_session(source, blocks, scratch, bin_dir, report, upto=None):
             site = None
             try:
                 if wants_site(block):
-                    site = Site(cwd, port, bin_dir)
+                    try:
+                        site = Site(cwd, port, bin_dir)
+                    except RuntimeError as e:
+                        report.failed.append(f"{block.where()}: {e}")
+                        continue
                 dead = run_block(block, shell, port, timeout, report)
             finally:
                 if site:
@@ -587,7 +618,9 @@ def run_block(block, shell, port, timeout, report):
             report.passed += 1
             continue
         expected = norm(expected)
-        if notes:
+        shortened = [n for n in notes if not n.startswith(TRANSPARENT)]
+        if shortened:
+            notes = shortened
             report.unchecked.append((f"{block.source}:{line}",
                                      "output not compared: the command was shortened ("
                                      + "; ".join(notes) + ")"))
@@ -603,7 +636,8 @@ def run_block(block, shell, port, timeout, report):
         report.failed.append(f"{block.source}:{line}: (block {block.where()}) `{cmd.splitlines()[0]}`"
                              f" printed something other than shown (exit {status}):\n{diff}")
         if not any("..." in e for e in expected):
-            report.updates.setdefault(block.source, []).append((out_line, len(expected), actual))
+            report.updates.setdefault(block.source, []).append(
+                (out_line, len(expected), [" " * block.indent + l if l else l for l in actual]))
     return None
 
 

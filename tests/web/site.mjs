@@ -152,6 +152,18 @@ try {
 		return rows.length === lineage.genomes.length && rows.every((id, i) => lineage.genomes[i].id === id);
 	}, 15000), { rows, lineage: lineage && lineage.genomes.map((g) => g.id) });
 	ok('LINEAGE groups them', (await lab.$$('#lineage li[data-lineage]')).length >= 1);
+	// the README's first ten minutes: the first row is the best; a click
+	// on it and Export Genome download it
+	const top = rows[0];
+	ok('POPULATION: the first row is the best', lineage.genomes[0].id === top &&
+		lineage.genomes.every((g) => g.fitness <= lineage.genomes[0].fitness), lineage.genomes);
+	await lab.click(`#population li[data-id="${top}"]`);
+	ok('the best is active', await until('params of the best', async () =>
+		(await lab.getAttribute('#params', 'data-genome')) === top, 5000));
+	const [dlBest] = await Promise.all([lab.waitForEvent('download'), lab.click('#export')]);
+	const bestFile = path.join(tmp, 'best.json');
+	await dlBest.saveAs(bestFile);
+	ok('Export Genome: the best', fs.readFileSync(bestFile, 'utf8') === (await api(`/api/genome/${top}`)).text);
 	// a click makes a genome active: PARAMETERS shows it
 	const pick = rows[rows.length - 1];
 	await lab.click(`#population li[data-id="${pick}"]`);

@@ -14,7 +14,7 @@ DEB_PACKAGES = gcc make pkg-config libmujoco-dev libjansson-dev \
                libsqlite3-dev libwebsockets-dev libcmocka-dev jq parallel \
                time sqlite3 python3 python3-websockets curl procps iproute2 \
                mandoc chromium zlib1g-dev libssl-dev libhdf5-dev \
-               python3-h5py python3-numpy
+               python3-h5py python3-numpy man-db
 
 CC      ?= cc
 PKGS     = jansson sqlite3 libwebsockets zlib libcrypto hdf5
@@ -68,7 +68,8 @@ $(B)/examples/embed-agent: examples/embed-agent.c
 help:
 	@echo "make            build build/lib/liboyk.a and build/bin/oyk-*"
 	@echo "make deps       install the missing Debian packages (root or sudo)"
-	@echo "make test       deps, build, unit + CLI + browser tests, then unit + CLI under ASan+UBSan"
+	@echo "make test       deps, build, unit + CLI + browser + doc tests, then unit + CLI under ASan+UBSan"
+	@echo "make test-doc   run README.md's and the man pages' examples as written"
 	@echo "make bench      deps, build, run the benchmarks in tests/bench/"
 	@echo "make run        deps, build, start the live site (oyk-serve)"
 	@echo "make install    install binaries and man pages (PREFIX, DESTDIR)"
@@ -159,6 +160,12 @@ test-web: $(BINS) web tests/node_modules/.package-lock.json
 	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin node tests/web/site.mjs
 	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin node tests/web/agent.mjs
 
+# The documentation runs as written: every sh block of README.md and every
+# man page's EXAMPLES, in scratch folders, with the shortenings the harness
+# documents (tests/doc/doctest.py; `--update` refreshes shown outputs).
+test-doc: $(BINS) web $(EXAMPLES) tests/node_modules/.package-lock.json
+	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin /usr/bin/python3 tests/doc/doctest.py
+
 # The same unit and CLI tests, built with AddressSanitizer and
 # UndefinedBehaviorSanitizer; any report fails the run.
 SAN_FLAGS = -fsanitize=address,undefined -fno-sanitize-recover=all \
@@ -168,7 +175,7 @@ test-asan:
 	  SAN="$(SAN_FLAGS)" test-unit test-cli
 
 test: deps
-	$(Q)$(MAKE) --no-print-directory all test-unit test-cli test-web
+	$(Q)$(MAKE) --no-print-directory all test-unit test-cli test-web test-doc
 	$(Q)ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 \
 	  LSAN_OPTIONS=suppressions=$(CURDIR)/tests/lsan.supp \
 	  UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \

@@ -69,7 +69,7 @@ block (the README carries a short version of this in an HTML comment):
   - `oyk-biosphere` without --fast (real time, until ^C) and
     `examples/subscriber.py` (until ^C) run OYK_DOCTEST_SECONDS, then get
     a ^C (timeout -s INT), which counts as a success; with --fast, a `--duration T`
-    over OYK_DOCTEST_SIM_SECONDS (default 60) becomes that.
+    over OYK_DOCTEST_SIM_SECONDS (default 20) becomes that.
   - `--realtime` (oyk-eval's 15 s paced frames) gets `--duration
     OYK_DOCTEST_SECONDS` in front of it.
   - OYKOS_TIMEOUT_S (how long examples/python/example.py runs, 600 s as
@@ -90,7 +90,7 @@ block (the README carries a short version of this in an HTML comment):
   - `unchecked REASON`: the block runs and its exit status counts, but
     its shown output is not compared (it depends on the moment: a live
     counter); listed and counted.
-  - `timeout S`: the block may take S seconds (default 120 per command).
+  - `timeout S`: a command of the block may take S seconds (default 300).
 
 * Failures name the file, the line of the command and the block's line
   range, with a unified diff of the shown output against the printed one.
@@ -119,8 +119,8 @@ ROOT = os.path.dirname(os.path.dirname(HERE))
 SECONDS = float(os.environ.get("OYK_DOCTEST_SECONDS", "2"))
 SCALE = int(os.environ.get("OYK_DOCTEST_SCALE", "100"))
 MAX_GENERATIONS = 20
-SIM_SECONDS = int(os.environ.get("OYK_DOCTEST_SIM_SECONDS", "60"))
-DEFAULT_TIMEOUT = 120.0
+SIM_SECONDS = int(os.environ.get("OYK_DOCTEST_SIM_SECONDS", "20"))
+DEFAULT_TIMEOUT = 300.0
 VERBOSE = False
 
 

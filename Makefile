@@ -164,6 +164,7 @@ test-web: $(BINS) web tests/node_modules/.package-lock.json
 # man page's EXAMPLES, in scratch folders, with the shortenings the harness
 # documents (tests/doc/doctest.py; `--update` refreshes shown outputs).
 test-doc: $(BINS) web $(EXAMPLES) tests/node_modules/.package-lock.json
+	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin PATH=$(CURDIR)/$(B)/bin:$$PATH /usr/bin/python3 tests/doc/selftest.py
 	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin /usr/bin/python3 tests/doc/doctest.py
 
 # The same unit and CLI tests, built with AddressSanitizer and

@@ -2,6 +2,7 @@
 every EXAMPLES block of man/*.1 and man/*.7, run by a test.
 
     /usr/bin/python3 tests/doc/doctest.py [--bin DIR] [--update] [-v] [FILE[:LINE] ...]
+    /usr/bin/python3 tests/doc/doctest.py --file PATH ...   (other sources: its own test)
 
 FILE limits the run to README.md or one man page (man/oyk-eval.1); FILE:LINE
 to the block that holds that line (later blocks of the file still need the
@@ -655,7 +656,7 @@ def write_updates(report):
 def main(argv):
     global VERBOSE
     bin_dir = os.environ.get("OYK_BIN", os.path.join(ROOT, "build", "bin"))
-    update, wanted = False, []
+    update, wanted, files = False, [], []
     args = list(argv)
     while args:
         a = args.pop(0)
@@ -663,6 +664,8 @@ def main(argv):
             bin_dir = args.pop(0)
         elif a == "--update":
             update = True
+        elif a == "--file":  # another source, for the harness's own test
+            files.append(os.path.abspath(args.pop(0)))
         elif a == "-v":
             VERBOSE = True
         elif a in ("-h", "--help"):
@@ -673,6 +676,8 @@ def main(argv):
     bin_dir = os.path.abspath(bin_dir)
     sources = ["README.md"] + sorted(os.path.relpath(p, ROOT) for p in
                                      glob.glob(os.path.join(ROOT, "man", "*.[17]")))
+    if files:
+        sources = files
     selected = {}
     for w in wanted:
         f, _, line = w.partition(":")

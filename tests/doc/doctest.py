@@ -323,7 +323,7 @@ TRANSPARENT = ("port 8765", "oyk-serve &: wait", "oyk-serve: until it serves", "
 
 PRELUDE = r"""
 oyk_doctest_for() { # S CMD...: CMD for S seconds, then ^C (stopped so: success)
-  timeout -s INT "$@"; _rc=$?
+  _rc=0; timeout -s INT "$@" || _rc=$?
   [ $_rc = 124 ] && return 0; return $_rc
 }
 oyk_doctest_wait_port() { # PORT: until the site there answers (30 s at most)
@@ -342,7 +342,7 @@ oyk_doctest_until_serving() { # PORT CMD...: run until it serves, then ^C
   until curl -s -o /dev/null "http://127.0.0.1:$_port/api/stats"; do
     if ! kill -0 $_pid 2>/dev/null || [ $_i -ge 1200 ]; then
       echo "doctest: '$*' never answered on port $_port" >&2
-      kill -TERM -- -$_pid 2>/dev/null; wait $_pid; return 1
+      kill -TERM -- -$_pid 2>/dev/null; wait $_pid || :; return 1
     fi
     sleep 0.1; _i=$((_i + 1))
   done
@@ -352,11 +352,11 @@ oyk_doctest_until_serving() { # PORT CMD...: run until it serves, then ^C
   while kill -0 $_pid 2>/dev/null; do
     if [ $_i -ge 200 ]; then
       echo "doctest: '$*' did not stop within 20 s of ^C" >&2
-      kill -KILL -- -$_pid; wait $_pid; return 1
+      kill -KILL -- -$_pid; wait $_pid || :; return 1
     fi
     sleep 0.1; _i=$((_i + 1))
   done
-  wait $_pid
+  wait $_pid || :
   return 0
 }
 """
@@ -585,10 +585,10 @@ def run_block(block, shell, port, timeout, report):
     for line, cmd, expected, out_line in items:
         text, notes = rewrite(cmd, port, ROOT)
         for k, l in enumerate(cmd.split("\n")):
-            if re.match(r"\s*make test\b", l):
+            if re.match(r"\s*make test(?:\s|$)", l):
                 report.not_run.append((f"{block.source}:{line + k}",
                                        "`make test` is not run: it is what runs this harness"))
-        text = re.sub(r"(?m)^(\s*)make test\b.*$", r"\1: make test runs this harness", text)
+        text = re.sub(r"(?m)^(\s*)make test(?:\s.*)?$", r"\1: make test runs this harness", text)
         if VERBOSE:
             print(f"  {block.source}:{line}: {cmd.splitlines()[0][:70]}" +
                   (f"  [{'; '.join(notes)}]" if notes else ""))

@@ -723,4 +723,6 @@ def main(argv):
 
 
 if __name__ == "__main__":
+    # a TERM unwinds like ^C: the sessions' shells and sites are stopped
+    signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))
     sys.exit(main(sys.argv[1:]))

@@ -43,7 +43,8 @@
 static const char synopsis[] =
 	"usage: embed-agent [--url URL] [--key KEY] [--body SOURCE]\n"
 	"                   [--surface biosphere|sandbox] [--name NAME]\n"
-	"                   [--steps N] [--policy zero|sine] [-v]\n";
+	"                   [--steps N] [--latency-budget MS]\n"
+	"                   [--policy zero|sine] [-v]\n";
 static const char options_text[] =
 	"  --url URL       default: $OYKOS_URL, else\n"
 	"                  ws://127.0.0.1:8765/embed/v1\n"
@@ -53,6 +54,8 @@ static const char options_text[] =
 	"  --surface S     biosphere (default) or sandbox (paid tier)\n"
 	"  --name NAME     shown over the creature in /world\n"
 	"  --steps N       observations to answer before the release (600)\n"
+	"  --latency-budget MS  the budget asked for, 1 to 100 (default:\n"
+	"                  $OYKOS_LATENCY_MS, else 30)\n"
 	"  --policy P      zero torque, or a sine wave along the body (sine)\n"
 	"  -v              libwebsockets' own warnings too\n"
 	"Prints one JSON line: steps, skipped, terminated, lifespan_s,\n"
@@ -71,6 +74,7 @@ static struct agent {
 	/* what was asked */
 	const char *url;
 	long max_steps;
+	long latency_ms;     /* the latency budget asked for */
 	enum policy policy;
 	char *embody_json;   /* the embody_request, built once */
 
@@ -499,7 +503,7 @@ static char *embody_request(const char *body, const char *surface,
 	}
 	json_t *req = json_pack("{sssosssisisbsb}", "type", "embody_request",
 				"body", b, "surface", surface, "step_hz", 60,
-				"latency_budget_ms", 30, "auto_respawn", 0,
+				"latency_budget_ms", (int)A.latency_ms, "auto_respawn", 0,
 				"lock_body", 0);
 	if (req && name && json_object_set_new(req, "name", json_string(name))) {
 		usage_error("--name %s: not UTF-8", name);
@@ -541,6 +545,7 @@ int main(int argc, char **argv)
 	const char *body = "top", *surface = "biosphere", *name = NULL;
 	int verbose = 0;
 	A.max_steps = 600;
+	const char *budget = getenv("OYKOS_LATENCY_MS");
 	A.policy = POLICY_SINE;
 
 	static const struct option opts[] = {
@@ -550,6 +555,7 @@ int main(int argc, char **argv)
 		{ "surface", required_argument, NULL, 's' },
 		{ "name", required_argument, NULL, 'n' },
 		{ "steps", required_argument, NULL, 'N' },
+		{ "latency-budget", required_argument, NULL, 'L' },
 		{ "policy", required_argument, NULL, 'p' },
 		{ "help", no_argument, NULL, 'h' },
 		{ "version", no_argument, NULL, 'V' },
@@ -572,6 +578,7 @@ int main(int argc, char **argv)
 				return usage_error("--steps %s: a whole number, 1 or more",
 						   optarg);
 			break;
+		case 'L': budget = optarg; break;
 		case 'p':
 			if (!strcmp(optarg, "zero"))
 				A.policy = POLICY_ZERO;
@@ -590,6 +597,14 @@ int main(int argc, char **argv)
 	}
 	if (optind < argc)
 		return usage_error("%s: no operands are taken", argv[optind]);
+	A.latency_ms = 30;
+	if (budget && *budget) {
+		errno = 0;
+		A.latency_ms = strtol(budget, &end, 10);
+		if (errno || *end || A.latency_ms < 1 || A.latency_ms > 100)
+			return usage_error("latency budget %s: a whole number of "
+					   "milliseconds, 1 to 100", budget);
+	}
 	if (!key || !*key)
 		return usage_error("%s", "no key: --key KEY or $OYKOS_KEY");
 	/* the key travels inside a header list: a comma or space would split

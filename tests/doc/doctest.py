@@ -74,7 +74,10 @@ block (the README carries a short version of this in an HTML comment):
   - `--realtime` (oyk-eval's 15 s paced frames) gets `--duration
     OYK_DOCTEST_SECONDS` in front of it.
   - OYKOS_TIMEOUT_S (how long examples/python/example.py runs, 600 s as
-    written) is set to OYK_DOCTEST_SECONDS.
+    written) is set to OYK_DOCTEST_SECONDS, and OYKOS_LATENCY_MS (the
+    embedding agents' latency budget, 30 ms unless set) to 100, the
+    protocol's most: on a test machine loaded by the other tests 30 ms is
+    missed three times in a row now and then, and the session closes.
   - `man` runs with MANPAGER=cat; `make TARGET` runs in the repository
     (make -C ROOT TARGET).
   A command that a shortening changed (any rewrite but the port, the
@@ -541,6 +544,7 @@ def run_session(source, blocks, scratch, bin_dir, report, upto=None):
     env = dict(os.environ)
     env["PATH"] = bin_dir + os.pathsep + env.get("PATH", "")
     env.update(OYK_DOCTEST_SECONDS=f"{SECONDS:g}", OYKOS_TIMEOUT_S=f"{SECONDS:g}",
+               OYKOS_LATENCY_MS="100",
                OYKOS_URL=f"ws://127.0.0.1:{port}/embed/v1", MANPAGER="cat", PAGER="cat",
                OYK_DOCTEST_PORT=str(port), HOME=cwd)
     env.pop("OYK_DB", None)

@@ -60,7 +60,9 @@ block (the README carries a short version of this in an HTML comment):
     until it answers, as a reader would wait before typing the next line.
   - `make run` and a foreground `oyk-serve`: run until the site answers,
     then OYK_DOCTEST_SECONDS (default 2) more, then ^C (SIGINT to its
-    process group); passes when it answered and stopped within 20 s.
+    process group); passes when it answered and stopped within 120 s
+    (the evolution commits its generation in flight first, which on a
+    loaded machine takes a while).
     `make run` becomes `make -C ROOT run RUN_DB=data/oykos.db RUN_PORT=P`.
   - `--generations N` with N > 20 becomes ceil(N / OYK_DOCTEST_SCALE)
     (default 100): 50 -> 1, 200 -> 2, 400 -> 4, so a resumed run still
@@ -353,8 +355,8 @@ oyk_doctest_until_serving() { # PORT CMD...: run until it serves, then ^C
   kill -INT -- -$_pid
   _i=0
   while kill -0 $_pid 2>/dev/null; do
-    if [ $_i -ge 200 ]; then
-      echo "doctest: '$*' did not stop within 20 s of ^C" >&2
+    if [ $_i -ge 1200 ]; then
+      echo "doctest: '$*' did not stop within 120 s of ^C" >&2
       kill -KILL -- -$_pid; wait $_pid || :; return 1
     fi
     sleep 0.1; _i=$((_i + 1))

@@ -14,7 +14,7 @@ DEB_PACKAGES = gcc make pkg-config libmujoco-dev libjansson-dev \
                libsqlite3-dev libwebsockets-dev libcmocka-dev jq parallel \
                time sqlite3 python3 python3-websockets curl procps iproute2 \
                mandoc chromium zlib1g-dev libssl-dev libhdf5-dev \
-               python3-h5py python3-numpy
+               python3-h5py python3-numpy man-db
 
 CC      ?= cc
 PKGS     = jansson sqlite3 libwebsockets zlib libcrypto hdf5
@@ -47,8 +47,8 @@ BINS     := $(patsubst %,$(B)/bin/%,$(TOOLS))
 UNITS    := $(patsubst tests/unit/%.c,$(B)/tests/%,$(UNIT_SRC))
 BENCHES  := $(patsubst tests/bench/%.c,$(B)/bench/%,$(BENCH_SRC))
 
-.PHONY: all help deps test test-unit test-cli test-asan test-web bench run \
-        install uninstall clean web
+.PHONY: all help deps test test-unit test-cli test-asan test-web test-doc \
+        test-clients bench run install uninstall clean web
 .DEFAULT_GOAL := all
 .SECONDARY:
 
@@ -68,7 +68,8 @@ $(B)/examples/embed-agent: examples/embed-agent.c
 help:
 	@echo "make            build build/lib/liboyk.a and build/bin/oyk-*"
 	@echo "make deps       install the missing Debian packages (root or sudo)"
-	@echo "make test       deps, build, unit + CLI + browser tests, then unit + CLI under ASan+UBSan"
+	@echo "make test       deps, build, unit + CLI + browser + doc tests, then unit + CLI under ASan+UBSan"
+	@echo "make test-doc   run README.md's and the man pages' examples as written"
 	@echo "make bench      deps, build, run the benchmarks in tests/bench/"
 	@echo "make run        deps, build, start the live site (oyk-serve)"
 	@echo "make install    install binaries and man pages (PREFIX, DESTDIR)"
@@ -131,7 +132,9 @@ $(B)/web/index.html: $(WEB_SRC) $(MAN_PAGES) web/node_modules/.package-lock.json
 test-unit: $(UNITS)
 	$(Q)sh tests/run-unit.sh $(UNITS)
 
-# The test clients' npm packages (tests/package.json, pinned by its lock).
+# The test clients' npm packages (tests/package.json, pinned by its lock);
+# `make test-clients` alone installs them (examples/duckdb.mjs uses DuckDB's).
+test-clients: tests/node_modules/.package-lock.json
 tests/node_modules/.package-lock.json: tests/package.json tests/package-lock.json
 	$(Q)cd tests && npm ci --silent --no-audit --no-fund
 
@@ -157,6 +160,13 @@ test-web: $(BINS) web tests/node_modules/.package-lock.json
 	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin node tests/web/site.mjs
 	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin node tests/web/agent.mjs
 
+# The documentation runs as written: every sh block of README.md and every
+# man page's EXAMPLES, in scratch folders, with the shortenings the harness
+# documents (tests/doc/doctest.py; `--update` refreshes shown outputs).
+test-doc: $(BINS) web $(EXAMPLES) tests/node_modules/.package-lock.json
+	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin PATH=$(CURDIR)/$(B)/bin:$$PATH /usr/bin/python3 tests/doc/selftest.py
+	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin /usr/bin/python3 tests/doc/doctest.py
+
 # The same unit and CLI tests, built with AddressSanitizer and
 # UndefinedBehaviorSanitizer; any report fails the run.
 SAN_FLAGS = -fsanitize=address,undefined -fno-sanitize-recover=all \
@@ -166,7 +176,7 @@ test-asan:
 	  SAN="$(SAN_FLAGS)" test-unit test-cli
 
 test: deps
-	$(Q)$(MAKE) --no-print-directory all test-unit test-cli test-web
+	$(Q)$(MAKE) --no-print-directory all test-unit test-cli test-web test-doc
 	$(Q)ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 \
 	  LSAN_OPTIONS=suppressions=$(CURDIR)/tests/lsan.supp \
 	  UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
@@ -181,11 +191,15 @@ bench: deps
 # The live site on the embedded record (data/oykos.db, made when missing).
 # The demo records trajectories (for the Lab's plot) at 20 Hz: about 0.5 GB
 # an hour on two cores; `make run SERVE_FLAGS=` records none.
+# RUN_DB and RUN_PORT move it (the doc test runs `make run` in a scratch
+# folder on a free port).
 SERVE_FLAGS ?= --record-trajectories --trajectory-hz 20
+RUN_DB   ?= data/oykos.db
+RUN_PORT ?= 8765
 run: deps
 	$(Q)$(MAKE) --no-print-directory all
-	@echo "open http://127.0.0.1:8765/  (the Lab at /lab, the World at /world; ^C stops)"
-	$(Q)$(B)/bin/oyk-serve --db data/oykos.db --web $(B)/web $(SERVE_FLAGS)
+	@echo "open http://127.0.0.1:$(RUN_PORT)/  (the Lab at /lab, the World at /world; ^C stops)"
+	$(Q)$(B)/bin/oyk-serve --db $(RUN_DB) --port $(RUN_PORT) --web $(B)/web $(SERVE_FLAGS)
 
 install: all
 	$(Q)mkdir -p $(DESTDIR)$(BINDIR) $(DESTDIR)$(MANDIR)/man1 \

@@ -14,7 +14,8 @@ DEB_PACKAGES = gcc make pkg-config libmujoco-dev libjansson-dev \
                libsqlite3-dev libwebsockets-dev libcmocka-dev jq parallel \
                time sqlite3 python3 python3-websockets curl procps iproute2 \
                mandoc chromium zlib1g-dev libssl-dev libhdf5-dev \
-               python3-h5py python3-numpy
+               python3-h5py python3-numpy ffmpeg libegl-dev libegl1 \
+               libegl-mesa0 libgl1-mesa-dri
 
 CC      ?= cc
 PKGS     = jansson sqlite3 libwebsockets zlib libcrypto hdf5

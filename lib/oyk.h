@@ -1684,4 +1684,74 @@ int oyk_minari_write(struct oyk_db *db, const struct oyk_export_filter *f,
 		     const struct oyk_minari_opts *o,
 		     struct oyk_minari_report *rep, char *err, size_t errsz);
 
+/* ------------------------------------------------------------------ */
+/* render — one evaluation drawn by MuJoCo's renderer, offscreen       */
+/* ------------------------------------------------------------------ */
+
+#define OYK_RENDER_MIN_SIZE 16
+#define OYK_RENDER_MAX_SIZE 4096
+#define OYK_RENDER_MAX_FPS 500 /* one frame per physics step */
+
+enum oyk_render_camera { OYK_RENDER_FOLLOW, OYK_RENDER_SIDE, OYK_RENDER_TOP };
+
+/* Called with each frame, RGB rows top down (width·height·3 bytes);
+ * nonzero stops the rendering. */
+typedef int (*oyk_render_sink)(void *ctx, const unsigned char *rgb,
+			       int width, int height);
+
+struct oyk_render_opts {
+	int fps;            /* frames per second of sim time */
+	double duration;    /* seconds of evaluation; 0: OYK_EVAL_DURATION */
+	int still;          /* one frame, the video's frame at `at` */
+	double at;          /* the still's sim time; < 0: the end */
+	enum oyk_render_camera camera;
+	int overlay;        /* generation, id, time, fitness so far */
+	oyk_render_sink frame;
+	void *ctx;
+};
+
+struct oyk_render_result {
+	struct oyk_eval_result eval; /* the evaluation, as oyk_eval_run's */
+	long frames;                 /* frames handed to the sink */
+	double frame_t;              /* the last drawn frame's sim time */
+	double frame_fitness;        /* and its fitness so far */
+	int mujoco_failed;           /* on failure: MuJoCo's, not the sink's */
+};
+
+struct oyk_renderer;
+/* An offscreen GL context (EGL, Mesa's surfaceless platform) for frames
+ * of width × height; NULL with a message starting "no gl context" when
+ * there is none. Free with oyk_render_free. */
+struct oyk_renderer *oyk_render_new(int width, int height, char *err,
+				    size_t errsz);
+void oyk_render_free(struct oyk_renderer *r);
+/* Evaluate g exactly as oyk_eval_run does and hand o->frame its frames:
+ * a video has round(duration·fps) frames, frame i the state at sim time
+ * (i + 1)/fps (the last, the end of the evaluation; a creature that fell
+ * holds its last frame); a still one frame, the first sample at or after
+ * `at`. 0 on success; -1 with a message, res->mujoco_failed saying
+ * whether MuJoCo could not compile or simulate g. */
+int oyk_render_genome(struct oyk_renderer *r, const struct oyk_genome *g,
+		      const struct oyk_render_opts *o,
+		      struct oyk_render_result *res, char *err, size_t errsz);
+
+enum oyk_render_format { OYK_RENDER_NONE, OYK_RENDER_MP4, OYK_RENDER_WEBM,
+			 OYK_RENDER_GIF, OYK_RENDER_PNG };
+/* The format a file name's extension asks for (case-insensitive). */
+enum oyk_render_format oyk_render_format_of(const char *path);
+
+struct oyk_render_out;
+/* An encoder writing path in the format its extension names: Debian's
+ * ffmpeg ($OYK_FFMPEG, else ffmpeg on PATH) fed raw RGB on a pipe (the
+ * caller ignores SIGPIPE). Close with oyk_render_out_close. */
+struct oyk_render_out *oyk_render_out_open(const char *path, int width,
+					   int height, int fps, char *err,
+					   size_t errsz);
+/* An oyk_render_sink writing one frame to the encoder at ctx. */
+int oyk_render_out_frame(void *ctx, const unsigned char *rgb, int width,
+			 int height);
+/* Finish the file and free o: 0 when the encoder succeeded, -1 with its
+ * last message otherwise. NULL is a no-op. */
+int oyk_render_out_close(struct oyk_render_out *o, char *err, size_t errsz);
+
 #endif /* OYK_H */

@@ -14,7 +14,8 @@ static const char *argv0 = "oyk-render";
 static const char usage[] =
 	"usage: oyk-render -o FILE.{mp4,webm,gif,png} [--width W] [--height H]\n"
 	"                  [--fps N] [--duration S] [--at T]\n"
-	"                  [--camera follow|side|top] [--overlay] [FILE]\n"
+	"                  [--camera follow|side|top] [--overlay] [--no-shadows]\n"
+	"                  [FILE]\n"
 	"\n"
 	"Read one genome (a JSON line) from FILE or stdin, evaluate it as\n"
 	"oyk-eval does and draw the evaluation with MuJoCo's renderer in an\n"
@@ -35,6 +36,7 @@ static const char usage[] =
 	"                     or top\n"
 	"  -O, --overlay      burn in the generation, id, time and fitness so\n"
 	"                     far\n"
+	"      --no-shadows   no shadows: about twice as fast in software GL\n"
 	"  -h, --help         show this help\n"
 	"  -V, --version      show the version\n"
 	"\n"
@@ -78,6 +80,7 @@ int main(int argc, char **argv)
 		{ "at", required_argument, NULL, 't' },
 		{ "camera", required_argument, NULL, 'c' },
 		{ "overlay", no_argument, NULL, 'O' },
+		{ "no-shadows", no_argument, NULL, 'S' },
 		{ "help", no_argument, NULL, 'h' },
 		{ "version", no_argument, NULL, 'V' },
 		{ NULL, 0, NULL, 0 },
@@ -142,6 +145,9 @@ int main(int argc, char **argv)
 			break;
 		case 'O':
 			ro.overlay = 1;
+			break;
+		case 'S':
+			ro.no_shadows = 1;
 			break;
 		default:
 			return tool_common_option(c, argv0, usage);

@@ -1706,6 +1706,7 @@ struct oyk_render_opts {
 	double at;          /* the still's sim time; < 0: the end */
 	enum oyk_render_camera camera;
 	int overlay;        /* generation, id, time, fitness so far */
+	int no_shadows;     /* skip the sun's shadow pass (twice as fast) */
 	oyk_render_sink frame;
 	void *ctx;
 };

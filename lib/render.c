@@ -272,9 +272,9 @@ static int make_context(struct draw *dr, const mjModel *m)
 	}
 	r->vis->vis.global.offwidth = r->width;
 	r->vis->vis.global.offheight = r->height;
-	/* llvmpipe's cost is in pixels: no multisampling, and a shadow map
-	 * of 1024² (4× MSAA and 2048² make a frame about four times
-	 * slower) */
+	/* llvmpipe's cost is in pixels: no multisampling (4× makes a frame
+	 * about twice as slow); the shadows' pass doubles it again, the
+	 * map's size matters little */
 	r->vis->vis.quality.offsamples = 0;
 	r->vis->vis.quality.shadowsize = 1024;
 	r->vis->vis.map.shadowclip = 4;
@@ -459,7 +459,7 @@ static int draw_frame(struct draw *dr, const struct oyk_eval_sample *s)
 		l->castshadow = 1;
 	}
 	r->scn.flags[mjRND_FOG] = 1;
-	r->scn.flags[mjRND_SHADOW] = 1;
+	r->scn.flags[mjRND_SHADOW] = !dr->o->no_shadows;
 	mjrRect vp = { 0, 0, r->width, r->height };
 	mjr_render(vp, &r->scn, &r->con);
 	if (dr->o->overlay)

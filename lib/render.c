@@ -145,10 +145,10 @@ static void egl_close(struct egl *e)
 			       EGL_NO_CONTEXT);
 		if (e->ctx != EGL_NO_CONTEXT)
 			e->DestroyContext(e->dpy, e->ctx);
-		e->Terminate(e->dpy);
 	}
-	/* libEGL stays loaded: Mesa's drivers do not like being unloaded
-	 * while MuJoCo's loader still holds their function pointers */
+	/* no eglTerminate, and libEGL stays loaded: Mesa's driver must not
+	 * be unloaded while MuJoCo's loader still holds its function
+	 * pointers (a second renderer reuses the display) */
 }
 
 struct oyk_renderer *oyk_render_new(int width, int height, char *err,

@@ -144,6 +144,7 @@ test-cli: $(BINS) $(UNITS) $(EXAMPLES) tests/node_modules/.package-lock.json
 	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin bash tests/cli/minari.sh
 	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin sh tests/cli/biosphere.sh
 	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin sh tests/cli/render.sh
+	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin /usr/bin/python3 tests/cli/newick.py
 	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin /usr/bin/python3 tests/cli/serve.py
 	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin /usr/bin/python3 tests/cli/embed.py
 	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin /usr/bin/python3 tests/cli/export.py

@@ -38,7 +38,9 @@ static const char usage[] =
 	"  -t, --table TABLE      genomes, generations, populations, lineage,\n"
 	"                         runs, trajectories\n"
 	"  -f, --format FORMAT    jsonl (default), csv or parquet; minari (no\n"
-	"                         --table: the trajectories as a Minari dataset)\n"
+	"                         --table: the trajectories as a Minari dataset);\n"
+	"                         newick (--table lineage: each run's family\n"
+	"                         tree, one line per run; only --run filters)\n"
 	"  -o, --output FILE      write FILE (whole or not at all) instead of\n"
 	"                         stdout; minari: the folder DIR the dataset\n"
 	"                         goes in (required)\n"
@@ -221,7 +223,7 @@ int main(int argc, char **argv)
 	const char *db_path = getenv("OYK_DB"), *output = NULL;
 	const char *dataset_id = NULL;
 	int table = -1, format = OYK_FORMAT_JSONL, card = 0, formatted = 0, c;
-	int minari = 0, force = 0;
+	int minari = 0, newick = 0, force = 0;
 	struct oyk_export_filter filter = { 0 };
 	char err[600];
 	while ((c = getopt_long(argc, argv, "d:t:f:o:r:g:F:l:chV", opts,
@@ -243,11 +245,12 @@ int main(int argc, char **argv)
 		case 'f':
 			formatted = 1;
 			minari = !strcmp(optarg, "minari");
-			if (minari) {
+			newick = !strcmp(optarg, "newick");
+			if (minari || newick) {
 				format = OYK_FORMAT_JSONL;
 			} else if ((format = oyk_export_format_of(optarg)) < 0) {
 				snprintf(err, sizeof err, "--format: no format "
-					 "'%s' (jsonl, csv, parquet, minari)",
+					 "'%s' (jsonl, csv, parquet, minari, newick)",
 					 optarg);
 				return tool_usage_error(argv0, err);
 			}
@@ -323,6 +326,11 @@ int main(int argc, char **argv)
 		}
 		return export_minari(db_path, output, dataset_id, force, &filter);
 	}
+	if (newick && (table != OYK_TABLE_LINEAGE || filter.has_generation ||
+		       filter.has_fitness || filter.lineage || filter.genome ||
+		       filter.joints))
+		return tool_usage_error(argv0, "--format newick writes --table "
+					"lineage, and only --run filters it");
 	if (!card && table < 0)
 		return tool_usage_error(argv0, "no table: give --table TABLE "
 					"(or --card, or --format minari)");
@@ -333,7 +341,7 @@ int main(int argc, char **argv)
 		return OYK_EXIT_FAILURE;
 	}
 	struct oyk_export *e = NULL;
-	if (!card) {
+	if (!card && !newick) {
 		e = oyk_export_new(db, table, format, &filter, err, sizeof err);
 		if (!e) {
 			oyk_db_close(db);
@@ -418,8 +426,9 @@ int main(int argc, char **argv)
 
 	struct oyk_buf b = OYK_BUF_INIT;
 	int status = OYK_EXIT_OK, closed = 0, werr = 0;
-	if (card) {
-		if (oyk_export_card(db, &b, err, sizeof err)) {
+	if (card || newick) {
+		if (card ? oyk_export_card(db, &b, err, sizeof err)
+			 : oyk_tree_newick(db, filter.run, &b, err, sizeof err)) {
 			fprintf(stderr, "%s: %s\n", argv0, err);
 			status = OYK_EXIT_FAILURE;
 		} else if (write_all(out, &b)) {

@@ -1144,6 +1144,18 @@ static int run_state(struct oyk_api *a, const struct oyk_live *live,
 	return 200;
 }
 
+/* the family tree (lib/tree.c): a run's nodes, or one genome's
+ * ancestry when id is given */
+static int family_tree(struct oyk_api *a, const char *query, const char *id,
+		       struct oyk_buf *out)
+{
+	sqlite3 *h;
+	if (db(a, &h))
+		return unreadable(a, out);
+	return id ? oyk_tree_ancestry(h, id, out)
+		  : oyk_tree_nodes(h, query ? query : "", out);
+}
+
 int oyk_api_get(struct oyk_api *a, const char *path, const char *query,
 		const struct oyk_live *live, struct oyk_buf *out)
 {
@@ -1154,6 +1166,15 @@ int oyk_api_get(struct oyk_api *a, const char *path, const char *query,
 		return lineage(a, out);
 	if (!strcmp(path, "/api/genome") || !strcmp(path, "/api/genome/"))
 		return genome(a, "", out);
+	if (!strcmp(path, "/api/lineage/tree"))
+		return family_tree(a, query, NULL, out);
+	if (!strncmp(path, "/api/genome/", 12) &&
+	    strlen(path) == 12 + OYK_ID_LEN + 9 &&
+	    !strcmp(path + 12 + OYK_ID_LEN, "/ancestry")) {
+		char id[OYK_ID_LEN + 1];
+		snprintf(id, sizeof id, "%.32s", path + 12);
+		return family_tree(a, NULL, id, out);
+	}
 	if (!strncmp(path, "/api/genome/", 12)) {
 		if (strchr(path + 12, '/'))
 			return error(out, 404, "no such genome");
@@ -1183,6 +1204,7 @@ int oyk_api_get(struct oyk_api *a, const char *path, const char *query,
 int oyk_api_known(const char *path)
 {
 	static const char *const get[] = { "/api/stats", "/api/lineage",
+		"/api/lineage/tree",
 		"/api/generations", "/api/biosphere", "/api/run",
 		"/api/dataset/genomes", "/api/dataset/exports",
 		"/api/dataset/trajectories", NULL };

@@ -1755,4 +1755,28 @@ int oyk_render_out_frame(void *ctx, const unsigned char *rgb, int width,
  * last message otherwise. NULL is a no-op. */
 int oyk_render_out_close(struct oyk_render_out *o, char *err, size_t errsz);
 
+/* ------------------------------------------------------------------ */
+/* tree — a run's family tree: REST nodes, ancestry, Newick            */
+/* ------------------------------------------------------------------ */
+
+#define OYK_TREE_LIMIT 10000     /* nodes per page by default */
+#define OYK_TREE_MAX_LIMIT 50000 /* and at most */
+
+struct sqlite3;
+/* Answer GET /api/lineage/tree?run=ID&root=ID&depth=N&limit=N&after=C
+ * (query raw, every argument optional) from h (NULL: no record yet)
+ * into out: the run's genomes (run: the latest; root: only its subtree;
+ * depth: born at most N generations after the root, or the run's start)
+ * ordered by birth generation and id, at most limit of them, "next" the
+ * cursor of the page after. The HTTP status. */
+int oyk_tree_nodes(struct sqlite3 *h, const char *query, struct oyk_buf *out);
+/* Answer GET /api/genome/ID/ancestry: the genome, its parent, ... up to
+ * its founder. The HTTP status. */
+int oyk_tree_ancestry(struct sqlite3 *h, const char *id, struct oyk_buf *out);
+/* Append the family tree of run (0: every run, one line each) in
+ * Newick: labels the first 8 hex digits of the ids, branch lengths in
+ * generations between births. 0, or -1 with a message. */
+int oyk_tree_newick(struct oyk_db *db, int64_t run, struct oyk_buf *out,
+		    char *err, size_t errsz);
+
 #endif /* OYK_H */

@@ -741,7 +741,39 @@ struct oyk_api_export {
 	struct oyk_export *export;
 	struct dataset_args args; /* the filter it reads through */
 	char genome[OYK_ID_LEN + 1]; /* args.filter.genome, when set */
+	int newick;                  /* format=newick: the text, made whole */
+	struct oyk_buf text;
+	size_t sent;
 };
+
+#define FORMAT_NEWICK 100 /* format=newick, of the lineage table only */
+
+/* The lineage table as Newick (lib/tree.c): made in memory, a run's tree
+ * at a time, then sent in pieces. */
+static int newick_open(struct oyk_api *a, struct oyk_api_export *x,
+		       int table, struct oyk_buf *out)
+{
+	const struct oyk_export_filter *f = &x->args.filter;
+	if (table != OYK_TABLE_LINEAGE || f->has_generation || f->has_fitness ||
+	    f->lineage || f->genome || f->joints)
+		return error(out, 400, "format newick is the lineage table's, "
+			     "and only run filters it");
+	char err[600], msg[700];
+	if (access(a->path, F_OK))
+		return error(out, 503, "there is no record yet (oyk-evolve "
+			     "makes it)");
+	x->db = oyk_db_open(a->path, OYK_DB_READONLY, err, sizeof err);
+	if (!x->db || oyk_db_version(x->db) == 0 ||
+	    oyk_tree_newick(x->db, f->run, &x->text, err, sizeof err)) {
+		if (x->db && !strncmp(err, "no run ", 7))
+			return error(out, 404, err);
+		snprintf(msg, sizeof msg, "cannot read the record: %s", x->db
+			 ? err : "it is still being made");
+		return error(out, 503, msg);
+	}
+	x->newick = 1;
+	return 0;
+}
 
 static const char *const content_types[] = {
 	[OYK_FORMAT_JSONL] = "application/jsonl",
@@ -806,13 +838,14 @@ struct oyk_api_export *oyk_api_export_new(struct oyk_api *a, const char *query,
 				goto bad;
 			}
 			*slot = is_table ? oyk_export_table_of(value)
-					 : oyk_export_format_of(value);
+				: !strcmp(value, "newick") ? FORMAT_NEWICK
+				: oyk_export_format_of(value);
 			if (*slot < 0) {
 				snprintf(err, sizeof err, "%s: '%.64s' is not one "
 					 "of %s", name, value, is_table
 					 ? "genomes, generations, populations, "
 					   "lineage, runs, trajectories"
-					 : "jsonl, csv, parquet");
+					 : "jsonl, csv, parquet, newick");
 				goto bad;
 			}
 		} else if (filter_pair(&x->args, name, value, "table, format",
@@ -828,6 +861,14 @@ struct oyk_api_export *oyk_api_export_new(struct oyk_api *a, const char *query,
 			 "populations, lineage, runs or trajectories"
 			 : "jsonl, csv or parquet");
 		goto bad;
+	}
+	if (format == FORMAT_NEWICK) {
+		if ((*status = newick_open(a, x, table, out)))
+			goto fail;
+		*type = "text/plain; charset=utf-8";
+		snprintf(filename, 48, "oyk-lineage.newick");
+		*status = 200;
+		return x;
 	}
 	if ((*status = export_open(a, x, table, format, out)))
 		goto fail;
@@ -847,6 +888,14 @@ fail:
 int oyk_api_export_next(struct oyk_api_export *x, struct oyk_buf *out,
 			char *err, size_t errsz)
 {
+	if (x->newick) {
+		size_t n = x->text.len - x->sent;
+		if (n > 65536)
+			n = 65536;
+		oyk_buf_append(out, x->text.data + x->sent, n);
+		x->sent += n;
+		return x->sent < x->text.len;
+	}
 	return oyk_export_next(x->export, out, err, errsz);
 }
 
@@ -856,6 +905,7 @@ void oyk_api_export_free(struct oyk_api_export *x)
 		return;
 	oyk_export_free(x->export); /* before the connection it reads */
 	oyk_db_close(x->db);
+	oyk_buf_free(&x->text);
 	free(x);
 }
 

@@ -541,6 +541,27 @@ def main():
         ok(f"export 400 {bad}", status == 400 and h.get("content-type") == "application/json"
            and "content-disposition" not in h and "error" in json.loads(body), (status, h, body[:200]))
     eq("export wrong method", http("POST", "/api/dataset/exports?table=runs&format=csv", body=b"")[0], 405)
+    # the family tree, over HTTP, against the record (lib/tree.c's own
+    # tests are tests/unit/test_tree.c)
+    status, tree = get_json(f"/api/lineage/tree?run={run}")
+    eq("tree status", status, 200)
+    eq("tree nodes = the run's genomes", sorted(n["id"] for n in tree["nodes"]),
+       sorted(i for (i,) in q(db, "SELECT id FROM genomes WHERE run_id = ?", run)))
+    ids = {n["id"] for n in tree["nodes"]}
+    ok("tree parents are nodes", all(n["parent"] is None or n["parent"] in ids for n in tree["nodes"]))
+    deepest = max(tree["nodes"], key=lambda n: n["generation"])
+    status, anc = get_json(f"/api/genome/{deepest['id']}/ancestry")
+    eq("ancestry status", status, 200)
+    eq("ancestry ends at a founder", (anc["ancestry"][-1]["parent"], len(anc["ancestry"]), anc["complete"]),
+       (None, deepest["generation"] + 1, True))
+    eq("ancestry unknown", get_json("/api/genome/0123456789abcdef0123456789abcdef/ancestry")[0], 404)
+    eq("tree bad", get_json("/api/lineage/tree?limit=0")[0], 400)
+    status, h, body = http("GET", f"/api/dataset/exports?table=lineage&format=newick&run={run}")
+    eq("export newick", (status, h.get("content-type"), h.get("content-disposition")),
+       (200, "text/plain; charset=utf-8", 'attachment; filename="oyk-lineage.newick"'))
+    eq("export newick = oyk-export's", body.decode(),
+       tool("oyk-export", "--db", db, "--table", "lineage", "--format", "newick", "--run", str(run)).stdout)
+    eq("export newick filter", http("GET", "/api/dataset/exports?table=lineage&format=newick&fitness=1:")[0], 400)
     # a client that goes away mid-way does not hold the server up
     s1 = socket.create_connection(("127.0.0.1", PORT), timeout=5)
     s1.sendall(b"GET /api/dataset/exports?table=genomes&format=jsonl HTTP/1.1\r\nHost: x\r\n\r\n")

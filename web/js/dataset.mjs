@@ -164,10 +164,12 @@ function downloads(f) {
 			return el('tr', { 'data-table': table }, el('td', {}, table),
 				el('td', { class: 'dim' }, 'the filters above are not right'), el('td', {}));
 		const used = Object.fromEntries(Object.entries(f).filter(([k]) => takes.includes(k)));
+		// Newick is the whole tree of a run (or of every run): only run filters it
+		const tree = Object.fromEntries(Object.entries(f).filter(([k]) => k === 'run'));
 		const said = Object.entries(used).map(([k, v]) => `${k} ${v}`).join(', ') || 'all rows';
 		return el('tr', { 'data-table': table }, el('td', {}, table), el('td', { class: 'dim' }, said),
-			el('td', {}, ...FORMATS.map((format) => el('a', {
-				href: `/api/dataset/exports?${query({ table, format, ...used })}`,
+			el('td', {}, ...FORMATS.concat(table === 'lineage' ? ['newick'] : []).map((format) => el('a', {
+				href: `/api/dataset/exports?${query({ table, format, ...(format === 'newick' ? tree : used) })}`,
 				download: `oyk-${table}.${format}`, 'data-format': format,
 			}, format))));
 	});

@@ -159,6 +159,7 @@ test-web: $(BINS) web tests/node_modules/.package-lock.json
 	$(Q)node --test tests/web/coords.test.mjs
 	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin node tests/web/site.mjs
 	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin node tests/web/agent.mjs
+	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin node tests/web/tree.mjs
 
 # The same unit and CLI tests, built with AddressSanitizer and
 # UndefinedBehaviorSanitizer; any report fails the run.

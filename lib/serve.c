@@ -107,7 +107,7 @@ const char *oyk_mime_type(const char *path)
 static const struct { const char *uri, *file; } pages[] = {
 	{ "/", "index.html" },   { "/lab", "lab.html" },
 	{ "/world", "world.html" }, { "/docs", "docs.html" },
-	{ "/dataset", "dataset.html" },
+	{ "/dataset", "dataset.html" }, { "/tree", "tree.html" },
 };
 
 int oyk_static_resolve(const char *root, const char *uri, char *out,

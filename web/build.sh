@@ -33,6 +33,15 @@ sed "s#from 'three'#from './three.module.js'#" \
 grep -q "from './three.module.js'" "$tmp/vendor/OrbitControls.js" ||
 	die "OrbitControls.js no longer imports 'three' as expected"
 cp "$three/LICENSE" "$tmp/vendor/three.LICENSE.txt"
+# d3-hierarchy and d3-zoom (the /tree page) with what d3-zoom needs, as
+# their UMD bundles: classic scripts that fill window.d3, in the order
+# tree.html loads them (their ES modules import bare names)
+for m in dispatch selection color interpolate ease timer transition drag zoom hierarchy; do
+	d=$src/node_modules/d3-$m
+	[ -f "$d/dist/d3-$m.min.js" ] || die "d3-$m is missing: run 'npm ci' in $src (make does)"
+	cp "$d/dist/d3-$m.min.js" "$tmp/vendor/"
+	cp "$d/LICENSE" "$tmp/vendor/d3-$m.LICENSE.txt"
+done
 
 # /docs: the index of the tools (each man page's NAME line), then every
 # page as HTML, cross-references as links within the page

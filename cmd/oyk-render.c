@@ -13,7 +13,7 @@ static const char *argv0 = "oyk-render";
 
 static const char usage[] =
 	"usage: oyk-render -o FILE.{mp4,webm,gif,png} [--width W] [--height H]\n"
-	"                  [--fps N] [--duration S] [--at T]\n"
+	"                  [--fps N] [--duration S] [--density KG_M3] [--at T]\n"
 	"                  [--camera follow|side|top] [--overlay] [--no-shadows]\n"
 	"                  [FILE]\n"
 	"\n"
@@ -30,6 +30,8 @@ static const char usage[] =
 	"                     for .gif, whose delays are whole hundredths)\n"
 	"  -d, --duration S   seconds of sim time evaluated (default:\n"
 	"                     $OYK_EVAL_DURATION, else 15)\n"
+	"      --density KG_M3  creature geom density in [10, 10000] (default:\n"
+	"                     $OYK_EVAL_DENSITY, else 100), as oyk-eval's\n"
 	"  -t, --at T         with .png: the video's frame at sim time T\n"
 	"                     (default: the last)\n"
 	"  -c, --camera C     follow (the Lab's damped rig, default), side\n"
@@ -45,7 +47,8 @@ static const char usage[] =
 	"could not compile or simulate it.\n";
 
 static int summary(const struct oyk_genome *g, const struct oyk_render_result *res,
-		   const char *path, int w, int h, int fps, double duration)
+		   const char *path, int w, int h, int fps, double duration,
+		   double density)
 {
 	struct oyk_buf b = OYK_BUF_INIT;
 	oyk_buf_printf(&b, "{\"type\":\"render_complete\",\"creature_id\":\"%s\","
@@ -57,6 +60,8 @@ static int summary(const struct oyk_genome *g, const struct oyk_render_result *r
 		       res->eval.steps, res->eval.fell ? "true" : "false",
 		       res->frames, w, h, fps);
 	oyk_buf_real(&b, duration);
+	oyk_buf_puts(&b, ",\"density\":");
+	oyk_buf_real(&b, density);
 	oyk_buf_puts(&b, ",\"frame_t\":");
 	oyk_buf_real(&b, res->frame_t);
 	oyk_buf_puts(&b, ",\"frame_fitness\":");
@@ -77,6 +82,7 @@ int main(int argc, char **argv)
 		{ "height", required_argument, NULL, 'H' },
 		{ "fps", required_argument, NULL, 'r' },
 		{ "duration", required_argument, NULL, 'd' },
+		{ "density", required_argument, NULL, 'p' },
 		{ "at", required_argument, NULL, 't' },
 		{ "camera", required_argument, NULL, 'c' },
 		{ "overlay", no_argument, NULL, 'O' },
@@ -95,6 +101,11 @@ int main(int argc, char **argv)
 	const char *env = getenv("OYK_EVAL_DURATION");
 	if (env && *env && oyk_parse_real(env, 0.002, 3600, &duration,
 					  "OYK_EVAL_DURATION", err, sizeof err))
+		goto bad;
+	env = getenv("OYK_EVAL_DENSITY");
+	if (env && *env && oyk_parse_real(env, OYK_DENSITY_MIN, OYK_DENSITY_MAX,
+					  &ro.density, "OYK_EVAL_DENSITY", err,
+					  sizeof err))
 		goto bad;
 	while ((c = getopt_long(argc, argv, "o:W:H:r:d:t:c:OhV", opts,
 				NULL)) != -1) {
@@ -122,6 +133,12 @@ int main(int argc, char **argv)
 		case 'd':
 			if (oyk_parse_real(optarg, 0.002, 3600, &duration,
 					   "--duration", err, sizeof err))
+				goto bad;
+			break;
+		case 'p':
+			if (oyk_parse_real(optarg, OYK_DENSITY_MIN,
+					   OYK_DENSITY_MAX, &ro.density,
+					   "--density", err, sizeof err))
 				goto bad;
 			break;
 		case 't':
@@ -256,7 +273,8 @@ int main(int argc, char **argv)
 		remove(path);
 		return OYK_EXIT_FAILURE;
 	}
-	if (summary(&g, &res, path, (int)width, (int)height, ro.fps, duration)) {
+	if (summary(&g, &res, path, (int)width, (int)height, ro.fps, duration,
+		    ro.density > 0 ? ro.density : OYK_DENSITY)) {
 		fprintf(stderr, "%s: stdout: write error\n", argv0);
 		return OYK_EXIT_FAILURE;
 	}

@@ -1728,6 +1728,7 @@ typedef int (*oyk_render_sink)(void *ctx, const unsigned char *rgb,
 struct oyk_render_opts {
 	int fps;            /* frames per second of sim time */
 	double duration;    /* seconds of evaluation; 0: OYK_EVAL_DURATION */
+	double density;     /* creature geoms, kg/m³; 0: OYK_DENSITY */
 	int still;          /* one frame, the video's frame at `at` */
 	double at;          /* the still's sim time; < 0: the end */
 	enum oyk_render_camera camera;

@@ -86,6 +86,14 @@ eq "mp4 last frame's time" "$(jq -r .frame_t "$tmp/out")" 1
 eq "mp4 summary" "$(jq -c '[.type, .frames, .width, .height, .fps, .fell]' "$tmp/out")" \
 	'["render_complete",30,160,90,30,false]'
 
+# the density is oyk-eval's (a run's own, as the record keeps it)
+check_status "render density" 0 "oyk-render -o $tmp/den.png $small --duration 1 --density 1000 <$g4"
+eq "density fitness = oyk-eval's" "$(jq -r .fitness "$tmp/out")" "$(oyk-eval --duration 1 --density 1000 <"$g4" | jq -r .fitness)"
+eq "density in the summary" "$(jq -r .density "$tmp/out")" 1000
+check_status "render density env" 0 "OYK_EVAL_DENSITY=1000 oyk-render -o $tmp/den.png $small --duration 1 <$g4"
+eq "density env fitness" "$(jq -r .fitness "$tmp/out")" "$(oyk-eval --duration 1 --density 1000 <"$g4" | jq -r .fitness)"
+check_status "render --density 1" 2 "oyk-render -o $tmp/x.png --density 1 <$g4"
+
 # the full 15 s (default) at a low rate: the fitness is oyk-eval's own
 check_status "render 15 s" 0 "oyk-render -o $tmp/full.gif --width 32 --height 18 --fps 4 <$tmp/g3.json"
 eq "15 s fitness" "$(jq -r .fitness "$tmp/out")" "$(oyk-eval <"$tmp/g3.json" | jq -r .fitness)"

@@ -116,8 +116,15 @@ static int db_fail(struct oyk_buf *out, sqlite3 *h)
 	return fail(out, 503, msg);
 }
 
-/* name=value of a query string into v (raw: ids, numbers, cursors need
- * no decoding); 1 found, 0 absent, -1 too long */
+static int hexval(int c)
+{
+	return c >= '0' && c <= '9' ? c - '0'
+	     : c >= 'a' && c <= 'f' ? c - 'a' + 10
+	     : c >= 'A' && c <= 'F' ? c - 'A' + 10 : -1;
+}
+
+/* name=value of a query string into v, %XX decoded (a browser sends the
+ * cursor's ':' as %3A); 1 found, 0 absent, -1 too long or malformed */
 static int arg(const char *q, const char *name, char *v, size_t vsz)
 {
 	size_t n = strlen(name);
@@ -125,9 +132,22 @@ static int arg(const char *q, const char *name, char *v, size_t vsz)
 		const char *amp = strchr(p, '&');
 		size_t len = amp ? (size_t)(amp - p) : strlen(p);
 		if (len > n && !strncmp(p, name, n) && p[n] == '=') {
-			if (len - n - 1 >= vsz)
-				return -1;
-			snprintf(v, vsz, "%.*s", (int)(len - n - 1), p + n + 1);
+			size_t o = 0;
+			for (size_t i = n + 1; i < len; i++) {
+				int c = (unsigned char)p[i];
+				if (c == '%') {
+					int hi = i + 2 < len ? hexval(p[i + 1]) : -1;
+					int lo = hi >= 0 ? hexval(p[i + 2]) : -1;
+					if (lo < 0)
+						return -1;
+					c = hi * 16 + lo;
+					i += 2;
+				}
+				if (!c || o + 1 >= vsz)
+					return -1;
+				v[o++] = (char)c;
+			}
+			v[o] = '\0';
 			return 1;
 		}
 		p = amp ? amp + 1 : NULL;
@@ -171,15 +191,15 @@ int oyk_tree_nodes(sqlite3 *h, const char *query, struct oyk_buf *out)
 	if ((r = arg(query, "run", v, sizeof v)) &&
 	    (r < 0 || oyk_parse_long(v, 1, 1L << 62, &run, "run", err,
 				     sizeof err)))
-		return fail(out, 400, r < 0 ? "run: too long" : err);
+		return fail(out, 400, r < 0 ? "run: malformed" : err);
 	if ((r = arg(query, "depth", v, sizeof v)) &&
 	    (r < 0 || oyk_parse_long(v, 0, 1L << 40, &depth, "depth", err,
 				     sizeof err)))
-		return fail(out, 400, r < 0 ? "depth: too long" : err);
+		return fail(out, 400, r < 0 ? "depth: malformed" : err);
 	if ((r = arg(query, "limit", v, sizeof v)) &&
 	    (r < 0 || oyk_parse_long(v, 1, OYK_TREE_MAX_LIMIT, &limit,
 				     "limit", err, sizeof err)))
-		return fail(out, 400, r < 0 ? "limit: too long" : err);
+		return fail(out, 400, r < 0 ? "limit: malformed" : err);
 	if ((r = arg(query, "root", v, sizeof v))) {
 		if (r < 0 || !oyk_id_valid(v))
 			return fail(out, 400, "root: not a genome id (32 "
@@ -568,6 +588,10 @@ int oyk_tree_newick(struct oyk_db *db, int64_t run, struct oyk_buf *out,
 	while ((r = sqlite3_step(st)) == SQLITE_ROW && n < 4096)
 		runs[n++] = sqlite3_column_int64(st, 0);
 	sqlite3_finalize(st);
+	if (r == SQLITE_ROW) {
+		snprintf(err, errsz, "more than 4096 runs: give one (--run)");
+		return -1;
+	}
 	if (run && !n) {
 		snprintf(err, errsz, "no run %lld", (long long)run);
 		return -1;

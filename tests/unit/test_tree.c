@@ -140,8 +140,11 @@ static void pages_and_depth(void **state)
 			break;
 		}
 		assert_int_equal(json_array_size(json_object_get(v, "nodes")), 7);
-		snprintf(q, sizeof q, "run=1&limit=7&after=%s",
-			 json_string_value(next));
+		/* every other page as a browser sends it: ':' as %3A */
+		const char *c = json_string_value(next), *colon = strchr(c, ':');
+		assert_non_null(colon);
+		snprintf(q, sizeof q, "run=1&limit=7&after=%.*s%s%s",
+			 (int)(colon - c), c, page % 2 ? ":" : "%3A", colon + 1);
 		json_decref(v);
 	}
 	assert_int_equal(got, n);
@@ -216,7 +219,8 @@ static void bad_requests(void **state)
 	(void)state;
 	const char *bad[] = { "run=0", "run=x", "limit=0", "limit=50001",
 			      "depth=-1", "root=xyz", "after=3",
-			      "after=1:zz", NULL };
+			      "after=1:zz", "after=1%3", "run=%00",
+			      "run=1%zz", NULL };
 	for (int i = 0; bad[i]; i++)
 		json_decref(get(bad[i], 400));
 	json_decref(get("root=0123456789abcdef0123456789abcdef", 404));

@@ -145,6 +145,7 @@ test-cli: $(BINS) $(UNITS) $(EXAMPLES) tests/node_modules/.package-lock.json
 	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin sh tests/cli/biosphere.sh
 	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin sh tests/cli/render.sh
 	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin /usr/bin/python3 tests/cli/newick.py
+	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin /usr/bin/python3 tests/cli/replay.py
 	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin /usr/bin/python3 tests/cli/serve.py
 	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin /usr/bin/python3 tests/cli/embed.py
 	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin /usr/bin/python3 tests/cli/export.py
@@ -160,6 +161,7 @@ test-web: $(BINS) web tests/node_modules/.package-lock.json
 	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin node tests/web/site.mjs
 	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin node tests/web/agent.mjs
 	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin node tests/web/tree.mjs
+	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin node tests/web/watch.mjs
 
 # The same unit and CLI tests, built with AddressSanitizer and
 # UndefinedBehaviorSanitizer; any report fails the run.

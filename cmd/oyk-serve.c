@@ -22,7 +22,7 @@ static const char usage[] =
 	"                 [--density KG_M3]\n"
 	"                 [--residents N] [--idle-timeout S]\n"
 	"                 [--record-trajectories [--trajectory-hz HZ]]\n"
-	"                 [--age-out S]\n"
+	"                 [--age-out S] [--replays N]\n"
 	"       oyk-serve key add --workspace W [--tier free|paid] [--db PATH]\n"
 	"       oyk-serve key list [--workspace W] [--db PATH]\n"
 	"       oyk-serve key revoke ID|PREFIX [--db PATH]\n"
@@ -55,6 +55,7 @@ static const char usage[] =
 	"      --trajectory-hz HZ    their samples per sim second (default 60)\n"
 	"      --age-out S           the World's residents live S seconds\n"
 	"                            (default 300; for tests and studies)\n"
+	"      --replays N           /replay streams at once (default 4)\n"
 	"      --idle-timeout S      close a WebSocket client that has not\n"
 	"                            answered a ping for S seconds (default\n"
 	"                            30)\n"
@@ -312,6 +313,7 @@ int main(int argc, char **argv)
 		{ "record-trajectories", no_argument, NULL, 'T' },
 		{ "trajectory-hz", required_argument, NULL, 'Z' },
 		{ "age-out", required_argument, NULL, 'A' },
+		{ "replays", required_argument, NULL, 'Y' },
 		{ "help", no_argument, NULL, 'h' },
 		{ "version", no_argument, NULL, 'V' },
 		{ NULL, 0, NULL, 0 },
@@ -322,7 +324,7 @@ int main(int argc, char **argv)
 	long cpus = sysconf(_SC_NPROCESSORS_ONLN);
 	long jobs = cpus > 1 ? cpus - 1 : 1;
 	double duration = OYK_EVAL_DURATION, density = OYK_DENSITY;
-	long record_hz = 0;
+	long record_hz = 0, replays_max = OYK_REPLAY_DEFAULT;
 	int record = 0;
 	double age_out = 0;
 	char err[600];
@@ -374,6 +376,11 @@ int main(int argc, char **argv)
 		case 'A':
 			bad = oyk_parse_real(optarg, 0.1, 86400, &age_out,
 					     "--age-out", err, sizeof err);
+			break;
+		case 'Y':
+			bad = oyk_parse_long(optarg, 1, OYK_REPLAY_MAX,
+					     &replays_max, "--replays", err,
+					     sizeof err);
 			break;
 		case 'Z':
 			bad = oyk_parse_long(optarg, 1, OYK_TRAJ_MAX_HZ,
@@ -445,8 +452,21 @@ int main(int argc, char **argv)
 		fprintf(stderr, "%s: %s\n", argv0, err);
 		return OYK_EXIT_FAILURE;
 	}
+	char eval_bin[PATH_MAX + 32];
+	snprintf(eval_bin, sizeof eval_bin, "%s/oyk-eval", dir);
+	if (!dir[0] || access(eval_bin, X_OK))
+		snprintf(eval_bin, sizeof eval_bin, "oyk-eval");
+	struct oyk_replay_opts ro = { .db_path = db, .eval_bin = eval_bin,
+				      .max = (int)replays_max,
+				      .wake = agents_wake };
+	struct oyk_replays *replays = oyk_replays_new(&ro);
+	if (!replays) {
+		fprintf(stderr, "%s: out of memory\n", argv0);
+		oyk_agents_free(agents);
+		return OYK_EXIT_FAILURE;
+	}
 	struct oyk_serve_opts so = {
-		.agents = agents,
+		.agents = agents, .replays = replays,
 		.host = host, .port = (int)port, .web_dir = web,
 		.admin_token = token_file ? token : NULL,
 		.idle_timeout = (int)idle, .hub = hub, .api = api,
@@ -501,6 +521,7 @@ int main(int argc, char **argv)
 	pthread_cancel(sig_thread);
 	pthread_join(sig_thread, NULL);
 	oyk_server_free(server);
+	oyk_replays_free(replays);
 	oyk_agents_free(agents);
 	oyk_api_free(api);
 	oyk_hub_free(hub);

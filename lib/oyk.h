@@ -1323,6 +1323,7 @@ struct oyk_serve_opts {
 	volatile int *stop;      /* oyk_server_run returns once it is set
 				    (and oyk_server_wake was called) */
 	struct oyk_agents *agents; /* /embed/v1; NULL: not served */
+	struct oyk_replays *replays; /* /replay; NULL: not served */
 };
 
 struct oyk_server;
@@ -1805,5 +1806,39 @@ int oyk_tree_ancestry(struct sqlite3 *h, const char *id, struct oyk_buf *out);
  * generations between births. 0, or -1 with a message. */
 int oyk_tree_newick(struct oyk_db *db, int64_t run, struct oyk_buf *out,
 		    char *err, size_t errsz);
+
+/* ------------------------------------------------------------------ */
+/* replay — one stored genome's evaluation streamed to one client      */
+/* ------------------------------------------------------------------ */
+
+#define OYK_REPLAY_DEFAULT 4 /* replays at once, by default */
+#define OYK_REPLAY_MAX 64
+
+struct oyk_replay_opts {
+	const char *db_path;  /* the record (read-only) */
+	const char *eval_bin; /* oyk-eval */
+	int max;              /* replays at once; 0: OYK_REPLAY_DEFAULT */
+	void (*wake)(void *ctx); /* a replay has a line (any thread) */
+	void *ctx;
+};
+struct oyk_replays;
+struct oyk_replay;
+/* The replays of one server; NULL when out of memory. */
+struct oyk_replays *oyk_replays_new(const struct oyk_replay_opts *o);
+/* Kill every replay's child and free rs. */
+void oyk_replays_free(struct oyk_replays *rs);
+/* Start replaying genome id: `oyk-eval --frames --realtime` with its
+ * run's duration and density, a child bounded to that duration plus
+ * 30 s. NULL with a JSON refusal ({"type":"replay_refused","reason",
+ * "retry_after"}) in refusal, *busy 1 when the cap was the reason. */
+struct oyk_replay *oyk_replay_start(struct oyk_replays *rs, const char *id,
+				    struct oyk_buf *refusal, int *busy);
+/* The next line for the client into out: 1, 0 when none yet, -1 when the
+ * replay is over and every line was taken. */
+int oyk_replay_next(struct oyk_replay *r, struct oyk_buf *out);
+/* The client left (or was given everything): r is not used again. */
+void oyk_replay_stop(struct oyk_replay *r);
+/* Replays running now. */
+int oyk_replays_running(struct oyk_replays *rs);
 
 #endif /* OYK_H */

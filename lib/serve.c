@@ -21,7 +21,8 @@
 #define BODY_MAX 4096  /* request bodies (pause, resume need none) */
 #define WS_RX_MAX 4096 /* messages clients may send (they need send none) */
 
-enum { KIND_HTTP, KIND_WS, KIND_EMBED };
+enum { KIND_HTTP, KIND_WS, KIND_EMBED, KIND_REPLAY };
+#define REPLAY_PATH "/replay"
 
 #define EMBED_PATH "/embed/v1"
 #define EMBED_PROTOCOL "oykos.embed.v1"
@@ -57,6 +58,9 @@ struct pss {
 	unsigned char *wbuf;
 	size_t wcap;
 	lws_usec_t closing_since;
+	/* replay: the genome's stream, or (NULL) the refusal in out */
+	struct oyk_replay *replay;
+	int close_code;
 };
 
 #define STALL_CHECK_US 1000000 /* how often a client is looked at */
@@ -117,6 +121,9 @@ int oyk_static_resolve(const char *root, const char *uri, char *out,
 	for (size_t i = 0; i < sizeof pages / sizeof *pages; i++)
 		if (!strcmp(uri, pages[i].uri))
 			rel = pages[i].file;
+	/* /watch/ID: one page for every genome, a shareable link */
+	if (!strncmp(uri, "/watch/", 7) && oyk_id_valid(uri + 7))
+		rel = "watch.html";
 	if (!rel) {
 		if (uri[0] != '/')
 			return 400;
@@ -739,6 +746,68 @@ static int embed_timer_fired(struct oyk_server *s, struct lws *wsi,
 	return 0;
 }
 
+/* ---- /replay?genome=ID ---- */
+
+/* Write one line (text) with its LWS_PRE headroom. */
+static int ws_line(struct lws *wsi, struct pss *pss, const struct oyk_buf *b)
+{
+	if (pss->wcap < LWS_PRE + b->len) {
+		unsigned char *w = realloc(pss->wbuf, LWS_PRE + b->len);
+		if (!w)
+			return -1;
+		pss->wbuf = w;
+		pss->wcap = LWS_PRE + b->len;
+	}
+	memcpy(pss->wbuf + LWS_PRE, b->data, b->len);
+	int n = lws_write(wsi, pss->wbuf + LWS_PRE, b->len, LWS_WRITE_TEXT);
+	return n < (int)b->len ? -1 : 0;
+}
+
+static int replay_open(struct oyk_server *s, struct lws *wsi, struct pss *pss)
+{
+	struct oyk_buf q = OYK_BUF_INIT;
+	char id[OYK_ID_LEN + 8] = "";
+	if (query_of(wsi, &q) == 0) {
+		const char *g = strstr(q.data, "genome=");
+		if (g && (g == q.data || g[-1] == '&'))
+			snprintf(id, sizeof id, "%.*s", (int)strcspn(g + 7, "&"),
+				 g + 7);
+	}
+	oyk_buf_free(&q);
+	pss->kind = KIND_REPLAY;
+	int busy = 0;
+	pss->replay = oyk_replay_start(s->o.replays, id, &pss->out, &busy);
+	/* refused: told why (and when to retry), then closed */
+	pss->close_code = busy ? 1013 /* try again later */
+				: LWS_CLOSE_STATUS_POLICY_VIOLATION;
+	lws_callback_on_writable(wsi);
+	return 0;
+}
+
+static int replay_writeable(struct lws *wsi, struct pss *pss)
+{
+	if (!pss->replay) {
+		if (pss->out.len && ws_line(wsi, pss, &pss->out))
+			return -1;
+		oyk_buf_reset(&pss->out);
+		lws_close_reason(wsi, pss->close_code, (unsigned char *)"refused", 7);
+		return -1;
+	}
+	int r = oyk_replay_next(pss->replay, &pss->out);
+	if (r == 0)
+		return 0; /* woken again with the next line */
+	if (r < 0) {
+		static const char why[] = "replay complete";
+		lws_close_reason(wsi, LWS_CLOSE_STATUS_NORMAL,
+				 (unsigned char *)why, sizeof why - 1);
+		return -1;
+	}
+	if (ws_line(wsi, pss, &pss->out))
+		return -1;
+	lws_callback_on_writable(wsi); /* there may be more */
+	return 0;
+}
+
 static int callback(struct lws *wsi, enum lws_callback_reasons reason,
 		    void *user, void *in, size_t len)
 {
@@ -778,6 +847,8 @@ static int callback(struct lws *wsi, enum lws_callback_reasons reason,
 			struct oyk_key_owner owner;
 			return embed_auth(s, wsi, &owner) ? 0 : 1;
 		}
+		if (!strcmp(uri, REPLAY_PATH))
+			return s->o.replays ? 0 : 1;
 		if (stream_of(uri) < 0)
 			return 1; /* no such stream: the handshake is refused */
 		return 0;
@@ -802,6 +873,9 @@ static int callback(struct lws *wsi, enum lws_callback_reasons reason,
 			lws_callback_on_writable(wsi);
 			return 0;
 		}
+		if (lws_hdr_copy(wsi, uri, sizeof uri, WSI_TOKEN_GET_URI) > 0 &&
+		    !strcmp(uri, REPLAY_PATH))
+			return replay_open(s, wsi, pss);
 		pss->kind = KIND_WS;
 		if (lws_hdr_copy(wsi, uri, sizeof uri, WSI_TOKEN_GET_URI) <= 0 ||
 		    (pss->stream = stream_of(uri)) < 0)
@@ -814,13 +888,24 @@ static int callback(struct lws *wsi, enum lws_callback_reasons reason,
 	case LWS_CALLBACK_SERVER_WRITEABLE:
 		if (pss->kind == KIND_EMBED)
 			return embed_writeable(wsi, pss);
+		if (pss->kind == KIND_REPLAY)
+			return replay_writeable(wsi, pss);
 		pss->took = lws_now_usecs();
 		return ws_writeable(s, wsi, pss);
 	case LWS_CALLBACK_TIMER:
 		if (pss->kind == KIND_EMBED)
 			return embed_timer_fired(s, wsi, pss);
+		if (pss->kind == KIND_REPLAY)
+			return 0;
 		return ws_check_stall(s, wsi, pss);
 	case LWS_CALLBACK_CLOSED:
+		if (pss && pss->kind == KIND_REPLAY) {
+			oyk_replay_stop(pss->replay);
+			pss->replay = NULL;
+			oyk_buf_free(&pss->out);
+			free(pss->wbuf);
+			pss->wbuf = NULL;
+		}
 		if (pss && pss->kind == KIND_EMBED) {
 			if (pss->agent)
 				oyk_agent_close(pss->agent, 1);

@@ -85,7 +85,8 @@ function show(rows) {
 	el('td', { class: 'mono' }, short(g.id)), el('td', { class: 'n' }, g.run_id),
 	el('td', { class: 'n' }, g.generation), el('td', { class: 'n' }, g.fitness.toFixed(3)),
 	el('td', { class: 'n' }, g.n_segments), el('td', {}, g.lineage),
-	el('td', { class: 'mono' }, short(g.parent_id)), el('td', {}, when(g.created_at)))));
+	el('td', { class: 'mono' }, short(g.parent_id)), el('td', {}, when(g.created_at)),
+	el('td', {}, el('a', { href: `/watch/${g.id}`, class: 'watch', onclick: (ev) => ev.stopPropagation() }, 'Watch')))));
 }
 
 async function turn(start) {

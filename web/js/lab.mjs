@@ -416,6 +416,14 @@ setInterval(() => {
 $('add-agent').onclick = () => $('agent-modal').classList.add('show');
 $('agent-close').onclick = () => $('agent-modal').classList.remove('show');
 
+// Watch: the active genome again from the start, on its own page
+$('watch').onclick = () => {
+	const id = state.active || shownId;
+	if (!id)
+		return toast('no genome to watch yet', true);
+	location.href = `/watch/${id}`;
+};
+
 $('export').onclick = async () => {
 	const id = state.active || shownId;
 	if (!id)

@@ -537,7 +537,9 @@ int oyk_render_genome(struct oyk_renderer *r, const struct oyk_genome *g,
 		dr.still_step = (long)ceil(at / 0.002 - 1e-9);
 		dr.frames_due = 1;
 	}
-	struct oyk_eval_opts eo = { duration, hz, on_sample, &dr, o->density };
+	struct oyk_eval_opts eo = { .duration = duration, .sample_hz = hz,
+				    .observe = on_sample, .ctx = &dr,
+				    .density = o->density };
 	err[0] = '\0';
 	drop_model(r);
 	int rc = oyk_eval_run(r->ev, g, &eo, &res->eval, err, errsz);

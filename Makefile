@@ -14,7 +14,8 @@ DEB_PACKAGES = gcc make pkg-config libmujoco-dev libjansson-dev \
                libsqlite3-dev libwebsockets-dev libcmocka-dev jq parallel \
                time sqlite3 python3 python3-websockets curl procps iproute2 \
                mandoc chromium zlib1g-dev libssl-dev libhdf5-dev \
-               python3-h5py python3-numpy man-db
+               python3-h5py python3-numpy man-db ffmpeg libegl-dev libegl1 \
+               libegl-mesa0 libgl1-mesa-dri
 
 CC      ?= cc
 PKGS     = jansson sqlite3 libwebsockets zlib libcrypto hdf5
@@ -145,6 +146,9 @@ test-cli: $(BINS) $(UNITS) $(EXAMPLES) tests/node_modules/.package-lock.json
 	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin sh tests/cli/trajectories.sh
 	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin bash tests/cli/minari.sh
 	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin sh tests/cli/biosphere.sh
+	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin sh tests/cli/render.sh
+	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin /usr/bin/python3 tests/cli/newick.py
+	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin /usr/bin/python3 tests/cli/replay.py
 	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin /usr/bin/python3 tests/cli/serve.py
 	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin /usr/bin/python3 tests/cli/embed.py
 	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin /usr/bin/python3 tests/cli/export.py
@@ -159,6 +163,8 @@ test-web: $(BINS) web tests/node_modules/.package-lock.json
 	$(Q)node --test tests/web/coords.test.mjs
 	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin node tests/web/site.mjs
 	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin node tests/web/agent.mjs
+	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin node tests/web/tree.mjs
+	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin node tests/web/watch.mjs
 
 # The documentation runs as written: every sh block of README.md and every
 # man page's EXAMPLES, in scratch folders, with the shortenings the harness

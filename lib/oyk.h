@@ -1402,6 +1402,7 @@ struct oyk_serve_opts {
 	volatile int *stop;      /* oyk_server_run returns once it is set
 				    (and oyk_server_wake was called) */
 	struct oyk_agents *agents; /* /embed/v1; NULL: not served */
+	struct oyk_replays *replays; /* /replay; NULL: not served */
 };
 
 struct oyk_server;
@@ -1795,5 +1796,135 @@ int oyk_minari_id_check(const char *id, char *err, size_t errsz);
 int oyk_minari_write(struct oyk_db *db, const struct oyk_export_filter *f,
 		     const struct oyk_minari_opts *o,
 		     struct oyk_minari_report *rep, char *err, size_t errsz);
+
+/* ------------------------------------------------------------------ */
+/* render — one evaluation drawn by MuJoCo's renderer, offscreen       */
+/* ------------------------------------------------------------------ */
+
+#define OYK_RENDER_MIN_SIZE 16
+#define OYK_RENDER_MAX_SIZE 4096
+#define OYK_RENDER_MAX_FPS 500 /* one frame per physics step */
+
+enum oyk_render_camera { OYK_RENDER_FOLLOW, OYK_RENDER_SIDE, OYK_RENDER_TOP };
+
+/* Called with each frame, RGB rows top down (width·height·3 bytes);
+ * nonzero stops the rendering. */
+typedef int (*oyk_render_sink)(void *ctx, const unsigned char *rgb,
+			       int width, int height);
+
+struct oyk_render_opts {
+	int fps;            /* frames per second of sim time */
+	double duration;    /* seconds of evaluation; 0: OYK_EVAL_DURATION */
+	double density;     /* creature geoms, kg/m³; 0: OYK_DENSITY */
+	int still;          /* one frame, the video's frame at `at` */
+	double at;          /* the still's sim time; < 0: the end */
+	enum oyk_render_camera camera;
+	int overlay;        /* generation, id, time, fitness so far */
+	int no_shadows;     /* skip the sun's shadow pass (twice as fast) */
+	oyk_render_sink frame;
+	void *ctx;
+};
+
+struct oyk_render_result {
+	struct oyk_eval_result eval; /* the evaluation, as oyk_eval_run's */
+	long frames;                 /* frames handed to the sink */
+	double frame_t;              /* the last drawn frame's sim time */
+	double frame_fitness;        /* and its fitness so far */
+	int mujoco_failed;           /* on failure: MuJoCo's, not the sink's */
+};
+
+struct oyk_renderer;
+/* An offscreen GL context (EGL, Mesa's surfaceless platform) for frames
+ * of width × height; NULL with a message starting "no gl context" when
+ * there is none. Free with oyk_render_free. */
+struct oyk_renderer *oyk_render_new(int width, int height, char *err,
+				    size_t errsz);
+void oyk_render_free(struct oyk_renderer *r);
+/* Evaluate g exactly as oyk_eval_run does and hand o->frame its frames:
+ * a video has round(duration·fps) frames, frame i the state at sim time
+ * (i + 1)/fps (the last, the end of the evaluation; a creature that fell
+ * holds its last frame); a still one frame, the first sample at or after
+ * `at`. 0 on success; -1 with a message, res->mujoco_failed saying
+ * whether MuJoCo could not compile or simulate g. */
+int oyk_render_genome(struct oyk_renderer *r, const struct oyk_genome *g,
+		      const struct oyk_render_opts *o,
+		      struct oyk_render_result *res, char *err, size_t errsz);
+
+enum oyk_render_format { OYK_RENDER_NONE, OYK_RENDER_MP4, OYK_RENDER_WEBM,
+			 OYK_RENDER_GIF, OYK_RENDER_PNG };
+/* The format a file name's extension asks for (case-insensitive). */
+enum oyk_render_format oyk_render_format_of(const char *path);
+
+struct oyk_render_out;
+/* An encoder writing path in the format its extension names: Debian's
+ * ffmpeg ($OYK_FFMPEG, else ffmpeg on PATH) fed raw RGB on a pipe (the
+ * caller ignores SIGPIPE). Close with oyk_render_out_close. */
+struct oyk_render_out *oyk_render_out_open(const char *path, int width,
+					   int height, int fps, char *err,
+					   size_t errsz);
+/* An oyk_render_sink writing one frame to the encoder at ctx. */
+int oyk_render_out_frame(void *ctx, const unsigned char *rgb, int width,
+			 int height);
+/* Finish the file and free o: 0 when the encoder succeeded, -1 with its
+ * last message otherwise. NULL is a no-op. */
+int oyk_render_out_close(struct oyk_render_out *o, char *err, size_t errsz);
+
+/* ------------------------------------------------------------------ */
+/* tree — a run's family tree: REST nodes, ancestry, Newick            */
+/* ------------------------------------------------------------------ */
+
+#define OYK_TREE_LIMIT 10000     /* nodes per page by default */
+#define OYK_TREE_MAX_LIMIT 50000 /* and at most */
+
+struct sqlite3;
+/* Answer GET /api/lineage/tree?run=ID&root=ID&depth=N&limit=N&after=C
+ * (query raw, every argument optional) from h (NULL: no record yet)
+ * into out: the run's genomes (run: the latest; root: only its subtree;
+ * depth: born at most N generations after the root, or the run's start)
+ * ordered by birth generation and id, at most limit of them, "next" the
+ * cursor of the page after. The HTTP status. */
+int oyk_tree_nodes(struct sqlite3 *h, const char *query, struct oyk_buf *out);
+/* Answer GET /api/genome/ID/ancestry: the genome, its parent, ... up to
+ * its founder. The HTTP status. */
+int oyk_tree_ancestry(struct sqlite3 *h, const char *id, struct oyk_buf *out);
+/* Append the family tree of run (0: every run, one line each) in
+ * Newick: labels the first 8 hex digits of the ids, branch lengths in
+ * generations between births. 0, or -1 with a message. */
+int oyk_tree_newick(struct oyk_db *db, int64_t run, struct oyk_buf *out,
+		    char *err, size_t errsz);
+
+/* ------------------------------------------------------------------ */
+/* replay — one stored genome's evaluation streamed to one client      */
+/* ------------------------------------------------------------------ */
+
+#define OYK_REPLAY_DEFAULT 4 /* replays at once, by default */
+#define OYK_REPLAY_MAX 64
+
+struct oyk_replay_opts {
+	const char *db_path;  /* the record (read-only) */
+	const char *eval_bin; /* oyk-eval */
+	int max;              /* replays at once; 0: OYK_REPLAY_DEFAULT */
+	void (*wake)(void *ctx); /* a replay has a line (any thread) */
+	void *ctx;
+};
+struct oyk_replays;
+struct oyk_replay;
+/* The replays of one server; NULL when out of memory. */
+struct oyk_replays *oyk_replays_new(const struct oyk_replay_opts *o);
+/* Kill every replay's child and free rs. */
+void oyk_replays_free(struct oyk_replays *rs);
+/* Start replaying genome id: `oyk-eval --frames --realtime` with its
+ * run's duration and density, a child bounded to that duration plus
+ * 30 s. NULL with a JSON refusal ({"type":"replay_refused","reason",
+ * "retry_after"}) in refusal, *busy 1 when the cap was the reason. */
+struct oyk_replay *oyk_replay_start(struct oyk_replays *rs, const char *id,
+				    struct oyk_buf *refusal, int *busy);
+/* The next line for the client into out: 1, 0 when none yet, -1 when the
+ * replay is over and every line was taken. */
+int oyk_replay_next(struct oyk_replay *r, struct oyk_buf *out);
+/* The client left (or was given everything): r is not used again. */
+void oyk_replay_stop(struct oyk_replay *r);
+/* Replays running now. */
+int oyk_replays_running(struct oyk_replays *rs);
 
 #endif /* OYK_H */

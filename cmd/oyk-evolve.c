@@ -15,7 +15,8 @@ static const char *argv0 = "oyk-evolve";
 
 static const char usage[] =
 	"usage: oyk-evolve [--db PATH] [--seed S] [--generations N] [-j N]\n"
-	"                  [--resume [RUN_ID]] [--eval-cmd CMD] [--duration S]\n"
+	"                  [--resume [RUN_ID]] [--duration S]\n"
+	"                  [--eval-cmd CMD [--eval-timeout S] [--eval-retries K]]\n"
 	"                  [--record-trajectories [--trajectory-hz HZ]]\n"
 	"                  [--progress | --quiet]\n"
 	"\n"
@@ -36,6 +37,11 @@ static const char usage[] =
 	"  -e, --eval-cmd CMD   evaluate each generation through `sh -c CMD`:\n"
 	"                       genomes on its stdin, genomes with fitness\n"
 	"                       back on its stdout, matched by id\n"
+	"      --eval-timeout S  seconds each try of CMD gets before it is\n"
+	"                       killed (default: 600, or 40 x the duration\n"
+	"                       when that is longer; 0: no limit)\n"
+	"      --eval-retries K  send what is missing to a fresh CMD up to K\n"
+	"                       times, then stop (default 2)\n"
 	"      --duration S     seconds of sim time per evaluation (default\n"
 	"                       15; stored with the run, and given to the\n"
 	"                       eval-cmd as $OYK_EVAL_DURATION)\n"
@@ -132,6 +138,8 @@ int main(int argc, char **argv)
 		{ "resume", optional_argument, NULL, 'r' },
 		{ "eval-cmd", required_argument, NULL, 'e' },
 		{ "duration", required_argument, NULL, 'D' },
+		{ "eval-timeout", required_argument, NULL, 'X' },
+		{ "eval-retries", required_argument, NULL, 'R' },
 		{ "record-trajectories", no_argument, NULL, 'T' },
 		{ "trajectory-hz", required_argument, NULL, 'H' },
 		{ "progress", no_argument, NULL, 'p' },
@@ -141,7 +149,8 @@ int main(int argc, char **argv)
 		{ NULL, 0, NULL, 0 },
 	};
 	long online = sysconf(_SC_NPROCESSORS_ONLN), jobs, gens = 0, run = 0;
-	long hz = 0;
+	long hz = 0, retries = -1;
+	double timeout = -1;
 	int record = 0;
 	struct oyk_evolve_opts o = { 0 };
 	struct ui u = { isatty(2) ? 1 : 0, 0, 0 };
@@ -186,6 +195,16 @@ int main(int argc, char **argv)
 		case 'D':
 			if (oyk_parse_real(optarg, 0.002, 3600, &o.duration,
 					   "--duration", err, sizeof err))
+				goto bad;
+			break;
+		case 'X':
+			if (oyk_parse_real(optarg, 0, 1e7, &timeout,
+					   "--eval-timeout", err, sizeof err))
+				goto bad;
+			break;
+		case 'R':
+			if (oyk_parse_long(optarg, 0, 100, &retries,
+					   "--eval-retries", err, sizeof err))
 				goto bad;
 			break;
 		case 'T':
@@ -233,6 +252,14 @@ int main(int argc, char **argv)
 			 "trajectories are recorded by the built-in evaluation");
 		goto bad;
 	}
+	if ((timeout >= 0 || retries >= 0) && !o.eval_cmd) {
+		snprintf(err, sizeof err, "%s without --eval-cmd",
+			 timeout >= 0 ? "--eval-timeout" : "--eval-retries");
+		goto bad;
+	}
+	/* the library's 0 is its default, < 0 none */
+	o.eval_timeout = timeout < 0 ? 0 : timeout == 0 ? -1 : timeout;
+	o.eval_retries = retries < 0 ? 0 : retries == 0 ? -1 : (int)retries;
 	o.record_hz = record ? (int)(hz ? hz : OYK_TRAJ_HZ) : 0;
 	if (progress == 2)
 		u.progress = isatty(2) ? 1 : 2;

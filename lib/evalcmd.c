@@ -1,6 +1,10 @@
 /* evalcmd — hand genomes to an outside evaluator (any filter that reads
  * genomes and writes them back with "fitness": oyk-eval, GNU parallel
- * over many hosts, a cluster script) and match the answers by id. */
+ * over many hosts, a cluster script) and match the answers by id.
+ *
+ * Every wait is bounded by the attempt's deadline: an evaluator that
+ * hangs (a host stopped, a link down) is killed, process group and all,
+ * and the caller asks a fresh one for what is missing. */
 #include <errno.h>
 #include <fcntl.h>
 #include <math.h>
@@ -9,9 +13,27 @@
 #include <stdlib.h>
 #include <string.h>
 #include <sys/wait.h>
+#include <time.h>
 #include <unistd.h>
 
 #include "oyk.h"
+
+/* A command that has answered everything gets this long to exit by
+ * itself before it is ended (a lingering duplicate job, a slow
+ * teardown of ssh connections). */
+#define LINGER 5.0
+/* After SIGTERM, this long before SIGKILL; then this long again for its
+ * output to close (a process that left the group may hold it). */
+#define GRACE 1.0
+
+enum { ASKED = 0, GOT = 1, SPOILED = -1, KNOWN = 2 };
+
+static double mono(void)
+{
+	struct timespec ts;
+	clock_gettime(CLOCK_MONOTONIC, &ts);
+	return (double)ts.tv_sec + ts.tv_nsec / 1e9;
+}
 
 static void note(struct oyk_buf *notes, const char *fmt, const char *a,
 		 long b)
@@ -24,8 +46,7 @@ static void note(struct oyk_buf *notes, const char *fmt, const char *a,
 
 /* Take one line of the evaluator's output. */
 static void answer(const char *line, size_t len, struct oyk_genome *g, int n,
-		   int *answered, double *got, long lineno,
-		   struct oyk_buf *notes)
+		   int *st, double *got, long lineno, struct oyk_buf *notes)
 {
 	if (oyk_line_blank(line, len))
 		return;
@@ -42,46 +63,79 @@ static void answer(const char *line, size_t len, struct oyk_genome *g, int n,
 	for (int k = 0; ids && k < n; k++)
 		if (!strcmp(g[k].id, ids))
 			i = k;
+	int valid = json_is_number(fit) && isfinite(json_number_value(fit)) &&
+		    json_number_value(fit) >= 0;
 	if (i < 0) {
 		note(notes, "eval-cmd output line %2$ld: %1$s", ids
 		     ? "an id that was not asked for" : "no \"id\"", lineno);
-	} else if (!json_is_number(fit) || !isfinite(json_number_value(fit)) ||
-		   json_number_value(fit) < 0) {
+	} else if (st[i] == KNOWN) {
+		/* answered by an earlier evaluator: a late or repeated answer
+		 * changes nothing */
+		if (!valid || json_number_value(fit) != g[i].fitness)
+			note(notes, "eval-cmd output line %2$ld: an answer for "
+			     "%1$s that differs from the one kept", g[i].id,
+			     lineno);
+	} else if (!valid) {
 		note(notes, "eval-cmd output line %2$ld: %1$s", "no valid "
 		     "\"fitness\" (a number >= 0)", lineno);
-		answered[i] = -1;
-	} else if (answered[i] == 1 && got[i] != json_number_value(fit)) {
+		st[i] = SPOILED;
+	} else if (st[i] == GOT && got[i] != json_number_value(fit)) {
 		note(notes, "eval-cmd output line %2$ld: conflicting answers "
 		     "for %1$s", g[i].id, lineno);
-		answered[i] = -1;
-	} else if (answered[i] == 0) {
-		answered[i] = 1;
+		st[i] = SPOILED;
+	} else if (st[i] == ASKED) {
+		st[i] = GOT;
 		got[i] = json_number_value(fit);
 	}
 	json_decref(v);
 }
 
-int oyk_evalcmd_run(const char *cmd, double duration, struct oyk_genome *g,
-		    int n,
-		    int *answered, struct oyk_buf *notes,
-		    volatile const int *stop, char *err, size_t errsz)
+static int waiting(const int *st, int n)
 {
+	for (int i = 0; i < n; i++)
+		if (st[i] == ASKED)
+			return 1;
+	return 0;
+}
+
+int oyk_evalcmd_run(const char *cmd, double duration, double timeout,
+		    struct oyk_genome *g, int n, int *answered,
+		    struct oyk_buf *notes, volatile const int *stop, char *err,
+		    size_t errsz)
+{
+	int *st = calloc((size_t)n + 1, sizeof *st);
+	double *got = calloc((size_t)n + 1, sizeof *got);
+	if (!st || !got) {
+		free(st);
+		free(got);
+		snprintf(err, errsz, "eval-cmd: out of memory");
+		return -1;
+	}
 	int in[2], out[2];
-	if (pipe2(in, O_CLOEXEC) || pipe2(out, O_CLOEXEC)) {
+	if (pipe2(in, O_CLOEXEC)) {
 		snprintf(err, errsz, "eval-cmd: cannot make a pipe: %s",
 			 strerror(errno));
+		free(st), free(got);
+		return -1;
+	}
+	if (pipe2(out, O_CLOEXEC)) {
+		snprintf(err, errsz, "eval-cmd: cannot make a pipe: %s",
+			 strerror(errno));
+		close(in[0]), close(in[1]);
+		free(st), free(got);
 		return -1;
 	}
 	pid_t pid = fork();
 	if (pid < 0) {
 		snprintf(err, errsz, "eval-cmd: cannot fork: %s", strerror(errno));
 		close(in[0]), close(in[1]), close(out[0]), close(out[1]);
+		free(st), free(got);
 		return -1;
 	}
 	if (pid == 0) {
 		/* its own process group: a ^C at the terminal is ours to
-		 * handle (finish the generation), and abandoning can stop
-		 * every process the command started */
+		 * handle (finish the generation), and abandoning or a timeout
+		 * can end every process the command started */
 		setpgid(0, 0);
 		dup2(in[0], 0);
 		dup2(out[1], 1);
@@ -98,26 +152,57 @@ int oyk_evalcmd_run(const char *cmd, double duration, struct oyk_genome *g,
 
 	struct oyk_buf send = OYK_BUF_INIT, recv = OYK_BUF_INIT;
 	for (int i = 0; i < n; i++) {
+		st[i] = answered[i] == 1 ? KNOWN : ASKED;
+		if (st[i] == KNOWN)
+			continue;
 		struct oyk_genome q = g[i];
 		q.has_fitness = 0;
 		oyk_genome_print(&send, &q, NULL);
 		oyk_buf_puts(&send, "\n");
-		answered[i] = 0;
 	}
-	double *got = calloc((size_t)n + 1, sizeof *got);
+	double t0 = mono();
+	double deadline = timeout > 0 ? t0 + timeout : INFINITY;
+	double linger = INFINITY; /* when the done command must be gone */
+	double killed_at = -1;    /* when SIGTERM went to the group */
+	int hard = 0, timed_out = 0;
 	size_t sent = 0;
 	long lineno = 0;
-	int wfd = in[1], rfd = out[0], killed = 0;
+	int wfd = in[1], rfd = out[0];
+	if (send.len == 0) {
+		close(wfd);
+		wfd = -1;
+	}
 	/* Write and read at once: the evaluator may answer before it has
 	 * read everything, and both pipes are bounded. */
 	while (rfd >= 0) {
-		if (stop && *stop >= 2 && !killed) {
-			kill(-pid, SIGTERM);
-			killed = 1;
+		double t = mono();
+		if (killed_at < 0) {
+			if (stop && *stop >= 2) {
+				killed_at = t;
+			} else if (t >= deadline) {
+				killed_at = t;
+				timed_out = 1;
+			} else if (t >= linger) {
+				killed_at = t; /* done: no note */
+			}
+			if (killed_at >= 0) {
+				kill(-pid, SIGTERM);
+				kill(-pid, SIGCONT); /* a stopped one too */
+			}
+		} else if (!hard && t >= killed_at + GRACE) {
+			kill(-pid, SIGKILL);
+			hard = 1;
+		} else if (hard && t >= killed_at + 2 * GRACE) {
+			break; /* held open by a process outside the group */
 		}
+		double until = killed_at >= 0 ? killed_at + 2 * GRACE
+					      : fmin(deadline, linger);
+		int ms = 200;
+		if (until - t < 0.2)
+			ms = until > t ? (int)((until - t) * 1000) + 1 : 0;
 		struct pollfd p[2] = { { rfd, POLLIN, 0 }, { wfd, POLLOUT, 0 } };
 		int np = wfd >= 0 ? 2 : 1;
-		if (poll(p, (nfds_t)np, 200) < 0 && errno != EINTR)
+		if (poll(p, (nfds_t)np, ms) < 0 && errno != EINTR)
 			break;
 		if (wfd >= 0 && (p[1].revents & (POLLOUT | POLLERR | POLLHUP))) {
 			ssize_t w = write(wfd, send.data + sent, send.len - sent);
@@ -144,42 +229,76 @@ int oyk_evalcmd_run(const char *cmd, double duration, struct oyk_genome *g,
 			char *start = recv.data, *nl;
 			while (recv.len && (nl = memchr(start, '\n',
 				recv.len - (size_t)(start - recv.data)))) {
-				answer(start, (size_t)(nl - start), g, n,
-				       answered, got, ++lineno, notes);
+				answer(start, (size_t)(nl - start), g, n, st,
+				       got, ++lineno, notes);
 				start = nl + 1;
 			}
 			size_t rest = recv.len - (size_t)(start - recv.data);
 			if (rfd < 0 && rest) { /* a last line without newline */
-				answer(start, rest, g, n, answered, got,
-				       ++lineno, notes);
+				answer(start, rest, g, n, st, got, ++lineno,
+				       notes);
 				rest = 0;
 			}
 			if (rest)
 				memmove(recv.data, start, rest);
 			recv.len = rest;
 		}
+		if (wfd < 0 && linger == INFINITY && !waiting(st, n))
+			linger = mono() + LINGER;
 	}
+	if (rfd >= 0)
+		close(rfd);
 	if (wfd >= 0)
 		close(wfd);
+	/* The shell may outlive its output: wait for it within the same
+	 * bounds, then end it. */
 	int status = 0;
-	while (waitpid(pid, &status, 0) < 0 && errno == EINTR)
+	for (;;) {
+		pid_t w = waitpid(pid, &status, WNOHANG);
+		if (w == pid || (w < 0 && errno != EINTR))
+			break;
+		double t = mono();
+		if (killed_at < 0 && (t >= deadline || t >= linger ||
+				      (stop && *stop >= 2))) {
+			timed_out = t >= deadline;
+			killed_at = t;
+			kill(-pid, SIGTERM);
+			kill(-pid, SIGCONT);
+		} else if (killed_at >= 0 && !hard && t >= killed_at + GRACE) {
+			kill(-pid, SIGKILL);
+			hard = 1;
+		}
+		struct timespec ts = { 0, 20 * 1000 * 1000 };
+		nanosleep(&ts, NULL);
+	}
+	if (killed_at >= 0 && !hard)
+		kill(-pid, SIGKILL); /* what is left of the group */
+	if (timed_out && notes) {
+		char s[32];
+		oyk_buf_printf(notes, "eval-cmd '%s' timed out after %s s: "
+			       "killed\n", cmd, oyk_fmt_real(s, timeout));
+	} else if (timed_out) {
 		;
-	if (!killed && WIFEXITED(status) && WEXITSTATUS(status) != 0)
+	} else if (killed_at < 0 && WIFEXITED(status) &&
+		   WEXITSTATUS(status) != 0) {
 		note(notes, "eval-cmd '%s' exited with status %ld", cmd,
 		     WEXITSTATUS(status));
-	else if (!killed && WIFSIGNALED(status))
+	} else if (killed_at < 0 && WIFSIGNALED(status)) {
 		note(notes, "eval-cmd '%s' was killed by signal %ld", cmd,
 		     WTERMSIG(status));
+	}
 	int count = 0;
 	for (int i = 0; i < n; i++) {
-		if (answered[i] == 1) {
+		if (st[i] == GOT) {
 			g[i].fitness = got[i];
 			g[i].has_fitness = 1;
+			answered[i] = 1;
 			count++;
-		} else {
+		} else if (st[i] != KNOWN) {
 			answered[i] = 0;
 		}
 	}
+	free(st);
 	free(got);
 	oyk_buf_free(&send);
 	oyk_buf_free(&recv);

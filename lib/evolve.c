@@ -190,64 +190,79 @@ static void warn_lines(struct evolution *e, struct oyk_buf *notes)
 	oyk_buf_reset(notes);
 }
 
-/* Evaluate through --eval-cmd: what is missing, garbled or conflicting is
- * asked once more, then it is an error. */
+/* The eval-cmd's time per try: given, none, or the default. */
+static double eval_timeout(const struct evolution *e)
+{
+	double t = e->o->eval_timeout;
+	if (t < 0)
+		return 0;
+	if (t > 0)
+		return t;
+	return fmax(OYK_EVAL_TIMEOUT, 40 * e->duration);
+}
+
+/* Evaluate through --eval-cmd: what is missing, garbled or conflicting
+ * (or not answered in time) is sent again to a fresh command, up to the
+ * retries, then it is an error that names the genomes. */
 static int evaluate_cmd(struct evolution *e, struct oyk_member *m, int n,
 			char *err, size_t errsz)
 {
 	struct oyk_genome *g = calloc((size_t)n, sizeof *g);
 	int *answered = calloc((size_t)n, sizeof *answered);
-	int *index = calloc((size_t)n, sizeof *index);
 	struct oyk_buf notes = OYK_BUF_INIT;
 	int rc = -1, todo = n;
-	if (!g || !answered || !index) {
+	int retries = e->o->eval_retries < 0 ? 0 : e->o->eval_retries > 0
+		      ? e->o->eval_retries : OYK_EVAL_RETRIES;
+	if (!g || !answered) {
 		snprintf(err, errsz, "out of memory");
 		goto out;
 	}
 	for (int i = 0; i < n; i++)
-		index[i] = i;
-	for (int attempt = 0; attempt < 2 && todo > 0; attempt++) {
-		for (int k = 0; k < todo; k++)
-			g[k] = m[index[k]].g;
-		int got = oyk_evalcmd_run(e->o->eval_cmd, e->duration, g, todo,
-					  answered,
+		g[i] = m[i].g;
+	for (int attempt = 0; attempt <= retries && todo > 0; attempt++) {
+		int got = oyk_evalcmd_run(e->o->eval_cmd, e->duration,
+					  eval_timeout(e), g, n, answered,
 					  &notes, e->o->stop, err, errsz);
 		warn_lines(e, &notes);
 		if (got < 0)
 			goto out;
-		int left = 0;
-		for (int k = 0; k < todo; k++) {
-			if (answered[k]) {
-				m[index[k]].g.fitness = g[k].fitness;
-				m[index[k]].g.has_fitness = 1;
-			} else {
-				index[left++] = index[k];
-			}
-		}
-		todo = left;
+		todo -= got;
 		if (stopping(e, 1) && todo) {
 			rc = 1; /* the evaluator was interrupted too */
 			goto out;
 		}
-		if (todo && attempt == 0) {
+		if (todo && attempt < retries) {
 			char msg[160];
 			snprintf(msg, sizeof msg, "eval-cmd: %d of %d genomes got "
-				 "no valid answer; asking again", todo, n);
+				 "no valid answer; asking again (retry %d of %d)",
+				 todo, n, attempt + 1, retries);
 			warn(e, msg);
 		}
 	}
 	if (todo) {
-		snprintf(err, errsz, "eval-cmd: %d of %d genomes of generation "
-			 "%ld got no valid answer twice (first: %s); generation "
-			 "not committed", todo, n, e->next, m[index[0]].g.id);
+		int len = snprintf(err, errsz, "eval-cmd: %d of %d genomes of "
+				   "generation %ld got no valid answer in %d "
+				   "tr%s (", todo, n, e->next, retries + 1,
+				   retries ? "ies" : "y");
+		for (int i = 0, k = 0; i < n && len > 0 && (size_t)len < errsz;
+		     i++)
+			if (!answered[i])
+				len += snprintf(err + len, errsz - (size_t)len,
+						"%s%s", k++ ? " " : "", g[i].id);
+		if (len > 0 && (size_t)len < errsz)
+			snprintf(err + len, errsz - (size_t)len,
+				 "); generation not committed");
 		goto out;
+	}
+	for (int i = 0; i < n; i++) {
+		m[i].g.fitness = g[i].fitness;
+		m[i].g.has_fitness = 1;
 	}
 	rc = 0;
 out:
 	oyk_buf_free(&notes);
 	free(g);
 	free(answered);
-	free(index);
 	return rc;
 }
 

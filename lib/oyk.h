@@ -1382,20 +1382,28 @@ void oyk_site_stop(struct oyk_site *s);
 /* evalcmd — evaluation by an outside command (--eval-cmd)             */
 /* ------------------------------------------------------------------ */
 
-/* Run `sh -c cmd`, write the n genomes to its stdin as JSON Lines, and
- * read back lines carrying "id" and "fitness" (any order; duplicates that
- * agree are fine, as GNU parallel may run a job twice). answered[i] is set
- * to 1 and g[i].fitness filled for every genome with one valid answer.
- * Returns the number answered, or -1 when cmd could not be run (message
- * in err). notes gets a line per oddity seen (garbage, conflicting or
- * unknown answers, a non-zero exit). With *stop >= 2 the command is
- * killed and what was answered so far is returned. The caller must
- * ignore SIGPIPE. The command runs in a process group of its own, with
- * OYK_EVAL_DURATION set to duration (oyk-eval's default --duration). */
-int oyk_evalcmd_run(const char *cmd, double duration, struct oyk_genome *g,
-		    int n,
-		    int *answered, struct oyk_buf *notes,
-		    volatile const int *stop, char *err, size_t errsz);
+/* Run `sh -c cmd`, write the genomes with answered[i] == 0 to its stdin
+ * as JSON Lines, and read back lines carrying "id" and "fitness" (any
+ * order; duplicates that agree are fine, as GNU parallel may run a job
+ * twice). answered[i] is set to 1 and g[i].fitness filled for every
+ * genome sent that got one valid answer; a genome with answered[i] == 1
+ * on entry is not sent, keeps its fitness, and an answer for it (late,
+ * from an evaluator asked before) changes nothing. With timeout > 0 the
+ * command's whole process group is killed (SIGTERM, then SIGKILL) once
+ * timeout seconds have passed since it was started, and what was
+ * answered by then is returned; a command that has answered everything
+ * it was sent gets a few seconds more to exit, then is ended too.
+ * Returns the number newly answered, or -1 when cmd could not be run
+ * (message in err). notes gets a line per oddity seen (garbage,
+ * conflicting or unknown answers, a non-zero exit, a timeout). With
+ * *stop >= 2 the command is killed and what was answered so far is
+ * returned. The caller must ignore SIGPIPE. The command runs in a
+ * process group of its own, with OYK_EVAL_DURATION set to duration
+ * (oyk-eval's default --duration). */
+int oyk_evalcmd_run(const char *cmd, double duration, double timeout,
+		    struct oyk_genome *g, int n, int *answered,
+		    struct oyk_buf *notes, volatile const int *stop, char *err,
+		    size_t errsz);
 
 /* ------------------------------------------------------------------ */
 /* evolve — the genetic algorithm of §7 over the SQLite record         */
@@ -1406,6 +1414,10 @@ int oyk_evalcmd_run(const char *cmd, double duration, struct oyk_genome *g,
 #define OYK_TOURNAMENT 3
 #define OYK_FRESH_INTERVAL 10
 #define OYK_FRESH_COUNT 4
+/* --eval-cmd: each try gets max(OYK_EVAL_TIMEOUT, 40 x the duration)
+ * seconds; what is missing is sent again OYK_EVAL_RETRIES times */
+#define OYK_EVAL_TIMEOUT 600.0
+#define OYK_EVAL_RETRIES 2
 
 struct oyk_progress {
 	int64_t run_id;
@@ -1426,6 +1438,10 @@ struct oyk_evolve_opts {
 	int resume;          /* continue run resume_run (0: the latest) */
 	int64_t resume_run;
 	const char *eval_cmd; /* evaluate through this command instead */
+	double eval_timeout;  /* seconds an eval_cmd gets per try; 0: the
+				 default (OYK_EVAL_TIMEOUT), < 0: none */
+	int eval_retries;     /* tries after the first for what is missing;
+				 0: the default (OYK_EVAL_RETRIES), < 0: none */
 	int record_hz;       /* store each evaluation's trajectory at this
 				rate (1..OYK_TRAJ_MAX_HZ); 0: none. Not with
 				eval_cmd */

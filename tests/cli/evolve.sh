@@ -29,15 +29,17 @@ EVAL="oyk-eval -j 1 --duration $D"
 # What must be equal between two runs with the same seed: every population
 # slot's origin, fitness, birth and genome (ids aside), and every
 # generation's best and mean.
-fingerprint() { # DB RUN
+fingerprint() { # DB RUN [GENERATIONS]
+	upto=${3:-1000000000}
 	q "$1" "SELECT p.generation, p.slot, p.origin, p.fitness,
 	        l.born_generation, g.generation, g.genome_json
 	        FROM populations p JOIN genomes g ON g.id = p.genome_id
 	        JOIN lineage l ON l.genome_id = p.genome_id
-	        WHERE p.run_id = $2 ORDER BY p.generation, p.slot" |
+	        WHERE p.run_id = $2 AND p.generation < $upto
+	        ORDER BY p.generation, p.slot" |
 		sed -E 's/"(id|parent_id)":("[0-9a-f]{32}"|null)/"\1":X/g'
 	q "$1" "SELECT generation, best_fitness, mean_fitness FROM generations
-	        WHERE run_id = $2 ORDER BY generation"
+	        WHERE run_id = $2 AND generation < $upto ORDER BY generation"
 }
 
 # ---- usage ----
@@ -253,8 +255,41 @@ cp "$tmp/r.db" "$tmp/f.db"
 for cmd in "true" "head -c 300" "cat" "head -n 3 | $EVAL" "echo '{\"id\":1,\"fitness\":2}'" \
 	"$EVAL | jq -c '.fitness = -1'" "$EVAL | jq -c '.fitness = \"fast\"'" "exit 3"; do
 	fault "eval-cmd '$cmd'" "$tmp/f.db" oyk-evolve --db "$tmp/f.db" --resume --generations 20 --duration $D --eval-cmd "$cmd"
-	grep -qF "genomes of generation 12 got no valid answer twice" "$tmp/err" && ok || bad "eval-cmd '$cmd' message: $(tail -1 "$tmp/err")"
+	grep -qE "genomes of generation 12 got no valid answer in 3 tries \(([0-9a-f]{32} ?)+\); generation not committed" "$tmp/err" && ok || bad "eval-cmd '$cmd' message: $(tail -1 "$tmp/err")"
 done
+# a hung evaluator is killed at --eval-timeout and retried --eval-retries
+# times; then the run stops naming the genomes, in bounded time
+t0=$(date +%s)
+fault "hung eval-cmd" "$tmp/f.db" oyk-evolve --db "$tmp/f.db" --resume --generations 20 --duration $D \
+	--eval-cmd "sleep 60" --eval-timeout 0.5 --eval-retries 1
+[ $(($(date +%s) - t0)) -lt 15 ] && ok || bad "hung eval-cmd: not bounded by the timeout"
+eq "hung eval-cmd: timeouts" "$(grep -c "^oyk-evolve: eval-cmd 'sleep 60' timed out after 0.5 s: killed$" "$tmp/err")" 2
+grep -qF "oyk-evolve: eval-cmd: 15 of 15 genomes got no valid answer; asking again (retry 1 of 1)" "$tmp/err" && ok || bad "hung eval-cmd: no retry warning: $(cat "$tmp/err")"
+eq "hung eval-cmd: names the 15 genomes" "$(tail -1 "$tmp/err" | grep -oE '[0-9a-f]{32}' | sort -u | wc -l | tr -d ' ')" 15
+grep -qF "genomes of generation 12 got no valid answer in 2 tries (" "$tmp/err" && ok || bad "hung eval-cmd message: $(tail -1 "$tmp/err")"
+pgrep -x -f "sleep 60" >/dev/null && bad "hung eval-cmd: the evaluator lives on" || ok
+fault "no retries" "$tmp/f.db" oyk-evolve --db "$tmp/f.db" --resume --generations 20 --duration $D \
+	--eval-cmd "exit 0" --eval-retries 0
+grep -qF "got no valid answer in 1 try (" "$tmp/err" && ok || bad "--eval-retries 0 message: $(tail -1 "$tmp/err")"
+oyk-evolve --eval-timeout 3 2>"$tmp/err"; eq "--eval-timeout without --eval-cmd" $? 2
+grep -qF "oyk-evolve: --eval-timeout without --eval-cmd" "$tmp/err" && ok || bad "--eval-timeout without --eval-cmd message: $(cat "$tmp/err")"
+oyk-evolve --eval-cmd cat --eval-timeout -1 2>"$tmp/err"; eq "--eval-timeout -1" $? 2
+oyk-evolve --eval-cmd cat --eval-retries 101 2>"$tmp/err"; eq "--eval-retries 101" $? 2
+grep -qF "oyk-evolve: --eval-retries: 101 is outside [0, 100]" "$tmp/err" && ok || bad "--eval-retries message: $(cat "$tmp/err")"
+# every first try hangs after 3 answers; the retry evaluates what it was
+# sent and, again, what the first try had (answers for genomes already
+# answered, which change nothing): the run is the in-process one
+hang="n=\$(cat $tmp/tries 2>/dev/null || echo 0); echo \$((n + 1)) >$tmp/tries; \
+if [ \$((n % 2)) = 0 ]; then cat >$tmp/first; $EVAL <$tmp/first | head -n 3; sleep 60; \
+else cat $tmp/first - | $EVAL; fi"
+oyk-evolve --db "$tmp/hang.db" --seed 7 --generations 2 --duration $D --quiet \
+	--eval-cmd "$hang" --eval-timeout 4 >/dev/null 2>"$tmp/err"
+eq "hang then retry: exit" $? 0
+eq "hang then retry: tries" "$(cat "$tmp/tries")" 4
+eq "hang then retry: warnings" "$(grep -c "timed out after 4.0 s: killed" "$tmp/err") $(grep -c "got no valid answer; asking again (retry 1 of 2)" "$tmp/err") $(grep -c . "$tmp/err")" "2 2 4"
+fingerprint "$tmp/hang.db" 1 >"$tmp/f_h"
+fingerprint "$tmp/j1.db" 1 2 >"$tmp/f_j1_3"
+cmp -s "$tmp/f_j1_3" "$tmp/f_h" && ok || bad "hang then retry: the run differs"
 # conflicting duplicate answers count as garbled
 fault "conflicting answers" "$tmp/f.db" oyk-evolve --db "$tmp/f.db" --resume --generations 20 --duration $D \
 	--eval-cmd "$EVAL | tee $tmp/dup; jq -c '.fitness += 1' $tmp/dup"

@@ -21,7 +21,7 @@ static const char usage[] =
 	"                 [--jobs N] [--admin-token-file F] [--duration S]\n"
 	"                 [--residents N] [--idle-timeout S]\n"
 	"                 [--record-trajectories [--trajectory-hz HZ]]\n"
-	"                 [--age-out S]\n"
+	"                 [--age-out S] [--eval-cmd CMD [--eval-timeout S]]\n"
 	"       oyk-serve key add --workspace W [--tier free|paid] [--db PATH]\n"
 	"       oyk-serve key list [--workspace W] [--db PATH]\n"
 	"       oyk-serve key revoke ID|PREFIX [--db PATH]\n"
@@ -50,6 +50,11 @@ static const char usage[] =
 	"      --record-trajectories oyk-evolve stores each evaluation's\n"
 	"                            trajectory (the Lab plots it)\n"
 	"      --trajectory-hz HZ    their samples per sim second (default 60)\n"
+	"      --eval-cmd CMD        oyk-evolve evaluates through CMD (e.g.\n"
+	"                            GNU parallel over many hosts; see\n"
+	"                            oyk-evolve(1))\n"
+	"      --eval-timeout S      its time per try (oyk-evolve's\n"
+	"                            --eval-timeout; 0: no limit)\n"
 	"      --age-out S           the World's residents live S seconds\n"
 	"                            (default 300; for tests and studies)\n"
 	"      --idle-timeout S      close a WebSocket client that has not\n"
@@ -308,6 +313,8 @@ int main(int argc, char **argv)
 		{ "record-trajectories", no_argument, NULL, 'T' },
 		{ "trajectory-hz", required_argument, NULL, 'Z' },
 		{ "age-out", required_argument, NULL, 'A' },
+		{ "eval-cmd", required_argument, NULL, 'E' },
+		{ "eval-timeout", required_argument, NULL, 'X' },
 		{ "help", no_argument, NULL, 'h' },
 		{ "version", no_argument, NULL, 'V' },
 		{ NULL, 0, NULL, 0 },
@@ -320,7 +327,8 @@ int main(int argc, char **argv)
 	double duration = OYK_EVAL_DURATION;
 	long record_hz = 0;
 	int record = 0;
-	double age_out = 0;
+	double age_out = 0, eval_timeout = -1;
+	const char *eval_cmd = NULL;
 	char err[600];
 	int c;
 	while ((c = getopt_long(argc, argv, "d:p:H:w:j:a:hV", opts, NULL)) != -1) {
@@ -366,6 +374,13 @@ int main(int argc, char **argv)
 			bad = oyk_parse_real(optarg, 0.1, 86400, &age_out,
 					     "--age-out", err, sizeof err);
 			break;
+		case 'E':
+			eval_cmd = optarg;
+			break;
+		case 'X':
+			bad = oyk_parse_real(optarg, 0, 1e7, &eval_timeout,
+					     "--eval-timeout", err, sizeof err);
+			break;
 		case 'Z':
 			bad = oyk_parse_long(optarg, 1, OYK_TRAJ_MAX_HZ,
 					     &record_hz, "--trajectory-hz", err,
@@ -382,6 +397,13 @@ int main(int argc, char **argv)
 					"--record-trajectories");
 	if (record && !record_hz)
 		record_hz = OYK_TRAJ_HZ;
+	if (eval_timeout >= 0 && !eval_cmd)
+		return tool_usage_error(argv0, "--eval-timeout without "
+					"--eval-cmd");
+	if (record && eval_cmd)
+		return tool_usage_error(argv0, "--record-trajectories and "
+					"--eval-cmd: trajectories are recorded "
+					"by the built-in evaluation");
 	if (optind < argc) {
 		snprintf(err, sizeof err, "unexpected argument '%s'", argv[optind]);
 		return tool_usage_error(argv0, err);
@@ -461,6 +483,9 @@ int main(int argc, char **argv)
 		.db_path = db, .bin_dir = dir[0] ? dir : NULL, .jobs = (int)jobs,
 		.duration = duration, .residents = (int)residents,
 		.record_hz = (int)record_hz, .age_out = age_out, .hub = hub,
+		.eval_cmd = eval_cmd,
+		.eval_timeout = eval_timeout < 0 ? 0 : eval_timeout == 0
+				? -1 : eval_timeout,
 		.wake = wake, .log = log_line, .agent_line = agent_line,
 		.world_gone = world_gone, .ctx = server,
 	};

@@ -1340,6 +1340,9 @@ struct oyk_site_opts {
 	int record_hz;        /* oyk-evolve records trajectories at this
 				 rate; 0: not */
 	double age_out;       /* the World's residents' lifespan; 0: 300 s */
+	const char *eval_cmd; /* oyk-evolve --eval-cmd; NULL: in-process */
+	double eval_timeout;  /* its --eval-timeout: 0 oyk-evolve's default,
+				 < 0 none */
 	struct oyk_hub *hub;  /* OYK_STREAMS streams */
 	/* optional: the hub has news (from the children's threads); a
 	 * message worth logging */

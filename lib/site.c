@@ -18,8 +18,8 @@ struct oyk_site {
 	char bin[3][512];      /* the tools' paths (or names, for PATH) */
 	char paused_file[600];
 	char jobs[16], residents[16], duration[32], lab_duration[32];
-	char record_hz[16], age_out[32];
-	char *evolve_argv[16], *world_argv[10], *lab_argv[8];
+	char record_hz[16], age_out[32], eval_timeout[32];
+	char *evolve_argv[20], *world_argv[10], *lab_argv[8];
 
 	pthread_mutex_t mu;
 	pthread_cond_t cv;
@@ -94,6 +94,14 @@ static char *const *evolve_args(void *ctx)
 		a[n++] = "--record-trajectories";
 		a[n++] = "--trajectory-hz";
 		a[n++] = s->record_hz;
+	}
+	if (s->o.eval_cmd) {
+		a[n++] = "--eval-cmd";
+		a[n++] = (char *)s->o.eval_cmd;
+		if (s->o.eval_timeout != 0) {
+			a[n++] = "--eval-timeout";
+			a[n++] = s->eval_timeout;
+		}
 	}
 	a[n] = NULL;
 	return a;
@@ -475,6 +483,8 @@ struct oyk_site *oyk_site_start(const struct oyk_site_opts *o, char *err,
 	snprintf(s->jobs, sizeof s->jobs, "%d", o->jobs > 0 ? o->jobs : 1);
 	snprintf(s->record_hz, sizeof s->record_hz, "%d", o->record_hz);
 	snprintf(s->age_out, sizeof s->age_out, "%.17g", o->age_out);
+	snprintf(s->eval_timeout, sizeof s->eval_timeout, "%.17g",
+		 o->eval_timeout > 0 ? o->eval_timeout : 0);
 	snprintf(s->residents, sizeof s->residents, "%d",
 		 o->residents > 0 ? o->residents : OYK_RESIDENTS_DEFAULT);
 	double d = o->duration > 0 ? o->duration : OYK_EVAL_DURATION;

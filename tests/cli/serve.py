@@ -197,7 +197,9 @@ def main():
     ok("--version", tool("oyk-serve", "--version").stdout.startswith("oyk-serve "))
     for args in (["--port", "0"], ["--port", "70000"], ["--jobs", "0"],
                  ["--residents", "33"], ["--duration", "0"], ["--bogus"],
-                 ["extra"]):
+                 ["extra"], ["--eval-timeout", "5"],
+                 ["--eval-cmd", "cat", "--eval-timeout", "-1"],
+                 ["--eval-cmd", "cat", "--record-trajectories"]):
         eq(f"usage {args}", tool("oyk-serve", *args).returncode, 2)
     r = tool("oyk-serve", "--admin-token-file", os.path.join(TMP, "none"))
     eq("missing token file", r.returncode, 1)
@@ -628,6 +630,25 @@ def main():
     eq("stop again", srv.stop(), 0)
 
     trajectories()
+
+    # ---- evolution through --eval-cmd, with its timeout ----
+    cdb = os.path.join(TMP, "cmd.db")
+    seen = os.path.join(TMP, "eval-cmd-input")
+    ecmd = f"tee -a {seen} | {os.path.join(BIN, 'oyk-eval')} -j 1"
+    srv = Server(cdb, "--eval-cmd", ecmd,
+                 "--eval-timeout", "45")
+    wait_for("generations through the eval-cmd",
+             lambda: q(cdb, "SELECT count(*) FROM generations")[0][0] >= 2, 60)
+    with open(f"/proc/{srv.children()['oyk-evolve']}/cmdline", "rb") as f:
+        argv = f.read().split(b"\0")
+    i = argv.index(b"--eval-cmd")
+    eq("oyk-evolve gets the eval-cmd", argv[i:i + 4],
+       [b"--eval-cmd", ecmd.encode(), b"--eval-timeout", b"45"])
+    with open(seen) as f:
+        sent = [json.loads(line)["id"] for line in f]
+    ok("the eval-cmd evaluated the record's genomes",
+       len(sent) >= 20 and set(sent[:20]) == {r[0] for r in q(cdb, "SELECT genome_id FROM populations WHERE generation = 0")}, len(sent))
+    eq("stop the eval-cmd site", srv.stop(), 0)
 
     # ---- a fresh db: made by evolution, the World all fresh meanwhile ----
     fresh = os.path.join(TMP, "fresh", "new.db")

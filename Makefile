@@ -14,7 +14,7 @@ DEB_PACKAGES = gcc make pkg-config libmujoco-dev libjansson-dev \
                libsqlite3-dev libwebsockets-dev libcmocka-dev jq parallel \
                time sqlite3 python3 python3-websockets curl procps iproute2 \
                mandoc chromium zlib1g-dev libssl-dev libhdf5-dev \
-               python3-h5py python3-numpy
+               python3-h5py python3-numpy openssh-server rsync
 
 CC      ?= cc
 PKGS     = jansson sqlite3 libwebsockets zlib libcrypto hdf5
@@ -47,7 +47,8 @@ BINS     := $(patsubst %,$(B)/bin/%,$(TOOLS))
 UNITS    := $(patsubst tests/unit/%.c,$(B)/tests/%,$(UNIT_SRC))
 BENCHES  := $(patsubst tests/bench/%.c,$(B)/bench/%,$(BENCH_SRC))
 
-.PHONY: all help deps test test-unit test-cli test-asan test-web bench run \
+.PHONY: all help deps test test-unit test-cli test-asan test-web \
+        test-cluster bench run \
         install uninstall clean web
 .DEFAULT_GOAL := all
 .SECONDARY:
@@ -68,7 +69,7 @@ $(B)/examples/embed-agent: examples/embed-agent.c
 help:
 	@echo "make            build build/lib/liboyk.a and build/bin/oyk-*"
 	@echo "make deps       install the missing Debian packages (root or sudo)"
-	@echo "make test       deps, build, unit + CLI + browser tests, then unit + CLI under ASan+UBSan"
+	@echo "make test       deps, build, unit + CLI + browser + cluster tests, then unit + CLI under ASan+UBSan"
 	@echo "make bench      deps, build, run the benchmarks in tests/bench/"
 	@echo "make run        deps, build, start the live site (oyk-serve)"
 	@echo "make install    install binaries and man pages (PREFIX, DESTDIR)"
@@ -157,6 +158,12 @@ test-web: $(BINS) web tests/node_modules/.package-lock.json
 	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin node tests/web/site.mjs
 	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin node tests/web/agent.mjs
 
+# The cluster recipes on real hosts: network namespaces with their own
+# sshd (root only; skipped with a message otherwise). Not repeated under
+# the sanitizers: the hosts run the plain build.
+test-cluster: $(BINS)
+	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin sh tests/cli/cluster.sh
+
 # The same unit and CLI tests, built with AddressSanitizer and
 # UndefinedBehaviorSanitizer; any report fails the run.
 SAN_FLAGS = -fsanitize=address,undefined -fno-sanitize-recover=all \
@@ -166,7 +173,8 @@ test-asan:
 	  SAN="$(SAN_FLAGS)" test-unit test-cli
 
 test: deps
-	$(Q)$(MAKE) --no-print-directory all test-unit test-cli test-web
+	$(Q)$(MAKE) --no-print-directory all test-unit test-cli test-web \
+	  test-cluster
 	$(Q)ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 \
 	  LSAN_OPTIONS=suppressions=$(CURDIR)/tests/lsan.supp \
 	  UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \

@@ -13,6 +13,8 @@
 #   oyk-evolve --db runs.db --seed 1 \
 #     --eval-cmd 'parallel --will-cite --pipe -N1 -S host1,host2 \
 #                 --basefile build/bin/oyk-eval ./build/bin/oyk-eval -j 1'
+# (examples/cluster/ is the tested recipe for many hosts: an install step,
+# chunks, timeouts, retries and a job log.)
 # (-S needs password-less ssh to each host; ":" is this machine. With
 # --duration, add --env OYK_EVAL_DURATION so remote evaluators get it too:
 # oyk-evolve sets it for its eval-cmd, and oyk-eval takes its default from it.)

@@ -14,7 +14,8 @@ DEB_PACKAGES = gcc make pkg-config libmujoco-dev libjansson-dev \
                libsqlite3-dev libwebsockets-dev libcmocka-dev jq parallel \
                time sqlite3 python3 python3-websockets curl procps iproute2 \
                mandoc chromium zlib1g-dev libssl-dev libhdf5-dev \
-               python3-h5py python3-numpy openssh-server rsync
+               python3-h5py python3-numpy openssh-server rsync \
+               slurmctld slurmd slurm-client munge
 
 CC      ?= cc
 PKGS     = jansson sqlite3 libwebsockets zlib libcrypto hdf5
@@ -159,10 +160,12 @@ test-web: $(BINS) web tests/node_modules/.package-lock.json
 	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin node tests/web/agent.mjs
 
 # The cluster recipes on real hosts: network namespaces with their own
-# sshd (root only; skipped with a message otherwise). Not repeated under
-# the sanitizers: the hosts run the plain build.
+# sshd, and a single-node Slurm cluster (root only; skipped with a
+# message otherwise). Not repeated under the sanitizers: the hosts run
+# the plain build.
 test-cluster: $(BINS)
 	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin sh tests/cli/cluster.sh
+	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin sh tests/cli/slurm.sh
 
 # The same unit and CLI tests, built with AddressSanitizer and
 # UndefinedBehaviorSanitizer; any report fails the run.

@@ -33,10 +33,12 @@ slurm_up() {
 	sl_up=1
 	ip -n "$sl_ns" link set lo up
 	# Slurm resolves even 127.0.0.1 with AI_ADDRCONFIG, which fails where
-	# only loopback is up: one dummy address of the namespace's own
-	ip -n "$sl_ns" link add "${sl_tag}d" type dummy
-	ip -n "$sl_ns" addr add 10.219.200.1/24 dev "${sl_tag}d"
-	ip -n "$sl_ns" link set "${sl_tag}d" up
+	# only loopback is up: one address of the namespace's own, on a veth
+	# pair with both ends inside it
+	ip -n "$sl_ns" link add "${sl_tag}a" type veth peer name "${sl_tag}b" || return 1
+	ip -n "$sl_ns" addr add 10.219.200.1/24 dev "${sl_tag}a"
+	ip -n "$sl_ns" link set "${sl_tag}a" up
+	ip -n "$sl_ns" link set "${sl_tag}b" up
 	# munge: a key of its own (1 kB of random bytes), its own socket
 	dd if=/dev/urandom of="$s/munge/key" bs=1024 count=1 2>/dev/null
 	chmod 400 "$s/munge/key"
@@ -90,13 +92,13 @@ slurm_up() {
 	in_slurm slurmctld -i || { echo "slurm: slurmctld did not start: $(tail -5 "$s/slurmctld.log" 2>/dev/null)"; return 1; }
 	in_slurm slurmd -N "$node" || { echo "slurm: slurmd did not start: $(tail -5 "$s/slurmd.log" 2>/dev/null)"; return 1; }
 	i=0
-	while [ "$i" -lt 150 ]; do
-		st=$(in_slurm sinfo -h -o %T 2>/dev/null)
+	while [ "$i" -lt 60 ]; do
+		st=$(in_slurm timeout 5 sinfo -h -o %T 2>/dev/null)
 		[ "$st" = idle ] && return 0
-		sleep 0.2
+		sleep 0.5
 		i=$((i + 1))
 	done
-	echo "slurm: the node is '$st', not idle, after 30 s: $(tail -3 "$s/slurmctld.log" 2>/dev/null) / $(tail -3 "$s/slurmd.log" 2>/dev/null)"
+	echo "slurm: the node is '$st', not idle, after 30 s or more: $(tail -3 "$s/slurmctld.log" 2>/dev/null) / $(tail -3 "$s/slurmd.log" 2>/dev/null)"
 	return 1
 }
 

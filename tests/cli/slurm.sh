@@ -36,7 +36,7 @@ skipping() {
 	exit 0
 }
 why=$(slurm_usable) || skipping "$why"
-why=$(slurm_up) || skipping "Slurm does not start here: $why"
+slurm_up >"$tmp/why" 2>&1 || skipping "Slurm does not start here: $(cat "$tmp/why")"
 
 D=2
 GENS=6

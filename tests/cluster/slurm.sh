@@ -11,7 +11,6 @@
 
 sl_tag=oyk19s$$
 sl_ns=$sl_tag
-sl_up=0
 
 slurm_usable() {
 	[ "$(id -u)" = 0 ] || { echo "not root"; return 1; }
@@ -30,7 +29,6 @@ slurm_up() {
 	mkdir -p "$s/state" "$s/spool" "$s/munge"
 	chmod 700 "$s/munge"
 	ip netns add "$sl_ns" || return 1
-	sl_up=1
 	ip -n "$sl_ns" link set lo up
 	# Slurm resolves even 127.0.0.1 with AI_ADDRCONFIG, which fails where
 	# only loopback is up: one address of the namespace's own, on a veth
@@ -102,11 +100,10 @@ slurm_up() {
 	return 1
 }
 
-slurm_cleanup() {
-	[ "$sl_up" = 1 ] || return 0
+slurm_cleanup() { # (also after a slurm_up run in a subshell)
+	[ -e "/run/netns/$sl_ns" ] || return 0
 	for p in $(ip netns pids "$sl_ns" 2>/dev/null); do
 		kill -KILL "$p" 2>/dev/null
 	done
 	ip netns del "$sl_ns" 2>/dev/null
-	sl_up=0
 }

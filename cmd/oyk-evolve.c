@@ -15,7 +15,7 @@ static const char *argv0 = "oyk-evolve";
 
 static const char usage[] =
 	"usage: oyk-evolve [--db PATH] [--seed S] [--generations N] [-j N]\n"
-	"                  [--resume [RUN_ID]] [--duration S]\n"
+	"                  [--resume [RUN_ID]] [--duration S] [--density KG_M3]\n"
 	"                  [--eval-cmd CMD [--eval-timeout S] [--eval-retries K]]\n"
 	"                  [--record-trajectories [--trajectory-hz HZ]]\n"
 	"                  [--progress | --quiet]\n"
@@ -45,6 +45,9 @@ static const char usage[] =
 	"      --duration S     seconds of sim time per evaluation (default\n"
 	"                       15; stored with the run, and given to the\n"
 	"                       eval-cmd as $OYK_EVAL_DURATION)\n"
+	"      --density KG_M3  creature geom density, 10 to 10000 (default\n"
+	"                       100; stored with the run, and given to the\n"
+	"                       eval-cmd as $OYK_EVAL_DENSITY)\n"
 	"  -T, --record-trajectories\n"
 	"                       store each evaluation's trajectory (t,\n"
 	"                       observation, action, fitness so far, root\n"
@@ -140,6 +143,7 @@ int main(int argc, char **argv)
 		{ "duration", required_argument, NULL, 'D' },
 		{ "eval-timeout", required_argument, NULL, 'X' },
 		{ "eval-retries", required_argument, NULL, 'R' },
+		{ "density", required_argument, NULL, 'P' },
 		{ "record-trajectories", no_argument, NULL, 'T' },
 		{ "trajectory-hz", required_argument, NULL, 'H' },
 		{ "progress", no_argument, NULL, 'p' },
@@ -205,6 +209,12 @@ int main(int argc, char **argv)
 		case 'R':
 			if (oyk_parse_long(optarg, 0, 100, &retries,
 					   "--eval-retries", err, sizeof err))
+				goto bad;
+			break;
+		case 'P':
+			if (oyk_parse_real(optarg, OYK_DENSITY_MIN,
+					   OYK_DENSITY_MAX, &o.density,
+					   "--density", err, sizeof err))
 				goto bad;
 			break;
 		case 'T':

@@ -2,7 +2,7 @@
 # The --eval-cmd of oyk-evolve over the hosts of a GNU parallel login file:
 # the generation's genomes cut into one chunk per job slot, each chunk a
 # job on one host's own copy of oyk-eval (see install.sh), the run's
-# duration passed on, a job that fails or hangs retried on another host,
+# duration and density passed on, a job that fails or hangs retried on another host,
 # and a job log of every try.
 #
 #   oyk-evolve --db runs.db --seed 1 --duration 5 --eval-timeout 300 \
@@ -26,7 +26,10 @@
 #   OYK_JOB_RETRIES  tries of a job, on different hosts (default 3)
 #   OYK_JOBLOG       parallel's job log, appended to (default
 #                    oyk-cluster.joblog in the current folder)
-#   OYK_EVAL_DURATION  set by oyk-evolve: the run's seconds per evaluation
+#   OYK_EVAL_DURATION, OYK_EVAL_DENSITY  set by oyk-evolve: the run's
+#                    seconds per evaluation and creature density, passed on
+#                    to the hosts (--env), where oyk-eval takes its defaults
+#                    from them
 #
 # A job's output is checked on the host (jq, which each host needs too):
 # a host that answers garbage (a broken install, a login banner) fails its
@@ -47,7 +50,7 @@ chunk=${OYK_CHUNK:-$(( (n + slots - 1) / slots ))}
 timeout=${OYK_JOB_TIMEOUT:-$(awk -v d="$d" -v c="$chunk" 'BEGIN { print int(10 + d * c + 0.5) }')}
 printf '%s\n' "$input" |
 	parallel --will-cite --pipe -N "$chunk" --sshloginfile "$hosts" \
-		--ssh "${OYK_SSH:-ssh}" --env OYK_EVAL_DURATION \
+		--ssh "${OYK_SSH:-ssh}" --env OYK_EVAL_DURATION --env OYK_EVAL_DENSITY \
 		--timeout "$timeout" --retries "${OYK_JOB_RETRIES:-3}" \
 		--halt now,fail=1 --joblog "+${OYK_JOBLOG:-oyk-cluster.joblog}" \
 		"${OYK_REMOTE_BIN:-oyk/bin}/oyk-eval -j 1 | jq -ec 'select((.fitness | type) == \"number\")'"

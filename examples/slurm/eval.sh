@@ -18,8 +18,8 @@
 #                    removed after each generation)
 #   OYK_SLURM_ARGS   more srun options (a partition, an account, ...)
 #   OYK_EVAL         the evaluator on the nodes (default oyk-eval, on
-#                    PATH; srun passes the environment on, PATH and
-#                    OYK_EVAL_DURATION included)
+#                    PATH; srun passes the environment on, PATH,
+#                    OYK_EVAL_DURATION and OYK_EVAL_DENSITY included)
 set -eu
 tasks=${OYK_SLURM_TASKS:-${SLURM_NTASKS:-2}}
 work=$(mktemp -d "${OYK_SLURM_WORK:-$PWD}/.oyk-srun.XXXXXX")

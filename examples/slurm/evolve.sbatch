@@ -10,7 +10,8 @@
 # Each generation is one srun over the job's tasks (eval.sh beside this
 # file). Set from the environment (sbatch passes it on): OYK_DB (default
 # runs.db, in the folder sbatch ran in), OYK_SEED (default 1),
-# OYK_GENERATIONS (default 100), OYK_DURATION (default 15),
+# OYK_GENERATIONS (default 100), OYK_DURATION (default 15), OYK_DENSITY
+# (default: oyk-evolve's),
 # OYK_EVAL_TIMEOUT (default 600), OYK_SLURM_DIR (where eval.sh is;
 # default examples/slurm of the folder sbatch ran in).
 #SBATCH --job-name=oyk-evolve
@@ -29,7 +30,8 @@ echo "oyk-evolve.sbatch: job ${SLURM_JOB_ID:-?} start ${SLURM_RESTART_COUNT:-0}"
 if [ -s "$db" ]; then
 	set -- --resume
 else
-	set -- --seed "${OYK_SEED:-1}" --duration "${OYK_DURATION:-15}"
+	set -- --seed "${OYK_SEED:-1}" --duration "${OYK_DURATION:-15}" \
+		${OYK_DENSITY:+--density "$OYK_DENSITY"}
 fi
 exec oyk-evolve --db "$db" "$@" --generations "${OYK_GENERATIONS:-100}" \
 	--eval-timeout "${OYK_EVAL_TIMEOUT:-600}" --eval-cmd "$eval_cmd" --quiet

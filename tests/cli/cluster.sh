@@ -43,6 +43,8 @@ fi
 D=2
 GENS=12
 SEED=11
+# not the default: it reaches the hosts only through parallel's --env
+DENSITY=150
 fingerprint() { # DB: every slot of every generation, ids aside
 	q "$1" "SELECT p.generation, p.slot, p.origin, p.fitness,
 	        l.born_generation, g.generation, g.genome_json
@@ -64,7 +66,7 @@ for k in 1 2 3; do
 	eq "host $k: its own copy" "$(stat -c %U "$tmp/h$k/home/oyk/bin/oyk-eval" 2>&1)" "${tag}u$k"
 done
 
-oyk-evolve --db "$tmp/local.db" --seed $SEED --generations $GENS --duration $D -j 2 --quiet >/dev/null
+oyk-evolve --db "$tmp/local.db" --seed $SEED --generations $GENS --duration $D --density $DENSITY -j 2 --quiet >/dev/null
 fingerprint "$tmp/local.db" >"$tmp/f_local"
 eq "local run" "$(q "$tmp/local.db" 'SELECT count(*) FROM generations')" $GENS
 
@@ -101,7 +103,7 @@ hosts_used() { # NAME
 faulty_run() { # NAME K FAULT...
 	name=$1 k=$2
 	shift 2
-	evolve "$name" "$tmp/$name.db" --seed $SEED --generations $GENS &
+	evolve "$name" "$tmp/$name.db" --seed $SEED --generations $GENS --density $DENSITY &
 	pid=$!
 	i=0
 	while [ $i -lt 1200 ] && ! grep -q '"generation":3,' "$tmp/$name.ev" 2>/dev/null; do
@@ -120,7 +122,7 @@ faulty_run() { # NAME K FAULT...
 
 # ---- every host well ----
 t=$(date +%s)
-evolve clean "$tmp/clean.db" --seed $SEED --generations $GENS
+evolve clean "$tmp/clean.db" --seed $SEED --generations $GENS --density $DENSITY
 eq "clean: exit" $? 0
 echo "cluster: clean: $GENS generations in $(($(date +%s) - t)) s" >&2
 eq "clean: no message" "$(cat "$tmp/clean.err")" ""
@@ -141,7 +143,7 @@ ip -n "${tag}h1" link set "${tag}e1" up
 mv "$tmp/h3/home/oyk/bin/oyk-eval" "$tmp/oyk-eval.h3"
 printf '#!/bin/sh\ncat >/dev/null\necho "garbage from host 3"\necho "{\\"fitness\\": \\"fast\\"}"\n' >"$tmp/h3/home/oyk/bin/oyk-eval"
 chmod 755 "$tmp/h3/home/oyk/bin/oyk-eval"
-evolve garbage "$tmp/garbage.db" --seed $SEED --generations $GENS
+evolve garbage "$tmp/garbage.db" --seed $SEED --generations $GENS --density $DENSITY
 eq "garbage: exit" $? 0
 same garbage "$tmp/garbage.db"
 eq "garbage: no job done on host 3" "$(hosts_used garbage)" "h1 h2 "
@@ -152,7 +154,7 @@ faulty_run stopped 3 host_kill 3 STOP
 host_kill 3 CONT
 
 # ---- every host gone: a clean stop, then resumed to the same record ----
-evolve gone "$tmp/gone.db" --seed $SEED --generations $GENS --eval-retries 1 &
+evolve gone "$tmp/gone.db" --seed $SEED --generations $GENS --density $DENSITY --eval-retries 1 &
 pid=$!
 i=0
 while [ $i -lt 1200 ] && ! grep -q '"generation":3,' "$tmp/gone.ev" 2>/dev/null; do

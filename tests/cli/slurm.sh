@@ -41,6 +41,7 @@ slurm_up >"$tmp/why" 2>&1 || skipping "Slurm does not start here: $(cat "$tmp/wh
 D=2
 GENS=6
 SEED=11
+DENSITY=150 # not the default: it must reach the tasks
 fingerprint() { # DB: every slot of every generation, ids aside
 	q "$1" "SELECT p.generation, p.slot, p.origin, p.fitness,
 	        l.born_generation, g.generation, g.genome_json
@@ -74,13 +75,13 @@ wait_state() { # ID S STATE...: at most S seconds
 	return 1
 }
 
-oyk-evolve --db "$tmp/local.db" --seed $SEED --generations $GENS --duration $D -j 2 --quiet >/dev/null
+oyk-evolve --db "$tmp/local.db" --seed $SEED --generations $GENS --duration $D --density $DENSITY -j 2 --quiet >/dev/null
 fingerprint "$tmp/local.db" >"$tmp/f_local"
 
 # ---- each generation one srun of two tasks ----
 cd "$tmp" || exit 1
 timeout -k 5 300 ip netns exec "$sl_ns" env SLURM_CONF="$tmp/slurm/slurm.conf" \
-	oyk-evolve --db "$tmp/srun.db" --seed $SEED --generations $GENS --duration $D --quiet \
+	oyk-evolve --db "$tmp/srun.db" --seed $SEED --generations $GENS --duration $D --density $DENSITY --quiet \
 	--eval-timeout 60 --eval-cmd "sh $root/examples/slurm/eval.sh" >/dev/null 2>"$tmp/srun.err"
 eq "srun: exit" $? 0
 eq "srun: no message" "$(cat "$tmp/srun.err")" ""
@@ -90,7 +91,7 @@ eq "srun: two tasks each" "$(in_slurm scontrol show jobs -o | grep 'JobName=oyk-
 eq "srun: the work folders are gone" "$(find "$tmp" -maxdepth 1 -name '.oyk-srun.*' | wc -l | tr -d ' ')" 0
 
 # ---- a whole evolution as an sbatch job: cancelled, requeued, resumed ----
-id=$(OYK_DB=$tmp/batch.db OYK_SEED=$SEED OYK_GENERATIONS=$GENS OYK_DURATION=$D \
+id=$(OYK_DB=$tmp/batch.db OYK_SEED=$SEED OYK_GENERATIONS=$GENS OYK_DURATION=$D OYK_DENSITY=$DENSITY \
 	OYK_EVAL_TIMEOUT=60 OYK_SLURM_DIR=$root/examples/slurm \
 	in_slurm sbatch --parsable --chdir="$tmp" "$root/examples/slurm/evolve.sbatch")
 [ -n "$id" ] && ok || bad "sbatch: no job id"

@@ -225,7 +225,7 @@ kill -0 "$pg" 2>/dev/null && bad "^C with eval-cmd: still running" || ok
 eq "^C with eval-cmd: no message" "$(cat "$tmp/err")" ""
 eq "^C with eval-cmd: committed what it announced" "$(grep -c generation_complete "$tmp/evi")" "$(q "$tmp/i.db" 'SELECT count(*) FROM generations')"
 # a second signal abandons it, evaluator and all
-oyk-evolve --db "$tmp/i2.db" --seed 7 --duration $D --quiet --eval-cmd "sleep 30; $EVAL" >/dev/null 2>"$tmp/err" &
+oyk-evolve --db "$tmp/i2.db" --seed 7 --duration $D --quiet --eval-cmd "sleep 30.19; $EVAL" >/dev/null 2>"$tmp/err" &
 pid=$!
 sleep 0.5
 kill -TERM "$pid"; sleep 0.2; kill -TERM "$pid"
@@ -233,7 +233,7 @@ wait "$pid"
 eq "two signals: exit" $? 0
 grep -qF "oyk-evolve: stopped: generation 0 abandoned" "$tmp/err" && ok || bad "two signals message: $(cat "$tmp/err")"
 eq "two signals: nothing committed" "$(q "$tmp/i2.db" 'SELECT count(*) FROM generations')" 0
-pgrep -f "sleep 30" >/dev/null && bad "the abandoned evaluator lives on" || ok
+pgrep -f "sleep 30.19" >/dev/null && bad "the abandoned evaluator lives on" || ok
 integrity "two signals" "$tmp/i2.db"
 
 # ---- faults: clear message, exit 1, nothing half-written ----
@@ -261,13 +261,13 @@ done
 # times; then the run stops naming the genomes, in bounded time
 t0=$(date +%s)
 fault "hung eval-cmd" "$tmp/f.db" oyk-evolve --db "$tmp/f.db" --resume --generations 20 --duration $D \
-	--eval-cmd "sleep 60" --eval-timeout 0.5 --eval-retries 1
+	--eval-cmd "sleep 60.23" --eval-timeout 0.5 --eval-retries 1
 [ $(($(date +%s) - t0)) -lt 15 ] && ok || bad "hung eval-cmd: not bounded by the timeout"
-eq "hung eval-cmd: timeouts" "$(grep -c "^oyk-evolve: eval-cmd 'sleep 60' timed out after 0.5 s: killed$" "$tmp/err")" 2
+eq "hung eval-cmd: timeouts" "$(grep -c "^oyk-evolve: eval-cmd 'sleep 60.23' timed out after 0.5 s: killed$" "$tmp/err")" 2
 grep -qF "oyk-evolve: eval-cmd: 15 of 15 genomes got no valid answer; asking again (retry 1 of 1)" "$tmp/err" && ok || bad "hung eval-cmd: no retry warning: $(cat "$tmp/err")"
 eq "hung eval-cmd: names the 15 genomes" "$(tail -1 "$tmp/err" | grep -oE '[0-9a-f]{32}' | sort -u | wc -l | tr -d ' ')" 15
 grep -qF "genomes of generation 12 got no valid answer in 2 tries (" "$tmp/err" && ok || bad "hung eval-cmd message: $(tail -1 "$tmp/err")"
-pgrep -x -f "sleep 60" >/dev/null && bad "hung eval-cmd: the evaluator lives on" || ok
+pgrep -x -f "sleep 60.23" >/dev/null && bad "hung eval-cmd: the evaluator lives on" || ok
 fault "no retries" "$tmp/f.db" oyk-evolve --db "$tmp/f.db" --resume --generations 20 --duration $D \
 	--eval-cmd "exit 0" --eval-retries 0
 grep -qF "got no valid answer in 1 try (" "$tmp/err" && ok || bad "--eval-retries 0 message: $(tail -1 "$tmp/err")"

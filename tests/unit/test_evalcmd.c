@@ -35,8 +35,10 @@ static int setup(void **state)
 	temp_dir_make(f->dir, "evalcmd");
 	for (int k = 0; k < N; k++) {
 		fixture_genome(&f->g[k]);
-		snprintf(f->g[k].id, sizeof f->g[k].id,
-			 "%031x%d", 0, k);
+		/* 000...0k: k < 10 */
+		memset(f->g[k].id, '0', OYK_ID_LEN);
+		f->g[k].id[OYK_ID_LEN - 1] = (char)('0' + k);
+		f->g[k].id[OYK_ID_LEN] = '\0';
 		f->g[k].generation = k;
 	}
 	*state = f;

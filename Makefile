@@ -15,7 +15,8 @@ DEB_PACKAGES = gcc make pkg-config libmujoco-dev libjansson-dev \
                time sqlite3 python3 python3-websockets curl procps iproute2 \
                mandoc chromium zlib1g-dev libssl-dev libhdf5-dev \
                python3-h5py python3-numpy man-db ffmpeg libegl-dev libegl1 \
-               libegl-mesa0 libgl1-mesa-dri
+               libegl-mesa0 libgl1-mesa-dri openssh-server rsync \
+               slurmctld slurmd slurm-client munge
 
 CC      ?= cc
 PKGS     = jansson sqlite3 libwebsockets zlib libcrypto hdf5
@@ -49,7 +50,7 @@ UNITS    := $(patsubst tests/unit/%.c,$(B)/tests/%,$(UNIT_SRC))
 BENCHES  := $(patsubst tests/bench/%.c,$(B)/bench/%,$(BENCH_SRC))
 
 .PHONY: all help deps test test-unit test-cli test-asan test-web test-doc \
-        test-clients bench run install uninstall clean web
+        test-clients test-cluster bench run install uninstall clean web
 .DEFAULT_GOAL := all
 .SECONDARY:
 
@@ -69,7 +70,7 @@ $(B)/examples/embed-agent: examples/embed-agent.c
 help:
 	@echo "make            build build/lib/liboyk.a and build/bin/oyk-*"
 	@echo "make deps       install the missing Debian packages (root or sudo)"
-	@echo "make test       deps, build, unit + CLI + browser + doc tests, then unit + CLI under ASan+UBSan"
+	@echo "make test       deps, build, unit + CLI + browser + cluster + doc tests, then unit + CLI under ASan+UBSan"
 	@echo "make test-doc   run README.md's and the man pages' examples as written"
 	@echo "make bench      deps, build, run the benchmarks in tests/bench/"
 	@echo "make run        deps, build, start the live site (oyk-serve)"
@@ -173,6 +174,14 @@ test-doc: $(BINS) web $(EXAMPLES) tests/node_modules/.package-lock.json
 	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin PATH=$(CURDIR)/$(B)/bin:$$PATH /usr/bin/python3 tests/doc/selftest.py
 	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin /usr/bin/python3 tests/doc/doctest.py
 
+# The cluster recipes on real hosts: network namespaces with their own
+# sshd, and a single-node Slurm cluster (root only; skipped with a
+# message otherwise). Not repeated under the sanitizers: the hosts run
+# the plain build.
+test-cluster: $(BINS)
+	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin sh tests/cli/cluster.sh
+	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin sh tests/cli/slurm.sh
+
 # The same unit and CLI tests, built with AddressSanitizer and
 # UndefinedBehaviorSanitizer; any report fails the run.
 SAN_FLAGS = -fsanitize=address,undefined -fno-sanitize-recover=all \
@@ -182,7 +191,8 @@ test-asan:
 	  SAN="$(SAN_FLAGS)" test-unit test-cli
 
 test: deps
-	$(Q)$(MAKE) --no-print-directory all test-unit test-cli test-web test-doc
+	$(Q)$(MAKE) --no-print-directory all test-unit test-cli test-web \
+	  test-cluster test-doc
 	$(Q)ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 \
 	  LSAN_OPTIONS=suppressions=$(CURDIR)/tests/lsan.supp \
 	  UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \

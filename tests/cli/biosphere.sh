@@ -311,8 +311,13 @@ eq "removed record: the World went on" "$(count resident_despawned "$tmp/w")" 3
 live="$tmp/live.db"
 oyk-evolve --db "$live" --seed 5 --generations 40 --duration 1 -j 1 --quiet >/dev/null 2>"$tmp/everr" &
 evolve=$!
-oyk-biosphere --db "$live" --fast --seed 6 --residents 4 --age-out 0.5 --duration 300 --no-frames </dev/null >"$tmp/w" 2>"$tmp/err"
+# (the plain draw: a World that measures each new candidate, in batch
+# time, would spend its minutes on the measures; one that does follows)
+oyk-biosphere --db "$live" --fast --seed 6 --residents 4 --age-out 0.5 --duration 300 --no-frames --no-sustain-filter </dev/null >"$tmp/w" 2>"$tmp/err"
 eq "World beside evolve: exit" $? 0
+oyk-biosphere --db "$live" --fast --seed 7 --residents 4 --age-out 5 --duration 30 --no-frames </dev/null >"$tmp/w2" 2>>"$tmp/err"
+eq "measuring World beside evolve: exit" $? 0
+[ "$(sqlite3 "$live" 'SELECT count(*) FROM sustain')" -gt 0 ] && ok || bad "no measure kept beside the evolution: $(cat "$tmp/err")"
 wait $evolve
 eq "evolve beside the World: exit" $? 0
 eq "no lock trouble" "$(grep -c -i 'locked\|busy' "$tmp/err")" 0

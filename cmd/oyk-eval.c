@@ -138,6 +138,7 @@ static int eval_parallel(struct oyk_lines *lines, long jobs,
 
 struct frames {
 	const struct oyk_genome *g;
+	struct oyk_frame_sizes sizes; /* g's */
 	struct oyk_buf buf;
 	int realtime;
 	struct timespec start;
@@ -161,7 +162,7 @@ static int on_sample(void *ctx, const struct oyk_eval_sample *s)
 			;
 	}
 	oyk_buf_reset(&f->buf);
-	oyk_frame_print(&f->buf, f->g, s);
+	oyk_frame_print(&f->buf, f->g, &f->sizes, s);
 	if (oyk_write_line(stdout, &f->buf))
 		return -1;
 	if (f->realtime && fflush(stdout))
@@ -193,6 +194,7 @@ static int eval_frames(struct oyk_lines *lines, struct oyk_eval_opts opts,
 			continue;
 		}
 		f.g = &g;
+		oyk_frame_sizes(&f.sizes, &g);
 		clock_gettime(CLOCK_MONOTONIC, &f.start);
 		struct oyk_eval_result res;
 		if (oyk_eval_run(ev, &g, &opts, &res, err, sizeof err)) {

@@ -468,6 +468,23 @@ static int drawn(const struct oyk_biosphere *b)
 	return n;
 }
 
+/* What r's frames print the same every time, printed once. */
+static void frame_cache(struct oyk_resident *r)
+{
+	oyk_frame_sizes(&r->sizes, &r->who.g);
+	struct oyk_buf h = OYK_BUF_INIT;
+	oyk_buf_puts(&h, "\"creature_id\":");
+	oyk_json_print_string(&h, creature_id(r), strlen(creature_id(r)));
+	oyk_buf_puts(&h, ",\"lineage\":");
+	oyk_json_print_string(&h, r->who.lineage, strnlen(r->who.lineage,
+			      sizeof r->who.lineage));
+	oyk_buf_puts(&h, ",\"fitness_origin\":");
+	oyk_buf_real(&h, r->who.fitness_origin);
+	/* always fits: a 32-digit id or cid, 39 escaped bytes, a real */
+	snprintf(r->head, sizeof r->head, "%s", h.data);
+	oyk_buf_free(&h);
+}
+
 static void join(struct oyk_biosphere *b, int i, const struct oyk_draw *who,
 		 const struct oyk_pose *pose, double now)
 {
@@ -485,6 +502,7 @@ static void join(struct oyk_biosphere *b, int i, const struct oyk_draw *who,
 	r->low_since = -1.0;
 	r->is_new = 1;
 	b->life[i] = ++b->lives;
+	frame_cache(r);
 }
 
 int oyk_biosphere_place(struct oyk_biosphere *b, const struct oyk_draw *who,
@@ -577,6 +595,7 @@ int oyk_biosphere_embody(struct oyk_biosphere *b, const struct oyk_embodiment *e
 	snprintf(r->slot, sizeof r->slot, "%s", e->slot);
 	snprintf(r->cid, sizeof r->cid, "agent-%s-%.8s", e->slot, e->g->id);
 	snprintf(r->name, sizeof r->name, "%s", e->name ? e->name : "");
+	frame_cache(r);
 	r->obs_hz = e->hz > 0 ? e->hz : OYK_EMBED_HZ;
 	if (rebuild(b, now, err, errsz))
 		return -1;
@@ -827,20 +846,16 @@ void oyk_biosphere_frame(const struct oyk_biosphere *b, struct oyk_buf *out,
 			 double now)
 {
 	oyk_buf_puts(out, "{\"t\":");
-	oyk_buf_real(out, oyk_biosphere_time(b));
+	oyk_buf_fixed(out, oyk_biosphere_time(b), OYK_FRAME_TIME_DECIMALS);
 	oyk_buf_puts(out, ",\"uptime\":");
-	clock_real(out, now);
+	oyk_buf_fixed(out, now, OYK_FRAME_TIME_DECIMALS);
 	oyk_buf_puts(out, ",\"residents\":[");
 	for (int i = 0; i < b->n; i++) {
 		const struct oyk_resident *r = &b->r[i];
-		oyk_buf_printf(out, "%s{\"creature_id\":\"%s\",\"lineage\":",
-			       i ? "," : "", creature_id(r));
-		oyk_json_print_string(out, r->who.lineage,
-				      strlen(r->who.lineage));
-		oyk_buf_puts(out, ",\"fitness_origin\":");
-		oyk_buf_real(out, r->who.fitness_origin);
+		oyk_buf_puts(out, i ? ",{" : "{");
+		oyk_buf_puts(out, r->head);
 		oyk_buf_puts(out, ",\"age_seconds\":");
-		clock_real(out, now - r->born);
+		oyk_buf_fixed(out, now - r->born, OYK_FRAME_TIME_DECIMALS);
 		if (r->embodied) {
 			oyk_buf_puts(out, ",\"name\":");
 			oyk_json_print_string(out, r->name, strlen(r->name));
@@ -848,7 +863,7 @@ void oyk_biosphere_frame(const struct oyk_biosphere *b, struct oyk_buf *out,
 		oyk_buf_puts(out, ",\"bodies\":");
 		char pfx[16];
 		snprintf(pfx, sizeof pfx, "c%d_", i);
-		oyk_frame_bodies(out, &r->who.g, b->d, r->body, pfx);
+		oyk_frame_bodies(out, &r->who.g, &r->sizes, b->d, r->body, pfx);
 		oyk_buf_puts(out, "}");
 	}
 	oyk_buf_puts(out, "]}");

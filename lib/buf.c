@@ -189,3 +189,38 @@ int oyk_utf8_valid(const char *str, size_t n)
 	}
 	return 1;
 }
+
+void oyk_buf_fixed(struct oyk_buf *b, double x, int decimals)
+{
+	static const double scale[] = { 1e0, 1e1, 1e2, 1e3, 1e4,
+					1e5, 1e6, 1e7, 1e8, 1e9 };
+	if (decimals < 0 || decimals > 9 || !isfinite(x) ||
+	    fabs(x) * scale[decimals] > 9e15) {
+		oyk_buf_real(b, x);
+		return;
+	}
+	/* integer digits, written backwards: no printf, which was most of
+	 * a frame's cost */
+	long long v = llround(x * scale[decimals]);
+	unsigned long long u = v < 0 ? 0ull - (unsigned long long)v
+				     : (unsigned long long)v;
+	char tmp[40], *p = tmp + sizeof tmp;
+	int d = 0, kept = 0;
+	for (; d < decimals; d++, u /= 10) {
+		int digit = (int)(u % 10);
+		if (!kept && !digit && d < decimals - 1)
+			continue; /* a trailing zero */
+		kept = 1;
+		*--p = (char)('0' + digit);
+	}
+	if (!decimals)
+		*--p = '0';
+	*--p = '.';
+	do {
+		*--p = (char)('0' + u % 10);
+		u /= 10;
+	} while (u);
+	if (v < 0)
+		*--p = '-';
+	oyk_buf_append(b, p, (size_t)(tmp + sizeof tmp - p));
+}

@@ -60,6 +60,11 @@ void oyk_buf_real(struct oyk_buf *b, double x);
  * float32 nearest x ("1.0", never "1"); "null" when that is not finite:
  * the text of a trajectory's float32 values. */
 void oyk_buf_f32(struct oyk_buf *b, double x);
+/* Append x rounded to the nearest multiple of 10^-decimals (decimals in
+ * 0..9), trailing zeros dropped but one kept ("0.5", "1.0", "-0.0012";
+ * never "-0.0"): the fixed precision of frames. Values too large for it
+ * and non-finite ones are printed as oyk_buf_real does. */
+void oyk_buf_fixed(struct oyk_buf *b, double x, int decimals);
 /* Empty the buffer, keeping its storage. */
 void oyk_buf_reset(struct oyk_buf *b);
 /* Release the storage; the buffer is empty and reusable afterwards. */
@@ -434,12 +439,33 @@ int oyk_pool_collect(struct oyk_pool *p, struct oyk_pool_item *out, int wait);
 /* Stop the workers (items not started are dropped) and free the pool. */
 void oyk_pool_free(struct oyk_pool *p);
 
-/* Append one §9 /stream frame (no newline) for the sample s of genome g. */
+/* The precision of the numbers in frames (oyk(7)): positions to 0.1 mm,
+ * quaternions to 1e-5, times to 0.1 ms. Sizes and fitness_so_far stay
+ * exact (the Lab's last fitness_so_far is the recorded fitness). */
+#define OYK_FRAME_POS_DECIMALS 4
+#define OYK_FRAME_QUAT_DECIMALS 5
+#define OYK_FRAME_TIME_DECIMALS 4
+
+/* The "size" arrays of a creature's segments as frames print them: they
+ * never change, and printing exact reals was most of a frame's cost, so
+ * they are printed once per creature. */
+struct oyk_frame_sizes {
+	int n;
+	char text[OYK_SEG_MAX][100];
+};
+/* Print g's segment sizes (twice the half-extents, exact) into z. */
+void oyk_frame_sizes(struct oyk_frame_sizes *z, const struct oyk_genome *g);
+
+/* Append one §9 /stream frame (no newline) for the sample s of genome g;
+ * z: g's sizes (oyk_frame_sizes), or NULL to print them now. */
 void oyk_frame_print(struct oyk_buf *b, const struct oyk_genome *g,
+		     const struct oyk_frame_sizes *z,
 		     const struct oyk_eval_sample *s);
 /* Append the §9 "bodies" array of g, whose segments are bodies body0, ...
- * of d, each id prefixed with prefix ("" in the Lab, "c{i}_" in a world). */
+ * of d, each id prefixed with prefix ("" in the Lab, "c{i}_" in a world);
+ * z as for oyk_frame_print. */
 void oyk_frame_bodies(struct oyk_buf *b, const struct oyk_genome *g,
+		      const struct oyk_frame_sizes *z,
 		      const struct mjData_ *d, int body0, const char *prefix);
 
 /* ------------------------------------------------------------------ */
@@ -916,6 +942,10 @@ struct oyk_resident {
 	long obs_k;       /* the next observation's number */
 	long born_step;   /* the World's step count at its spawn */
 	double spawn_xy[2];
+	/* what its frames print the same every time: its sizes, and its
+	 * head ({"creature_id":…,"lineage":…,"fitness_origin":…) */
+	struct oyk_frame_sizes sizes;
+	char head[400];
 };
 
 struct oyk_biosphere_opts {

@@ -57,7 +57,10 @@ eq "ten residents in every frame" "$(frames "$tmp/w" | jq '.residents | length' 
 eq "body ids c{idx}_seg_k" "$(frames "$tmp/w" | jq -r '.residents | to_entries[] | .key as $i | .value.bodies | to_entries[] | select(.value.id != "c\($i)_seg_\(.key)") | .value.id' | wc -l | tr -d ' ')" 0
 eq "ids are genome ids" "$(frames "$tmp/w" | jq -r '.residents[].creature_id' | grep -cvE '^[0-9a-f]{32}$')" 0
 eq "vectors" "$(frames "$tmp/w" | jq -c '.residents[].bodies[] | [(.pos | length), (.quat | length), (.size | length)]' | sort -u)" "[3,4,3]"
-eq "unit quaternions" "$(frames "$tmp/w" | jq '.residents[].bodies[].quat | map(. * .) | add | . - 1 | fabs | select(. > 1e-6)' | wc -l | tr -d ' ')" 0
+# each component to 1e-5 (oyk(7)): the norm within 2·Σ|q|·0.5e-5
+eq "unit quaternions" "$(frames "$tmp/w" | jq '.residents[].bodies[].quat | map(. * .) | add | . - 1 | fabs | select(. > 4e-5)' | wc -l | tr -d ' ')" 0
+# the raw text (jq would reformat the numbers)
+eq "frame precision: pos 4, quat 5, times 4 decimals" "$(grep -v '^{"type"' "$tmp/w" | grep -oE '"(t|uptime|age_seconds)":[^,]*|"(pos|quat)":\[[^]]*' | awk -F'[:,[]' '{ d = ($1 == "\"quat\"") ? 5 : 4; for (i = 2; i <= NF; i++) { if ($i == "") continue; n = split($i, a, "."); if ($i ~ /[eE]/ || (n > 1 && length(a[2]) > d)) bad++ } } END { print bad + 0 }')" 0
 eq "ages in sim seconds" "$(frames "$tmp/w" | tail -1 | jq '[.residents[].age_seconds, .uptime] | unique | length')" 1
 eq "stats line" "$(count biosphere_stats "$tmp/w")" 1
 eq "stats members" "$(events biosphere_stats "$tmp/w" | jq -c keys_unsorted)" '["type","t","uptime","residents_count","spawns_last_hour","despawns_last_hour","despawns_by_reason","mean_resident_age","mean_lifespan"]'

@@ -43,6 +43,41 @@ static void reals_round_trip(void **state)
 	}
 }
 
+static const char *fixed(double x, int d)
+{
+	static struct oyk_buf b = OYK_BUF_INIT;
+	oyk_buf_reset(&b);
+	oyk_buf_fixed(&b, x, d);
+	return b.data;
+}
+
+/* the frames' fixed precision: rounded, trailing zeros dropped, one kept */
+static void fixed_precision(void **state)
+{
+	(void)state;
+	assert_string_equal(fixed(0.14526675543609086, 4), "0.1453");
+	assert_string_equal(fixed(-0.14526675543609086, 5), "-0.14527");
+	assert_string_equal(fixed(0.5, 4), "0.5");
+	assert_string_equal(fixed(1.0, 5), "1.0");
+	assert_string_equal(fixed(0.0, 4), "0.0");
+	assert_string_equal(fixed(-0.00001, 4), "0.0"); /* never -0.0 */
+	assert_string_equal(fixed(-0.00005001, 4), "-0.0001");
+	assert_string_equal(fixed(12.34996, 4), "12.35");
+	assert_string_equal(fixed(-14.99999, 4), "-15.0");
+	assert_string_equal(fixed(3.0, 0), "3.0");
+	assert_string_equal(fixed(299.99999999, 4), "300.0");
+	assert_string_equal(fixed(1e300, 4), "1e+300"); /* as oyk_buf_real */
+	/* every value of a sweep reads back within half a unit */
+	for (int i = -20000; i <= 20000; i++) {
+		double x = i * 0.000123457;
+		assert_true(fabs(strtod(fixed(x, 4), NULL) - x) <= 0.5e-4 + 1e-12);
+		assert_true(fabs(strtod(fixed(x, 5), NULL) - x) <= 0.5e-5 + 1e-12);
+	}
+	struct oyk_buf b = OYK_BUF_INIT;
+	oyk_buf_fixed(&b, 0.0, 4);
+	oyk_buf_free(&b);
+}
+
 static void buffer_grows_and_resets(void **state)
 {
 	(void)state;
@@ -70,6 +105,7 @@ int main(void)
 		cmocka_unit_test(reals_are_shortest_and_exact),
 		cmocka_unit_test(reals_round_trip),
 		cmocka_unit_test(buffer_grows_and_resets),
+		cmocka_unit_test(fixed_precision),
 	};
 	return cmocka_run_group_tests_name("buf", tests, NULL, NULL);
 }

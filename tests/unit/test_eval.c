@@ -173,11 +173,11 @@ static int check_frame(void *ctx, const struct oyk_eval_sample *s)
 	if (s->step != 25 && !s->final)
 		return 0;
 	oyk_buf_reset(&f->b);
-	oyk_frame_print(&f->b, f->g, s);
+	oyk_frame_print(&f->b, f->g, NULL, s);
 	json_error_t je;
 	json_t *v = json_loads(f->b.data, 0, &je);
 	assert_non_null(v);
-	assert_near(json_number_value(json_object_get(v, "t")), s->t, 1e-9);
+	assert_near(json_number_value(json_object_get(v, "t")), s->t, 0.5e-4);
 	assert_int_equal(json_integer_value(json_object_get(v, "generation")), 0);
 	assert_string_equal(json_string_value(json_object_get(v, "creature_id")),
 			    f->g->id);
@@ -195,20 +195,30 @@ static int check_frame(void *ctx, const struct oyk_eval_sample *s)
 		assert_int_equal(json_array_size(pos), 3);
 		assert_int_equal(json_array_size(q), 4);
 		for (int a = 0; a < 3; a++) {
-			assert_near(json_number_value(json_array_get(pos, (size_t)a)),
-				    s->d->xpos[3 * (k + 1) + a], 1e-8);
+			/* the documented precision, and no more digits */
+			assert_true(fabs(json_number_value(json_array_get(pos,
+				    (size_t)a)) - s->d->xpos[3 * (k + 1) + a]) <=
+				    0.5e-4 + 1e-12);
 			assert_true(json_number_value(json_array_get(size, (size_t)a)) ==
 				    2 * f->g->seg[k].size[a]);
 		}
 		double n2 = 0;
 		for (int a = 0; a < 4; a++) {
 			double c = json_number_value(json_array_get(q, (size_t)a));
-			assert_near(c, s->d->xquat[4 * (k + 1) + a], 1e-8);
+			assert_true(fabs(c - s->d->xquat[4 * (k + 1) + a]) <=
+				    0.5e-5 + 1e-12);
 			n2 += c * c;
 		}
-		assert_near(n2, 1.0, 1e-7);
+		assert_true(fabs(n2 - 1.0) < 4e-5);
 	}
 	json_decref(v);
+	/* no number in the poses carries more than its decimals */
+	const char *p = strstr(f->b.data, "\"pos\":[");
+	assert_non_null(p);
+	const char *dot = strchr(p, '.'), *end = dot + 1;
+	while (*end >= '0' && *end <= '9')
+		end++;
+	assert_true(end - dot - 1 <= OYK_FRAME_POS_DECIMALS);
 	f->checked++;
 	return 0;
 }

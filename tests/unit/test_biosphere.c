@@ -453,8 +453,15 @@ static void frame_and_stats(void **state)
 			assert_near(json_real_value(json_array_get(json_object_get(body, "size"), 2)),
 				    2 * res->who.g.seg[j].size[2], 0);
 			const mjData *d = oyk_biosphere_data(b);
-			assert_near(json_number_value(json_array_get(json_object_get(body, "pos"), 0)),
-				    d->xpos[3 * (res->body + j)], 1e-6);
+			/* to 0.1 mm and 1e-5 (oyk(7)) */
+			for (size_t a = 0; a < 3; a++)
+				assert_true(fabs(json_number_value(json_array_get(
+					json_object_get(body, "pos"), a)) -
+					d->xpos[3 * (res->body + j) + a]) <= 0.5e-4 + 1e-12);
+			for (size_t a = 0; a < 4; a++)
+				assert_true(fabs(json_number_value(json_array_get(
+					json_object_get(body, "quat"), a)) -
+					d->xquat[4 * (res->body + j) + a]) <= 0.5e-5 + 1e-12);
 		}
 	}
 	json_decref(v);

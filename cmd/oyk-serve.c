@@ -21,7 +21,7 @@ static const char usage[] =
 	"                 [--jobs N] [--admin-token-file F] [--duration S]\n"
 	"                 [--residents N] [--idle-timeout S]\n"
 	"                 [--record-trajectories [--trajectory-hz HZ]]\n"
-	"                 [--age-out S]\n"
+	"                 [--age-out S] [--no-deflate | --deflate-compact]\n"
 	"       oyk-serve key add --workspace W [--tier free|paid] [--db PATH]\n"
 	"       oyk-serve key list [--workspace W] [--db PATH]\n"
 	"       oyk-serve key revoke ID|PREFIX [--db PATH]\n"
@@ -55,6 +55,10 @@ static const char usage[] =
 	"      --idle-timeout S      close a WebSocket client that has not\n"
 	"                            answered a ping for S seconds (default\n"
 	"                            30)\n"
+	"      --no-deflate          do not offer permessage-deflate (every\n"
+	"                            WebSocket client gets plain messages)\n"
+	"      --deflate-compact     offer it on ?format=compact streams too\n"
+	"                            (by default their frames go plain)\n"
 	"  -h, --help                show this help\n"
 	"  -V, --version             show the version\n"
 	"\n"
@@ -308,6 +312,8 @@ int main(int argc, char **argv)
 		{ "record-trajectories", no_argument, NULL, 'T' },
 		{ "trajectory-hz", required_argument, NULL, 'Z' },
 		{ "age-out", required_argument, NULL, 'A' },
+		{ "no-deflate", no_argument, NULL, 'Z' + 1 },
+		{ "deflate-compact", no_argument, NULL, 'Z' + 2 },
 		{ "help", no_argument, NULL, 'h' },
 		{ "version", no_argument, NULL, 'V' },
 		{ NULL, 0, NULL, 0 },
@@ -319,7 +325,7 @@ int main(int argc, char **argv)
 	long jobs = cpus > 1 ? cpus - 1 : 1;
 	double duration = OYK_EVAL_DURATION;
 	long record_hz = 0;
-	int record = 0;
+	int record = 0, no_deflate = 0, deflate_compact = 0;
 	double age_out = 0;
 	char err[600];
 	int c;
@@ -361,6 +367,12 @@ int main(int argc, char **argv)
 			break;
 		case 'T':
 			record = 1;
+			break;
+		case 'Z' + 1:
+			no_deflate = 1;
+			break;
+		case 'Z' + 2:
+			deflate_compact = 1;
 			break;
 		case 'A':
 			bad = oyk_parse_real(optarg, 0.1, 86400, &age_out,
@@ -442,6 +454,7 @@ int main(int argc, char **argv)
 		.admin_token = token_file ? token : NULL,
 		.idle_timeout = (int)idle, .hub = hub, .api = api,
 		.live = live, .pause = pause_run, .stop = &stop,
+		.no_deflate = no_deflate, .deflate_compact = deflate_compact,
 	};
 	/* the site is made after the server (which must have the port
 	 * first), and the server needs the site for its callbacks */

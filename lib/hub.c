@@ -24,6 +24,7 @@ struct stream {
 	uint64_t events;     /* events published */
 	struct oyk_hub_msg_ *frame[OYK_HUB_FRAMES];
 	struct oyk_hub_msg_ *event[OYK_HUB_EVENTS];
+	struct oyk_hub_msg_ *state;
 };
 
 struct oyk_hub {
@@ -59,23 +60,46 @@ void oyk_hub_free(struct oyk_hub *h)
 			unref(h->s[i].frame[k]);
 		for (int k = 0; k < OYK_HUB_EVENTS; k++)
 			unref(h->s[i].event[k]);
+		unref(h->s[i].state);
 	}
 	pthread_mutex_destroy(&h->mu);
 	free(h);
 }
 
-int oyk_hub_publish(struct oyk_hub *h, int stream, int event,
-		    const char *data, size_t len)
+static struct oyk_hub_msg_ *msg_new(struct oyk_hub *h, int event,
+				    const char *data, size_t len)
 {
 	struct oyk_hub_msg_ *m = malloc(sizeof *m + h->headroom + len + 1);
 	if (!m)
-		return -1;
+		return NULL;
 	m->refs = 1;
 	m->pub.event = event;
 	m->pub.len = len;
 	m->pub.data = (char *)(m + 1) + h->headroom;
 	memcpy(m->pub.data, data, len);
 	m->pub.data[len] = '\0';
+	return m;
+}
+
+int oyk_hub_set_state(struct oyk_hub *h, int stream, const char *data,
+		      size_t len)
+{
+	struct oyk_hub_msg_ *m = msg_new(h, 1, data, len);
+	if (!m)
+		return -1;
+	pthread_mutex_lock(&h->mu);
+	unref(h->s[stream].state);
+	h->s[stream].state = m;
+	pthread_mutex_unlock(&h->mu);
+	return 0;
+}
+
+int oyk_hub_publish(struct oyk_hub *h, int stream, int event,
+		    const char *data, size_t len)
+{
+	struct oyk_hub_msg_ *m = msg_new(h, event, data, len);
+	if (!m)
+		return -1;
 	pthread_mutex_lock(&h->mu);
 	struct stream *s = &h->s[stream];
 	m->pub.seq = s->seq++;
@@ -96,6 +120,8 @@ void oyk_hub_join(struct oyk_hub *h, int stream, struct oyk_hub_cursor *c)
 	 * to draw at once */
 	c->next_event = s->events;
 	c->next_frame = s->frames ? s->frames - 1 : 0;
+	c->dropped = 0;
+	c->want_state = s->state != NULL;
 	pthread_mutex_unlock(&h->mu);
 }
 
@@ -109,9 +135,20 @@ int oyk_hub_next(struct oyk_hub *h, int stream, struct oyk_hub_cursor *c,
 		pthread_mutex_unlock(&h->mu);
 		return -1;
 	}
+	if (c->want_state) {
+		c->want_state = 0;
+		if (s->state) {
+			s->state->refs++;
+			*out = &s->state->pub;
+			pthread_mutex_unlock(&h->mu);
+			return 1;
+		}
+	}
 	/* behind by more than half the frames kept: the newest will do */
-	if (s->frames - c->next_frame > OYK_HUB_FRAMES / 2)
+	if (s->frames - c->next_frame > OYK_HUB_FRAMES / 2) {
+		c->dropped += s->frames - 1 - c->next_frame;
 		c->next_frame = s->frames - 1;
+	}
 	struct oyk_hub_msg_ *ev = c->next_event < s->events
 		? s->event[c->next_event % OYK_HUB_EVENTS] : NULL;
 	struct oyk_hub_msg_ *fr = c->next_frame < s->frames
@@ -135,7 +172,8 @@ int oyk_hub_waiting(struct oyk_hub *h, int stream,
 {
 	pthread_mutex_lock(&h->mu);
 	const struct stream *s = &h->s[stream];
-	int due = c->next_event < s->events || c->next_frame < s->frames;
+	int due = c->want_state || c->next_event < s->events ||
+		  c->next_frame < s->frames;
 	pthread_mutex_unlock(&h->mu);
 	return due;
 }

@@ -1120,6 +1120,24 @@ int64_t oyk_worldrec_session_id(const struct oyk_worldrec *w);
 void oyk_worldrec_close(struct oyk_worldrec *w);
 
 /* ------------------------------------------------------------------ */
+/* compact — the streams' compact encoding (?format=compact)           */
+/* ------------------------------------------------------------------ */
+
+/* The compact encoding of one stream's frames (oyk-serve(1)): a roster
+ * text message when what frames hold constant changes, and the poses
+ * as a binary message per frame. */
+struct oyk_compact;
+/* For the World's frames (world 1) or the Lab's (0); NULL when out of
+ * memory. */
+struct oyk_compact *oyk_compact_new(int world);
+void oyk_compact_free(struct oyk_compact *c);
+/* Encode the §9 frame line: its binary frame into frame and, when the
+ * roster changed with it, the new roster into roster (else roster is
+ * left empty). -1 (both empty) when line is not a §9 frame. */
+int oyk_compact_frame(struct oyk_compact *c, const char *line, size_t len,
+		      struct oyk_buf *roster, struct oyk_buf *frame);
+
+/* ------------------------------------------------------------------ */
 /* hub — fan-out of frames and events to subscribers                   */
 /* ------------------------------------------------------------------ */
 
@@ -1139,6 +1157,8 @@ struct oyk_hub_msg {
 /* Where one subscriber is in a stream; plain data, owned by the caller. */
 struct oyk_hub_cursor {
 	uint64_t next_event, next_frame;
+	uint64_t dropped; /* frames skipped because it was behind */
+	int want_state;   /* the stream's state is still to be given */
 };
 
 struct oyk_hub;
@@ -1150,7 +1170,13 @@ void oyk_hub_free(struct oyk_hub *h);
  * memory. */
 int oyk_hub_publish(struct oyk_hub *h, int stream, int event,
 		    const char *data, size_t len);
-/* Start a subscriber: every event from now on, and the latest frame. */
+/* Set the stream's state (a copy of data): the message a subscriber gets
+ * first when it joins, before anything else (e.g. the roster the frames
+ * refer to; later changes go out as events). -1 when out of memory. */
+int oyk_hub_set_state(struct oyk_hub *h, int stream, const char *data,
+		      size_t len);
+/* Start a subscriber: the stream's state, if any, then every event from
+ * now on, and the latest frame. */
 void oyk_hub_join(struct oyk_hub *h, int stream, struct oyk_hub_cursor *c);
 /* The next message due to c, in publication order: its events all, its
  * frames skipping to the newest when more than half of those kept are
@@ -1310,7 +1336,9 @@ int oyk_api_known(const char *path);
 /* serve — the live site on one port (libwebsockets)                   */
 /* ------------------------------------------------------------------ */
 
-enum { OYK_STREAM_LAB, OYK_STREAM_WORLD, OYK_STREAMS }; /* hub streams */
+/* hub streams: the §9 ones, and the same in the compact encoding */
+enum { OYK_STREAM_LAB, OYK_STREAM_WORLD, OYK_STREAM_LAB_COMPACT,
+       OYK_STREAM_WORLD_COMPACT, OYK_STREAMS };
 
 struct oyk_serve_opts {
 	const char *host;        /* address to listen on; NULL: all */
@@ -1330,6 +1358,8 @@ struct oyk_serve_opts {
 	volatile int *stop;      /* oyk_server_run returns once it is set
 				    (and oyk_server_wake was called) */
 	struct oyk_agents *agents; /* /embed/v1; NULL: not served */
+	int no_deflate;          /* 1: permessage-deflate is not offered */
+	int deflate_compact;     /* 1: offered on ?format=compact streams too */
 };
 
 struct oyk_server;

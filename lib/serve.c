@@ -63,6 +63,22 @@ struct pss {
 #define EXPORT_WRITE 65536     /* an export's bytes per writeable turn */
 #define QUERY_MAX 4096         /* a query's fragments (the headers' room) */
 
+/* permessage-deflate (RFC 7692), libwebsockets' own, for the clients that
+ * ask for it. Settings by measurement on World frames (oyk-serve(1)):
+ * level 1 costs a third of level 6 for 2.3 times the bytes; a window of
+ * 32 kB (15 bits) holds the previous frames, and with it a §9 World frame
+ * of 8.7 kB goes out as 0.8 kB (14 bits: 1.1 kB, 13: 3.5 kB); a memory
+ * level of 5 compresses as 8 does, in 144 kB a client instead of 256 kB.
+ * The output buffer holds a whole frame, so a frame is one write. */
+static const struct lws_extension extensions[] = {
+	{ "permessage-deflate", lws_extension_callback_pm_deflate,
+	  "permessage-deflate; client_max_window_bits" },
+	{ NULL, NULL, NULL }
+};
+#define DEFLATE_LEVEL "1"
+#define DEFLATE_MEM_LEVEL "5"
+#define DEFLATE_TX_BUF_POW2 "14"
+
 struct oyk_server {
 	struct oyk_serve_opts o;
 	struct lws_context *ctx;
@@ -542,6 +558,18 @@ static int stream_of(const char *uri)
 	return -1;
 }
 
+/* The encoding a stream's client asked for: 0 §9 JSON (no format, or
+ * format=json), 1 compact (format=compact), -1 another format (other
+ * arguments are ignored). */
+static int format_of(struct lws *wsi)
+{
+	char buf[64];
+	const char *v = lws_get_urlarg_by_name(wsi, "format=", buf, sizeof buf);
+	if (!v || !strcmp(v, "json"))
+		return 0;
+	return !strcmp(v, "compact") ? 1 : -1;
+}
+
 static int ws_writeable(struct oyk_server *s, struct lws *wsi, struct pss *pss)
 {
 	struct oyk_hub_msg *m;
@@ -555,12 +583,30 @@ static int ws_writeable(struct oyk_server *s, struct lws *wsi, struct pss *pss)
 	if (r == 0)
 		return 0;
 	size_t len = m->len; /* m may be gone once released */
-	int n = lws_write(wsi, (unsigned char *)m->data, len, LWS_WRITE_TEXT);
+	/* compact frames are binary; everything else is JSON text */
+	int binary = !m->event && pss->stream >= OYK_STREAM_LAB_COMPACT;
+	int n = lws_write(wsi, (unsigned char *)m->data, len,
+			  binary ? LWS_WRITE_BINARY : LWS_WRITE_TEXT);
 	oyk_hub_release(s->o.hub, m);
 	if (n < (int)len)
 		return -1;
 	lws_callback_on_writable(wsi); /* there may be more */
 	return 0;
+}
+
+/* Our settings for a client that negotiated permessage-deflate (no-ops
+ * for one that did not). Set before the first write, which starts the
+ * compressor with them. */
+static void deflate_settings(struct lws *wsi)
+{
+	static const char *const set[][2] = {
+		{ "compression_level", DEFLATE_LEVEL },
+		{ "mem_level", DEFLATE_MEM_LEVEL },
+		{ "tx_buf_size", DEFLATE_TX_BUF_POW2 },
+	};
+	for (size_t i = 0; i < sizeof set / sizeof *set; i++)
+		lws_set_extension_option(wsi, "permessage-deflate", set[i][0],
+					 set[i][1]);
 }
 
 /* A client with messages due that has taken none for idle_timeout
@@ -778,10 +824,16 @@ static int callback(struct lws *wsi, enum lws_callback_reasons reason,
 			struct oyk_key_owner owner;
 			return embed_auth(s, wsi, &owner) ? 0 : 1;
 		}
-		if (stream_of(uri) < 0)
-			return 1; /* no such stream: the handshake is refused */
+		if (stream_of(uri) < 0 || format_of(wsi) < 0)
+			return 1; /* no such stream or encoding: refused */
 		return 0;
 	}
+	case LWS_CALLBACK_CONFIRM_EXTENSION_OKAY:
+		/* compact frames are not compressed unless the server was
+		 * told to (per-client compression of 1,000 viewers' frames
+		 * costs more than a core; oyk-serve(1)) */
+		return !s->o.deflate_compact && !is_embed(wsi) &&
+		       format_of(wsi) == 1;
 	case LWS_CALLBACK_ESTABLISHED:
 		memset(pss, 0, sizeof *pss);
 		if (is_embed(wsi)) {
@@ -806,6 +858,10 @@ static int callback(struct lws *wsi, enum lws_callback_reasons reason,
 		if (lws_hdr_copy(wsi, uri, sizeof uri, WSI_TOKEN_GET_URI) <= 0 ||
 		    (pss->stream = stream_of(uri)) < 0)
 			return -1;
+		if (format_of(wsi) == 1)
+			pss->stream = pss->stream == OYK_STREAM_LAB
+				? OYK_STREAM_LAB_COMPACT : OYK_STREAM_WORLD_COMPACT;
+		deflate_settings(wsi);
 		oyk_hub_join(s->o.hub, pss->stream, &pss->cur);
 		pss->took = lws_now_usecs();
 		lws_set_timer_usecs(wsi, STALL_CHECK_US);
@@ -897,6 +953,8 @@ struct oyk_server *oyk_server_new(const struct oyk_serve_opts *o, char *err,
 	info.port = o->port;
 	info.iface = o->host;
 	info.protocols = s->protocols;
+	if (!o->no_deflate)
+		info.extensions = extensions;
 	info.user = s;
 	info.max_http_header_data = 4096;
 	info.timeout_secs = 20;

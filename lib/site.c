@@ -38,6 +38,12 @@ struct oyk_site {
 	int lab_thread_started;
 
 	struct oyk_child *evolve, *world, *lab;
+	/* the compact encoding of the Lab's and the World's frames, each
+	 * touched only by its child's reader thread */
+	struct {
+		struct oyk_compact *enc;
+		struct oyk_buf roster, frame;
+	} compact[2];
 };
 
 static void say(struct oyk_site *s, const char *msg)
@@ -46,11 +52,30 @@ static void say(struct oyk_site *s, const char *msg)
 		s->o.log(s->o.ctx, msg);
 }
 
+/* Into the §9 stream and, encoded once here for all its viewers, the
+ * compact one (a frame that does not encode goes to §9 viewers only). */
 static void publish(struct oyk_site *s, int stream, int event,
 		    const char *line, size_t len)
 {
-	if (oyk_hub_publish(s->o.hub, stream, event, line, len) == 0 &&
-	    s->o.wake)
+	int cs = stream == OYK_STREAM_LAB ? OYK_STREAM_LAB_COMPACT
+					  : OYK_STREAM_WORLD_COMPACT;
+	int any = oyk_hub_publish(s->o.hub, stream, event, line, len) == 0;
+	if (event) {
+		any |= oyk_hub_publish(s->o.hub, cs, 1, line, len) == 0;
+	} else if (s->compact[stream].enc) {
+		struct oyk_buf *r = &s->compact[stream].roster,
+			       *f = &s->compact[stream].frame;
+		if (oyk_compact_frame(s->compact[stream].enc, line, len, r,
+				      f) == 0) {
+			if (r->len) {
+				oyk_hub_set_state(s->o.hub, cs, r->data, r->len);
+				oyk_hub_publish(s->o.hub, cs, 1, r->data, r->len);
+			}
+			any |= oyk_hub_publish(s->o.hub, cs, 0, f->data,
+					       f->len) == 0;
+		}
+	}
+	if (any && s->o.wake)
 		s->o.wake(s->o.ctx);
 }
 
@@ -469,6 +494,15 @@ struct oyk_site *oyk_site_start(const struct oyk_site_opts *o, char *err,
 		return NULL;
 	}
 	s->o = *o;
+	s->compact[OYK_STREAM_LAB].enc = oyk_compact_new(0);
+	s->compact[OYK_STREAM_WORLD].enc = oyk_compact_new(1);
+	if (!s->compact[0].enc || !s->compact[1].enc) {
+		oyk_compact_free(s->compact[0].enc);
+		oyk_compact_free(s->compact[1].enc);
+		free(s);
+		oyk_errf(err, errsz, "out of memory");
+		return NULL;
+	}
 	find_tool(s->bin[0], sizeof s->bin[0], o->bin_dir, "oyk-evolve");
 	find_tool(s->bin[1], sizeof s->bin[1], o->bin_dir, "oyk-biosphere");
 	find_tool(s->bin[2], sizeof s->bin[2], o->bin_dir, "oyk-eval");
@@ -576,5 +610,10 @@ void oyk_site_stop(struct oyk_site *s)
 	oyk_child_stop(s->evolve, SIGINT, 30.0);
 	pthread_cond_destroy(&s->cv);
 	pthread_mutex_destroy(&s->mu);
+	for (int i = 0; i < 2; i++) {
+		oyk_compact_free(s->compact[i].enc);
+		oyk_buf_free(&s->compact[i].roster);
+		oyk_buf_free(&s->compact[i].frame);
+	}
 	free(s);
 }

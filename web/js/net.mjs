@@ -1,5 +1,7 @@
 // net — the REST calls and the WebSocket streams the pages use.
 
+import { CompactDecoder } from './compact.mjs';
+
 /** GET a JSON endpoint; throws an Error naming the path on failure. */
 export async function getJSON(path) {
 	const r = await fetch(path, { cache: 'no-store' });
@@ -14,11 +16,14 @@ export async function getJSON(path) {
 /**
  * A stream that reconnects by itself: onMessage(obj) for every message,
  * onState(open) whenever it opens or goes down. Retries after 0.5 s,
- * doubling to 8 s while the server stays away.
+ * doubling to 8 s while the server stays away. It takes the compact
+ * encoding (?format=compact, a fifth of the bytes) and hands on the §9
+ * frames it stands for, unless compact is false.
  */
 export class Stream {
-	constructor(path, { onMessage, onState }) {
+	constructor(path, { onMessage, onState, compact = true }) {
 		this.path = path;
+		this.compact = compact;
 		this.onMessage = onMessage;
 		this.onState = onState || (() => {});
 		this.delay = 500;
@@ -29,7 +34,10 @@ export class Stream {
 
 	connect() {
 		const proto = location.protocol === 'https:' ? 'wss:' : 'ws:';
-		const ws = new WebSocket(`${proto}//${location.host}${this.path}`);
+		const q = this.compact ? '?format=compact' : '';
+		const ws = new WebSocket(`${proto}//${location.host}${this.path}${q}`);
+		const dec = new CompactDecoder(); // a roster comes first on each connection
+		ws.binaryType = 'arraybuffer';
 		this.ws = ws;
 		ws.onopen = () => {
 			this.delay = 500;
@@ -38,7 +46,17 @@ export class Stream {
 		};
 		ws.onmessage = (e) => {
 			let m;
-			try { m = JSON.parse(e.data); } catch { return; }
+			if (typeof e.data !== 'string') {
+				m = dec.frame(e.data);
+				if (!m)
+					return;
+			} else {
+				try { m = JSON.parse(e.data); } catch { return; }
+				if (m.type === 'roster') {
+					dec.setRoster(m);
+					return;
+				}
+			}
 			this.messages++;
 			this.onMessage(m);
 		};

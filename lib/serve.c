@@ -9,10 +9,16 @@
  * protocol of that name binds them, with the same callback. */
 #include <errno.h>
 #include <limits.h>
+#include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/resource.h>
+#include <sys/socket.h>
 #include <sys/stat.h>
 #include <time.h>
+#include <unistd.h>
+
+#include <linux/tcp.h>
 
 #include <libwebsockets.h>
 
@@ -49,6 +55,8 @@ struct pss {
 	struct oyk_hub_cursor cur;
 	size_t rx;
 	lws_usec_t took; /* when it last took messages, or had none due */
+	uint64_t dropped; /* cur.dropped already counted */
+	uint64_t acked;   /* its socket's bytes acked, already counted */
 	/* embed: the agent's session, its message being received, the
 	 * message being written (LWS_PRE first) */
 	struct oyk_agent *agent;
@@ -79,8 +87,24 @@ static const struct lws_extension extensions[] = {
 #define DEFLATE_MEM_LEVEL "5"
 #define DEFLATE_TX_BUF_POW2 "14"
 
+/* What GET /api/server reports, by stream (the service thread's). */
+struct serve_stats {
+	int viewers[OYK_STREAMS];
+	uint64_t messages[OYK_STREAMS]; /* given to libwebsockets */
+	uint64_t payload[OYK_STREAMS];  /* their bytes, before compression */
+	uint64_t wire[OYK_STREAMS];     /* bytes on the wire (TCP, acked) */
+	uint64_t dropped[OYK_STREAMS];  /* frames skipped for slow clients */
+	/* the rate: wire bytes at the start of the current window */
+	lws_usec_t since;
+	uint64_t wire_then;
+	double wire_rate, payload_rate;
+	uint64_t payload_then;
+	lws_usec_t started;
+};
+
 struct oyk_server {
 	struct oyk_serve_opts o;
+	struct serve_stats st;
 	struct lws_context *ctx;
 	struct lws_protocols protocols[3];
 	char web[PATH_MAX];
@@ -446,6 +470,72 @@ static int export_writeable(struct oyk_server *s, struct lws *wsi,
 	return lws_http_transaction_completed(wsi) ? -1 : 0;
 }
 
+/* GET /api/server: what serving costs (oyk-serve(1)). Rates are over
+ * the time since the previous answer that is at least a second old. */
+static void server_stats(struct oyk_server *s, struct oyk_buf *out)
+{
+	static const char *const names[OYK_STREAMS] = {
+		[OYK_STREAM_LAB] = "lab", [OYK_STREAM_WORLD] = "world",
+		[OYK_STREAM_LAB_COMPACT] = "lab_compact",
+		[OYK_STREAM_WORLD_COMPACT] = "world_compact",
+	};
+	struct serve_stats *st = &s->st;
+	lws_usec_t now = lws_now_usecs();
+	uint64_t wire = 0, payload = 0, dropped = 0;
+	int viewers = 0;
+	for (int i = 0; i < OYK_STREAMS; i++) {
+		wire += st->wire[i];
+		payload += st->payload[i];
+		dropped += st->dropped[i];
+		viewers += st->viewers[i];
+	}
+	if (now - st->since >= 1000000) {
+		double dt = (double)(now - st->since) / 1e6;
+		st->wire_rate = st->since ? (double)(wire - st->wire_then) / dt : 0;
+		st->payload_rate = st->since
+			? (double)(payload - st->payload_then) / dt : 0;
+		st->since = now;
+		st->wire_then = wire;
+		st->payload_then = payload;
+	}
+	struct rusage ru;
+	double cpu = 0;
+	long rss = 0;
+	if (!getrusage(RUSAGE_SELF, &ru))
+		cpu = (double)ru.ru_utime.tv_sec + ru.ru_utime.tv_usec / 1e6 +
+		      (double)ru.ru_stime.tv_sec + ru.ru_stime.tv_usec / 1e6;
+	FILE *f = fopen("/proc/self/statm", "r");
+	if (f) {
+		long pages;
+		if (fscanf(f, "%*s %ld", &pages) == 1)
+			rss = pages * (sysconf(_SC_PAGESIZE) / 1024);
+		fclose(f);
+	}
+	oyk_buf_puts(out, "{\"viewers\":{");
+	for (int i = 0; i < OYK_STREAMS; i++)
+		oyk_buf_printf(out, "%s\"%s\":%d", i ? "," : "", names[i],
+			       st->viewers[i]);
+	oyk_buf_printf(out, "},\"viewers_total\":%d,\"streams\":{", viewers);
+	for (int i = 0; i < OYK_STREAMS; i++)
+		oyk_buf_printf(out, "%s\"%s\":{\"messages_sent\":%llu,"
+			       "\"payload_bytes\":%llu,\"wire_bytes\":%llu,"
+			       "\"frames_dropped\":%llu}", i ? "," : "", names[i],
+			       (unsigned long long)st->messages[i],
+			       (unsigned long long)st->payload[i],
+			       (unsigned long long)st->wire[i],
+			       (unsigned long long)st->dropped[i]);
+	oyk_buf_printf(out, "},\"bytes_sent\":%llu,\"payload_bytes\":%llu,"
+		       "\"bytes_sent_per_second\":%.0f,"
+		       "\"payload_bytes_per_second\":%.0f,"
+		       "\"frames_dropped\":%llu,\"cpu_seconds\":%.3f,"
+		       "\"rss_kb\":%ld,\"uptime_seconds\":%.3f,"
+		       "\"deflate\":%s}", (unsigned long long)wire,
+		       (unsigned long long)payload, st->wire_rate,
+		       st->payload_rate, (unsigned long long)dropped, cpu, rss,
+		       (double)(now - st->started) / 1e6,
+		       s->o.no_deflate ? "false" : "true");
+}
+
 static int http_request(struct oyk_server *s, struct lws *wsi, struct pss *pss,
 			const char *uri)
 {
@@ -474,6 +564,10 @@ static int http_request(struct oyk_server *s, struct lws *wsi, struct pss *pss,
 			return 0;
 		}
 		return control(s, wsi, pss);
+	}
+	if (!strcmp(uri, "/api/server") && (m == M_GET || m == M_HEAD)) {
+		server_stats(s, &pss->body);
+		return respond(wsi, pss, 200, NULL, NULL);
 	}
 	if (!strncmp(uri, "/api/", 5) || !strcmp(uri, "/api")) {
 		if (!oyk_api_known(uri))
@@ -590,6 +684,10 @@ static int ws_writeable(struct oyk_server *s, struct lws *wsi, struct pss *pss)
 	oyk_hub_release(s->o.hub, m);
 	if (n < (int)len)
 		return -1;
+	s->st.messages[pss->stream]++;
+	s->st.payload[pss->stream] += len;
+	s->st.dropped[pss->stream] += pss->cur.dropped - pss->dropped;
+	pss->dropped = pss->cur.dropped;
 	lws_callback_on_writable(wsi); /* there may be more */
 	return 0;
 }
@@ -609,6 +707,24 @@ static void deflate_settings(struct lws *wsi)
 					 set[i][1]);
 }
 
+/* The bytes its socket has had acknowledged since last counted (TCP
+ * payload: WebSocket frames as sent, compressed or not), into the
+ * stream's count. */
+static void count_wire(struct oyk_server *s, struct lws *wsi, struct pss *pss,
+		       int add)
+{
+	struct tcp_info ti;
+	socklen_t n = sizeof ti;
+	memset(&ti, 0, sizeof ti);
+	int fd = (int)lws_get_socket_fd(wsi);
+	if (fd < 0 || getsockopt(fd, IPPROTO_TCP, TCP_INFO, &ti, &n) ||
+	    n < offsetof(struct tcp_info, tcpi_bytes_acked) + 8)
+		return;
+	if (add && ti.tcpi_bytes_acked > pss->acked)
+		s->st.wire[pss->stream] += ti.tcpi_bytes_acked - pss->acked;
+	pss->acked = ti.tcpi_bytes_acked;
+}
+
 /* A client with messages due that has taken none for idle_timeout
  * seconds has stopped reading (libwebsockets offers it more only once
  * its socket has taken what was written): it is closed, and what was
@@ -617,6 +733,7 @@ static int ws_check_stall(struct oyk_server *s, struct lws *wsi,
 			  struct pss *pss)
 {
 	lws_usec_t now = lws_now_usecs();
+	count_wire(s, wsi, pss, 1);
 	int idle = s->o.idle_timeout > 0 ? s->o.idle_timeout : 30;
 	if (!oyk_hub_waiting(s->o.hub, pss->stream, &pss->cur))
 		pss->took = now; /* nothing to take: not behind */
@@ -863,6 +980,8 @@ static int callback(struct lws *wsi, enum lws_callback_reasons reason,
 				? OYK_STREAM_LAB_COMPACT : OYK_STREAM_WORLD_COMPACT;
 		deflate_settings(wsi);
 		oyk_hub_join(s->o.hub, pss->stream, &pss->cur);
+		count_wire(s, wsi, pss, 0); /* not the handshake's bytes */
+		s->st.viewers[pss->stream]++;
 		pss->took = lws_now_usecs();
 		lws_set_timer_usecs(wsi, STALL_CHECK_US);
 		lws_callback_on_writable(wsi);
@@ -877,6 +996,11 @@ static int callback(struct lws *wsi, enum lws_callback_reasons reason,
 			return embed_timer_fired(s, wsi, pss);
 		return ws_check_stall(s, wsi, pss);
 	case LWS_CALLBACK_CLOSED:
+		if (pss && pss->kind == KIND_WS) {
+			count_wire(s, wsi, pss, 1);
+			s->st.viewers[pss->stream]--;
+			pss->kind = KIND_HTTP; /* counted once */
+		}
 		if (pss && pss->kind == KIND_EMBED) {
 			if (pss->agent)
 				oyk_agent_close(pss->agent, 1);
@@ -931,6 +1055,7 @@ struct oyk_server *oyk_server_new(const struct oyk_serve_opts *o, char *err,
 		return NULL;
 	}
 	s->o = *o;
+	s->st.started = lws_now_usecs();
 	if (!realpath(o->web_dir, s->web)) {
 		oyk_errf(err, errsz, "cannot use '%s' for the pages: %s",
 			 o->web_dir, strerror(errno));

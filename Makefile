@@ -136,7 +136,8 @@ tests/node_modules/.package-lock.json: tests/package.json tests/package-lock.jso
 	$(Q)cd tests && npm ci --silent --no-audit --no-fund
 
 # The server's tests run Debian's python3, which has python3-websockets.
-test-cli: $(BINS) $(UNITS) $(EXAMPLES) tests/node_modules/.package-lock.json
+test-cli: $(BINS) $(UNITS) $(EXAMPLES) $(B)/bench/wsload \
+          tests/node_modules/.package-lock.json
 	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin sh tests/cli/run.sh
 	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin sh tests/cli/evolve.sh
 	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin sh tests/cli/trajectories.sh
@@ -144,6 +145,8 @@ test-cli: $(BINS) $(UNITS) $(EXAMPLES) tests/node_modules/.package-lock.json
 	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin sh tests/cli/biosphere.sh
 	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin /usr/bin/python3 tests/cli/serve.py
 	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin /usr/bin/python3 tests/cli/embed.py
+	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin OYK_BENCH=$(CURDIR)/$(B)/bench \
+	  /usr/bin/python3 tests/cli/streams.py
 	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin /usr/bin/python3 tests/cli/export.py
 	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin node --test tests/export/trajectories-readers.test.mjs
 	$(Q)B=$(B) OYK_PQ_TEST=$(CURDIR)/$(B)/tests/test_parquet \

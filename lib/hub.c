@@ -81,6 +81,15 @@ static struct oyk_hub_msg_ *msg_new(struct oyk_hub *h, int event,
 	return m;
 }
 
+void oyk_hub_counts(struct oyk_hub *h, int stream, uint64_t *frames,
+		    uint64_t *events)
+{
+	pthread_mutex_lock(&h->mu);
+	*frames = h->s[stream].frames;
+	*events = h->s[stream].events;
+	pthread_mutex_unlock(&h->mu);
+}
+
 int oyk_hub_set_state(struct oyk_hub *h, int stream, const char *data,
 		      size_t len)
 {

@@ -1170,6 +1170,9 @@ void oyk_hub_free(struct oyk_hub *h);
  * memory. */
 int oyk_hub_publish(struct oyk_hub *h, int stream, int event,
 		    const char *data, size_t len);
+/* Frames and events published on stream so far. */
+void oyk_hub_counts(struct oyk_hub *h, int stream, uint64_t *frames,
+		    uint64_t *events);
 /* Set the stream's state (a copy of data): the message a subscriber gets
  * first when it joins, before anything else (e.g. the roster the frames
  * refer to; later changes go out as events). -1 when out of memory. */

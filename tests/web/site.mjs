@@ -81,9 +81,11 @@ const browser = await chromium.launch({
 
 // every page: no script errors, nothing refused by the CSP
 const problems = [];
+const sockets = []; // every WebSocket a page opened
 async function open(url, viewport = { width: 1280, height: 800 }) {
 	const ctx = await browser.newContext({ viewport, acceptDownloads: true });
 	const page = await ctx.newPage();
+	page.on('websocket', (ws) => sockets.push(ws.url()));
 	page.on('pageerror', (e) => problems.push(`${url}: ${e.message}`));
 	page.on('console', (m) => {
 		if (m.type() === 'error' && !/WebSocket connection|Failed to load resource/.test(m.text()))
@@ -212,6 +214,11 @@ try {
 	ok('a label over each resident', tags.length === listed.length && tags.every((t) => /^(fresh|\d+)-[0-9a-f]{8}$/.test(t)), tags);
 	const wc = await canvasContent(world, '#viewport canvas');
 	ok('the World canvas is not blank', wc.share > 0.05 && wc.colours > 20, wc);
+	// the pages take the most compact form the server offers
+	ok('the World and the Lab take the compact streams',
+		sockets.some((u) => u.endsWith('/biosphere/stream?format=compact')) &&
+		sockets.some((u) => u.endsWith('/stream?format=compact')) &&
+		!sockets.some((u) => /stream$/.test(u)), sockets);
 	await world.screenshot({ path: path.join(shots, 'world.png') });
 	const chosen = listed[0];
 	await world.click(`#residents li[data-id="${chosen}"]`);

@@ -39,6 +39,7 @@ struct oyk_compact {
 	int world;
 	uint32_t roster;
 	struct oyk_buf key; /* the last roster without its id and births */
+	double uptime;      /* the last frame's (World) */
 	int n;
 	struct member m[OYK_RESIDENTS_MAX];
 };
@@ -216,11 +217,18 @@ int oyk_compact_frame(struct oyk_compact *c, const char *line, size_t len,
 	char *key = json_dumps(r, JSON_COMPACT | JSON_PRESERVE_ORDER);
 	if (!key)
 		goto out;
-	if (!c->key.data || strcmp(key, c->key.data)) {
-		/* a new roster: births carried over for those still there */
-		for (int i = 0; i < n; i++)
+	/* a World begun again (its child restarted) may hold the same
+	 * residents, born at other times */
+	int again = c->world && extra < c->uptime;
+	c->uptime = extra;
+	if (again || !c->key.data || strcmp(key, c->key.data)) {
+		/* a new roster: births carried over for those still there, so
+		 * that their ages do not jitter by the rounding of uptime and
+		 * age */
+		for (int i = 0; i < n && !again; i++)
 			for (int k = 0; k < c->n; k++)
-				if (!strcmp(m[i].id, c->m[k].id))
+				if (!strcmp(m[i].id, c->m[k].id) &&
+				    llabs(m[i].born - c->m[k].born) <= 2)
 					m[i].born = c->m[k].born;
 		memcpy(c->m, m, sizeof m);
 		c->n = n;

@@ -332,6 +332,36 @@ struct producer {
 	int id;
 };
 
+/* the state first, once, then the latest frame and new events; the
+ * frames a slow subscriber skips are counted */
+static void state_first_and_drops_counted(void **state)
+{
+	(void)state;
+	struct oyk_hub *h = oyk_hub_new(2, 0);
+	struct oyk_hub_cursor c, d;
+	oyk_hub_join(h, 0, &c);
+	nothing_due(h, 0, &c);
+	assert_int_equal(oyk_hub_set_state(h, 0, "R1", 2), 0);
+	assert_int_equal(oyk_hub_set_state(h, 0, "R2", 2), 0);
+	nothing_due(h, 0, &c); /* joined before there was one */
+	oyk_hub_publish(h, 0, 0, "f1", 2);
+	oyk_hub_join(h, 0, &d);
+	take_release(h, 0, &d, 1, "R2");
+	take_release(h, 0, &d, 0, "f1");
+	nothing_due(h, 0, &d);
+	for (int i = 0; i < 12; i++)
+		oyk_hub_publish(h, 0, 0, i == 11 ? "last" : "f", i == 11 ? 4 : 1);
+	take_release(h, 0, &d, 0, "last");
+	assert_int_equal(d.dropped, 11);
+	uint64_t frames, events;
+	oyk_hub_counts(h, 0, &frames, &events);
+	assert_int_equal(frames, 13);
+	assert_int_equal(events, 0);
+	oyk_hub_counts(h, 1, &frames, &events);
+	assert_int_equal(frames, 0);
+	oyk_hub_free(h);
+}
+
 static void nap(long ns)
 {
 	struct timespec ts = { 0, ns };
@@ -450,6 +480,7 @@ int main(void)
 		cmocka_unit_test(streams_are_independent),
 		cmocka_unit_test(held_messages_outlive_the_ring),
 		cmocka_unit_test(concurrent_publishers_one_consumer),
+		cmocka_unit_test(state_first_and_drops_counted),
 	};
 	return cmocka_run_group_tests_name("hub", tests, NULL, NULL);
 }

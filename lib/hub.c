@@ -25,6 +25,7 @@ struct stream {
 	struct oyk_hub_msg_ *frame[OYK_HUB_FRAMES];
 	struct oyk_hub_msg_ *event[OYK_HUB_EVENTS];
 	struct oyk_hub_msg_ *state;
+	int subscribers;
 };
 
 struct oyk_hub {
@@ -81,6 +82,22 @@ static struct oyk_hub_msg_ *msg_new(struct oyk_hub *h, int event,
 	return m;
 }
 
+void oyk_hub_leave(struct oyk_hub *h, int stream)
+{
+	pthread_mutex_lock(&h->mu);
+	if (h->s[stream].subscribers > 0)
+		h->s[stream].subscribers--;
+	pthread_mutex_unlock(&h->mu);
+}
+
+int oyk_hub_subscribers(struct oyk_hub *h, int stream)
+{
+	pthread_mutex_lock(&h->mu);
+	int n = h->s[stream].subscribers;
+	pthread_mutex_unlock(&h->mu);
+	return n;
+}
+
 void oyk_hub_counts(struct oyk_hub *h, int stream, uint64_t *frames,
 		    uint64_t *events)
 {
@@ -131,6 +148,7 @@ void oyk_hub_join(struct oyk_hub *h, int stream, struct oyk_hub_cursor *c)
 	c->next_frame = s->frames ? s->frames - 1 : 0;
 	c->dropped = 0;
 	c->want_state = s->state != NULL;
+	h->s[stream].subscribers++;
 	pthread_mutex_unlock(&h->mu);
 }
 

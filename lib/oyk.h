@@ -1193,6 +1193,10 @@ void oyk_hub_free(struct oyk_hub *h);
  * memory. */
 int oyk_hub_publish(struct oyk_hub *h, int stream, int event,
 		    const char *data, size_t len);
+/* A subscriber of stream left (one oyk_hub_join each). */
+void oyk_hub_leave(struct oyk_hub *h, int stream);
+/* How many subscribers stream has (joined, not yet left). */
+int oyk_hub_subscribers(struct oyk_hub *h, int stream);
 /* Frames and events published on stream so far. */
 void oyk_hub_counts(struct oyk_hub *h, int stream, uint64_t *frames,
 		    uint64_t *events);

@@ -954,9 +954,12 @@ static int callback(struct lws *wsi, enum lws_callback_reasons reason,
 	case LWS_CALLBACK_CONFIRM_EXTENSION_OKAY:
 		/* compact frames are not compressed unless the server was
 		 * told to (per-client compression of 1,000 viewers' frames
-		 * costs more than a core; oyk-serve(1)) */
-		return !s->o.deflate_compact && !is_embed(wsi) &&
-		       format_of(wsi) == 1;
+		 * costs more than a core; oyk-serve(1)); nor are the
+		 * embedding API's small messages, which have a latency
+		 * budget */
+		if (is_embed(wsi))
+			return 1;
+		return !s->o.deflate_compact && format_of(wsi) == 1;
 	case LWS_CALLBACK_ESTABLISHED:
 		memset(pss, 0, sizeof *pss);
 		if (is_embed(wsi)) {
@@ -1005,6 +1008,7 @@ static int callback(struct lws *wsi, enum lws_callback_reasons reason,
 		if (pss && pss->kind == KIND_WS) {
 			count_wire(s, wsi, pss, 1);
 			s->st.viewers[pss->stream]--;
+			oyk_hub_leave(s->o.hub, pss->stream);
 			pss->kind = KIND_HTTP; /* counted once */
 		}
 		if (pss && pss->kind == KIND_EMBED) {

@@ -64,7 +64,11 @@ static void publish(struct oyk_site *s, int stream, int event,
 	int any = oyk_hub_publish(s->o.hub, stream, event, line, len) == 0;
 	if (event) {
 		any |= oyk_hub_publish(s->o.hub, cs, 1, line, len) == 0;
-	} else if (s->compact[stream].enc) {
+	} else if (s->compact[stream].enc &&
+		   oyk_hub_subscribers(s->o.hub, cs) > 0) {
+		/* nobody on the compact stream: nothing to encode (a viewer
+		 * who joins gets the roster as it was, and a new one with
+		 * the first frame if it has changed since) */
 		struct oyk_buf *r = &s->compact[stream].roster,
 			       *f = &s->compact[stream].frame;
 		if (oyk_compact_frame(s->compact[stream].enc, line, len, r,

@@ -24,6 +24,7 @@ static const char usage[] =
 	"                 [--record-trajectories [--trajectory-hz HZ]]\n"
 	"                 [--age-out S] [--replays N]\n"
 	"                 [--eval-cmd CMD [--eval-timeout S]]\n"
+	"                 [--no-deflate | --deflate-compact]\n"
 	"       oyk-serve key add --workspace W [--tier free|paid] [--db PATH]\n"
 	"       oyk-serve key list [--workspace W] [--db PATH]\n"
 	"       oyk-serve key revoke ID|PREFIX [--db PATH]\n"
@@ -65,6 +66,10 @@ static const char usage[] =
 	"      --idle-timeout S      close a WebSocket client that has not\n"
 	"                            answered a ping for S seconds (default\n"
 	"                            30)\n"
+	"      --no-deflate          do not offer permessage-deflate (every\n"
+	"                            WebSocket client gets plain messages)\n"
+	"      --deflate-compact     offer it on ?format=compact streams too\n"
+	"                            (by default their frames go plain)\n"
 	"  -h, --help                show this help\n"
 	"  -V, --version             show the version\n"
 	"\n"
@@ -322,6 +327,8 @@ int main(int argc, char **argv)
 		{ "replays", required_argument, NULL, 'Y' },
 		{ "eval-cmd", required_argument, NULL, 'E' },
 		{ "eval-timeout", required_argument, NULL, 'X' },
+		{ "no-deflate", no_argument, NULL, 'Z' + 1 },
+		{ "deflate-compact", no_argument, NULL, 'Z' + 2 },
 		{ "help", no_argument, NULL, 'h' },
 		{ "version", no_argument, NULL, 'V' },
 		{ NULL, 0, NULL, 0 },
@@ -333,7 +340,7 @@ int main(int argc, char **argv)
 	long jobs = cpus > 1 ? cpus - 1 : 1;
 	double duration = OYK_EVAL_DURATION, density = OYK_DENSITY;
 	long record_hz = 0, replays_max = OYK_REPLAY_DEFAULT;
-	int record = 0;
+	int record = 0, no_deflate = 0, deflate_compact = 0;
 	double age_out = 0, eval_timeout = -1;
 	const char *eval_cmd = NULL;
 	char err[600];
@@ -381,6 +388,12 @@ int main(int argc, char **argv)
 			break;
 		case 'T':
 			record = 1;
+			break;
+		case 'Z' + 1:
+			no_deflate = 1;
+			break;
+		case 'Z' + 2:
+			deflate_compact = 1;
 			break;
 		case 'A':
 			bad = oyk_parse_real(optarg, 0.1, 86400, &age_out,
@@ -494,6 +507,7 @@ int main(int argc, char **argv)
 		.admin_token = token_file ? token : NULL,
 		.idle_timeout = (int)idle, .hub = hub, .api = api,
 		.live = live, .pause = pause_run, .stop = &stop,
+		.no_deflate = no_deflate, .deflate_compact = deflate_compact,
 	};
 	/* the site is made after the server (which must have the port
 	 * first), and the server needs the site for its callbacks */

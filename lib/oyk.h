@@ -60,6 +60,11 @@ void oyk_buf_real(struct oyk_buf *b, double x);
  * float32 nearest x ("1.0", never "1"); "null" when that is not finite:
  * the text of a trajectory's float32 values. */
 void oyk_buf_f32(struct oyk_buf *b, double x);
+/* Append x rounded to the nearest multiple of 10^-decimals (decimals in
+ * 0..9), trailing zeros dropped but one kept ("0.5", "1.0", "-0.0012";
+ * never "-0.0"): the fixed precision of frames. Values too large for it
+ * and non-finite ones are printed as oyk_buf_real does. */
+void oyk_buf_fixed(struct oyk_buf *b, double x, int decimals);
 /* Empty the buffer, keeping its storage. */
 void oyk_buf_reset(struct oyk_buf *b);
 /* Release the storage; the buffer is empty and reusable afterwards. */
@@ -461,12 +466,33 @@ int oyk_pool_collect(struct oyk_pool *p, struct oyk_pool_item *out, int wait);
 /* Stop the workers (items not started are dropped) and free the pool. */
 void oyk_pool_free(struct oyk_pool *p);
 
-/* Append one §9 /stream frame (no newline) for the sample s of genome g. */
+/* The precision of the numbers in frames (oyk(7)): positions to 0.1 mm,
+ * quaternions to 1e-5, times to 0.1 ms. Sizes and fitness_so_far stay
+ * exact (the Lab's last fitness_so_far is the recorded fitness). */
+#define OYK_FRAME_POS_DECIMALS 4
+#define OYK_FRAME_QUAT_DECIMALS 5
+#define OYK_FRAME_TIME_DECIMALS 4
+
+/* The "size" arrays of a creature's segments as frames print them: they
+ * never change, and printing exact reals was most of a frame's cost, so
+ * they are printed once per creature. */
+struct oyk_frame_sizes {
+	int n;
+	char text[OYK_SEG_MAX][100];
+};
+/* Print g's segment sizes (twice the half-extents, exact) into z. */
+void oyk_frame_sizes(struct oyk_frame_sizes *z, const struct oyk_genome *g);
+
+/* Append one §9 /stream frame (no newline) for the sample s of genome g;
+ * z: g's sizes (oyk_frame_sizes), or NULL to print them now. */
 void oyk_frame_print(struct oyk_buf *b, const struct oyk_genome *g,
+		     const struct oyk_frame_sizes *z,
 		     const struct oyk_eval_sample *s);
 /* Append the §9 "bodies" array of g, whose segments are bodies body0, ...
- * of d, each id prefixed with prefix ("" in the Lab, "c{i}_" in a world). */
+ * of d, each id prefixed with prefix ("" in the Lab, "c{i}_" in a world);
+ * z as for oyk_frame_print. */
 void oyk_frame_bodies(struct oyk_buf *b, const struct oyk_genome *g,
+		      const struct oyk_frame_sizes *z,
 		      const struct mjData_ *d, int body0, const char *prefix);
 
 /* ------------------------------------------------------------------ */
@@ -1009,6 +1035,10 @@ struct oyk_resident {
 	long obs_k;       /* the next observation's number */
 	long born_step;   /* the World's step count at its spawn */
 	double spawn_xy[2];
+	/* what its frames print the same every time: its sizes, and its
+	 * head ({"creature_id":…,"lineage":…,"fitness_origin":…) */
+	struct oyk_frame_sizes sizes;
+	char head[400];
 };
 
 struct oyk_biosphere_opts {
@@ -1192,6 +1222,24 @@ int64_t oyk_worldrec_session_id(const struct oyk_worldrec *w);
 void oyk_worldrec_close(struct oyk_worldrec *w);
 
 /* ------------------------------------------------------------------ */
+/* compact — the streams' compact encoding (?format=compact)           */
+/* ------------------------------------------------------------------ */
+
+/* The compact encoding of one stream's frames (oyk-serve(1)): a roster
+ * text message when what frames hold constant changes, and the poses
+ * as a binary message per frame. */
+struct oyk_compact;
+/* For the World's frames (world 1) or the Lab's (0); NULL when out of
+ * memory. */
+struct oyk_compact *oyk_compact_new(int world);
+void oyk_compact_free(struct oyk_compact *c);
+/* Encode the §9 frame line: its binary frame into frame and, when the
+ * roster changed with it, the new roster into roster (else roster is
+ * left empty). -1 (both empty) when line is not a §9 frame. */
+int oyk_compact_frame(struct oyk_compact *c, const char *line, size_t len,
+		      struct oyk_buf *roster, struct oyk_buf *frame);
+
+/* ------------------------------------------------------------------ */
 /* hub — fan-out of frames and events to subscribers                   */
 /* ------------------------------------------------------------------ */
 
@@ -1211,6 +1259,8 @@ struct oyk_hub_msg {
 /* Where one subscriber is in a stream; plain data, owned by the caller. */
 struct oyk_hub_cursor {
 	uint64_t next_event, next_frame;
+	uint64_t dropped; /* frames skipped because it was behind */
+	int want_state;   /* the stream's state is still to be given */
 };
 
 struct oyk_hub;
@@ -1222,7 +1272,20 @@ void oyk_hub_free(struct oyk_hub *h);
  * memory. */
 int oyk_hub_publish(struct oyk_hub *h, int stream, int event,
 		    const char *data, size_t len);
-/* Start a subscriber: every event from now on, and the latest frame. */
+/* A subscriber of stream left (one oyk_hub_join each). */
+void oyk_hub_leave(struct oyk_hub *h, int stream);
+/* How many subscribers stream has (joined, not yet left). */
+int oyk_hub_subscribers(struct oyk_hub *h, int stream);
+/* Frames and events published on stream so far. */
+void oyk_hub_counts(struct oyk_hub *h, int stream, uint64_t *frames,
+		    uint64_t *events);
+/* Set the stream's state (a copy of data): the message a subscriber gets
+ * first when it joins, before anything else (e.g. the roster the frames
+ * refer to; later changes go out as events). -1 when out of memory. */
+int oyk_hub_set_state(struct oyk_hub *h, int stream, const char *data,
+		      size_t len);
+/* Start a subscriber: the stream's state, if any, then every event from
+ * now on, and the latest frame. */
 void oyk_hub_join(struct oyk_hub *h, int stream, struct oyk_hub_cursor *c);
 /* The next message due to c, in publication order: its events all, its
  * frames skipping to the newest when more than half of those kept are
@@ -1382,7 +1445,9 @@ int oyk_api_known(const char *path);
 /* serve — the live site on one port (libwebsockets)                   */
 /* ------------------------------------------------------------------ */
 
-enum { OYK_STREAM_LAB, OYK_STREAM_WORLD, OYK_STREAMS }; /* hub streams */
+/* hub streams: the §9 ones, and the same in the compact encoding */
+enum { OYK_STREAM_LAB, OYK_STREAM_WORLD, OYK_STREAM_LAB_COMPACT,
+       OYK_STREAM_WORLD_COMPACT, OYK_STREAMS };
 
 struct oyk_serve_opts {
 	const char *host;        /* address to listen on; NULL: all */
@@ -1403,6 +1468,8 @@ struct oyk_serve_opts {
 				    (and oyk_server_wake was called) */
 	struct oyk_agents *agents; /* /embed/v1; NULL: not served */
 	struct oyk_replays *replays; /* /replay; NULL: not served */
+	int no_deflate;          /* 1: permessage-deflate is not offered */
+	int deflate_compact;     /* 1: offered on ?format=compact streams too */
 };
 
 struct oyk_server;

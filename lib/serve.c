@@ -9,10 +9,16 @@
  * protocol of that name binds them, with the same callback. */
 #include <errno.h>
 #include <limits.h>
+#include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/resource.h>
+#include <sys/socket.h>
 #include <sys/stat.h>
 #include <time.h>
+#include <unistd.h>
+
+#include <linux/tcp.h>
 
 #include <libwebsockets.h>
 
@@ -50,6 +56,8 @@ struct pss {
 	struct oyk_hub_cursor cur;
 	size_t rx;
 	lws_usec_t took; /* when it last took messages, or had none due */
+	uint64_t dropped; /* cur.dropped already counted */
+	uint64_t acked;   /* its socket's bytes acked, already counted */
 	/* embed: the agent's session, its message being received, the
 	 * message being written (LWS_PRE first) */
 	struct oyk_agent *agent;
@@ -67,8 +75,40 @@ struct pss {
 #define EXPORT_WRITE 65536     /* an export's bytes per writeable turn */
 #define QUERY_MAX 4096         /* a query's fragments (the headers' room) */
 
+/* permessage-deflate (RFC 7692), libwebsockets' own, for the clients that
+ * ask for it. Settings by measurement on World frames (oyk-serve(1)):
+ * level 1 costs a third of level 6 for 2.3 times the bytes; a window of
+ * 32 kB (15 bits) holds the previous frames, and with it a §9 World frame
+ * of 8.7 kB goes out as 0.8 kB (14 bits: 1.1 kB, 13: 3.5 kB); a memory
+ * level of 5 compresses as 8 does, in 144 kB a client instead of 256 kB.
+ * The output buffer holds a whole frame, so a frame is one write. */
+static const struct lws_extension extensions[] = {
+	{ "permessage-deflate", lws_extension_callback_pm_deflate,
+	  "permessage-deflate; client_max_window_bits" },
+	{ NULL, NULL, NULL }
+};
+#define DEFLATE_LEVEL "1"
+#define DEFLATE_MEM_LEVEL "5"
+#define DEFLATE_TX_BUF_POW2 "14"
+
+/* What GET /api/server reports, by stream (the service thread's). */
+struct serve_stats {
+	int viewers[OYK_STREAMS];
+	uint64_t messages[OYK_STREAMS]; /* given to libwebsockets */
+	uint64_t payload[OYK_STREAMS];  /* their bytes, before compression */
+	uint64_t wire[OYK_STREAMS];     /* bytes on the wire (TCP, acked) */
+	uint64_t dropped[OYK_STREAMS];  /* frames skipped for slow clients */
+	/* the rate: wire bytes at the start of the current window */
+	lws_usec_t since;
+	uint64_t wire_then;
+	double wire_rate, payload_rate;
+	uint64_t payload_then;
+	lws_usec_t started;
+};
+
 struct oyk_server {
 	struct oyk_serve_opts o;
+	struct serve_stats st;
 	struct lws_context *ctx;
 	struct lws_protocols protocols[3];
 	char web[PATH_MAX];
@@ -437,6 +477,78 @@ static int export_writeable(struct oyk_server *s, struct lws *wsi,
 	return lws_http_transaction_completed(wsi) ? -1 : 0;
 }
 
+/* GET /api/server: what serving costs (oyk-serve(1)). Rates are over
+ * the time since the previous answer that is at least a second old. */
+static void server_stats(struct oyk_server *s, struct oyk_buf *out)
+{
+	static const char *const names[OYK_STREAMS] = {
+		[OYK_STREAM_LAB] = "lab", [OYK_STREAM_WORLD] = "world",
+		[OYK_STREAM_LAB_COMPACT] = "lab_compact",
+		[OYK_STREAM_WORLD_COMPACT] = "world_compact",
+	};
+	struct serve_stats *st = &s->st;
+	lws_usec_t now = lws_now_usecs();
+	uint64_t wire = 0, payload = 0, dropped = 0;
+	int viewers = 0;
+	for (int i = 0; i < OYK_STREAMS; i++) {
+		wire += st->wire[i];
+		payload += st->payload[i];
+		dropped += st->dropped[i];
+		viewers += st->viewers[i];
+	}
+	if (now - st->since >= 1000000) {
+		double dt = (double)(now - st->since) / 1e6;
+		st->wire_rate = st->since ? (double)(wire - st->wire_then) / dt : 0;
+		st->payload_rate = st->since
+			? (double)(payload - st->payload_then) / dt : 0;
+		st->since = now;
+		st->wire_then = wire;
+		st->payload_then = payload;
+	}
+	struct rusage ru;
+	double cpu = 0;
+	long rss = 0;
+	if (!getrusage(RUSAGE_SELF, &ru))
+		cpu = (double)ru.ru_utime.tv_sec + ru.ru_utime.tv_usec / 1e6 +
+		      (double)ru.ru_stime.tv_sec + ru.ru_stime.tv_usec / 1e6;
+	FILE *f = fopen("/proc/self/statm", "r");
+	if (f) {
+		long pages;
+		if (fscanf(f, "%*s %ld", &pages) == 1)
+			rss = pages * (sysconf(_SC_PAGESIZE) / 1024);
+		fclose(f);
+	}
+	oyk_buf_puts(out, "{\"viewers\":{");
+	for (int i = 0; i < OYK_STREAMS; i++)
+		oyk_buf_printf(out, "%s\"%s\":%d", i ? "," : "", names[i],
+			       st->viewers[i]);
+	oyk_buf_printf(out, "},\"viewers_total\":%d,\"streams\":{", viewers);
+	for (int i = 0; i < OYK_STREAMS; i++) {
+		uint64_t frames, events;
+		oyk_hub_counts(s->o.hub, i, &frames, &events);
+		oyk_buf_printf(out, "%s\"%s\":{\"frames_published\":%llu,"
+			       "\"events_published\":%llu,\"messages_sent\":%llu,"
+			       "\"payload_bytes\":%llu,\"wire_bytes\":%llu,"
+			       "\"frames_dropped\":%llu}", i ? "," : "", names[i],
+			       (unsigned long long)frames,
+			       (unsigned long long)events,
+			       (unsigned long long)st->messages[i],
+			       (unsigned long long)st->payload[i],
+			       (unsigned long long)st->wire[i],
+			       (unsigned long long)st->dropped[i]);
+	}
+	oyk_buf_printf(out, "},\"bytes_sent\":%llu,\"payload_bytes\":%llu,"
+		       "\"bytes_sent_per_second\":%.0f,"
+		       "\"payload_bytes_per_second\":%.0f,"
+		       "\"frames_dropped\":%llu,\"cpu_seconds\":%.3f,"
+		       "\"rss_kb\":%ld,\"uptime_seconds\":%.3f,"
+		       "\"deflate\":%s}", (unsigned long long)wire,
+		       (unsigned long long)payload, st->wire_rate,
+		       st->payload_rate, (unsigned long long)dropped, cpu, rss,
+		       (double)(now - st->started) / 1e6,
+		       s->o.no_deflate ? "false" : "true");
+}
+
 static int http_request(struct oyk_server *s, struct lws *wsi, struct pss *pss,
 			const char *uri)
 {
@@ -465,6 +577,10 @@ static int http_request(struct oyk_server *s, struct lws *wsi, struct pss *pss,
 			return 0;
 		}
 		return control(s, wsi, pss);
+	}
+	if (!strcmp(uri, "/api/server") && (m == M_GET || m == M_HEAD)) {
+		server_stats(s, &pss->body);
+		return respond(wsi, pss, 200, NULL, NULL);
 	}
 	if (!strncmp(uri, "/api/", 5) || !strcmp(uri, "/api")) {
 		if (!oyk_api_known(uri))
@@ -549,6 +665,18 @@ static int stream_of(const char *uri)
 	return -1;
 }
 
+/* The encoding a stream's client asked for: 0 §9 JSON (no format, or
+ * format=json), 1 compact (format=compact), -1 another format (other
+ * arguments are ignored). */
+static int format_of(struct lws *wsi)
+{
+	char buf[64];
+	const char *v = lws_get_urlarg_by_name(wsi, "format=", buf, sizeof buf);
+	if (!v || !strcmp(v, "json"))
+		return 0;
+	return !strcmp(v, "compact") ? 1 : -1;
+}
+
 static int ws_writeable(struct oyk_server *s, struct lws *wsi, struct pss *pss)
 {
 	struct oyk_hub_msg *m;
@@ -562,12 +690,52 @@ static int ws_writeable(struct oyk_server *s, struct lws *wsi, struct pss *pss)
 	if (r == 0)
 		return 0;
 	size_t len = m->len; /* m may be gone once released */
-	int n = lws_write(wsi, (unsigned char *)m->data, len, LWS_WRITE_TEXT);
+	/* compact frames are binary; everything else is JSON text */
+	int binary = !m->event && pss->stream >= OYK_STREAM_LAB_COMPACT;
+	int n = lws_write(wsi, (unsigned char *)m->data, len,
+			  binary ? LWS_WRITE_BINARY : LWS_WRITE_TEXT);
 	oyk_hub_release(s->o.hub, m);
 	if (n < (int)len)
 		return -1;
+	s->st.messages[pss->stream]++;
+	s->st.payload[pss->stream] += len;
+	s->st.dropped[pss->stream] += pss->cur.dropped - pss->dropped;
+	pss->dropped = pss->cur.dropped;
 	lws_callback_on_writable(wsi); /* there may be more */
 	return 0;
+}
+
+/* Our settings for a client that negotiated permessage-deflate (no-ops
+ * for one that did not). Set before the first write, which starts the
+ * compressor with them. */
+static void deflate_settings(struct lws *wsi)
+{
+	static const char *const set[][2] = {
+		{ "compression_level", DEFLATE_LEVEL },
+		{ "mem_level", DEFLATE_MEM_LEVEL },
+		{ "tx_buf_size", DEFLATE_TX_BUF_POW2 },
+	};
+	for (size_t i = 0; i < sizeof set / sizeof *set; i++)
+		lws_set_extension_option(wsi, "permessage-deflate", set[i][0],
+					 set[i][1]);
+}
+
+/* The bytes its socket has had acknowledged since last counted (TCP
+ * payload: WebSocket frames as sent, compressed or not), into the
+ * stream's count. */
+static void count_wire(struct oyk_server *s, struct lws *wsi, struct pss *pss,
+		       int add)
+{
+	struct tcp_info ti;
+	socklen_t n = sizeof ti;
+	memset(&ti, 0, sizeof ti);
+	int fd = (int)lws_get_socket_fd(wsi);
+	if (fd < 0 || getsockopt(fd, IPPROTO_TCP, TCP_INFO, &ti, &n) ||
+	    n < offsetof(struct tcp_info, tcpi_bytes_acked) + 8)
+		return;
+	if (add && ti.tcpi_bytes_acked > pss->acked)
+		s->st.wire[pss->stream] += ti.tcpi_bytes_acked - pss->acked;
+	pss->acked = ti.tcpi_bytes_acked;
 }
 
 /* A client with messages due that has taken none for idle_timeout
@@ -578,6 +746,7 @@ static int ws_check_stall(struct oyk_server *s, struct lws *wsi,
 			  struct pss *pss)
 {
 	lws_usec_t now = lws_now_usecs();
+	count_wire(s, wsi, pss, 1);
 	int idle = s->o.idle_timeout > 0 ? s->o.idle_timeout : 30;
 	if (!oyk_hub_waiting(s->o.hub, pss->stream, &pss->cur))
 		pss->took = now; /* nothing to take: not behind */
@@ -849,10 +1018,19 @@ static int callback(struct lws *wsi, enum lws_callback_reasons reason,
 		}
 		if (!strcmp(uri, REPLAY_PATH))
 			return s->o.replays ? 0 : 1;
-		if (stream_of(uri) < 0)
-			return 1; /* no such stream: the handshake is refused */
+		if (stream_of(uri) < 0 || format_of(wsi) < 0)
+			return 1; /* no such stream or encoding: refused */
 		return 0;
 	}
+	case LWS_CALLBACK_CONFIRM_EXTENSION_OKAY:
+		/* compact frames are not compressed unless the server was
+		 * told to (per-client compression of 1,000 viewers' frames
+		 * costs more than a core; oyk-serve(1)); nor are the
+		 * embedding API's small messages, which have a latency
+		 * budget */
+		if (is_embed(wsi))
+			return 1;
+		return !s->o.deflate_compact && format_of(wsi) == 1;
 	case LWS_CALLBACK_ESTABLISHED:
 		memset(pss, 0, sizeof *pss);
 		if (is_embed(wsi)) {
@@ -880,7 +1058,13 @@ static int callback(struct lws *wsi, enum lws_callback_reasons reason,
 		if (lws_hdr_copy(wsi, uri, sizeof uri, WSI_TOKEN_GET_URI) <= 0 ||
 		    (pss->stream = stream_of(uri)) < 0)
 			return -1;
+		if (format_of(wsi) == 1)
+			pss->stream = pss->stream == OYK_STREAM_LAB
+				? OYK_STREAM_LAB_COMPACT : OYK_STREAM_WORLD_COMPACT;
+		deflate_settings(wsi);
 		oyk_hub_join(s->o.hub, pss->stream, &pss->cur);
+		count_wire(s, wsi, pss, 0); /* not the handshake's bytes */
+		s->st.viewers[pss->stream]++;
 		pss->took = lws_now_usecs();
 		lws_set_timer_usecs(wsi, STALL_CHECK_US);
 		lws_callback_on_writable(wsi);
@@ -905,6 +1089,12 @@ static int callback(struct lws *wsi, enum lws_callback_reasons reason,
 			oyk_buf_free(&pss->out);
 			free(pss->wbuf);
 			pss->wbuf = NULL;
+		}
+		if (pss && pss->kind == KIND_WS) {
+			count_wire(s, wsi, pss, 1);
+			s->st.viewers[pss->stream]--;
+			oyk_hub_leave(s->o.hub, pss->stream);
+			pss->kind = KIND_HTTP; /* counted once */
 		}
 		if (pss && pss->kind == KIND_EMBED) {
 			if (pss->agent)
@@ -960,6 +1150,7 @@ struct oyk_server *oyk_server_new(const struct oyk_serve_opts *o, char *err,
 		return NULL;
 	}
 	s->o = *o;
+	s->st.started = lws_now_usecs();
 	if (!realpath(o->web_dir, s->web)) {
 		oyk_errf(err, errsz, "cannot use '%s' for the pages: %s",
 			 o->web_dir, strerror(errno));
@@ -982,6 +1173,8 @@ struct oyk_server *oyk_server_new(const struct oyk_serve_opts *o, char *err,
 	info.port = o->port;
 	info.iface = o->host;
 	info.protocols = s->protocols;
+	if (!o->no_deflate)
+		info.extensions = extensions;
 	info.user = s;
 	info.max_http_header_data = 4096;
 	info.timeout_secs = 20;

@@ -73,7 +73,7 @@ static void the_file_is_made_and_a_foreign_one_refused(void **state)
 	assert_int_equal(oyk_worldrec_stop(w, err, sizeof err), 0);
 	oyk_worldrec_close(w);
 	assert_int_equal(q1l(p, "PRAGMA application_id"), 0x6f796b57);
-	assert_int_equal(q1l(p, "PRAGMA user_version"), 1);
+	assert_int_equal(q1l(p, "PRAGMA user_version"), 2);
 	assert_string_equal(q1(p, "PRAGMA journal_mode"), "wal");
 	assert_string_equal(q1(p, "SELECT group_concat(name, ' ') FROM (SELECT "
 			       "name FROM sqlite_master WHERE name NOT LIKE "
@@ -91,13 +91,30 @@ static void the_file_is_made_and_a_foreign_one_refused(void **state)
 	oyk_worldrec_close(w);
 	assert_string_equal(q1(p, "SELECT count(*) || ' ' || count(ended_at) "
 			       "FROM sessions"), "2 1");
+	/* a version-1 file (no "stalled" yet) is made again in place, its
+	 * rows and indexes kept */
+	sqlite3 *h1;
+	assert_int_equal(sqlite3_open(p, &h1), SQLITE_OK);
+	assert_int_equal(sqlite3_exec(h1, "PRAGMA user_version = 1", NULL, NULL,
+				      NULL), SQLITE_OK);
+	sqlite3_close(h1);
+	w = oyk_worldrec_open(p, &ses60, err, sizeof err);
+	assert_non_null(w);
+	oyk_worldrec_close(w);
+	assert_int_equal(q1l(p, "PRAGMA user_version"), 2);
+	assert_string_equal(q1(p, "SELECT count(*) FROM sqlite_master WHERE "
+			       "name IN ('idx_episodes_creature', "
+			       "'idx_episodes_genome', 'episodes')"), "3");
+	assert_string_equal(q1(p, "SELECT count(*) FROM sqlite_master WHERE "
+			       "sql LIKE '%''stalled''%'"), "1");
+	assert_string_equal(q1(p, "SELECT count(*) FROM sessions"), "3");
 	/* no seed: NULL */
 	struct oyk_worldrec_session os = ses60;
 	os.seeded = 0;
 	w = oyk_worldrec_open(p, &os, err, sizeof err);
 	assert_non_null(w);
 	oyk_worldrec_close(w);
-	assert_string_equal(q1(p, "SELECT typeof(seed) FROM sessions WHERE id = 3"),
+	assert_string_equal(q1(p, "SELECT typeof(seed) FROM sessions WHERE id = 4"),
 			    "null");
 
 	/* the Lab's db */
@@ -135,12 +152,12 @@ static void the_file_is_made_and_a_foreign_one_refused(void **state)
 	assert_string_equal(err, want);
 	/* a record of a later version */
 	assert_int_equal(sqlite3_open(p, &h), SQLITE_OK);
-	assert_int_equal(sqlite3_exec(h, "PRAGMA user_version = 2", NULL, NULL,
+	assert_int_equal(sqlite3_exec(h, "PRAGMA user_version = 3", NULL, NULL,
 				      NULL), SQLITE_OK);
 	sqlite3_close(h);
 	assert_null(oyk_worldrec_open(p, &ses60, err, sizeof err));
-	snprintf(want, sizeof want, "'%s' is a World record of version 2; this "
-		 "oyk knows up to 1: use a newer oyk", p);
+	snprintf(want, sizeof want, "'%s' is a World record of version 3; this "
+		 "oyk knows up to 2: use a newer oyk", p);
 	assert_string_equal(err, want);
 	/* nowhere to make it */
 	assert_null(oyk_worldrec_open(path_of("no/such/dir.rec"), &ses60, err,

@@ -42,7 +42,7 @@ oyk-export --db "$db" --format minari -o "$tmp/o" --joints 9 2>"$tmp/err"; eq "-
 has "--joints 9: message" "$tmp/err" "oyk-export: --joints: '9' is not a joint count (2 to 5)"
 oyk-export --db "$db" --format minari -o "$tmp/o" --genome xyz 2>"$tmp/err"; eq "--genome xyz" $? 2
 oyk-export --db "$db" --format mini -o "$tmp/o" 2>"$tmp/err"; eq "--format mini" $? 2
-has "--format mini: message" "$tmp/err" "(jsonl, csv, parquet, minari)"
+has "--format mini: message" "$tmp/err" "(jsonl, csv, parquet, minari, newick)"
 oyk-export --db "$db" --card --joints 3 2>"$tmp/err"; eq "--card --joints" $? 2
 [ ! -e "$tmp/o" ] && ok || bad "a usage error made $tmp/o"
 

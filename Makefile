@@ -70,7 +70,7 @@ $(B)/examples/embed-agent: examples/embed-agent.c
 help:
 	@echo "make            build build/lib/liboyk.a and build/bin/oyk-*"
 	@echo "make deps       install the missing Debian packages (root or sudo)"
-	@echo "make test       deps, build, unit + CLI + browser + cluster + doc tests, then unit + CLI under ASan+UBSan"
+	@echo "make test       deps, build, unit + CLI + browser + cluster tests, then unit + CLI under ASan+UBSan"
 	@echo "make test-doc   run README.md's and the man pages' examples as written"
 	@echo "make bench      deps, build, run the benchmarks in tests/bench/"
 	@echo "make run        deps, build, start the live site (oyk-serve)"
@@ -195,7 +195,7 @@ test-asan:
 
 test: deps
 	$(Q)$(MAKE) --no-print-directory all test-unit test-cli test-web \
-	  test-cluster test-doc
+	  test-cluster
 	$(Q)ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 \
 	  LSAN_OPTIONS=suppressions=$(CURDIR)/tests/lsan.supp \
 	  UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \

@@ -290,11 +290,8 @@ static int find_body(struct oyk_agent *s)
 		s->density = 0;
 		return 0;
 	}
-	/* a body keeps its own run's physics (a run that stored none had
-	 * MuJoCo's default) */
-#define BODY_DENSITY \
-	"coalesce((SELECT density FROM run_settings WHERE run_id = g.run_id), " \
-	OYK_DENSITY_LEGACY_SQL ")"
+	/* a body keeps its own run's physics */
+#define BODY_DENSITY OYK_GENOME_DENSITY_SQL
 	static const char *const sql[] = {
 		/* the lineage's best (lineage_best is kept by the writer) */
 		"SELECT g.genome_json, l.label, " BODY_DENSITY " FROM lineage_best b JOIN genomes g "

@@ -234,6 +234,11 @@ int oyk_genome_mutate(struct oyk_genome *child,
 #define OYK_DENSITY 100.0
 #define OYK_DENSITY_LEGACY 1000.0
 #define OYK_DENSITY_LEGACY_SQL "1000.0" /* the same, in SQL text */
+/* SQL for the density of genome g's run (g the genomes table's alias): a
+ * run that stored none was evaluated at MuJoCo's default. */
+#define OYK_GENOME_DENSITY_SQL \
+	"coalesce((SELECT density FROM run_settings WHERE run_id = g.run_id), " \
+	OYK_DENSITY_LEGACY_SQL ")"
 #define OYK_DENSITY_MIN 10.0
 #define OYK_DENSITY_MAX 10000.0
 

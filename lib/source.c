@@ -103,11 +103,7 @@ static sqlite3_stmt *prepare(struct oyk_source *s, const char *sql)
 	return st;
 }
 
-/* The density of genome g's run: a run that stored none was evaluated at
- * MuJoCo's default. */
-#define DENSITY_SQL \
-	"coalesce((SELECT density FROM run_settings WHERE run_id = g.run_id), " \
-	OYK_DENSITY_LEGACY_SQL ") "
+#define DENSITY_SQL OYK_GENOME_DENSITY_SQL " "
 
 /* One genome row of st into out: columns genome_json, fitness, label
  * (label may be NULL, as in a record another writer made), density. 1 when a row

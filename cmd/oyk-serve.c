@@ -22,7 +22,7 @@ static const char usage[] =
 	"                 [--density KG_M3]\n"
 	"                 [--residents N] [--idle-timeout S]\n"
 	"                 [--record-trajectories [--trajectory-hz HZ]]\n"
-	"                 [--age-out S] [--replays N]\n"
+	"                 [--age-out S] [--stall-window S] [--replays N]\n"
 	"                 [--eval-cmd CMD [--eval-timeout S]]\n"
 	"                 [--no-deflate | --deflate-compact]\n"
 	"       oyk-serve key add --workspace W [--tier free|paid] [--db PATH]\n"
@@ -62,6 +62,9 @@ static const char usage[] =
 	"                            --eval-timeout; 0: no limit)\n"
 	"      --age-out S           the World's residents live S seconds\n"
 	"                            (default 300; for tests and studies)\n"
+	"      --stall-window S      a resident that keeps within 5 cm for S\n"
+	"                            seconds is despawned as stalled\n"
+	"                            (default 20; 0: never)\n"
 	"      --replays N           /replay streams at once (default 4)\n"
 	"      --idle-timeout S      close a WebSocket client that has not\n"
 	"                            answered a ping for S seconds (default\n"
@@ -324,6 +327,7 @@ int main(int argc, char **argv)
 		{ "record-trajectories", no_argument, NULL, 'T' },
 		{ "trajectory-hz", required_argument, NULL, 'Z' },
 		{ "age-out", required_argument, NULL, 'A' },
+		{ "stall-window", required_argument, NULL, 'W' },
 		{ "replays", required_argument, NULL, 'Y' },
 		{ "eval-cmd", required_argument, NULL, 'E' },
 		{ "eval-timeout", required_argument, NULL, 'X' },
@@ -341,7 +345,7 @@ int main(int argc, char **argv)
 	double duration = OYK_EVAL_DURATION, density = OYK_DENSITY;
 	long record_hz = 0, replays_max = OYK_REPLAY_DEFAULT;
 	int record = 0, no_deflate = 0, deflate_compact = 0;
-	double age_out = 0, eval_timeout = -1;
+	double age_out = 0, eval_timeout = -1, stall_window = -1;
 	const char *eval_cmd = NULL;
 	char err[600];
 	int c;
@@ -398,6 +402,10 @@ int main(int argc, char **argv)
 		case 'A':
 			bad = oyk_parse_real(optarg, 0.1, 86400, &age_out,
 					     "--age-out", err, sizeof err);
+			break;
+		case 'W':
+			bad = oyk_parse_real(optarg, 0, 1e9, &stall_window,
+					     "--stall-window", err, sizeof err);
 			break;
 		case 'Y':
 			bad = oyk_parse_long(optarg, 1, OYK_REPLAY_MAX,
@@ -527,7 +535,10 @@ int main(int argc, char **argv)
 		.db_path = db, .bin_dir = dir[0] ? dir : NULL, .jobs = (int)jobs,
 		.duration = duration, .density = density,
 		.residents = (int)residents,
-		.record_hz = (int)record_hz, .age_out = age_out, .hub = hub,
+		.record_hz = (int)record_hz, .age_out = age_out,
+		.stall_window = stall_window < 0 ? 0 : stall_window == 0
+				? -1 : stall_window,
+		.hub = hub,
 		.eval_cmd = eval_cmd,
 		.eval_timeout = eval_timeout < 0 ? 0 : eval_timeout == 0
 				? -1 : eval_timeout,

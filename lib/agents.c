@@ -61,6 +61,7 @@ struct oyk_agent {
 	char sandbox_seed[24];
 	struct oyk_buf sandbox_embody; /* written once it runs */
 	int sandbox_started;
+	int sandbox_ready;   /* s->sandbox is set: it may start (a->mu) */
 	/* from the World's thread, under all->mu */
 	struct line *in_head, **in_tail;
 	/* to the client */
@@ -393,10 +394,15 @@ static char *const *sandbox_args(void *ctx)
 	return v;
 }
 
+/* Not before embody() has stored the child (the supervisor's first start
+ * writes through s->sandbox), and only once. */
 static int sandbox_may_start(void *ctx)
 {
 	struct oyk_agent *s = ctx;
-	return !s->sandbox_started;
+	pthread_mutex_lock(&s->all->mu);
+	int ok = s->sandbox_ready && !s->sandbox_started;
+	pthread_mutex_unlock(&s->all->mu);
+	return ok;
 }
 
 static void sandbox_line(void *ctx, const char *line, size_t len)
@@ -481,7 +487,12 @@ static void embody(struct oyk_agent *s, int respawn)
 			if (!s->sandbox) {
 				s->state = IDLE;
 				send_error(s, "unavailable", err);
+				return;
 			}
+			pthread_mutex_lock(&a->mu);
+			s->sandbox_ready = 1;
+			pthread_mutex_unlock(&a->mu);
+			oyk_child_wake(s->sandbox);
 			return;
 		}
 	}

@@ -1516,6 +1516,8 @@ struct oyk_site_opts {
 	int record_hz;        /* oyk-evolve records trajectories at this
 				 rate; 0: not */
 	double age_out;       /* the World's residents' lifespan; 0: 300 s */
+	double stall_window;  /* the World's stalled window (oyk-biosphere
+				 --stall-window); 0: its default, < 0: off */
 	const char *eval_cmd; /* oyk-evolve --eval-cmd; NULL: in-process */
 	double eval_timeout;  /* its --eval-timeout: 0 oyk-evolve's default,
 				 < 0 none */

@@ -55,6 +55,7 @@ struct pss {
 	int stream;
 	struct oyk_hub_cursor cur;
 	size_t rx;
+	int too_big;     /* sent a message over WS_RX_MAX: closing */
 	lws_usec_t took; /* when it last took messages, or had none due */
 	uint64_t dropped; /* cur.dropped already counted */
 	uint64_t acked;   /* its socket's bytes acked, already counted */
@@ -1074,6 +1075,8 @@ static int callback(struct lws *wsi, enum lws_callback_reasons reason,
 			return embed_writeable(wsi, pss);
 		if (pss->kind == KIND_REPLAY)
 			return replay_writeable(wsi, pss);
+		if (pss->too_big)
+			return -1; /* with the reason set at RECEIVE */
 		pss->took = lws_now_usecs();
 		return ws_writeable(s, wsi, pss);
 	case LWS_CALLBACK_TIMER:
@@ -1109,12 +1112,20 @@ static int callback(struct lws *wsi, enum lws_callback_reasons reason,
 	case LWS_CALLBACK_RECEIVE:
 		if (pss->kind == KIND_EMBED)
 			return embed_receive(wsi, pss, in, len);
-		/* clients have nothing to say yet; a flood is cut off */
+		/* clients have nothing to say yet; a flood is cut off. While
+		 * permessage-deflate inflates a message, lws ignores the -1 of
+		 * this callback (a 100 kB message of one letter, a few hundred
+		 * bytes on the wire, went through whole and the client stayed):
+		 * the close is done from the writeable callback as well. */
+		if (pss->too_big)
+			return -1;
 		pss->rx += len;
 		if (pss->rx > WS_RX_MAX) {
 			static const char why[] = "message too large";
 			lws_close_reason(wsi, LWS_CLOSE_STATUS_MESSAGE_TOO_LARGE,
 					 (unsigned char *)why, sizeof why - 1);
+			pss->too_big = 1;
+			lws_callback_on_writable(wsi);
 			return -1;
 		}
 		if (lws_is_final_fragment(wsi))

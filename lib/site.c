@@ -19,8 +19,8 @@ struct oyk_site {
 	char paused_file[600];
 	char jobs[16], residents[16], duration[32], lab_duration[32];
 	char density[32], lab_density[32];
-	char record_hz[16], age_out[32], eval_timeout[32];
-	char *evolve_argv[28], *world_argv[10], *lab_argv[10];
+	char record_hz[16], age_out[32], eval_timeout[32], stall_window[32];
+	char *evolve_argv[28], *world_argv[12], *lab_argv[10];
 
 	pthread_mutex_t mu;
 	pthread_cond_t cv;
@@ -205,6 +205,10 @@ static char *const *world_args(void *ctx)
 	if (s->o.age_out > 0) {
 		a[n++] = "--age-out";
 		a[n++] = s->age_out;
+	}
+	if (s->o.stall_window != 0) {
+		a[n++] = "--stall-window";
+		a[n++] = s->stall_window;
 	}
 	a[n] = NULL;
 	return a;
@@ -536,6 +540,8 @@ struct oyk_site *oyk_site_start(const struct oyk_site_opts *o, char *err,
 	snprintf(s->jobs, sizeof s->jobs, "%d", o->jobs > 0 ? o->jobs : 1);
 	snprintf(s->record_hz, sizeof s->record_hz, "%d", o->record_hz);
 	snprintf(s->age_out, sizeof s->age_out, "%.17g", o->age_out);
+	snprintf(s->stall_window, sizeof s->stall_window, "%.17g",
+		 o->stall_window > 0 ? o->stall_window : 0);
 	snprintf(s->eval_timeout, sizeof s->eval_timeout, "%.17g",
 		 o->eval_timeout > 0 ? o->eval_timeout : 0);
 	snprintf(s->residents, sizeof s->residents, "%d",

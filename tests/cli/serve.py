@@ -35,6 +35,13 @@ ROOT = os.path.dirname(os.path.dirname(HERE))
 PORT = int(os.environ.get("OYK_TEST_PORT", "8765"))
 TMP = tempfile.mkdtemp(prefix="oyk-serve-test-")
 passed = failed = 0
+T0 = time.time()
+
+
+def mark(section):
+    """A section begins: its start time on stderr (what a slow run spent
+    where)."""
+    print(f"serve: {time.time() - T0:6.1f} s  {section}", file=sys.stderr, flush=True)
 
 
 def ok(name, cond, detail=""):
@@ -191,6 +198,7 @@ async def collect(path, seconds, port=PORT):
 
 def main():
     # ---- usage ----
+    mark('usage')
     r = tool("oyk-serve", "--help")
     eq("--help", r.returncode, 0)
     ok("--help usage", r.stdout.startswith("usage: oyk-serve"))
@@ -248,6 +256,7 @@ def main():
     eq("children", sorted(kids), ["oyk-biosphere", "oyk-eval", "oyk-evolve"])
 
     # ---- REST: /api/stats ----
+    mark('REST: /api/stats')
     status, h, body = http("GET", "/api/stats")
     eq("stats status", status, 200)
     eq("stats content-type", h.get("content-type"), "application/json")
@@ -264,6 +273,7 @@ def main():
     eq("residents", st["residents_count"], 10)
 
     # ---- the World over a Node client ----
+    mark('the World over a Node client')
     node = subprocess.run(["node", os.path.join(ROOT, "tests/serve/world-client.mjs"),
                            "--port", str(PORT), "--seconds", "3", "--residents", "10"],
                           capture_output=True, text=True, timeout=60)
@@ -275,6 +285,7 @@ def main():
     ok("node World client summary", summary.get("frames", 0) > 100, node.stdout + node.stderr)
 
     # ---- the reference's §9 subscriber, unchanged ----
+    mark("the reference's §9 subscriber, unchanged")
     example = os.path.join(ROOT, "examples/subscriber.py")
     if PORT != 8765:
         with open(example) as f:
@@ -292,6 +303,7 @@ def main():
     ok("subscriber sees generation_complete", any(l.startswith("gen ") and "best" in l for l in lines), out[:300])
 
     # ---- /stream: Lab frames and events, §9 shapes ----
+    mark('/stream: Lab frames and events, §9 shapes')
     msgs = asyncio.run(collect("/stream", 8))
     frames = [m for m in msgs if "type" not in m]
     events = [m for m in msgs if "type" in m]
@@ -321,6 +333,7 @@ def main():
        any(e["type"] == "new_best" and e["creature_id"] in shown for e in events), (list(shown), latest))
 
     # ---- REST: the rest of the contract ----
+    mark('REST: the rest of the contract')
     status, lin = get_json("/api/lineage")
     eq("lineage status", status, 200)
     run = q(db, "SELECT max(id) FROM runs")[0][0]
@@ -361,6 +374,7 @@ def main():
     eq("generations bad run", http("GET", "/api/generations?run=x")[0], 400)
     eq("generations unknown run", http("GET", "/api/generations?run=999")[0], 404)
     # ---- the dataset: pages over the record while evolution writes it ----
+    mark('the dataset: pages over the record while evolution writes it')
     start = q(db, "SELECT max(rowid), count(*) FROM genomes")[0]
     rows, pages = walk_genomes(limit=5, pause=0.4, slow=12)
     end = q(db, "SELECT max(rowid), count(*) FROM genomes")[0]
@@ -421,6 +435,7 @@ def main():
     eq("preflight", (status, h.get("access-control-allow-methods")), (204, "POST, OPTIONS"))
 
     # ---- static ----
+    mark('static')
     for path, mime in (("/", "text/html; charset=utf-8"), ("/lab", "text/html; charset=utf-8"),
                        ("/world", "text/html; charset=utf-8"), ("/docs", "text/html; charset=utf-8"),
                        ("/dataset", "text/html; charset=utf-8"), ("/m.mjs", "text/javascript; charset=utf-8"),
@@ -448,6 +463,7 @@ def main():
            and not r.startswith("HTTP/1.1 200"), r[:120])
 
     # ---- malformed requests: the server lives on ----
+    mark('malformed requests: the server lives on')
     bad = [b"garbage\r\n\r\n", b"GET\r\n\r\n", b"GET / HTTP/9.9\r\n\r\n",
            b"BREW /api/stats HTTP/1.1\r\nHost: x\r\n\r\n",
            b"GET /api/stats HTTP/1.1\r\nHost: x\r\n" + b"X-Big: " + b"a" * 20000 + b"\r\n\r\n",
@@ -459,8 +475,10 @@ def main():
            b"GET /nowhere HTTP/1.1\r\nHost: x\r\nUpgrade: websocket\r\nConnection: Upgrade\r\n"
            b"Sec-WebSocket-Key: dGhlIHNhbXBsZSBub25jZQ==\r\nSec-WebSocket-Version: 13\r\n\r\n",
            b"GET /api/stats HTTP/1.1\r\n"]
+    # each kind read once (one that gets no answer costs the read's
+    # timeout), then the rest sent without waiting
     for i in range(300):
-        raw(bad[i % len(bad)], read=i % 3 == 0)
+        raw(bad[i % len(bad)], read=i < len(bad))
     status, st2 = get_json("/api/stats")
     eq("alive after malformed requests", (status, list(st2)[:1]), (200, ["morphologies_catalogued"]))
     # an unknown stream is refused; an oversized WebSocket message closes only its sender
@@ -471,24 +489,32 @@ def main():
                 res["unknown"] = "accepted"
         except Exception as e:  # noqa: BLE001 - any refusal will do
             res["unknown"] = type(e).__name__
-        async with websockets.connect(f"ws://127.0.0.1:{PORT}/biosphere/stream", max_size=None) as ws:
-            await ws.send("x" * 100000)
-            try:
-                while True:
-                    await asyncio.wait_for(ws.recv(), 5)
-            except websockets.ConnectionClosed as e:
-                res["big"] = e.code
-            except asyncio.TimeoutError:
-                res["big"] = "open"
+        # plain, and deflated (100 kB of one letter: a few hundred bytes
+        # on the wire); the frames go on coming while it stays open
+        for name, kw in (("big", {"compression": None}), ("big deflated", {})):
+            async with websockets.connect(f"ws://127.0.0.1:{PORT}/biosphere/stream", max_size=None,
+                                          **kw) as ws:
+                await ws.send("x" * 100000)
+                end = time.time() + 10
+                res[name] = "open"
+                try:
+                    while time.time() < end:
+                        await asyncio.wait_for(ws.recv(), 5)
+                except websockets.ConnectionClosed as e:
+                    res[name] = e.code
+                except asyncio.TimeoutError:
+                    pass
         async with websockets.connect(f"ws://127.0.0.1:{PORT}/biosphere/stream", max_size=None) as ws:
             res["after"] = "residents" in json.loads(await asyncio.wait_for(ws.recv(), 5)) or True
         return res
     res = asyncio.run(ws_checks())
     ok("unknown stream refused", res["unknown"] != "accepted", res)
     eq("oversized message closes its sender", res["big"], 1009)
+    eq("oversized deflated message closes its sender", res["big deflated"], 1009)
     eq("others still served", res["after"], True)
 
     # ---- pause and resume ----
+    mark('pause and resume')
     eq("pause without token", http("POST", "/api/run/pause", body=b"")[0], 401)
     status, h, _ = http("POST", "/api/run/pause", {"Authorization": "Bearer wrong-token-xx"}, b"")
     eq("pause wrong token", (status, h.get("www-authenticate")), (401, "Bearer"))
@@ -584,6 +610,7 @@ def main():
        {m["creature_id"] for m in frames} == {best}, (len(frames), {m["creature_id"] for m in frames}, best))
 
     # ---- a client that stops reading is closed (--idle-timeout 3) ----
+    mark('a client that stops reading is closed (--idle-timeout 3)')
     # once the sockets' buffers are full, it takes nothing for 3 s: the
     # server lets go of it (the connection leaves its hands)
     def stalled():
@@ -631,7 +658,10 @@ def main():
     eq("one run, resumed", q(db, "SELECT count(*) FROM runs")[0][0], 1)
 
     # ---- a killed child is restarted ----
+    mark('a killed child is restarted')
     kids = srv.children()
+    with open(f"/proc/{kids['oyk-biosphere']}/cmdline", "rb") as f:
+        ok("the World keeps its own stalled rule", b"--stall-window" not in f.read())
     os.kill(kids["oyk-biosphere"], signal.SIGKILL)
     wait_for("the World to come back", lambda: srv.children().get("oyk-biosphere", kids["oyk-biosphere"]) != kids["oyk-biosphere"]
              and get_json("/api/stats")[1]["biosphere_active"], 20)
@@ -642,10 +672,17 @@ def main():
     wait_for("generations after the kill", lambda: q(db, "SELECT count(*) FROM generations")[0][0] > n2, 60)
 
     # ---- no admin token configured: 403 ----
+    mark('no admin token configured: 403')
     eq("stop", srv.stop(), 0)
     ok("children gone", subprocess.run(["pgrep", "-f", db], capture_output=True).returncode == 1)
     eq("db consistent", q(db, "PRAGMA integrity_check")[0][0], "ok")
-    srv = Server(db)
+    srv = Server(db, "--stall-window", "0")
+    wait_for("the World", lambda: "oyk-biosphere" in srv.children(), 20)
+    with open(f"/proc/{srv.children()['oyk-biosphere']}/cmdline", "rb") as f:
+        argv = f.read().split(b"\0")
+    i = argv.index(b"--stall-window") if b"--stall-window" in argv else -1
+    eq("--stall-window 0 reaches the World", argv[i:i + 2], [b"--stall-window", b"0"])
+    eq("usage --stall-window -1", tool("oyk-serve", "--stall-window", "-1").returncode, 2)
     eq("pause with no token configured", http("POST", "/api/run/pause", {"Authorization": "Bearer " + token}, b"")[0], 403)
     eq("resume with no token configured", http("POST", "/api/run/resume", body=b"")[0], 403)
     eq("stop again", srv.stop(), 0)
@@ -653,6 +690,7 @@ def main():
     trajectories()
 
     # ---- evolution through --eval-cmd, with its timeout ----
+    mark('evolution through --eval-cmd, with its timeout')
     cdb = os.path.join(TMP, "cmd.db")
     seen = os.path.join(TMP, "eval-cmd-input")
     ecmd = f"tee -a {seen} | {os.path.join(BIN, 'oyk-eval')} -j 1"
@@ -672,6 +710,7 @@ def main():
     eq("stop the eval-cmd site", srv.stop(), 0)
 
     # ---- a fresh db: made by evolution, the World all fresh meanwhile ----
+    mark('a fresh db: made by evolution, the World all fresh meanwhile')
     fresh = os.path.join(TMP, "fresh", "new.db")
     os.makedirs(os.path.dirname(fresh))
     srv = Server(fresh)

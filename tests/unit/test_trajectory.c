@@ -142,21 +142,14 @@ static void damaged_blobs_are_refused(void **state)
 static void a_fall_ends_the_episode(void **state)
 {
 	(void)state;
-	/* the first random founder of seed 1 that falls: its last sample is
-	 * the step it ended on, with the halved fitness */
+	/* a root of half-height 0.10 rests below the 0.10 line (contact
+	 * penetration, oyk(7)), so the episode ends early by construction:
+	 * its last sample is the step it ended on, with the halved fitness
+	 * (every segment that flat, so none props the root up) */
 	struct oyk_genome g;
-	struct oyk_rng r;
-	oyk_rng_seed(&r, 1);
-	char gerr[300];
-	struct oyk_evaluator *probe = oyk_evaluator_new();
-	struct oyk_eval_result pr;
-	do {
-		assert_int_equal(oyk_genome_random(&g, &r, 0, NULL, gerr,
-						   sizeof gerr), 0);
-		assert_int_equal(oyk_eval_run(probe, &g, NULL, &pr, gerr,
-					      sizeof gerr), 0);
-	} while (!pr.fell);
-	oyk_evaluator_free(probe);
+	fixture_genome(&g);
+	for (int k = 0; k < g.n_segments; k++)
+		g.seg[k].size[2] = 0.10;
 	struct oyk_traj t = { 0 };
 	struct oyk_traj_record rec = { 0 };
 	record(&t, &rec, &g, 0, 60);

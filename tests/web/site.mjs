@@ -56,8 +56,11 @@ async function until(what, fn, ms = 30000) {
 let server = null;
 function startServer(record = db) {
 	const log = fs.openSync(path.join(tmp, 'serve.log'), 'a');
+	// a fresh record's residents are mostly still founders: without the
+	// stalled rule they stay while the page's focus is checked
 	server = spawn(path.join(bin, 'oyk-serve'), ['--db', record, '--port', String(port),
-		'--jobs', '1', '--duration', '2', '--web', web, '--admin-token-file', tokenFile],
+		'--jobs', '1', '--duration', '2', '--web', web, '--admin-token-file', tokenFile,
+		'--stall-window', '0'],
 	{ stdio: ['ignore', 'ignore', log] });
 }
 async function stopServer() {
@@ -232,8 +235,20 @@ try {
 		sockets.some((u) => u.endsWith('/stream?format=compact')) &&
 		!sockets.some((u) => /stream$/.test(u)), sockets);
 	await world.screenshot({ path: path.join(shots, 'world.png') });
-	const chosen = listed[0];
-	await world.click(`#residents li[data-id="${chosen}"]`);
+	// a resident may leave (stalled, aged out) before the click lands:
+	// take the next one still listed
+	let chosen = null;
+	for (const id of listed) {
+		try {
+			await world.click(`#residents li[data-id="${id}"]`, { timeout: 5000 });
+			chosen = id;
+			break;
+		} catch (e) {
+			if (e.name !== 'TimeoutError')
+				throw e;
+		}
+	}
+	ok('a listed resident takes the click', chosen !== null, listed);
 	const faded = await until('the others to fade', async () => {
 		const rs = await world.evaluate(() => window.oykWorld.residents());
 		const me = rs.find((r) => r.id === chosen);

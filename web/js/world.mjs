@@ -63,15 +63,34 @@ function renderFocus() {
 	$('focus-info').replaceChildren(...kv.flatMap(([k, v]) => [el('dt', {}, k), el('dd', {}, v)]));
 }
 
+// one row per resident, made when it spawns and kept while it lives (a
+// row replaced under the pointer would swallow the click)
+function rowOf(x) {
+	if (!x.row) {
+		const id = x.info.creature_id;
+		x.row = el('li', { 'data-id': id,
+			onclick: () => setFocus(focus === id ? null : id),
+		}, el('span', { class: x.info.name ? 'agent' : '' }, label(x.info)),
+		el('span', { class: 'f' }, `${x.info.fitness_origin.toFixed(2)} m`));
+	}
+	x.row.className = x.info.creature_id === focus ? 'active' : '';
+	return x.row;
+}
+
 function renderList() {
-	const rows = [...residents.values()].map(({ info }) => el('li', {
-		class: info.creature_id === focus ? 'active' : '',
-		'data-id': info.creature_id,
-		onclick: () => setFocus(focus === info.creature_id ? null : info.creature_id),
-	}, el('span', { class: info.name ? 'agent' : '' }, label(info)),
-	el('span', { class: 'f' }, `${info.fitness_origin.toFixed(2)} m`)));
-	$('residents').replaceChildren(...(rows.length ? rows
-		: [el('li', { class: 'empty' }, 'waiting for the World…')]));
+	const list = $('residents');
+	const rows = [...residents.values()].map(rowOf);
+	if (!rows.length) {
+		list.replaceChildren(el('li', { class: 'empty' }, 'waiting for the World…'));
+	} else {
+		for (const c of [...list.children])
+			if (!rows.includes(c))
+				c.remove();
+		rows.forEach((r, i) => {
+			if (list.children[i] !== r)
+				list.insertBefore(r, list.children[i] || null);
+		});
+	}
 	$('count').textContent = residents.size;
 }
 

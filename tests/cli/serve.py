@@ -723,7 +723,8 @@ def main():
 
 
 def f32(x):
-    """x rounded to the nearest float32."""
+    """x rounded to the nearest float32 (a subnormal one, below 2**-126,
+    within 2**-150 of x rather than a relative 2**-24)."""
     return struct.unpack("f", struct.pack("f", x))[0]
 
 
@@ -790,7 +791,7 @@ def trajectories():
         eq(f"trajectory {gid[:8]} ends at its fitness", col["fitness_so_far"][-1], tj["fitness"])
         floats = [v for k in columns[2:] for a in col[k] for v in a]
         ok(f"trajectory {gid[:8]} float32 values", len(floats) == (2 * nj + 10) * n and
-           all(isinstance(v, float) and abs(f32(v) - v) <= abs(v) * 2**-24 and digits(v) <= 9
+           all(isinstance(v, float) and abs(f32(v) - v) <= max(abs(v) * 2**-24, 2**-150) and digits(v) <= 9
                for v in floats), [v for v in floats if digits(v) > 9][:3])
         # the Parquet file: oyk-export's, byte for byte
         status, h, body = http("GET", f"/api/dataset/trajectories?genome={gid}&format=parquet")

@@ -37,6 +37,7 @@ Q = @
 endif
 
 B        ?= build
+T         = sh tests/timed.sh
 LIB_SRC  := $(wildcard lib/*.c)
 CMD_SRC  := $(wildcard cmd/oyk-*.c)
 UNIT_SRC := $(wildcard tests/unit/test_*.c)
@@ -70,7 +71,7 @@ $(B)/examples/embed-agent: examples/embed-agent.c
 help:
 	@echo "make            build build/lib/liboyk.a and build/bin/oyk-*"
 	@echo "make deps       install the missing Debian packages (root or sudo)"
-	@echo "make test       deps, build, unit + CLI + browser + cluster tests, then unit + CLI under ASan+UBSan"
+	@echo "make test       deps, build, unit + CLI + browser + cluster + doc tests, then unit + CLI under ASan+UBSan"
 	@echo "make test-doc   run README.md's and the man pages' examples as written"
 	@echo "make bench      deps, build, run the benchmarks in tests/bench/"
 	@echo "make run        deps, build, start the live site (oyk-serve)"
@@ -132,7 +133,7 @@ $(B)/web/index.html: $(WEB_SRC) $(MAN_PAGES) web/node_modules/.package-lock.json
 
 # Unit tests run from the repository root so fixtures are found.
 test-unit: $(UNITS)
-	$(Q)sh tests/run-unit.sh $(UNITS)
+	$(Q)$(T) sh tests/run-unit.sh $(UNITS)
 
 # The test clients' npm packages (tests/package.json, pinned by its lock);
 # `make test-clients` alone installs them (examples/duckdb.mjs uses DuckDB's).
@@ -143,47 +144,47 @@ tests/node_modules/.package-lock.json: tests/package.json tests/package-lock.jso
 # The server's tests run Debian's python3, which has python3-websockets.
 test-cli: $(BINS) $(UNITS) $(EXAMPLES) $(B)/bench/wsload \
           tests/node_modules/.package-lock.json
-	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin sh tests/cli/run.sh
-	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin sh tests/cli/evolve.sh
-	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin sh tests/cli/trajectories.sh
-	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin bash tests/cli/minari.sh
-	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin sh tests/cli/biosphere.sh
-	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin sh tests/cli/render.sh
-	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin /usr/bin/python3 tests/cli/newick.py
-	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin /usr/bin/python3 tests/cli/replay.py
-	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin /usr/bin/python3 tests/cli/serve.py
-	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin /usr/bin/python3 tests/cli/embed.py
+	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin $(T) sh tests/cli/run.sh
+	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin $(T) sh tests/cli/evolve.sh
+	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin $(T) sh tests/cli/trajectories.sh
+	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin $(T) bash tests/cli/minari.sh
+	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin $(T) sh tests/cli/biosphere.sh
+	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin $(T) sh tests/cli/render.sh
+	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin $(T) /usr/bin/python3 tests/cli/newick.py
+	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin $(T) /usr/bin/python3 tests/cli/replay.py
+	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin $(T) /usr/bin/python3 tests/cli/serve.py
+	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin $(T) /usr/bin/python3 tests/cli/embed.py
 	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin OYK_BENCH=$(CURDIR)/$(B)/bench \
-	  /usr/bin/python3 tests/cli/streams.py
-	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin /usr/bin/python3 tests/cli/export.py
-	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin node --test tests/export/trajectories-readers.test.mjs
+	  $(T) /usr/bin/python3 tests/cli/streams.py
+	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin $(T) /usr/bin/python3 tests/cli/export.py
+	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin $(T) node --test tests/export/trajectories-readers.test.mjs
 	$(Q)B=$(B) OYK_PQ_TEST=$(CURDIR)/$(B)/tests/test_parquet \
-	  node --test tests/export/parquet-readers.test.mjs
+	  $(T) node --test tests/export/parquet-readers.test.mjs
 
 # The pages in Debian's chromium (playwright-core) against a live
 # oyk-serve, and the coordinate mapping's unit test; screenshots of every
 # page in $(B)/screenshots.
 test-web: $(BINS) web tests/node_modules/.package-lock.json
-	$(Q)node --test tests/web/coords.test.mjs
-	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin node tests/web/site.mjs
-	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin node tests/web/agent.mjs
-	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin node tests/web/tree.mjs
-	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin node tests/web/watch.mjs
+	$(Q)$(T) node --test tests/web/coords.test.mjs
+	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin $(T) node tests/web/site.mjs
+	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin $(T) node tests/web/agent.mjs
+	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin $(T) node tests/web/tree.mjs
+	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin $(T) node tests/web/watch.mjs
 
 # The documentation runs as written: every sh block of README.md and every
 # man page's EXAMPLES, in scratch folders, with the shortenings the harness
 # documents (tests/doc/doctest.py; `--update` refreshes shown outputs).
 test-doc: $(BINS) web $(EXAMPLES) tests/node_modules/.package-lock.json
-	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin PATH=$(CURDIR)/$(B)/bin:$$PATH /usr/bin/python3 tests/doc/selftest.py
-	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin /usr/bin/python3 tests/doc/doctest.py
+	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin PATH=$(CURDIR)/$(B)/bin:$$PATH $(T) /usr/bin/python3 tests/doc/selftest.py
+	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin $(T) /usr/bin/python3 tests/doc/doctest.py
 
 # The cluster recipes on real hosts: network namespaces with their own
 # sshd, and a single-node Slurm cluster (root only; skipped with a
 # message otherwise). Not repeated under the sanitizers: the hosts run
 # the plain build.
 test-cluster: $(BINS)
-	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin sh tests/cli/cluster.sh
-	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin sh tests/cli/slurm.sh
+	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin $(T) sh tests/cli/cluster.sh
+	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin $(T) sh tests/cli/slurm.sh
 
 # The same unit and CLI tests, built with AddressSanitizer and
 # UndefinedBehaviorSanitizer; any report fails the run.
@@ -195,7 +196,7 @@ test-asan:
 
 test: deps
 	$(Q)$(MAKE) --no-print-directory all test-unit test-cli test-web \
-	  test-cluster
+	  test-cluster test-doc
 	$(Q)ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 \
 	  LSAN_OPTIONS=suppressions=$(CURDIR)/tests/lsan.supp \
 	  UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \

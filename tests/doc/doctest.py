@@ -102,9 +102,11 @@ block (the README carries a short version of this in an HTML comment):
   range, with a unified diff of the shown output against the printed one.
 
 Environment: OYK_BIN (the tools, default ROOT/build/bin), OYK_DOCTEST_SECONDS,
-OYK_DOCTEST_SCALE, OYK_DOCTEST_SIM_SECONDS, OYK_DOCTEST_KEEP=1 (keep the
+OYK_DOCTEST_SCALE, OYK_DOCTEST_SIM_SECONDS, OYK_DOCTEST_JOBS (sessions at once,
+default 2), OYK_DOCTEST_KEEP=1 (keep the
 scratch folder). Exit status 0 when every run block passed, 1 otherwise.
 """
+import concurrent.futures
 import difflib
 import glob
 import json
@@ -696,20 +698,38 @@ def main(argv):
     scratch = tempfile.mkdtemp(prefix="oyk-doctest-")
     t0 = time.monotonic()
     nblocks = 0
+    # Sessions are independent (a folder and a port each): OYK_DOCTEST_JOBS
+    # of them at once (default 2), README.md (the longest) first. Each
+    # keeps its own report; they are merged in the sources' order.
+    todo = []
+    for source in sources:
+        if selected and source not in selected:
+            continue
+        path = os.path.join(ROOT, source)
+        blocks = readme_blocks(path, source) if source.endswith(".md") else man_blocks(path, source)
+        nblocks += len(blocks)
+        todo.append((source, blocks, Report()))
+
+    def one(item):
+        source, blocks, own = item
+        s0 = time.monotonic()
+        run_session(source, blocks, scratch, bin_dir, own, selected.get(source))
+        print(f"doctest: {source}: {len(blocks)} blocks, {time.monotonic() - s0:.0f} s",
+              flush=True)
+
+    jobs = max(1, int(os.environ.get("OYK_DOCTEST_JOBS", "2")))
     try:
-        for source in sources:
-            if selected and source not in selected:
-                continue
-            path = os.path.join(ROOT, source)
-            blocks = readme_blocks(path, source) if source.endswith(".md") else man_blocks(path, source)
-            nblocks += len(blocks)
-            if VERBOSE:
-                print(f"{source}: {len(blocks)} blocks")
-            s0 = time.monotonic()
-            run_session(source, blocks, scratch, bin_dir, report, selected.get(source))
-            if VERBOSE:
-                print(f"{source}: {time.monotonic() - s0:.1f} s")
+        with concurrent.futures.ThreadPoolExecutor(jobs) as pool:
+            for f in [pool.submit(one, item) for item in todo]:
+                f.result()
     finally:
+        for _, _, own in todo:
+            report.passed += own.passed
+            report.failed += own.failed
+            report.not_run += own.not_run
+            report.unchecked += own.unchecked
+            for k, v in own.updates.items():
+                report.updates.setdefault(k, []).extend(v)
         if os.environ.get("OYK_DOCTEST_KEEP"):
             print(f"doctest: scratch kept in {scratch}")
         else:

@@ -418,7 +418,10 @@ def test_paid():
 
 def test_idle_and_context():
     with connect() as w:
-        with embody(w, GenomeRef.top(), name="embed-sdk-idle") as agent:
+        # the widest budget: this is of the SDK's answers while idle, not
+        # of how fast a busy machine runs Python (the budget's own test is
+        # test_sleeper's)
+        with embody(w, GenomeRef.top(), name="embed-sdk-idle", latency_budget_ms=100) as agent:
             first = steps_with("before a pause", agent, 10)
             time.sleep(1.0)   # not iterating: the SDK answers zero torque
             after = steps_with("after a pause", agent, 10)

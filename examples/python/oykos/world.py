@@ -326,6 +326,9 @@ class Agent:
                 idle = msg.pop("_answered", False)
                 obs = self._observe(msg)
                 if idle:   # zero torque went for it while nobody iterated
+                    if pending is not None and obs.step > pending.step:
+                        # the server went past the one held: it is stale
+                        pending, covers = None, []
                     continue
                 if pending is not None:
                     covers.append(pending.step)

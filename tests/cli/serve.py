@@ -130,7 +130,9 @@ def wait_for(what, cond, timeout=60.0):
         try:
             if cond():
                 return True
-        except (OSError, ValueError, KeyError, TypeError, urllib.error.URLError):  # (TypeError: null not yet a number)
+        # (TypeError: null not yet a number; sqlite3.Error: a record that
+        # oyk-evolve has made but not yet given its tables)
+        except (OSError, ValueError, KeyError, TypeError, urllib.error.URLError, sqlite3.Error):
             pass
         time.sleep(0.2)
     ok(f"waiting for {what}", False, f"(not within {timeout} s)")

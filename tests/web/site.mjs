@@ -237,10 +237,12 @@ try {
 	await world.screenshot({ path: path.join(shots, 'world.png') });
 	// a resident may leave (stalled, aged out) before the click lands:
 	// take the next one still listed
+	// (software rendering on a busy machine can take seconds between the
+	// frames that tell playwright the row holds still)
 	let chosen = null;
-	for (const id of listed) {
+	for (const id of listed.slice(0, 3)) {
 		try {
-			await world.click(`#residents li[data-id="${id}"]`, { timeout: 5000 });
+			await world.click(`#residents li[data-id="${id}"]`, { timeout: 30000 });
 			chosen = id;
 			break;
 		} catch (e) {

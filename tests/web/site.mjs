@@ -87,6 +87,9 @@ const problems = [];
 const sockets = []; // every WebSocket a page opened
 async function open(url, viewport = { width: 1280, height: 800 }) {
 	const ctx = await browser.newContext({ viewport, acceptDownloads: true });
+	// software rendering on two busy cores: a screenshot or a click may
+	// wait a long while for a frame (waits are on state; this bounds them)
+	ctx.setDefaultTimeout(90000);
 	const page = await ctx.newPage();
 	page.on('websocket', (ws) => sockets.push(ws.url()));
 	page.on('pageerror', (e) => problems.push(`${url}: ${e.message}`));

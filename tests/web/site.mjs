@@ -87,9 +87,6 @@ const problems = [];
 const sockets = []; // every WebSocket a page opened
 async function open(url, viewport = { width: 1280, height: 800 }) {
 	const ctx = await browser.newContext({ viewport, acceptDownloads: true });
-	// software rendering on two busy cores: a screenshot or a click may
-	// wait a long while for a frame (waits are on state; this bounds them)
-	ctx.setDefaultTimeout(90000);
 	const page = await ctx.newPage();
 	page.on('websocket', (ws) => sockets.push(ws.url()));
 	page.on('pageerror', (e) => problems.push(`${url}: ${e.message}`));
@@ -427,10 +424,12 @@ try {
 	// (the pages in front again: a background tab's timers are throttled)
 	await lab.bringToFront();
 	await stopServer();
-	ok('Lab says CLOSED', await until('CLOSED', async () => (await lab.textContent('#status')) === 'CLOSED', 10000));
+	// (30 s: seen, the Lab busy drawing in software on two loaded cores
+	// took more than 10 to run its close handler, the World less)
+	ok('Lab says CLOSED', await until('CLOSED', async () => (await lab.textContent('#status')) === 'CLOSED', 30000));
 	ok('Lab says the stream is down', await lab.isVisible('#down'));
 	await world.bringToFront();
-	ok('World says CLOSED', await until('CLOSED', async () => (await world.textContent('#status')) === 'CLOSED', 10000));
+	ok('World says CLOSED', await until('CLOSED', async () => (await world.textContent('#status')) === 'CLOSED', 30000));
 	startServer();
 	ok('Lab reconnects', await until('OPEN again', async () => (await lab.textContent('#status')) === 'OPEN', 20000));
 	ok('World reconnects', await until('OPEN again', async () => (await world.textContent('#status')) === 'OPEN', 20000));

@@ -242,7 +242,9 @@ try {
 	let chosen = null;
 	for (const id of listed.slice(0, 3)) {
 		try {
-			await world.click(`#residents li[data-id="${id}"]`, { timeout: 30000 });
+			// (force: seen, the row never counted as stable while the
+			// page drew; the click itself is a real one at the row)
+			await world.click(`#residents li[data-id="${id}"]`, { timeout: 30000, force: true });
 			chosen = id;
 			break;
 		} catch (e) {

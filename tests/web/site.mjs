@@ -242,9 +242,10 @@ try {
 	let chosen = null;
 	for (const id of listed.slice(0, 3)) {
 		try {
-			// (force: seen, the row never counted as stable while the
-			// page drew; the click itself is a real one at the row)
-			await world.click(`#residents li[data-id="${id}"]`, { timeout: 30000, force: true });
+			// (a click event, not a mouse: seen, the World drawing ten
+			// residents in software on two busy cores starved Chromium's
+			// input pipeline past 30 s, while scripts still ran)
+			await world.dispatchEvent(`#residents li[data-id="${id}"]`, 'click', {}, { timeout: 30000 });
 			chosen = id;
 			break;
 		} catch (e) {
@@ -267,7 +268,7 @@ try {
 	await sleep(1500);
 	await world.screenshot({ path: path.join(shots, 'world-focus.png') });
 	ok('focus row marked', (await world.getAttribute(`#residents li[data-id="${chosen}"]`, 'class')) === 'active');
-	await world.click('#show-all');
+	await world.dispatchEvent('#show-all', 'click'); // (as above)
 	ok('Show all restores them', !!await until('all opaque', async () => {
 		const rs = await world.evaluate(() => window.oykWorld.residents());
 		return rs.every((r) => r.opacity > 0.99) && await world.evaluate(() => window.oykWorld.focus() === null);

@@ -217,7 +217,7 @@ try {
 	await lab.click('#pause-go');
 	ok('Resume Run resumes', await until('resumed', async () =>
 		JSON.parse((await api('/api/run')).text).paused === false, 5000));
-	await lab.screenshot({ path: path.join(shots, 'lab.png') });
+	await lab.screenshot({ path: path.join(shots, 'lab.png'), timeout: 90000 });
 
 	// ---- the World ----
 	const world = await open('/world');
@@ -234,7 +234,7 @@ try {
 		sockets.some((u) => u.endsWith('/biosphere/stream?format=compact')) &&
 		sockets.some((u) => u.endsWith('/stream?format=compact')) &&
 		!sockets.some((u) => /stream$/.test(u)), sockets);
-	await world.screenshot({ path: path.join(shots, 'world.png') });
+	await world.screenshot({ path: path.join(shots, 'world.png'), timeout: 90000 });
 	// a resident may leave (stalled, aged out) before the click lands:
 	// take the next one still listed
 	// (software rendering on a busy machine can take seconds between the
@@ -266,7 +266,7 @@ try {
 	const tagOpacity = await world.$$eval('.tag', (ts) => ts.map((t) => [t.dataset.id, Number(t.style.opacity)]));
 	ok('their labels fade too', tagOpacity.every(([id, o]) => (id === chosen ? o > 0.99 : Math.abs(o - 0.1) < 0.03)), tagOpacity);
 	await sleep(1500);
-	await world.screenshot({ path: path.join(shots, 'world-focus.png') });
+	await world.screenshot({ path: path.join(shots, 'world-focus.png'), timeout: 90000 });
 	ok('focus row marked', (await world.getAttribute(`#residents li[data-id="${chosen}"]`, 'class')) === 'active');
 	await world.dispatchEvent('#show-all', 'click'); // (as above)
 	ok('Show all restores them', !!await until('all opaque', async () => {
@@ -286,7 +286,7 @@ try {
 	await sleep(2500);
 	const hc = await canvasContent(home, '#live canvas');
 	ok('the landing\'s live view is not blank', hc.share > 0.05, hc);
-	await home.screenshot({ path: path.join(shots, 'landing.png'), fullPage: true });
+	await home.screenshot({ path: path.join(shots, 'landing.png'), fullPage: true, timeout: 90000 });
 
 	const docs = await open('/docs');
 	// the tools of the source tree this test belongs to (the site may be
@@ -300,7 +300,7 @@ try {
 		ok(`docs has the ${t} man page`, (await docs.$(`section.man#${t}`)) !== null);
 	}
 	ok('docs has the REST and WebSocket contract', (await docs.textContent('#rest')) && (await docs.textContent('main')).includes('/biosphere/stream'));
-	await docs.screenshot({ path: path.join(shots, 'docs.png') });
+	await docs.screenshot({ path: path.join(shots, 'docs.png'), timeout: 90000 });
 
 	const ds = await open('/dataset');
 	ok('dataset counts', await until('numbers', async () => /^\d[\d,]*$/.test(await ds.textContent('#d-genomes')), 8000));
@@ -402,14 +402,14 @@ try {
 	ok('dataset browse: a click looks it up', await until('the genome', async () =>
 		(await ds.inputValue('#gid')) === first.genomes[3].id &&
 		(await ds.textContent('#genome')).includes(first.genomes[3].id), 5000));
-	await ds.screenshot({ path: path.join(shots, 'dataset.png'), fullPage: true });
+	await ds.screenshot({ path: path.join(shots, 'dataset.png'), fullPage: true, timeout: 90000 });
 	const dsPhone = await open('/dataset', { width: 390, height: 844 });
 	await until('rows on a phone', async () => (await dsPhone.$$('#browse tbody tr')).length > 0, 8000);
 	const dsScroll = await dsPhone.evaluate(() => ({ width: document.documentElement.scrollWidth,
 		wide: [...document.querySelectorAll('body *')].filter((e) => e.getBoundingClientRect().right > 391)
 			.slice(0, 5).map((e) => `${e.tagName}#${e.id}.${e.className}`) }));
 	ok('/dataset fits a phone', dsScroll.width <= 390, dsScroll);
-	await dsPhone.screenshot({ path: path.join(shots, 'dataset-phone.png'), fullPage: true });
+	await dsPhone.screenshot({ path: path.join(shots, 'dataset-phone.png'), fullPage: true, timeout: 90000 });
 	await fetch(base + '/api/run/resume', { method: 'POST', headers: { Authorization: `Bearer ${TOKEN}` } });
 
 	// ---- a phone ----
@@ -419,7 +419,7 @@ try {
 		const m = await p.evaluate(() => ({ scroll: document.documentElement.scrollWidth,
 			canvas: (() => { const c = document.querySelector('canvas'); const r = c.getBoundingClientRect(); return [r.width, r.height]; })() }));
 		ok(`${url} fits a phone`, m.scroll <= 390 && m.canvas[0] >= 300 && m.canvas[1] >= 200, m);
-		await p.screenshot({ path: path.join(shots, `${name}.png`) });
+		await p.screenshot({ path: path.join(shots, `${name}.png`), timeout: 90000 });
 		await p.context().close(); // each page renders on the CPU: fewer, faster
 	}
 
@@ -461,14 +461,14 @@ try {
 	ok('TRAJECTORY: the plot is not blank', plot.share > 0.03 && plot.colours > 6, plot);
 	ok('TRAJECTORY: its caption', (await labRec.textContent('#traj-note')).includes(`${tj.n_samples} samples at ${tj.hz} Hz`),
 		await labRec.textContent('#traj-note'));
-	await labRec.screenshot({ path: path.join(shots, 'lab-trajectory.png') });
+	await labRec.screenshot({ path: path.join(shots, 'lab-trajectory.png'), timeout: 90000 });
 	// another genome (the most joints, for the most lines) replaces it
 	const other = best.slice(1).sort((a, b) => b.n_joints - a.n_joints)[0];
 	await labRec.click(`#population li[data-id="${other.id}"]`);
 	ok('TRAJECTORY: a click plots that genome', !!await plotted(labRec, other.id));
 	const plot2 = await canvasContent(labRec, '#traj-plot');
 	ok('TRAJECTORY: its plot is not blank', plot2.share > 0.03 && plot2.colours > 6, plot2);
-	await (await labRec.$('#traj')).screenshot({ path: path.join(shots, 'lab-trajectory-plot.png') });
+	await (await labRec.$('#traj')).screenshot({ path: path.join(shots, 'lab-trajectory-plot.png'), timeout: 90000 });
 	await labRec.context().close();
 	const labRecPhone = await open('/lab', { width: 390, height: 844 });
 	ok('TRAJECTORY on a phone', !!await plotted(labRecPhone, best[0].id));
@@ -477,7 +477,7 @@ try {
 	ok('TRAJECTORY fits a phone', fit.scroll <= 390 && fit.plot >= 300, fit);
 	const plot3 = await canvasContent(labRecPhone, '#traj-plot');
 	ok('TRAJECTORY on a phone is not blank', plot3.share > 0.03 && plot3.colours > 6, plot3);
-	await labRecPhone.screenshot({ path: path.join(shots, 'lab-trajectory-phone.png'), fullPage: true });
+	await labRecPhone.screenshot({ path: path.join(shots, 'lab-trajectory-phone.png'), fullPage: true, timeout: 90000 });
 	ok('no script errors, nothing refused', problems.length === 0, problems.slice(0, 5));
 } finally {
 	await browser.close();

@@ -523,6 +523,7 @@ int main(int argc, char **argv)
 	server = oyk_server_new(&so, err, sizeof err);
 	if (!server) {
 		fprintf(stderr, "%s: %s\n", argv0, err);
+		oyk_replays_free(replays);
 		oyk_agents_free(agents);
 		oyk_api_free(api);
 		oyk_hub_free(hub);
@@ -549,6 +550,7 @@ int main(int argc, char **argv)
 	if (!site) {
 		fprintf(stderr, "%s: %s\n", argv0, err);
 		oyk_server_free(server);
+		oyk_replays_free(replays);
 		oyk_agents_free(agents);
 		oyk_api_free(api);
 		oyk_hub_free(hub);

@@ -578,12 +578,8 @@ int oyk_agent_message(struct oyk_agent *s, const char *text, size_t len)
 			send_error(s, "bad-request", msg);
 			break;
 		}
-		/* a late answer is dropped: its step was skipped already, or
-		 * is past its budget and will be at the next pump (which may
-		 * come after the answer when the service thread was busy) */
+		/* a late answer is dropped: its step was skipped already */
 		double sent = oyk_embed_sent_at(&s->steps, m.step);
-		if (wall() > sent + s->steps.budget)
-			break;
 		if (oyk_embed_answered(&s->steps, m.step)) {
 			world_say(s, "act", m.action);
 			s->rtt[s->rtt_n++ % RTT_KEEP] = (float)((wall() - sent) * 1e3);

@@ -463,10 +463,12 @@ async def sandbox(db, keys):
 
 async def quotas(db, keys):
     # the paid tier's four agents, and a fifth refused
+    # (they answer no step: one a second, so that the latency rule, three
+    # skips, does not end them before the release, even under ASan)
     cs = [await Client.open(keys["paid"]) for _ in range(5)]
-    grants = [await c.embody(body={"source": "random"}) for c in cs[:4]]
+    grants = [await c.embody(body={"source": "random"}, step_hz=1) for c in cs[:4]]
     eq("four paid agents", [g["type"] for g in grants], ["embody_grant"] * 4)
-    e = await cs[4].embody(body={"source": "random"})
+    e = await cs[4].embody(body={"source": "random"}, step_hz=1)
     eq("a fifth refused", (e["type"], e.get("code")), ("error", "concurrent-agents"))
     ok("the refusal says why", "4 live agents" in e.get("message", ""), e)
     for c in cs[:4]:

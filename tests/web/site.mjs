@@ -433,6 +433,17 @@ try {
 	ok('Lab says the stream is down', await lab.isVisible('#down'));
 	await world.bringToFront();
 	ok('World says CLOSED', await until('CLOSED', async () => (await world.textContent('#status')) === 'CLOSED', 30000));
+	// drawn on demand: with nothing streaming, a page draws no frames
+	// (the camera eases out its last move first)
+	const renders = (p) => p.evaluate(() => document.querySelector('canvas').oykViewer.renders);
+	for (const [name, p] of [['Lab', lab], ['World', world]]) {
+		const r0 = await until(`${name} at rest`, async () => {
+			const a = await renders(p);
+			await sleep(1500);
+			return a === await renders(p) ? a + 1 : 0;
+		}, 20000);
+		ok(`${name} draws nothing while its stream is down`, r0 > 1, r0);
+	}
 	startServer();
 	ok('Lab reconnects', await until('OPEN again', async () => (await lab.textContent('#status')) === 'OPEN', 20000));
 	ok('World reconnects', await until('OPEN again', async () => (await world.textContent('#status')) === 'OPEN', 20000));

@@ -15,12 +15,9 @@ const target = new THREE.Vector3(0, 0.3, 0);
 const offset = new THREE.Vector3(3.0, 1.7, 4.0);
 const wanted = new THREE.Vector3();
 
-let lastFrame = performance.now();
-viewer.frame(() => {
-	const now = performance.now(), dt = Math.min(now - lastFrame, 500);
-	lastFrame = now;
+viewer.frame((dt) => {
 	if (!creature)
-		return;
+		return false;
 	// a damped follow rig: the camera eases towards a point behind and
 	// above the root, the look-at point towards the root itself (by
 	// time, so that it keeps up at any frame rate)
@@ -32,6 +29,9 @@ viewer.frame(() => {
 	viewer.camera.lookAt(target);
 	viewer.sun.position.set(creature.root.x + 6, 12, creature.root.z + 4);
 	viewer.sun.target.position.copy(creature.root);
+	// still easing: another frame (a creature at rest lets the page rest)
+	return viewer.camera.position.distanceToSquared(wanted) > 1e-6 ||
+		target.distanceToSquared(creature.root) > 1e-6;
 });
 
 // ---- state ----

@@ -18,11 +18,14 @@ poll(async () => {
 
 const viewer = createViewer($('live'), { fog: [14, 38], floor: 15 });
 const creatures = new Map();
-let angle = 0;
-viewer.frame(() => {
-	angle += 0.0015;
+let angle = 0, live = false;
+// a slow turn (a full one in about a minute) while the World streams;
+// at rest while it is down
+viewer.frame((dt) => {
+	angle += 0.0015 * dt / 16;
 	viewer.camera.position.set(Math.sin(angle) * 14, 6.5, Math.cos(angle) * 14);
 	viewer.camera.lookAt(new THREE.Vector3(0, 0, 0));
+	return live;
 });
 
 new Stream('/biosphere/stream', {
@@ -45,7 +48,10 @@ new Stream('/biosphere/stream', {
 	},
 	onState: (open) => {
 		showStreamState(open);
-		if (!open)
+		live = open;
+		if (open)
+			viewer.invalidate();
+		else
 			$('live-count').textContent = 'stream down — reconnecting…';
 	},
 });

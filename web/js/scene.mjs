@@ -25,7 +25,8 @@ function grid(h, step, color) {
 }
 
 /**
- * A viewer filling `host`: {scene, camera, renderer, canvas, frame(fn)}.
+ * A viewer filling `host`: {scene, camera, renderer, canvas, sun,
+ * frame(fn), invalidate(), renders}.
  * fog: [near, far] in metres, or null. floor: the plane's half extent.
  */
 export function createViewer(host, { fog = null, floor = 15 } = {}) {
@@ -71,6 +72,44 @@ export function createViewer(host, { fog = null, floor = 15 } = {}) {
 	coarse.position.y = 0.008;
 	scene.add(fine, coarse);
 
+	// drawn on demand: a frame when something changed (a creature
+	// posed, the window resized, the camera moved) and for as long as the
+	// page's frame function says it is still moving, then nothing: a page
+	// whose stream is quiet costs no CPU (software WebGL draws a frame in
+	// a tenth of a second or more)
+	const viewer = { scene, camera, renderer, canvas: renderer.domElement, sun, renders: 0 };
+	let fn = null, pending = false, moving = false, last = 0;
+	const loop = (now) => {
+		pending = false;
+		// after a rest the first step is one nominal frame, not the rest
+		const dt = moving ? Math.min(now - last, 500) : 16;
+		last = now;
+		moving = fn ? fn(dt) === true : false;
+		renderer.render(scene, camera);
+		viewer.renders++;
+		if (moving)
+			viewer.invalidate();
+	};
+	/** Ask for a frame (more asks before it is drawn are one frame). */
+	viewer.invalidate = () => {
+		if (!pending) {
+			pending = true;
+			requestAnimationFrame(loop);
+		}
+	};
+	/**
+	 * fn(dt) runs before each frame drawn, dt the milliseconds since the
+	 * last one; it returns true to be called again next frame (a camera
+	 * still easing, a fade not done), anything else to rest until the
+	 * next invalidate().
+	 */
+	viewer.frame = (f) => {
+		fn = f;
+		viewer.invalidate();
+	};
+	scene.userData.invalidate = viewer.invalidate;
+	renderer.domElement.oykViewer = viewer; // for tests: renders drawn
+
 	const resize = () => {
 		const w = host.clientWidth || 1, h = host.clientHeight || 1;
 		renderer.setSize(w, h, false);
@@ -78,19 +117,11 @@ export function createViewer(host, { fog = null, floor = 15 } = {}) {
 		renderer.domElement.style.height = '100%';
 		camera.aspect = w / h;
 		camera.updateProjectionMatrix();
+		viewer.invalidate();
 	};
 	new ResizeObserver(resize).observe(host);
 	resize();
 
-	const viewer = { scene, camera, renderer, canvas: renderer.domElement, sun };
-	viewer.frame = (fn) => {
-		const loop = () => {
-			fn();
-			renderer.render(scene, camera);
-			requestAnimationFrame(loop);
-		};
-		requestAnimationFrame(loop);
-	};
 	return viewer;
 }
 
@@ -140,20 +171,32 @@ export class Creature {
 		bodies.forEach((b, i) => applyBodyPose(this.meshes[i], b));
 		if (this.meshes.length)
 			this.root.copy(this.meshes[0].position);
+		this.changed();
+	}
+
+	/** Ask the viewer whose scene this is for a frame. */
+	changed() {
+		const inv = this.scene.userData.invalidate;
+		if (inv)
+			inv();
 	}
 
 	setOpacity(a) {
+		if (a === this.opacity)
+			return;
 		this.opacity = a;
 		this.material.opacity = a;
 		this.lines.opacity = 0.6 * a;
 		this.material.depthWrite = a > 0.99;
 		for (const m of this.meshes)
 			m.castShadow = a > 0.5;
+		this.changed();
 	}
 
 	dispose() {
 		this.scene.remove(this.group);
 		this.material.dispose();
 		this.lines.dispose();
+		this.changed();
 	}
 }

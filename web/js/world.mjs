@@ -169,26 +169,31 @@ new Stream('/biosphere/stream', {
 
 $('show-all').onclick = () => setFocus(null);
 
-let lastFrame = performance.now();
-viewer.frame(() => {
+controls.addEventListener('change', () => viewer.invalidate());
+viewer.frame((dt) => {
 	// focus: the camera eases to the resident, the target follows its
 	// root, everyone else fades (and back when released)
 	// (fades by time, not by frame: about 0.4 s whatever the frame rate)
-	const now = performance.now();
-	const k = 1 - Math.exp(-Math.min(now - lastFrame, 500) / 150);
-	lastFrame = now;
+	const k = 1 - Math.exp(-dt / 150);
+	let moving = false;
 	for (const [id, x] of residents) {
 		const want = !focus || id === focus ? 1 : FADED;
 		const a = x.creature.opacity + (want - x.creature.opacity) * k;
 		x.creature.setOpacity(Math.abs(a - want) < 0.005 ? want : a);
+		moving ||= x.creature.opacity !== want;
 	}
 	const f = focus && residents.get(focus);
 	if (f) {
 		wanted.copy(f.creature.root).add(offsetThree);
-		viewer.camera.position.lerp(wanted, 0.05);
-		controls.target.lerp(f.creature.root, 0.05);
+		// (by time too: about a second to arrive)
+		const e = 1 - Math.exp(-dt / 300);
+		viewer.camera.position.lerp(wanted, e);
+		controls.target.lerp(f.creature.root, e);
+		moving ||= viewer.camera.position.distanceToSquared(wanted) > 1e-6 ||
+			controls.target.distanceToSquared(f.creature.root) > 1e-6;
 	}
-	controls.update();
+	// (true while the orbit's damping still turns the camera)
+	moving = controls.update() || moving;
 	// the labels: above each root, on screen, faded with their creature
 	const w = viewer.canvas.clientWidth, h = viewer.canvas.clientHeight;
 	for (const x of residents.values()) {
@@ -201,6 +206,7 @@ viewer.frame(() => {
 		x.tag.style.top = `${((1 - projected.y) / 2) * h}px`;
 		x.tag.style.opacity = String(x.creature.opacity);
 	}
+	return moving;
 });
 
 poll(async () => {

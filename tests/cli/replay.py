@@ -10,6 +10,9 @@ import asyncio, json, os, sqlite3, subprocess, sys, tempfile, time
 import websockets
 
 BIN = os.environ["OYK_BIN"]
+# the pages the plain build made (an ASan build has none of its own)
+WEB = os.path.join(os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))),
+                   "build", "web")
 PORT = int(os.environ.get("OYK_TEST_REPLAY_PORT", "8768"))
 fails = 0
 
@@ -101,16 +104,24 @@ with tempfile.TemporaryDirectory() as tmp:
     open(db + ".paused", "w").close()
     log = open(os.path.join(tmp, "serve.log"), "w")
     SERVER = subprocess.Popen([f"{BIN}/oyk-serve", "--db", db, "--port", str(PORT), "--jobs", "1",
-                               "--residents", "1", "--replays", "2"], stdout=subprocess.DEVNULL,
-                              stderr=log)
+                               "--residents", "1", "--replays", "2", "--web", WEB],
+                              stdout=subprocess.DEVNULL, stderr=log)
     try:
-        for _ in range(100):
+        import urllib.request
+        up = False
+        for _ in range(600):  # a minute: ASan starts slowly on two loaded cores
+            if SERVER.poll() is not None:
+                break
             try:
-                import urllib.request
                 urllib.request.urlopen(f"http://127.0.0.1:{PORT}/api/stats", timeout=1)
+                up = True
                 break
             except Exception:
                 time.sleep(0.1)
+        if not up:
+            log.flush()
+            sys.exit(f"FAIL: oyk-serve did not start (exit {SERVER.poll()}): "
+                     + open(os.path.join(tmp, "serve.log")).read()[-2000:])
         asyncio.run(main(db))
     finally:
         SERVER.terminate()

@@ -26,6 +26,10 @@
 
 #define BODY_MAX 4096  /* request bodies (pause, resume need none) */
 #define WS_RX_MAX 4096 /* messages clients may send (they need send none) */
+/* a stream client closed for too large a message is ended this long after
+ * its close began, if lws's own wait for the close ack (5 s) has not ended
+ * it: while lws inflates a deflated message it can let the close pass */
+#define TOO_BIG_KILL_US (6 * LWS_US_PER_SEC)
 
 enum { KIND_HTTP, KIND_WS, KIND_EMBED, KIND_REPLAY };
 #define REPLAY_PATH "/replay"
@@ -55,7 +59,7 @@ struct pss {
 	int stream;
 	struct oyk_hub_cursor cur;
 	size_t rx;
-	int too_big;     /* sent a message over WS_RX_MAX: closing */
+	int too_big;     /* sent a message over WS_RX_MAX: 1 to close, 2 closing */
 	lws_usec_t took; /* when it last took messages, or had none due */
 	uint64_t dropped; /* cur.dropped already counted */
 	uint64_t acked;   /* its socket's bytes acked, already counted */
@@ -1075,8 +1079,13 @@ static int callback(struct lws *wsi, enum lws_callback_reasons reason,
 			return embed_writeable(wsi, pss);
 		if (pss->kind == KIND_REPLAY)
 			return replay_writeable(wsi, pss);
+		if (pss->too_big == 1) { /* the close, with RECEIVE's reason */
+			pss->too_big = 2;
+			lws_set_timer_usecs(wsi, TOO_BIG_KILL_US);
+			return -1;
+		}
 		if (pss->too_big)
-			return -1; /* with the reason set at RECEIVE */
+			return 0; /* closing: lws waits for the close ack */
 		pss->took = lws_now_usecs();
 		return ws_writeable(s, wsi, pss);
 	case LWS_CALLBACK_TIMER:
@@ -1084,6 +1093,8 @@ static int callback(struct lws *wsi, enum lws_callback_reasons reason,
 			return embed_timer_fired(s, wsi, pss);
 		if (pss->kind == KIND_REPLAY)
 			return 0;
+		if (pss->too_big == 2)
+			return -1; /* the close did not take: ended */
 		return ws_check_stall(s, wsi, pss);
 	case LWS_CALLBACK_CLOSED:
 		if (pss && pss->kind == KIND_REPLAY) {
@@ -1112,13 +1123,20 @@ static int callback(struct lws *wsi, enum lws_callback_reasons reason,
 	case LWS_CALLBACK_RECEIVE:
 		if (pss->kind == KIND_EMBED)
 			return embed_receive(wsi, pss, in, len);
-		/* clients have nothing to say yet; a flood is cut off. While
-		 * permessage-deflate inflates a message, lws ignores the -1 of
-		 * this callback (a 100 kB message of one letter, a few hundred
-		 * bytes on the wire, went through whole and the client stayed):
-		 * the close is done from the writeable callback as well. */
+		/* clients have nothing to say yet; a flood is cut off: the
+		 * close (1009 and its reason) starts from the writeable
+		 * callback, and until lws has the client's close ack (or its
+		 * 5 s are up) the rest of the message is read and dropped.
+		 * A -1 here would not do: while permessage-deflate inflates a
+		 * message lws ignores it (a 100 kB message of one letter, a
+		 * few hundred bytes on the wire, went through whole and the
+		 * client stayed), and once the close has begun it kills the
+		 * socket with the rest of the message unread, so the kernel
+		 * answers with a reset that can destroy the close frame
+		 * before the client reads it (1006 instead of 1009, one try
+		 * in 150 on two loaded cores). */
 		if (pss->too_big)
-			return -1;
+			return 0;
 		pss->rx += len;
 		if (pss->rx > WS_RX_MAX) {
 			static const char why[] = "message too large";
@@ -1126,7 +1144,7 @@ static int callback(struct lws *wsi, enum lws_callback_reasons reason,
 					 (unsigned char *)why, sizeof why - 1);
 			pss->too_big = 1;
 			lws_callback_on_writable(wsi);
-			return -1;
+			return 0;
 		}
 		if (lws_is_final_fragment(wsi))
 			pss->rx = 0;

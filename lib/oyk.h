@@ -425,6 +425,26 @@ int oyk_traj_eval(struct oyk_evaluator *ev, const struct oyk_genome *g,
 		  double duration, double density, int hz, struct oyk_traj *t,
 		  struct oyk_traj_record *rec, struct oyk_eval_result *res,
 		  char *err, size_t errsz);
+/* Forward kinematics of a recorded episode (a replay without physics):
+ * genome g's segments posed from a trajectory's root poses and joint
+ * angles, no step simulated. g is borrowed and must outlive the poser.
+ * NULL with MuJoCo's message when g does not compile. */
+struct oyk_traj_poser;
+struct oyk_traj_poser *oyk_traj_poser_new(const struct oyk_genome *g,
+					  char *err, size_t errsz);
+void oyk_traj_poser_free(struct oyk_traj_poser *p);
+/* Append the §9 /stream frame (no newline) of trajectory t at time at
+ * (seconds, clamped to its span): the sample itself at a sample's time,
+ * else root position, quaternion (the shorter way), joint angles and
+ * fitness so far interpolated linearly between the two samples around it.
+ * The frame at the last sample's time carries the fitness to the bit. A
+ * sample's root pose is the state after its step and its joint angles
+ * what the controller read before it, so the poses agree with the
+ * simulation's own frames to within one step's motion. -1 with a message
+ * when t is not g's (another joint count). */
+int oyk_traj_frame(struct oyk_traj_poser *p, const struct oyk_traj *t,
+		   double at, int final, struct oyk_buf *out, char *err,
+		   size_t errsz);
 
 /* ------------------------------------------------------------------ */
 /* pool — evaluations on several threads, results in submission order  */

@@ -1,8 +1,10 @@
 /* replay — one stored genome's evaluation streamed to one client in real
- * time, for /replay?genome=ID: a bounded `oyk-eval --frames --realtime`
- * child per replay (the server owns no physics), fed the genome with its
- * run's duration and density, its lines queued for the client. Replays
- * are capped; a refusal says why and when to retry. */
+ * time, for /replay?genome=ID: from its recorded trajectory, posed by
+ * forward kinematics at 60 Hz (no physics), when the record has one;
+ * else a bounded `oyk-eval --frames --realtime` child (the server steps
+ * no physics), fed the genome with its run's duration and density. The
+ * lines are queued for the client; the first says which. Replays are
+ * capped; a refusal says why and when to retry. */
 #include <errno.h>
 #include <fcntl.h>
 #include <math.h>
@@ -118,10 +120,91 @@ static void push(struct oyk_replay *r, const char *s, size_t n)
 		rs->o.wake(rs->o.ctx);
 }
 
-static void *run(void *arg)
+static int gone(struct oyk_replay *r)
 {
-	struct oyk_replay *r = arg;
+	pthread_mutex_lock(&r->rs->mu);
+	int g = r->gone;
+	pthread_mutex_unlock(&r->rs->mu);
+	return g;
+}
+
+static void start_line(struct oyk_replay *r, const char *source, int hz)
+{
+	struct oyk_buf b = OYK_BUF_INIT;
+	oyk_buf_printf(&b, "{\"type\":\"replay_start\",\"genome_id\":\"%s\","
+		       "\"source\":\"%s\",\"duration\":%s", r->id, source,
+		       r->duration);
+	if (hz > 0)
+		oyk_buf_printf(&b, ",\"hz\":%d", hz);
+	oyk_buf_puts(&b, "}");
+	push(r, b.data, b.len);
+	oyk_buf_free(&b);
+}
+
+/* The recorded episode t posed by forward kinematics, at OYK_FRAME_HZ
+ * in real time: 1 when it was streamed (or the client left), 0 when it
+ * cannot be (the genome does not compile: the child simulates). */
+static int recorded(struct oyk_replay *r, const struct oyk_traj *t,
+		    const struct oyk_traj_info *info)
+{
+	struct oyk_genome g;
+	char err[400];
+	if (oyk_genome_parse(&g, r->genome.data, r->genome.len, err, sizeof err))
+		return 0;
+	struct oyk_traj_poser *p = oyk_traj_poser_new(&g, err, sizeof err);
+	if (!p)
+		return 0;
+	start_line(r, "trajectory", t->hz);
+	double ts = t->timestep > 0 ? t->timestep : 0.002;
+	double end = t->step[t->n - 1] * ts, t0 = mono();
+	struct oyk_buf b = OYK_BUF_INIT;
+	int ok = 1;
+	for (long k = 0; ok; k++) {
+		/* on the simulation's own sample steps, ceil(k·500/60) */
+		long per_sec = lround(1.0 / ts);
+		double at = ((k * per_sec + OYK_FRAME_HZ - 1) / OYK_FRAME_HZ) * ts;
+		int last = at >= end - 1e-9;
+		if (last)
+			at = end;
+		struct timespec due;
+		double when = t0 + at, now = mono();
+		if (when > now) {
+			double left = when - now;
+			due.tv_sec = (time_t)left;
+			due.tv_nsec = (long)((left - (double)due.tv_sec) * 1e9);
+			while (nanosleep(&due, &due) && errno == EINTR)
+				;
+		}
+		if (gone(r) || mono() > r->ends)
+			break;
+		oyk_buf_reset(&b);
+		if (oyk_traj_frame(p, t, at, last, &b, err, sizeof err))
+			break;
+		push(r, b.data, b.len);
+		if (last) {
+			long steps = t->step[t->n - 1];
+			double dur = strtod(r->duration, NULL);
+			oyk_buf_reset(&b);
+			oyk_buf_printf(&b, "{\"type\":\"eval_complete\","
+				       "\"creature_id\":\"%s\",\"generation\":"
+				       "%lld,\"fitness\":", g.id, g.generation);
+			oyk_buf_real(&b, info->fitness);
+			oyk_buf_printf(&b, ",\"steps\":%ld,\"fell\":%s}", steps,
+				       steps < lround(dur / ts) ? "true" : "false");
+			push(r, b.data, b.len);
+			ok = 0;
+		}
+	}
+	oyk_buf_free(&b);
+	oyk_traj_poser_free(p);
+	return 1;
+}
+
+/* The evaluation re-simulated by an oyk-eval --frames --realtime child. */
+static void simulate(struct oyk_replay *r)
+{
 	struct oyk_replays *rs = r->rs;
+	start_line(r, "simulation", 0);
 	int in[2] = { -1, -1 }, out[2] = { -1, -1 };
 	char *argv[] = { (char *)rs->o.eval_bin, "--frames", "--realtime",
 			 "--duration", r->duration, "--density", r->density,
@@ -159,10 +242,7 @@ static void *run(void *arg)
 	while (r->pid > 0) {
 		struct pollfd p = { out[0], POLLIN, 0 };
 		int left = (int)((r->ends - mono()) * 1000);
-		pthread_mutex_lock(&rs->mu);
-		int gone = r->gone;
-		pthread_mutex_unlock(&rs->mu);
-		if (!killed && (gone || left <= 0)) {
+		if (!killed && (gone(r) || left <= 0)) {
 			kill(r->pid, SIGKILL); /* bounded: left or overdue */
 			killed = 1;
 		}
@@ -195,6 +275,28 @@ static void *run(void *arg)
 	if (r->pid > 0)
 		while (waitpid(r->pid, NULL, 0) < 0 && errno == EINTR)
 			;
+}
+
+static void *run(void *arg)
+{
+	struct oyk_replay *r = arg;
+	struct oyk_replays *rs = r->rs;
+	/* its recorded trajectory when there is one (a damaged one is
+	 * simulated instead), read here, off the service thread */
+	char err[400];
+	struct oyk_traj t = { 0 };
+	struct oyk_traj_info info;
+	int have = 0;
+	struct oyk_db *db = oyk_db_open(rs->o.db_path, OYK_DB_READONLY, err,
+					sizeof err);
+	if (db) {
+		have = oyk_db_trajectory_get(db, r->id, &t, &info, err,
+					     sizeof err) == 1 && t.n > 0;
+		oyk_db_close(db);
+	}
+	if (!have || !recorded(r, &t, &info))
+		simulate(r);
+	oyk_traj_free(&t);
 	pthread_mutex_lock(&rs->mu);
 	r->done = 1;
 	for (int i = 0; i < rs->n; i++)

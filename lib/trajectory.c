@@ -325,3 +325,120 @@ int oyk_traj_eval(struct oyk_evaluator *ev, const struct oyk_genome *g,
 	}
 	return rec ? oyk_traj_encode(t, rec, err, errsz) : 0;
 }
+
+/* ---- forward kinematics of a recorded episode ---- */
+
+struct oyk_traj_poser {
+	const struct oyk_genome *g;
+	struct oyk_frame_sizes sizes;
+	mjModel *m;
+	mjData *d;
+};
+
+struct oyk_traj_poser *oyk_traj_poser_new(const struct oyk_genome *g,
+					  char *err, size_t errsz)
+{
+	struct oyk_traj_poser *p = calloc(1, sizeof *p);
+	if (!p) {
+		oyk_errf(err, errsz, "out of memory");
+		return NULL;
+	}
+	struct oyk_buf xml = OYK_BUF_INIT;
+	/* the density moves no body here: the pinned one serves */
+	oyk_mjcf_creature(&xml, g, 0);
+	p->m = oyk_sim_compile(xml.data, xml.len, err, errsz);
+	oyk_buf_free(&xml);
+	if (!p->m || !(p->d = mj_makeData(p->m))) {
+		if (p->m)
+			oyk_errf(err, errsz, "out of memory");
+		oyk_traj_poser_free(p);
+		return NULL;
+	}
+	p->g = g;
+	oyk_frame_sizes(&p->sizes, g);
+	return p;
+}
+
+void oyk_traj_poser_free(struct oyk_traj_poser *p)
+{
+	if (!p)
+		return;
+	if (p->d)
+		mj_deleteData(p->d);
+	if (p->m)
+		mj_deleteModel(p->m);
+	free(p);
+}
+
+struct pose_call {
+	const mjModel *m;
+	mjData *d;
+};
+
+static int kinematics(void *ctx)
+{
+	struct pose_call *c = ctx;
+	mj_kinematics(c->m, c->d);
+	return 0;
+}
+
+int oyk_traj_frame(struct oyk_traj_poser *p, const struct oyk_traj *t,
+		   double at, int final, struct oyk_buf *out, char *err,
+		   size_t errsz)
+{
+	int nj = t->n_joints;
+	if (t->n < 1 || nj != oyk_genome_joints(p->g) ||
+	    p->m->nq != OYK_TRAJ_POSE + nj)
+		return oyk_errf(err, errsz, "the trajectory has %d joints, the "
+				"genome %d", nj, oyk_genome_joints(p->g));
+	double ts = t->timestep > 0 ? t->timestep : p->m->opt.timestep;
+	/* the samples i and i + 1 around at: the last one at or before it */
+	long lo = 0, hi = t->n - 1;
+	if (at <= t->step[0] * ts) {
+		hi = 0;
+	} else if (at >= t->step[hi] * ts) {
+		lo = hi;
+	} else {
+		while (hi - lo > 1) {
+			long mid = lo + (hi - lo) / 2;
+			if (t->step[mid] * ts <= at)
+				lo = mid;
+			else
+				hi = mid;
+		}
+	}
+	double t0 = t->step[lo] * ts, t1 = t->step[hi] * ts;
+	double w = hi > lo && t1 > t0 ? (at - t0) / (t1 - t0) : 0.0;
+	if (w <= 0)
+		hi = lo, w = 0.0;
+	const float *a = t->pose + OYK_TRAJ_POSE * lo;
+	const float *b = t->pose + OYK_TRAJ_POSE * hi;
+	double *q = p->d->qpos;
+	for (int k = 0; k < 3; k++)
+		q[k] = a[k] + w * ((double)b[k] - a[k]);
+	/* the shorter way round; mj_kinematics normalises the quaternion */
+	double dot = 0;
+	for (int k = 3; k < 7; k++)
+		dot += (double)a[k] * b[k];
+	double sb = dot < 0 ? -1.0 : 1.0;
+	for (int k = 3; k < 7; k++)
+		q[k] = a[k] + w * (sb * b[k] - a[k]);
+	const float *oa = t->obs + (size_t)(nj + 3) * lo;
+	const float *ob = t->obs + (size_t)(nj + 3) * hi;
+	for (int j = 0; j < nj; j++)
+		q[p->m->jnt_qposadr[j + 1]] = oa[j] + w * ((double)ob[j] - oa[j]);
+	struct pose_call c = { p->m, p->d };
+	if (oyk_sim_guard(kinematics, &c, err, errsz))
+		return -1;
+	struct oyk_eval_sample s = { 0 };
+	s.t = w > 0 ? at : t0;
+	s.step = lround(s.t / ts);
+	/* exact at a sample: the last one's is the fitness */
+	s.fitness_so_far = w > 0 ? t->fso[lo] + w * (t->fso[hi] - t->fso[lo])
+				 : t->fso[lo];
+	s.final = final;
+	s.m = p->m;
+	s.d = p->d;
+	oyk_frame_print(out, p->g, &p->sizes, &s);
+	return 0;
+}

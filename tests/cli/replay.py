@@ -1,7 +1,9 @@
 #!/usr/bin/python3
 """The /replay?genome=ID WebSocket of oyk-serve: a stored genome's
-evaluation streamed in real time (oyk-eval --frames --realtime, as a
-bounded child) with its run's duration and density; its last
+evaluation streamed in real time, from its recorded trajectory posed by
+forward kinematics when it has one (its poses those of the simulation),
+else by oyk-eval --frames --realtime as a bounded child, with its run's
+duration and density; the first message says which; its last
 fitness_so_far and eval_complete are the record's; replays are capped
 (a refused one is told why and when to retry, close 1013); unknown and
 malformed ids are refused (close 1008). The server is held paused, so
@@ -38,24 +40,70 @@ async def replay(query, timeout=30):
     return msgs, code, reason
 
 
+def evals():
+    """the server's replay children (oyk-eval --frames --realtime in its
+    own process group: the Lab renderer's has a group of its own)"""
+    out = subprocess.run(["ps", "-o", "pid=,pgid=,cmd=", "--ppid", str(SERVER.pid)],
+                         capture_output=True, text=True).stdout
+    return {l.split()[0] for l in out.splitlines()
+            if "--frames --realtime" in l and l.split()[1] == str(os.getpgid(SERVER.pid))}
+
+
+def seg_gap(a, b):
+    """the largest difference of two frames' segment positions"""
+    return max(abs(x - y) for sa, sb in zip(a["bodies"], b["bodies"])
+               for x, y in zip(sa["pos"], sb["pos"]))
+
+
 async def main(db):
     con = sqlite3.connect(db)
-    best, fit = con.execute("SELECT id, fitness FROM genomes ORDER BY fitness DESC LIMIT 1").fetchone()
-    # a recorded genome: frames in real time, the last the record's fitness
-    t0 = time.monotonic()
-    msgs, code, reason = await replay(f"genome={best}")
-    wall = time.monotonic() - t0
-    frames = [m for m in msgs if "t" in m]
-    check("frames", len(frames) == 61, len(frames))  # 1 s at 60 Hz, and t = 0
-    check("frames are the genome's", all(f["creature_id"] == best for f in frames))
-    check("last fitness_so_far = the record's", frames and frames[-1]["fitness_so_far"] == fit,
-          (frames[-1]["fitness_so_far"] if frames else None, fit))
-    check("eval_complete", msgs[-1].get("type") == "eval_complete" and msgs[-1]["fitness"] == fit,
-          msgs[-1])
-    check("closed normally", (code, reason) == (1000, "replay complete"), (code, reason))
-    check("real time", wall >= 0.9, wall)
+    # the best genome keeps its recorded trajectory; the others do not
+    best, fit, gj = con.execute("SELECT id, fitness, genome_json FROM genomes "
+                                "ORDER BY fitness DESC LIMIT 1").fetchone()
+    con.execute("DELETE FROM trajectories WHERE genome_id != ?", (best,))
+    con.commit()
+    check("one trajectory kept", con.execute("SELECT count(*) FROM trajectories").fetchone()[0] == 1)
+    sim = [json.loads(l) for l in subprocess.run(
+        [f"{BIN}/oyk-eval", "--frames", "--duration", "1"], input=gj + "\n",
+        capture_output=True, text=True, check=True).stdout.splitlines()]
+    for label, gid, want in (("recorded", best, "trajectory"), ("unrecorded", None, "simulation")):
+        if gid is None:
+            gid, fit = con.execute("SELECT id, fitness FROM genomes WHERE id != ? "
+                                   "ORDER BY fitness DESC LIMIT 1", (best,)).fetchone()
+        # frames in real time, the last the record's fitness
+        t0 = time.monotonic()
+        before = evals()
+        task = asyncio.create_task(replay(f"genome={gid}"))
+        await asyncio.sleep(0.5)
+        children = evals() - before
+        msgs, code, reason = await task
+        wall = time.monotonic() - t0
+        check(f"{label}: a child only when simulated", bool(children) == (want == "simulation"),
+              children)
+        start = msgs[0] if msgs else {}
+        check(f"{label}: replay_start", start.get("type") == "replay_start"
+              and start.get("genome_id") == gid and start.get("source") == want
+              and start.get("duration") == 1, start)
+        frames = [m for m in msgs if "t" in m]
+        check(f"{label}: frames", len(frames) == 61, len(frames))  # 1 s at 60 Hz, and t = 0
+        check(f"{label}: frames are the genome's", all(f["creature_id"] == gid for f in frames))
+        check(f"{label}: last fitness_so_far = the record's",
+              frames and frames[-1]["fitness_so_far"] == fit,
+              (frames[-1]["fitness_so_far"] if frames else None, fit))
+        check(f"{label}: eval_complete", msgs[-1].get("type") == "eval_complete"
+              and msgs[-1]["fitness"] == fit and msgs[-1]["creature_id"] == gid, msgs[-1])
+        check(f"{label}: closed normally", (code, reason) == (1000, "replay complete"), (code, reason))
+        check(f"{label}: real time", wall >= 0.9, wall)
+        if want == "trajectory":
+            check("recorded at 20 Hz", start.get("hz") == 20, start)
+            # posed from 20 Hz samples, interpolated between them: the
+            # simulation's own frames within a few cm at any time
+            gaps = [seg_gap(f, s) for f, s in zip(frames, sim)]
+            check("recorded: the simulation's poses", len(sim) == 62 and max(gaps) < 0.05
+                  and sum(gaps) / len(gaps) < 0.02, (len(sim), max(gaps), sum(gaps) / len(gaps)))
+            check("recorded: the same times", [f["t"] for f in frames] == [s["t"] for s in sim[:61]])
     # the cap: two at once, a third is refused with a retry time
-    ids = [r[0] for r in con.execute("SELECT id FROM genomes LIMIT 3")]
+    ids = [r[0] for r in con.execute("SELECT id FROM genomes WHERE id != ? LIMIT 3", (best,))]
     first = [asyncio.create_task(replay(f"genome={i}")) for i in ids[:2]]
     await asyncio.sleep(0.4)
     msgs, code, _ = await replay(f"genome={ids[2]}")
@@ -77,11 +125,6 @@ async def main(db):
     # a client that leaves early: its child is ended at once (the Lab
     # renderer runs the same command, in a process group of its own; a
     # replay's child stays in the server's)
-    def evals():
-        out = subprocess.run(["ps", "-o", "pid=,pgid=,cmd=", "--ppid", str(SERVER.pid)],
-                             capture_output=True, text=True).stdout
-        return {l.split()[0] for l in out.splitlines()
-                if "--frames --realtime" in l and l.split()[1] == str(os.getpgid(SERVER.pid))}
     before = evals()
     ws = await websockets.connect(f"ws://127.0.0.1:{PORT}/replay?genome={ids[0]}")
     await ws.recv()
@@ -100,7 +143,7 @@ async def main(db):
 with tempfile.TemporaryDirectory() as tmp:
     db = os.path.join(tmp, "r.db")
     subprocess.run([f"{BIN}/oyk-evolve", "--db", db, "--seed", "1", "--generations", "2",
-                    "--duration", "1", "--quiet"], check=True, stdout=subprocess.DEVNULL)
+                    "--duration", "1", "--record-trajectories", "--trajectory-hz", "20", "--quiet"], check=True, stdout=subprocess.DEVNULL)
     open(db + ".paused", "w").close()
     log = open(os.path.join(tmp, "serve.log"), "w")
     SERVER = subprocess.Popen([f"{BIN}/oyk-serve", "--db", db, "--port", str(PORT), "--jobs", "1",

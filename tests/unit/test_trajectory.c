@@ -1,5 +1,6 @@
 /* trajectory: recording an evaluation, the blob round trip, the hash, and
- * damaged blobs; the pool's recording and its db row. */
+ * damaged blobs; the pool's recording and its db row; a recorded
+ * episode posed again by forward kinematics. */
 #include <mujoco/mujoco.h>
 
 #include "helpers.h"
@@ -225,6 +226,111 @@ static void pool_records_and_db_keeps_it(void **state)
 	temp_dir_remove(dir);
 }
 
+/* frames of an evaluation, as oyk-eval --frames prints them */
+struct printed {
+	const struct oyk_genome *g;
+	json_t *frames;
+};
+
+static int print_sample(void *ctx, const struct oyk_eval_sample *s)
+{
+	struct printed *pr = ctx;
+	struct oyk_buf b = OYK_BUF_INIT;
+	oyk_frame_print(&b, pr->g, NULL, s);
+	json_array_append_new(pr->frames, json_loadb(b.data, b.len, 0, NULL));
+	oyk_buf_free(&b);
+	return 0;
+}
+
+/* the largest difference between two frames' segment poses */
+static double pose_gap(json_t *a, json_t *b)
+{
+	double gap = 0;
+	json_t *ba = json_object_get(a, "bodies"), *bb = json_object_get(b, "bodies");
+	assert_int_equal(json_array_size(ba), json_array_size(bb));
+	for (size_t i = 0; i < json_array_size(ba); i++)
+		for (int f = 0; f < 2; f++) {
+			const char *key = f ? "quat" : "pos";
+			json_t *va = json_object_get(json_array_get(ba, i), key);
+			json_t *vb = json_object_get(json_array_get(bb, i), key);
+			for (size_t k = 0; k < json_array_size(va); k++) {
+				double d = fabs(json_number_value(json_array_get(va, k)) -
+						json_number_value(json_array_get(vb, k)));
+				gap = d > gap ? d : gap;
+			}
+		}
+	return gap;
+}
+
+static void poser_matches_the_simulation(void **state)
+{
+	(void)state;
+	struct oyk_genome g;
+	fixture_genome(&g);
+	struct oyk_traj t = { 0 };
+	record(&t, NULL, &g, 0, 20);
+	struct printed pr = { &g, json_array() };
+	struct oyk_evaluator *ev = oyk_evaluator_new();
+	struct oyk_eval_opts o = { 0, 20, print_sample, &pr, 0, 0 };
+	struct oyk_eval_result res;
+	char err[300];
+	assert_int_equal(oyk_eval_run(ev, &g, &o, &res, err, sizeof err), 0);
+	assert_int_equal(json_array_size(pr.frames), t.n);
+	struct oyk_traj_poser *p = oyk_traj_poser_new(&g, err, sizeof err);
+	assert_non_null(p);
+	struct oyk_buf b = OYK_BUF_INIT;
+	double worst = 0, sum = 0;
+	for (long i = 0; i < t.n; i++) {
+		oyk_buf_reset(&b);
+		assert_int_equal(oyk_traj_frame(p, &t, t.step[i] * t.timestep,
+						i == t.n - 1, &b, err, sizeof err), 0);
+		json_t *f = json_loadb(b.data, b.len, 0, NULL);
+		assert_non_null(f);
+		json_t *sim = json_array_get(pr.frames, (size_t)i);
+		double gap = pose_gap(f, sim);
+		worst = gap > worst ? gap : worst;
+		sum += gap;
+		assert_true(json_number_value(json_object_get(f, "t")) ==
+			    json_number_value(json_object_get(sim, "t")));
+		json_decref(f);
+	}
+	/* a sample's root pose is the state after its step, its joint
+	 * angles what the controller read before it (and the simulation's
+	 * frames show the state before it): they differ by one 2 ms step of
+	 * motion, most while the body drops at the start; a wrong chain
+	 * would be off by tenths */
+	assert_true(worst < 0.02);
+	assert_true(sum / t.n < 1e-3);
+	/* the last frame carries the fitness itself */
+	json_t *last = json_loadb(b.data, b.len, 0, NULL);
+	assert_true(json_real_value(json_object_get(last, "fitness_so_far")) ==
+		    res.fitness);
+	json_decref(last);
+	/* between two samples: the root between theirs */
+	double mid = (t.step[100] + t.step[101]) * t.timestep / 2;
+	oyk_buf_reset(&b);
+	assert_int_equal(oyk_traj_frame(p, &t, mid, 0, &b, err, sizeof err), 0);
+	json_t *f = json_loadb(b.data, b.len, 0, NULL);
+	double x = json_number_value(json_array_get(json_object_get(
+		json_array_get(json_object_get(f, "bodies"), 0), "pos"), 0));
+	double xa = t.pose[100 * OYK_TRAJ_POSE], xb = t.pose[101 * OYK_TRAJ_POSE];
+	assert_near(x, (xa + xb) / 2, 2e-4);
+	json_decref(f);
+	/* another genome's trajectory is refused */
+	struct oyk_traj other = { 0 };
+	oyk_traj_init(&other, t.n_joints + 1, 20, 0.002);
+	double z[OYK_IN_MAX] = { 0 };
+	assert_int_equal(oyk_traj_add(&other, 0, 0, z, z, z), 0);
+	assert_int_equal(oyk_traj_frame(p, &other, 0, 0, &b, err, sizeof err), -1);
+	assert_non_null(strstr(err, "joints"));
+	oyk_traj_free(&other);
+	oyk_buf_free(&b);
+	oyk_traj_poser_free(p);
+	json_decref(pr.frames);
+	oyk_evaluator_free(ev);
+	oyk_traj_free(&t);
+}
+
 int main(void)
 {
 	const struct CMUnitTest tests[] = {
@@ -233,6 +339,7 @@ int main(void)
 		cmocka_unit_test(damaged_blobs_are_refused),
 		cmocka_unit_test(a_fall_ends_the_episode),
 		cmocka_unit_test(pool_records_and_db_keeps_it),
+		cmocka_unit_test(poser_matches_the_simulation),
 	};
 	return cmocka_run_group_tests(tests, NULL, NULL);
 }

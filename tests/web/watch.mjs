@@ -1,6 +1,7 @@
 // tests/web/watch.mjs — Watch in Debian's chromium against a live
 // oyk-serve (held paused): /watch/ID opened as a link plays the genome
-// from /replay to its eval_complete (the record's fitness), the Watch
+// from /replay to its eval_complete (the record's fitness), replayed from
+// its recorded trajectory, the Watch
 // link of a /dataset row and the Lab's Watch button lead there.
 // Screenshots in $OYK_SHOTS (default build/screenshots).
 //
@@ -81,6 +82,9 @@ async function plays(page, id, fitness, name) {
 		[w.last && w.last.fitness_so_far, fitness]);
 	ok(`${name}: eval_complete`, w.complete && w.complete.fitness === fitness, w.complete);
 	ok(`${name}: the HUD`, (await page.textContent('#hud-fitness')) === `${fitness.toFixed(3)} m`);
+	// the record keeps every trajectory: replayed from it, and said so
+	ok(`${name}: from its recorded trajectory`, await page.evaluate(() => document.body.dataset.source) === 'trajectory');
+	ok(`${name}: the note says how`, /recorded trajectory/.test(await page.textContent('#note')));
 }
 
 try {

@@ -8,7 +8,7 @@ import { getJSON, el } from './net.mjs';
 const $ = (id) => document.getElementById(id);
 const id = (location.pathname.match(/^\/watch\/([0-9a-f]{32})$/) || [])[1] || null;
 const fmt = (x, d = 3) => (Number.isFinite(x) ? x.toFixed(d) : '—');
-const state = { frames: 0, last: null, complete: null, refused: null };
+const state = { frames: 0, last: null, complete: null, refused: null, source: null };
 window.__watch = state; // for the browser test
 
 // ---- the viewer (the Lab's rig: web/js/lab.mjs) ----
@@ -53,15 +53,22 @@ function watch() {
 	clearTimeout(retryTimer);
 	$('again').disabled = true;
 	state.frames = 0;
-	state.complete = state.refused = null;
+	state.complete = state.refused = state.source = null;
 	note('');
 	const ws = new WebSocket(`${location.protocol === 'https:' ? 'wss' : 'ws'}://${location.host}/replay?genome=${id}`);
 	ws.onopen = () => status('PLAYING', true);
 	ws.onmessage = (ev) => {
 		const m = JSON.parse(ev.data);
+		if (m.type === 'replay_start') {
+			// from the record's trajectory, or simulated again
+			state.source = m.source;
+			document.body.dataset.source = m.source;
+			return;
+		}
 		if (m.type === 'eval_complete') {
 			state.complete = m;
-			note(`done: ${fmt(m.fitness, 4)} m in ${fmt(m.steps * 0.002, 2)} s${m.fell ? ' (it fell)' : ''}`);
+			const how = state.source === 'trajectory' ? 'replayed from its recorded trajectory' : 'simulated again';
+			note(`done: ${fmt(m.fitness, 4)} m in ${fmt(m.steps * 0.002, 2)} s${m.fell ? ' (it fell)' : ''}, ${how}`);
 			return;
 		}
 		if (m.type === 'replay_refused') {

@@ -24,6 +24,8 @@ static const char usage[] =
 	"                  [--fitness MIN:MAX] [--lineage LABEL] [--genome ID]\n"
 	"                  [--joints N]\n"
 	"       oyk-export --db PATH --card [-o FILE [--force]]\n"
+	"       oyk-export --db PATH --plot generations [--run ID]... [-o FILE.svg\n"
+	"                  [--force]]\n"
 	"\n"
 	"Write one table of the record, read in one snapshot while oyk-evolve\n"
 	"may go on writing, to stdout or FILE, in constant memory: genomes\n"
@@ -32,7 +34,9 @@ static const char usage[] =
 	"and depth), runs or trajectories (one row per recorded sample); or,\n"
 	"with --format minari, the recorded trajectories of one joint count as\n"
 	"the Minari dataset DIR/ID (HDF5), printing its path; or, with --card,\n"
-	"the dataset card (Markdown).\n"
+	"the dataset card (Markdown); or, with --plot generations, the figure\n"
+	"(SVG) of best and mean fitness and lineages alive per generation of\n"
+	"up to 4 runs overlaid (the newest 4, or each --run given).\n"
 	"\n"
 	"  -d, --db PATH          the record (default: $OYK_DB)\n"
 	"  -t, --table TABLE      genomes, generations, populations, lineage,\n"
@@ -63,6 +67,8 @@ static const char usage[] =
 	"                         oyk-export output; minari: replace an\n"
 	"                         existing DIR/ID\n"
 	"  -c, --card             write the dataset card\n"
+	"  -p, --plot generations write the runs' curves as SVG; --run may be\n"
+	"                         given up to 4 times\n"
 	"  -h, --help             show this help\n"
 	"  -V, --version          show the version\n"
 	"\n"
@@ -90,6 +96,37 @@ static int write_all(FILE *f, const struct oyk_buf *b)
 }
 
 enum { OPT_GENOME = 256, OPT_JOINTS, OPT_DATASET_ID, OPT_FORCE };
+
+/* --plot generations: the runs' curves, or the newest OYK_CURVES_MAX */
+static int plot_generations(struct oyk_db *db, const char *db_path,
+			    const int64_t *runs, int n, struct oyk_buf *b,
+			    char *err, size_t errsz)
+{
+	int64_t newest[OYK_CURVES_MAX];
+	if (!n) {
+		if ((n = oyk_curves_runs(db, newest, OYK_CURVES_MAX, err,
+					 errsz)) < 0)
+			return -1;
+		if (!n)
+			return oyk_errf(err, errsz, "'%s' has no run yet", db_path);
+		runs = newest;
+	}
+	struct oyk_curve c[OYK_CURVES_MAX];
+	for (int i = 0; i < n; i++)
+		if (oyk_curve_load(db, runs[i], &c[i], err, errsz)) {
+			while (i--)
+				oyk_curve_free(&c[i]);
+			return -1;
+		}
+	const char *base = strrchr(db_path, '/');
+	char title[300];
+	snprintf(title, sizeof title, "Fitness by generation: %s",
+		 base ? base + 1 : db_path);
+	oyk_curves_svg(c, n, title, b);
+	for (int i = 0; i < n; i++)
+		oyk_curve_free(&c[i]);
+	return 0;
+}
 
 /* "genomes, generations, ..." of the tables the library knows. */
 static void table_names(char *out, size_t outsz)
@@ -220,6 +257,7 @@ int main(int argc, char **argv)
 		{ "dataset-id", required_argument, NULL, OPT_DATASET_ID },
 		{ "force", no_argument, NULL, OPT_FORCE },
 		{ "card", no_argument, NULL, 'c' },
+		{ "plot", required_argument, NULL, 'p' },
 		{ "help", no_argument, NULL, 'h' },
 		{ "version", no_argument, NULL, 'V' },
 		{ NULL, 0, NULL, 0 },
@@ -227,10 +265,11 @@ int main(int argc, char **argv)
 	const char *db_path = getenv("OYK_DB"), *output = NULL;
 	const char *dataset_id = NULL;
 	int table = -1, format = OYK_FORMAT_JSONL, card = 0, formatted = 0, c;
-	int minari = 0, newick = 0, force = 0;
+	int minari = 0, newick = 0, force = 0, plot = 0, n_runs = 0;
+	int64_t runs[OYK_CURVES_MAX];
 	struct oyk_export_filter filter = { 0 };
 	char err[600];
-	while ((c = getopt_long(argc, argv, "d:t:f:o:r:g:F:l:chV", opts,
+	while ((c = getopt_long(argc, argv, "d:t:f:o:r:g:F:l:cp:hV", opts,
 				NULL)) != -1) {
 		const char *key = NULL;
 		switch (c) {
@@ -264,6 +303,18 @@ int main(int argc, char **argv)
 			break;
 		case 'r':
 			key = "run";
+			if (n_runs == OYK_CURVES_MAX)
+				return tool_usage_error(argv0, "--run: at most 4 "
+							"runs in one figure");
+			runs[n_runs++] = strtoll(optarg, NULL, 10);
+			break;
+		case 'p':
+			if (strcmp(optarg, "generations")) {
+				snprintf(err, sizeof err, "--plot: no figure '%s' "
+					 "(generations)", optarg);
+				return tool_usage_error(argv0, err);
+			}
+			plot = 1;
 			break;
 		case 'g':
 			key = "generation";
@@ -311,6 +362,14 @@ int main(int argc, char **argv)
 		     filter.lineage || filter.genome || filter.joints))
 		return tool_usage_error(argv0, "--card takes no table, format "
 					"or filter");
+	if (n_runs > 1 && !plot)
+		return tool_usage_error(argv0, "--run is given once (several "
+					"only with --plot generations)");
+	if (plot && (card || table >= 0 || formatted || filter.has_generation ||
+		     filter.has_fitness || filter.lineage || filter.genome ||
+		     filter.joints))
+		return tool_usage_error(argv0, "--plot generations takes no "
+					"table, format or filter but --run");
 	if (!minari && dataset_id)
 		return tool_usage_error(argv0, "--dataset-id is for --format "
 					"minari");
@@ -337,7 +396,7 @@ int main(int argc, char **argv)
 		       filter.joints))
 		return tool_usage_error(argv0, "--format newick writes --table "
 					"lineage, and only --run filters it");
-	if (!card && table < 0)
+	if (!card && !plot && table < 0)
 		return tool_usage_error(argv0, "no table: give --table TABLE "
 					"(or --card, or --format minari)");
 
@@ -347,7 +406,7 @@ int main(int argc, char **argv)
 		return OYK_EXIT_FAILURE;
 	}
 	struct oyk_export *e = NULL;
-	if (!card && !newick) {
+	if (!card && !newick && !plot) {
 		e = oyk_export_new(db, table, format, &filter, err, sizeof err);
 		if (!e) {
 			oyk_db_close(db);
@@ -448,9 +507,11 @@ int main(int argc, char **argv)
 
 	struct oyk_buf b = OYK_BUF_INIT;
 	int status = OYK_EXIT_OK, closed = 0, werr = 0;
-	if (card || newick) {
-		if (card ? oyk_export_card(db, &b, err, sizeof err)
-			 : oyk_tree_newick(db, filter.run, &b, err, sizeof err)) {
+	if (card || newick || plot) {
+		if (plot ? plot_generations(db, db_path, runs, n_runs, &b, err,
+					    sizeof err)
+		    : card ? oyk_export_card(db, &b, err, sizeof err)
+			   : oyk_tree_newick(db, filter.run, &b, err, sizeof err)) {
 			fprintf(stderr, "%s: %s\n", argv0, err);
 			status = OYK_EXIT_FAILURE;
 		} else if (write_all(out, &b)) {

@@ -373,9 +373,10 @@ static int generations(struct oyk_api *a, const char *q, struct oyk_buf *out)
 	int ok;
 	if (!one_int(h, "SELECT count(*) FROM runs WHERE id = ?", r, &ok))
 		return ok ? error(out, 404, "no such run") : unavailable(out, h);
-	sqlite3_stmt *st = prep(h, "SELECT generation, best_fitness, "
-				"mean_fitness FROM generations WHERE run_id = ? "
-				"AND generation >= ? ORDER BY generation LIMIT ?");
+	sqlite3_stmt *st = prep(h, "SELECT g.generation, g.best_fitness, "
+				"g.mean_fitness, " OYK_LINEAGES_ALIVE_SQL " FROM "
+				"generations g WHERE g.run_id = ? AND "
+				"g.generation >= ? ORDER BY g.generation LIMIT ?");
 	if (!st)
 		return unavailable(out, h);
 	int64_t last = one_int(h, "SELECT max(generation) FROM generations "
@@ -399,6 +400,70 @@ static int generations(struct oyk_api *a, const char *q, struct oyk_buf *out)
 		real(out, sqlite3_column_double(st, 1));
 		oyk_buf_puts(out, ",\"mean_fitness\":");
 		real(out, sqlite3_column_double(st, 2));
+		oyk_buf_printf(out, ",\"lineages_alive\":%lld}",
+			       (long long)sqlite3_column_int64(st, 3));
+	}
+	sqlite3_finalize(st);
+	if (rc != SQLITE_DONE)
+		return unavailable(out, h);
+	oyk_buf_puts(out, "]}");
+	return 200;
+}
+
+/* GET /api/runs: every run, newest first, with its seed, settings and
+ * how far it got (at most 1000: the newest). */
+static int runs(struct oyk_api *a, struct oyk_buf *out)
+{
+	sqlite3 *h;
+	if (db(a, &h))
+		return unreadable(a, out);
+	if (!h) {
+		oyk_buf_puts(out, "{\"runs\":[]}");
+		return 200;
+	}
+	sqlite3_stmt *st = prep(h, "SELECT r.id, r.seed, r.started_at, "
+				"s.generations_target, s.eval_duration, "
+				"coalesce(s.density, " OYK_DENSITY_LEGACY_SQL "), "
+				"s.oyk_version, (SELECT count(*) FROM generations "
+				"g WHERE g.run_id = r.id), (SELECT max(best_fitness) "
+				"FROM generations g WHERE g.run_id = r.id) FROM runs "
+				"r LEFT JOIN run_settings s ON s.run_id = r.id "
+				"ORDER BY r.id DESC LIMIT 1000");
+	if (!st)
+		return unavailable(out, h);
+	oyk_buf_puts(out, "{\"runs\":[");
+	int n = 0, rc;
+	while ((rc = sqlite3_step(st)) == SQLITE_ROW) {
+		oyk_buf_printf(out, "%s{\"run_id\":%lld,\"seed\":%lld,"
+			       "\"started_at\":", n++ ? "," : "",
+			       (long long)sqlite3_column_int64(st, 0),
+			       (long long)sqlite3_column_int64(st, 1));
+		real(out, sqlite3_column_double(st, 2));
+		oyk_buf_puts(out, ",\"generations_target\":");
+		if (sqlite3_column_type(st, 3) == SQLITE_NULL)
+			oyk_buf_puts(out, "null");
+		else
+			oyk_buf_printf(out, "%lld",
+				       (long long)sqlite3_column_int64(st, 3));
+		oyk_buf_puts(out, ",\"eval_duration\":");
+		if (sqlite3_column_type(st, 4) == SQLITE_NULL)
+			oyk_buf_puts(out, "null");
+		else
+			real(out, sqlite3_column_double(st, 4));
+		oyk_buf_puts(out, ",\"density\":");
+		real(out, sqlite3_column_double(st, 5));
+		oyk_buf_puts(out, ",\"oyk_version\":");
+		const char *v = (const char *)sqlite3_column_text(st, 6);
+		if (v)
+			oyk_json_print_string(out, v, strlen(v));
+		else
+			oyk_buf_puts(out, "null");
+		oyk_buf_printf(out, ",\"generations\":%lld,\"best_fitness\":",
+			       (long long)sqlite3_column_int64(st, 7));
+		if (sqlite3_column_type(st, 8) == SQLITE_NULL)
+			oyk_buf_puts(out, "null");
+		else
+			real(out, sqlite3_column_double(st, 8));
 		oyk_buf_puts(out, "}");
 	}
 	sqlite3_finalize(st);
@@ -1232,6 +1297,8 @@ int oyk_api_get(struct oyk_api *a, const char *path, const char *query,
 	}
 	if (!strcmp(path, "/api/generations"))
 		return generations(a, query, out);
+	if (!strcmp(path, "/api/runs"))
+		return runs(a, out);
 	if (!strcmp(path, "/api/biosphere"))
 		return biosphere(live, out);
 	if (!strcmp(path, "/api/run"))
@@ -1255,7 +1322,7 @@ int oyk_api_known(const char *path)
 {
 	static const char *const get[] = { "/api/stats", "/api/lineage",
 		"/api/lineage/tree",
-		"/api/generations", "/api/biosphere", "/api/run",
+		"/api/generations", "/api/runs", "/api/biosphere", "/api/run",
 		"/api/dataset/genomes", "/api/dataset/exports",
 		"/api/dataset/trajectories", NULL };
 	for (int i = 0; get[i]; i++)

@@ -1230,6 +1230,9 @@ int oyk_export_is_own(const char *path, char *err, size_t errsz)
 		    fread(footer, 1, len, f) == len)
 			own = memmem(footer, len, "oyk.dataset_schema", 18) != NULL;
 		free(footer);
+	} else if (!strncmp(buf, "<?xml", 5)) {
+		/* a figure of --plot */
+		own = strstr(buf, "<!-- made by oyk-export ") != NULL;
 	} else if (!strncmp(buf, "# oyk dataset\n", 14)) {
 		own = strstr(buf, "Made by oyk ") != NULL; /* the card */
 	} else {

@@ -2007,6 +2007,46 @@ int oyk_tree_newick(struct oyk_db *db, int64_t run, struct oyk_buf *out,
 		    char *err, size_t errsz);
 
 /* ------------------------------------------------------------------ */
+/* curves — a run's course by generation, and its figure               */
+/* ------------------------------------------------------------------ */
+
+#define OYK_CURVES_MAX 4 /* runs overlaid in one figure */
+
+/* SQL for the number of lineages alive in generation g (g the
+ * generations table's alias): the distinct founders of its population. */
+#define OYK_LINEAGES_ALIVE_SQL                                              \
+	"(SELECT count(DISTINCT l.root_id) FROM populations p JOIN lineage l " \
+	"ON l.genome_id = p.genome_id WHERE p.run_id = g.run_id AND "          \
+	"p.generation = g.generation)"
+
+/* One run's course: per generation (in order) its best and mean fitness
+ * and the lineages alive, and the run's seed and settings. */
+struct oyk_curve {
+	int64_t run_id;
+	int64_t seed;
+	double started_at;
+	long target;       /* generations meant; -1 when not stored */
+	double duration;   /* s of sim time per evaluation */
+	double density;    /* kg/m³ */
+	long n;
+	long *gen;
+	double *best, *mean;
+	long *alive;
+};
+/* Load run's course (c replaced); -1 with a message ("no run N"). */
+int oyk_curve_load(struct oyk_db *db, int64_t run, struct oyk_curve *c,
+		   char *err, size_t errsz);
+void oyk_curve_free(struct oyk_curve *c);
+/* The ids of the newest max runs, oldest first: how many, or -1. */
+int oyk_curves_runs(struct oyk_db *db, int64_t *runs, int max, char *err,
+		    size_t errsz);
+/* Append the SVG figure of n curves (at most OYK_CURVES_MAX) overlaid:
+ * best (solid) and mean (dashed) fitness above, lineages alive below,
+ * one colour per run, a legend with each run's seed and settings. */
+void oyk_curves_svg(const struct oyk_curve *c, int n, const char *title,
+		    struct oyk_buf *b);
+
+/* ------------------------------------------------------------------ */
 /* replay — one stored genome's evaluation streamed to one client      */
 /* ------------------------------------------------------------------ */
 

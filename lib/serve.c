@@ -157,6 +157,7 @@ static const struct { const char *uri, *file; } pages[] = {
 	{ "/", "index.html" },   { "/lab", "lab.html" },
 	{ "/world", "world.html" }, { "/docs", "docs.html" },
 	{ "/dataset", "dataset.html" }, { "/tree", "tree.html" },
+	{ "/runs", "runs.html" },
 };
 
 int oyk_static_resolve(const char *root, const char *uri, char *out,

@@ -3,7 +3,7 @@ row and value by value (JSON Lines through json, CSV through Python's csv
 module, Parquet through two independent readers, DuckDB and hyparquet,
 from tests/node_modules), the filters, bad input (exit 2), -o written
 whole or not at all, a record being written by oyk-evolve meanwhile, a
-closed stdout, and the dataset card.
+closed stdout, the dataset card, and the figure of --plot generations.
 
 Run with Debian's python3:  OYK_BIN=build/bin /usr/bin/python3 tests/cli/export.py
 """
@@ -545,6 +545,63 @@ def main():
     eq("own trajectories --joints 3: replaced", export("--db", db, "--card", "-o", own).returncode, 0)
     open(own, "w").close()
     eq("an empty file is replaced", export("--db", db, "--table", "runs", "-o", own).returncode, 0)
+
+    # ---- --plot generations: the runs' curves as SVG ----
+    import xml.etree.ElementTree as ET
+    NS = "{http://www.w3.org/2000/svg}"
+
+    def curves(svg):
+        """{(run, kind): [(x, y)]} of the figure's polylines"""
+        root = ET.fromstring(svg)
+        got = {}
+        for pl in root.iter(NS + "polyline"):
+            pts = [tuple(map(float, p.split(","))) for p in pl.get("points").split()]
+            got[(int(pl.get("data-run")), pl.get("class"))] = pts
+        return root, got
+
+    fig = os.path.join(TMP, "runs.svg")
+    r = export("--db", db, "--plot", "generations", "-o", fig)
+    eq("plot: exit", (r.returncode, r.stderr), (0, b""))
+    root, got = curves(open(fig, "rb").read())
+    eq("plot: both runs, best, mean and alive", sorted(got),
+       [(1, "alive"), (1, "best"), (1, "mean"), (2, "alive"), (2, "best"), (2, "mean")])
+    for run in (1, 2):
+        rows = q(db, "SELECT generation, best_fitness, mean_fitness FROM generations "
+                 "WHERE run_id = ? ORDER BY generation", run)
+        eq(f"plot run {run}: a point per generation", len(got[(run, "best")]), len(rows))
+        # best above mean everywhere (smaller y), x growing with the generation
+        ok(f"plot run {run}: best over mean", all(b[1] <= m[1] + 0.05 for b, m in
+                                                 zip(got[(run, "best")], got[(run, "mean")])))
+        xs = [p[0] for p in got[(run, "best")]]
+        ok(f"plot run {run}: x by generation", xs == sorted(xs) and len(set(xs)) == len(xs))
+        # lineages alive: the founders' count, by an independent query
+        alive = [n for (n,) in q(db, "SELECT count(DISTINCT l.root_id) FROM populations p JOIN "
+                                     "lineage l ON l.genome_id = p.genome_id WHERE p.run_id = ? "
+                                     "GROUP BY p.generation ORDER BY p.generation", run)]
+        ys = [p[1] for p in got[(run, "alive")]]
+        # the same order: more lineages, higher on the chart (smaller y)
+        ok(f"plot run {run}: lineages alive", all((a1 > a2) == (y1 < y2) for a1, a2, y1, y2 in
+                                                 zip(alive, alive[1:], ys, ys[1:])), (alive, ys))
+    text = " ".join(t.text or "" for t in root.iter(NS + "text"))
+    ok("plot: the legend names runs and seeds", "run 1 · seed 5" in text and "run 2 · seed 6" in text, text)
+    r = export("--db", db, "--plot", "generations", "--run", "2")
+    eq("plot --run 2: exit", r.returncode, 0)
+    eq("plot --run 2: only run 2", sorted({k[0] for k in curves(r.stdout)[1]}), [2])
+    eq("plot: -o again replaces its own", export("--db", db, "--plot", "generations", "-o", fig).returncode, 0)
+    for args, says in ((["--plot", "fitness"], b"--plot: no figure 'fitness'"),
+                       (["--plot", "generations", "--table", "runs"], b"takes no table"),
+                       (["--plot", "generations", "--generation", "1:2"], b"takes no table"),
+                       (["--plot", "generations"] + ["--run", "1"] * 5, b"at most 4"),
+                       (["--table", "runs", "--run", "1", "--run", "2"], b"--run is given once")):
+        r = export("--db", db, *args)
+        eq(f"plot {' '.join(args[:4])}: usage", (r.returncode, says in r.stderr), (2, True))
+    r = export("--db", db, "--plot", "generations", "--run", "9")
+    eq("plot --run 9: no such run", (r.returncode, b"no run 9" in r.stderr), (1, True))
+    drawn = os.path.join(TMP, "drawn.svg")  # an SVG somebody else made
+    before = b'<?xml version="1.0"?>\n<svg xmlns="http://www.w3.org/2000/svg"/>\n'
+    open(drawn, "wb").write(before)
+    eq("plot: a foreign SVG is kept", export("--db", db, "--plot", "generations", "-o", drawn).returncode, 1)
+    eq("plot: kept", open(drawn, "rb").read(), before)
 
     print(f"export CLI: {passed} passed, {failed} failed")
     return 0 if failed == 0 else 1

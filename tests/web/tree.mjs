@@ -3,7 +3,9 @@
 // tree draws every genome, zooms, selects (parameters, the path to the
 // founder), finds by id and collapses; then a 500-generation run of
 // 7,505 genomes (tests/web/make_tree.py) loads and draws, its time
-// printed. Screenshots in $OYK_SHOTS (default build/screenshots).
+// printed; /runs overlays two real runs' curves (best, mean, lineages
+// alive), keeps the choice in the address and adds the big run.
+// Screenshots in $OYK_SHOTS (default build/screenshots).
 //
 // usage: OYK_BIN=build/bin node tests/web/tree.mjs
 import { spawn, execFileSync } from 'node:child_process';
@@ -48,9 +50,10 @@ async function until(what, fn, ms = 30000) {
 	return null;
 }
 
-// the record: a real evolution (run 1), then the big run (run 2)
-execFileSync(path.join(bin, 'oyk-evolve'), ['--db', db, '--seed', '1', '--generations', '12',
-	'--duration', '0.2', '--quiet'], { stdio: ['ignore', 'ignore', 'inherit'] });
+// the record: two real evolutions (runs 1 and 2), then the big run (3)
+for (const [seed, gens] of [[1, 12], [2, 8]])
+	execFileSync(path.join(bin, 'oyk-evolve'), ['--db', db, '--seed', String(seed), '--generations', String(gens),
+		'--duration', '0.2', '--quiet'], { stdio: ['ignore', 'ignore', 'inherit'] });
 const bigRun = Number(execFileSync('/usr/bin/python3', [path.join(here, 'make_tree.py'), db, '500']).toString());
 fs.writeFileSync(db + '.paused', ''); // no oyk-evolve: the record holds still
 const log = fs.openSync(path.join(tmp, 'serve.log'), 'a');
@@ -141,6 +144,32 @@ try {
 	await until('collapsed', () => page.evaluate((n) => Number(document.body.dataset.drawn) < n, before), 10000);
 	await page.click('#sel-collapse');
 	await until('expanded', () => page.evaluate((n) => Number(document.body.dataset.drawn) === n, before), 10000);
+
+	// ---- /runs: two real runs overlaid ----
+	const gens1 = (await (await fetch(`${base}/api/generations?run=1`)).json()).generations;
+	ok('lineages alive: 20 founders', gens1[0].lineages_alive === 20, gens1[0]);
+	ok('lineages alive: fewer later', gens1.at(-1).lineages_alive >= 1 && gens1.at(-1).lineages_alive < 20, gens1.at(-1));
+	const lines = () => page.evaluate(() => [...document.querySelectorAll('#fit polyline, #alive polyline')]
+		.map((l) => ({ run: Number(l.dataset.run), kind: l.getAttribute('class'), points: l.getAttribute('points').split(' ').length })));
+	await page.goto(`${base}/runs?runs=1,2`);
+	await until('runs drawn', async () => (await lines()).length === 6);
+	let got = await lines();
+	ok('runs: best, mean and alive of runs 1 and 2', JSON.stringify(got.map((l) => `${l.run}${l.kind}`).sort())
+		=== JSON.stringify(['1alive', '1best', '1mean', '2alive', '2best', '2mean']), got);
+	ok('runs: a point per generation', got.every((l) => l.points === (l.run === 1 ? 12 : 8)), got);
+	ok('runs: the table has every run', await page.locator('#runs tr.run').count() === 3);
+	ok('runs: the table says the seed', (await page.textContent('#runs tr.run[data-run="2"]')).includes('2'));
+	const chart = await page.locator('#fit').boundingBox();
+	await page.mouse.move(chart.x + chart.width * 0.5, chart.y + chart.height / 2);
+	await until('runs: the readout', async () => /run 1: best [0-9.]+ m, mean [0-9.]+ m, \d+ lineages alive/
+		.test(await page.textContent('#readout')));
+	await page.screenshot({ path: path.join(shots, 'runs.png'), fullPage: true });
+	// untick run 2, tick the big one: the choice is kept in the address
+	await page.click('#runs input[data-run="2"]');
+	await until('runs: run 2 gone', async () => (await lines()).every((l) => l.run === 1) && (await lines()).length === 3);
+	await page.click(`#runs input[data-run="${bigRun}"]`);
+	await until('runs: the big run drawn', async () => (await lines()).some((l) => l.run === bigRun && l.points === 500), 20000);
+	ok('runs: the address keeps the choice', new URL(page.url()).searchParams.get('runs') === `1,${bigRun}`, page.url());
 
 	// ---- the 500-generation run ----
 	const t0 = Date.now();

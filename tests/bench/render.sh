@@ -6,7 +6,8 @@
 # frames a second). Beside it, side by side: the fixed cost (a PNG
 # still: the GL context, one frame and the whole evaluation), the same
 # video at 640×360, so the cost per pixel shows, and both without
-# shadows. About 10 minutes on two cores. Then one /replay's cost.
+# shadows. About 10 minutes on two cores. Then the cost of a /replay,
+# recorded and re-simulated (tests/bench/replay.py).
 #
 # Environment: OYK_BIN (set by `make bench`).
 set -eu
@@ -50,12 +51,8 @@ echo "  $(ls -l "$tmp/l.mp4" | awk '{ printf "%.1f MB", $5 / 1048576 }') for 15 
 echo "render 1280x720 60 fps: $(awk -v w="$wall" 'BEGIN { printf "%.1f frames/s", 900 / w }')" \
 	"(target >= 60, faster than real time) $(awk -v w="$wall" 'BEGIN { print (900 / w >= 60) ? "met" : "MISSED" }')"
 
-# the server's cost of one /replay: its oyk-eval --frames --realtime child
-# for the 15 s genome (every replay re-simulates; recorded trajectories
-# are not used), as a share of one core
-/usr/bin/time -f "%e %U %S" -o "$tmp/t" "$bin/oyk-eval" --frames --realtime <"$tmp/g.json" |
-	wc -c >"$tmp/bytes"
-read -r wall user sys <"$tmp/t"
-awk -v w="$wall" -v u="$user" -v s="$sys" -v b="$(cat "$tmp/bytes")" 'BEGIN {
-	printf "replay: one re-simulated replay costs %.1f%% of a core over %.1f s (%.0f kB/s of frames)\n", 100 * (u + s) / w, w, b / w / 1024
-}'
+# the server's cost of a /replay: from a recorded trajectory against
+# re-simulated by an oyk-eval child, as a share of one core
+echo
+echo "== /replay =="
+/usr/bin/python3 "$(dirname "$0")/replay.py"

@@ -258,13 +258,16 @@ OYK_BIN="$bin" sh "$(dirname "$0")/render.sh" || status=1
 echo
 OYK_BIN="$bin" sh "$(dirname "$0")/cluster.sh" || status=1
 
-# evolution quality (5 seeds x 200 generations at two densities: the
-# longest part, about 20 minutes of two cores), then the World on one of
-# its records
+# evolution quality (5 seeds x 200 generations at two densities: about
+# 20 minutes of two cores), then the World on one of its records
 echo
 evo="$tmp/evolution"
 OYK_BIN="$bin" OYK_BENCH_EVO_DIR="$evo" sh "$(dirname "$0")/evolution.sh" || status=1
 OYK_BIN="$bin" OYK_BENCH_EVO_DIR="$evo" sh "$(dirname "$0")/liveliness.sh" || status=1
+# and whether evolving over 60 s makes gaits that last (the 60 s runs
+# cost four times the 15 s ones: about 70 minutes of two cores)
+echo
+OYK_BIN="$bin" OYK_BENCH_EVO_DIR="$evo" sh "$(dirname "$0")/persistence.sh" || status=1
 
 echo
 if [ "$status" -ne 0 ]; then

@@ -183,9 +183,23 @@ int oyk_agents_auth(struct oyk_agents *a, const char *key,
 		owner->why = "the server is stopping";
 		return 0;
 	}
-	if (!a->db && !(a->db = oyk_db_open(a->o.db_path, OYK_DB_SHARED, err,
-					    errsz)))
-		return -1;
+	if (!a->db) {
+		if (!(a->db = oyk_db_open(a->o.db_path, OYK_DB_SHARED, err,
+					  errsz)))
+			return -1;
+		/* before this server records any: what a dead one left open */
+		char why[300], m[400];
+		int n = oyk_embed_record_recover(a->db, why, sizeof why);
+		if (n > 0)
+			snprintf(m, sizeof m, "closed %d embodiment%s left open by "
+				 "a server that died (server-restart)", n,
+				 n == 1 ? "" : "s");
+		else if (n < 0)
+			snprintf(m, sizeof m, "cannot close the embodiments a dead "
+				 "server left open: %s", why);
+		if (n && a->o.log)
+			a->o.log(a->o.ctx, m);
+	}
 	return oyk_key_check(a->db, key, owner, err, errsz);
 }
 

@@ -396,6 +396,22 @@ int oyk_embed_record_end(struct oyk_db *db, int64_t id,
 	return 0;
 }
 
+int oyk_embed_record_recover(struct oyk_db *db, char *err, size_t errsz)
+{
+	sqlite3 *h = oyk_db_handle(db);
+	char *msg = NULL;
+	if (sqlite3_exec(h, "UPDATE embed_sessions SET end_reason = "
+			 "'server-restart', ended_at = max(started_at, (SELECT "
+			 "max(max(started_at, coalesce(ended_at, started_at))) "
+			 "FROM embed_sessions)) WHERE ended_at IS NULL", NULL,
+			 NULL, &msg) != SQLITE_OK) {
+		oyk_errf(err, errsz, "the record: %s", msg ? msg : sqlite3_errmsg(h));
+		sqlite3_free(msg);
+		return -1;
+	}
+	return sqlite3_changes(h);
+}
+
 /* ---- what the server says ---- */
 
 void oyk_embed_error(struct oyk_buf *b, const char *code, const char *message)

@@ -848,6 +848,13 @@ int64_t oyk_embed_record_start(struct oyk_db *db,
 			       size_t errsz);
 int oyk_embed_record_end(struct oyk_db *db, int64_t id,
 			 const struct oyk_embed_end *e, char *err, size_t errsz);
+/* Close the embodiments a server that died (kill -9, a crash) left open,
+ * which would otherwise count as running for ever against their
+ * workspaces' quotas: reason "server-restart", ended at the last moment
+ * the record shows the server alive (the latest start or end of any
+ * embodiment; the time the server was down is nobody's). Call before
+ * this server records any. How many rows it closed, or -1. */
+int oyk_embed_record_recover(struct oyk_db *db, char *err, size_t errsz);
 /* Append {"type":"error","code":code,"message":message}. */
 void oyk_embed_error(struct oyk_buf *b, const char *code, const char *message);
 

@@ -519,6 +519,40 @@ async def world_rules(db, keys, fall_id):
     await c.close()
 
 
+async def crash_and_restart(db, keys):
+    """kill -9 mid-embodiment: the row stays open (nothing could close
+    it); the next server closes it as server-restart before it records
+    anything, so the free workspace's minutes stop running"""
+    server = start_server(db)
+    try:
+        c = await Client.open(keys["free"])
+        g = await c.embody(name="crashed")
+        eq("crash: granted", g["type"], "embody_grant")
+        await c.drive(1.0, lambda m: [0.0] * g["n_joints"])
+    finally:
+        os.killpg(server.pid, signal.SIGKILL)
+        server.wait()
+    c.ws.transport.abort()
+    eq("crash: its row is left open", q(db, "SELECT agent_name FROM embed_sessions WHERE ended_at IS NULL"),
+       [("crashed",)])
+    last = q(db, "SELECT max(max(started_at, coalesce(ended_at, started_at))) FROM embed_sessions")[0][0]
+    server = start_server(db)
+    try:
+        c = await Client.open(keys["free"])  # the first handshake opens the record
+        row = q(db, "SELECT end_reason, ended_at, started_at FROM embed_sessions WHERE agent_name = 'crashed'")
+        eq("restart: closed as server-restart", row[0][0] if row else None, "server-restart")
+        ok("restart: ended when the record last saw the server", row and row[0][1] == max(last, row[0][2]), row)
+        eq("restart: nothing open", q(db, "SELECT count(*) FROM embed_sessions WHERE ended_at IS NULL"), [(0,)])
+        g = await c.embody(name="after")
+        eq("restart: the free workspace embodies again", g["type"], "embody_grant")
+        await c.send(type="release")
+        await c.expect("terminated")
+        await c.close()
+    finally:
+        eq("restart: clean stop", stop_server(server), 0)
+    ok("restart: said in the log", "server-restart" in open(os.path.join(TMP, "serve.log")).read())
+
+
 def add_founder(db, gid, reshape, where=""):
     """A stored genome (the first one, of `where`), reshaped, added to the
     record as a founder of its own, id gid (the writer's lock is free:
@@ -620,6 +654,7 @@ def main():
         rc = stop_server(server)
     eq("clean stop", rc, 0)
     eq("no embodiment left open", q(db, "SELECT count(*) FROM embed_sessions WHERE ended_at IS NULL"), [(0,)])
+    asyncio.run(crash_and_restart(db, keys))
     eq("integrity", q(db, "PRAGMA integrity_check"), [("ok",)])
     print(f"embed: {passed} passed, {failed} failed")
     if failed:

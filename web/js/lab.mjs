@@ -1,7 +1,7 @@
 // The Lab: one creature at a time from /stream, the population and its
 // lineages, the active genome's parameters and recorded trajectory, and
 // one tick per generation.
-import { THREE, createViewer, Creature } from './scene.mjs';
+import { createViewer, Creature, followRig } from './scene.mjs';
 import { getJSON, Stream, poll, duration, count, el, download, showStreamState } from './net.mjs';
 
 const $ = (id) => document.getElementById(id);
@@ -11,28 +11,7 @@ const fmt = (x, d = 3) => (Number.isFinite(x) ? x.toFixed(d) : '—');
 const viewer = createViewer($('viewport'), { fog: [9, 30], floor: 15 });
 let creature = null;
 let shownId = null;
-const target = new THREE.Vector3(0, 0.3, 0);
-const offset = new THREE.Vector3(3.0, 1.7, 4.0);
-const wanted = new THREE.Vector3();
-
-viewer.frame((dt) => {
-	if (!creature)
-		return false;
-	// a damped follow rig: the camera eases towards a point behind and
-	// above the root, the look-at point towards the root itself (by
-	// time, so that it keeps up at any frame rate)
-	target.lerp(creature.root, 1 - Math.exp(-dt / 150));
-	// a narrow screen (a phone) needs the camera further back
-	const back = Math.max(1, 1.3 / viewer.camera.aspect);
-	wanted.copy(offset).multiplyScalar(back).add(creature.root);
-	viewer.camera.position.lerp(wanted, 1 - Math.exp(-dt / 350));
-	viewer.camera.lookAt(target);
-	viewer.sun.position.set(creature.root.x + 6, 12, creature.root.z + 4);
-	viewer.sun.target.position.copy(creature.root);
-	// still easing: another frame (a creature at rest lets the page rest)
-	return viewer.camera.position.distanceToSquared(wanted) > 1e-6 ||
-		target.distanceToSquared(creature.root) > 1e-6;
-});
+const rig = followRig(viewer, () => creature);
 
 // ---- state ----
 const state = { run: null, generation: null, active: null, lineage: [], gens: [],
@@ -61,8 +40,7 @@ function onFrame(f) {
 			creature.dispose();
 		creature = new Creature(viewer.scene, f.creature_id);
 		creature.update(f.bodies);
-		target.copy(creature.root);
-		viewer.camera.position.copy(creature.root).add(offset);
+		rig.snap(creature);
 	} else {
 		creature.update(f.bodies);
 	}

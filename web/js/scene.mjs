@@ -200,3 +200,38 @@ export class Creature {
 		this.changed();
 	}
 }
+
+/**
+ * The Lab's damped follow rig on viewer, for the creature get() returns
+ * (or none): the camera eases towards a point behind and above its root,
+ * the look-at point towards the root itself, by time so that it keeps up
+ * at any frame rate; a narrow screen (a phone) has the camera further
+ * back. Frames go on while it is still easing. snap(creature) puts the
+ * camera at once where it starts for a creature just shown.
+ */
+export function followRig(viewer, get) {
+	const target = new THREE.Vector3(0, 0.3, 0);
+	const offset = new THREE.Vector3(3.0, 1.7, 4.0);
+	const wanted = new THREE.Vector3();
+	viewer.frame((dt) => {
+		const creature = get();
+		if (!creature)
+			return false;
+		target.lerp(creature.root, 1 - Math.exp(-dt / 150));
+		const back = Math.max(1, 1.3 / viewer.camera.aspect);
+		wanted.copy(offset).multiplyScalar(back).add(creature.root);
+		viewer.camera.position.lerp(wanted, 1 - Math.exp(-dt / 350));
+		viewer.camera.lookAt(target);
+		viewer.sun.position.set(creature.root.x + 6, 12, creature.root.z + 4);
+		viewer.sun.target.position.copy(creature.root);
+		// still easing: another frame (a creature at rest lets the page rest)
+		return viewer.camera.position.distanceToSquared(wanted) > 1e-6 ||
+			target.distanceToSquared(creature.root) > 1e-6;
+	});
+	return {
+		snap(creature) {
+			target.copy(creature.root);
+			viewer.camera.position.copy(creature.root).add(offset);
+		},
+	};
+}

@@ -2,7 +2,7 @@
 // /replay WebSocket, in the Lab's viewer with its follow rig; the
 // genome's parameters and its recorded trajectory beside it. A shareable
 // link: everything comes from the id in the path.
-import { THREE, createViewer, Creature } from './scene.mjs';
+import { createViewer, Creature, followRig } from './scene.mjs';
 import { getJSON, el } from './net.mjs';
 
 const $ = (id) => document.getElementById(id);
@@ -11,26 +11,10 @@ const fmt = (x, d = 3) => (Number.isFinite(x) ? x.toFixed(d) : '—');
 const state = { frames: 0, last: null, complete: null, refused: null, source: null };
 window.__watch = state; // for the browser test
 
-// ---- the viewer (the Lab's rig: web/js/lab.mjs) ----
+// ---- the viewer, with the Lab's follow rig (scene.mjs) ----
 const viewer = createViewer($('viewport'), { fog: [9, 30], floor: 15 });
 let creature = null;
-const target = new THREE.Vector3(0, 0.3, 0);
-const offset = new THREE.Vector3(3.0, 1.7, 4.0);
-const wanted = new THREE.Vector3();
-viewer.frame((dt) => {
-	if (!creature)
-		return false;
-	target.lerp(creature.root, 1 - Math.exp(-dt / 150));
-	const back = Math.max(1, 1.3 / viewer.camera.aspect);
-	wanted.copy(offset).multiplyScalar(back).add(creature.root);
-	viewer.camera.position.lerp(wanted, 1 - Math.exp(-dt / 350));
-	viewer.camera.lookAt(target);
-	viewer.sun.position.set(creature.root.x + 6, 12, creature.root.z + 4);
-	viewer.sun.target.position.copy(creature.root);
-	// still easing: another frame (a creature at rest lets the page rest)
-	return viewer.camera.position.distanceToSquared(wanted) > 1e-6 ||
-		target.distanceToSquared(creature.root) > 1e-6;
-});
+const rig = followRig(viewer, () => creature);
 
 function note(text, bad = false) {
 	const n = $('note');
@@ -84,8 +68,7 @@ function watch() {
 		if (!creature) {
 			creature = new Creature(viewer.scene, m.creature_id);
 			creature.update(m.bodies);
-			target.copy(creature.root);
-			viewer.camera.position.copy(creature.root).add(offset);
+			rig.snap(creature);
 		} else {
 			creature.update(m.bodies);
 		}

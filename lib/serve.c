@@ -848,6 +848,8 @@ static void embed_timer(struct lws *wsi, struct pss *pss, double now)
 
 static int embed_writeable(struct lws *wsi, struct pss *pss)
 {
+	if (pss->closing_since)
+		return 0; /* our close is sent: waiting for the client's */
 	double now = wall_now();
 	oyk_agent_pump(pss->agent, now);
 	embed_timer(wsi, pss, now);
@@ -873,8 +875,18 @@ static int embed_writeable(struct lws *wsi, struct pss *pss)
 	const char *reason;
 	int code = oyk_agent_close_code(pss->agent, &reason);
 	if (code) {
+		/* Everything queued has gone; now the close, which lws sends
+		 * and then keeps the socket open until the client's close
+		 * answers it (or 5 s), what it still sends read and dropped.
+		 * From here on every callback returns 0: a second -1 (this
+		 * one again, woken by a late action) makes lws close at once,
+		 * and a socket closed at once answers the next message of a
+		 * client still catching up (one answering late) with a reset
+		 * that destroys whatever that client had not read yet: the
+		 * skips, the error, the terminated, the close itself (1006). */
 		lws_close_reason(wsi, (enum lws_close_status)code,
 				 (unsigned char *)reason, strlen(reason));
+		pss->closing_since = lws_now_usecs();
 		return -1;
 	}
 	return 0;
@@ -883,6 +895,8 @@ static int embed_writeable(struct lws *wsi, struct pss *pss)
 static int embed_receive(struct lws *wsi, struct pss *pss, const void *in,
 			 size_t len)
 {
+	if (pss->closing_since)
+		return 0; /* after our close: read and dropped */
 	if (pss->msg.len + len > WS_RX_MAX) {
 		static const char why[] = "message too large";
 		lws_close_reason(wsi, LWS_CLOSE_STATUS_MESSAGE_TOO_LARGE,
@@ -910,6 +924,8 @@ static int embed_receive(struct lws *wsi, struct pss *pss, const void *in,
 static int embed_timer_fired(struct oyk_server *s, struct lws *wsi,
 			     struct pss *pss)
 {
+	if (pss->closing_since)
+		return 0; /* lws ends it when the close is not answered */
 	lws_usec_t now = lws_now_usecs();
 	int idle = s->o.idle_timeout > 0 ? s->o.idle_timeout : 30;
 	if (now - pss->took > (lws_usec_t)idle * 1000000) {

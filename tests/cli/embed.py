@@ -396,6 +396,40 @@ async def skips_and_4029(db, keys):
                          "ORDER BY id DESC LIMIT 1"), [("latency", 3)])
 
 
+async def late_client_is_told(keys, tries=8):
+    """A client that answers every observation 60 ms late (budget 30 ms)
+    and reads nothing meanwhile (a blocking policy) still gets its three
+    skips, the error, the terminated and the close 4029, every time: the
+    server keeps the socket open until the client's close answers its
+    own, so the late actions it still sends after the close are read and
+    dropped, not answered by a reset that would destroy what the client
+    had not read yet (1006; 2 tries in 13 before)"""
+    got = []
+    for _ in range(tries):
+        ws = await websockets.connect(URL, subprotocols=subprotocols(keys["free"]))
+        seen, nj = [], 0
+        await ws.send(json.dumps({"type": "embody_request", "body": {"source": "top"}}))
+        try:
+            async for text in ws:
+                m = json.loads(text)
+                seen.append(m["type"])
+                if m["type"] == "embody_grant":
+                    nj = m["n_joints"]
+                if m["type"] == "step_observation":
+                    time.sleep(0.06)  # blocking: nothing is read meanwhile
+                    try:
+                        await ws.send(json.dumps({"type": "step_action", "step": m["step"],
+                                                  "action": [0.0] * nj}))
+                    except websockets.exceptions.ConnectionClosed:
+                        pass  # the close has come: read on
+        except websockets.exceptions.ConnectionClosed:
+            pass
+        tail = [t for t in seen if t not in ("step_observation", "session_open", "embody_grant")]
+        got.append((ws.close_code, tail))
+    want = (4029, ["step_skipped"] * 3 + ["error", "terminated"])
+    eq("a late client is told why, every time", [g for g in got if g != want], [])
+
+
 async def dropped_and_stalled(db, keys):
     c = await Client.open(keys["free"])
     g = await c.embody(name="dropper")
@@ -621,6 +655,7 @@ def main():
         asyncio.run(grants_and_steps(db, keys, light_id))
         asyncio.run(bad_input(db, keys))
         asyncio.run(skips_and_4029(db, keys))
+        asyncio.run(late_client_is_told(keys))
         asyncio.run(dropped_and_stalled(db, keys))
         asyncio.run(sandbox(db, keys))
         asyncio.run(world_rules(db, keys, fall_id))

@@ -179,40 +179,63 @@ int oyk_key_revoke(struct oyk_db *db, const char *which, char *err,
 {
 	sqlite3 *h = oyk_db_handle(db);
 	sqlite3_stmt *st;
-	/* a key's id, its prefix ("oyk_" and 8 digits), or the key itself */
-	char prefix[OYK_KEY_PREFIX_LEN + 1] = "";
+	/* a key's id, the key itself (its hash), or its prefix ("oyk_" and
+	 * 8 digits: 32 bits, which two keys may share, so a prefix that
+	 * names more than one live key revokes none) */
+	char prefix[OYK_KEY_PREFIX_LEN + 1] = "", hex[65] = "";
 	char *end;
 	long long id = strtoll(which, &end, 10);
 	int by_id = *which && !*end && id > 0;
+	size_t n = strlen(which);
+	int whole = !by_id && n == OYK_KEY_LEN;
 	if (!by_id) {
-		size_t n = strlen(which);
 		if (strncmp(which, OYK_KEY_PREFIX, strlen(OYK_KEY_PREFIX)) ||
 		    n < OYK_KEY_PREFIX_LEN)
 			return oyk_errf(err, errsz, "'%.80s' is not a key id or "
 					"a key prefix (oyk_ and 8 hex digits)",
 					which);
 		memcpy(prefix, which, OYK_KEY_PREFIX_LEN);
+		if (whole)
+			sha256_hex(which, n, hex);
+	}
+	if (!by_id && !whole) {
+		if (sqlite3_prepare_v2(h, "SELECT count(*) FROM api_keys WHERE "
+				       "prefix = ? AND revoked_at IS NULL", -1,
+				       &st, NULL) != SQLITE_OK)
+			return fail(h, err, errsz);
+		sqlite3_bind_text(st, 1, prefix, -1, SQLITE_STATIC);
+		long long live = sqlite3_step(st) == SQLITE_ROW
+					 ? sqlite3_column_int64(st, 0) : -1;
+		sqlite3_finalize(st);
+		if (live < 0)
+			return fail(h, err, errsz);
+		if (live > 1)
+			return oyk_errf(err, errsz, "'%s' is the prefix of %lld "
+					"live keys: give the key's id (key list) "
+					"or the whole key", prefix, live);
 	}
 	if (sqlite3_prepare_v2(h, by_id
 		? "UPDATE api_keys SET revoked_at = ?2 WHERE id = ?1 AND "
 		  "revoked_at IS NULL"
+		: whole ? "UPDATE api_keys SET revoked_at = ?2 WHERE sha256 = ?1 "
+			  "AND revoked_at IS NULL"
 		: "UPDATE api_keys SET revoked_at = ?2 WHERE prefix = ?1 AND "
 		  "revoked_at IS NULL", -1, &st, NULL) != SQLITE_OK)
 		return fail(h, err, errsz);
 	if (by_id)
 		sqlite3_bind_int64(st, 1, id);
 	else
-		sqlite3_bind_text(st, 1, prefix, -1, SQLITE_STATIC);
+		sqlite3_bind_text(st, 1, whole ? hex : prefix, -1, SQLITE_STATIC);
 	sqlite3_bind_double(st, 2, now_unix());
 	int rc = sqlite3_step(st);
 	sqlite3_finalize(st);
 	if (rc != SQLITE_DONE)
 		return fail(h, err, errsz);
-	int n = sqlite3_changes(h);
-	if (n == 0)
+	int changed = sqlite3_changes(h);
+	if (changed == 0)
 		return oyk_errf(err, errsz, "no key '%.80s' that is not already "
 				"revoked", which);
-	return n;
+	return changed;
 }
 
 int oyk_key_list(struct oyk_db *db, const char *workspace, struct oyk_buf *out,

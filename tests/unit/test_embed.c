@@ -1,5 +1,7 @@
 /* embed: the session's messages, the steps' deadlines and skips, the
  * quotas and the record. */
+#include <sqlite3.h>
+
 #include "helpers.h"
 
 #define PARSE(s, nj, m) oyk_embed_parse((s), strlen(s), (nj), (m))
@@ -210,6 +212,45 @@ static void quotas_and_record(void **state)
 	assert_int_equal(oyk_key_check(db, k.key, &o, err, sizeof err), 0);
 	assert_string_equal(o.why, "revoked key");
 	assert_int_equal(oyk_key_revoke(db, k.prefix, err, sizeof err), -1);
+
+	/* a prefix (32 bits) that two live keys share revokes neither; the
+	 * whole key or its id names one */
+	struct oyk_key_new k1;
+	assert_int_equal(oyk_key_add(db, "lab", -1, &k1, err, sizeof err), 0);
+	sqlite3_stmt *st;
+	assert_int_equal(sqlite3_prepare_v2(oyk_db_handle(db), "INSERT INTO "
+			 "api_keys (workspace_id, prefix, sha256, created_at) "
+			 "VALUES (?, ?, printf('%064d', 7), 0)", -1, &st, NULL),
+			 SQLITE_OK);
+	sqlite3_bind_int64(st, 1, k1.workspace_id);
+	sqlite3_bind_text(st, 2, k1.prefix, -1, SQLITE_STATIC);
+	assert_int_equal(sqlite3_step(st), SQLITE_DONE);
+	sqlite3_finalize(st);
+	assert_int_equal(oyk_key_revoke(db, k1.prefix, err, sizeof err), -1);
+	assert_non_null(strstr(err, "prefix of 2 live keys"));
+	assert_int_equal(oyk_key_check(db, k1.key, &o, err, sizeof err), 1);
+	assert_int_equal(oyk_key_revoke(db, k1.key, err, sizeof err), 1);
+	assert_int_equal(oyk_key_check(db, k1.key, &o, err, sizeof err), 0);
+	/* the other keeps its life; now the prefix names it alone */
+	assert_int_equal(oyk_key_revoke(db, k1.prefix, err, sizeof err), 1);
+	assert_int_equal(oyk_key_revoke(db, k1.prefix, err, sizeof err), -1);
+
+	/* rows a dead server left open: closed as server-restart, at the
+	 * last moment the record saw a server (here the newest start) */
+	int64_t open1 = oyk_embed_record_start(db, &r, err, sizeof err);
+	r.started_at = now - 30;
+	int64_t open2 = oyk_embed_record_start(db, &r, err, sizeof err);
+	assert_true(open1 > 0 && open2 > 0);
+	assert_int_equal(oyk_embed_record_recover(db, err, sizeof err), 3);
+	assert_int_equal(oyk_embed_record_recover(db, err, sizeof err), 0);
+	assert_int_equal(sqlite3_prepare_v2(oyk_db_handle(db), "SELECT count(*), "
+			 "min(ended_at), max(ended_at) FROM embed_sessions WHERE "
+			 "end_reason = 'server-restart'", -1, &st, NULL), SQLITE_OK);
+	assert_int_equal(sqlite3_step(st), SQLITE_ROW);
+	assert_int_equal(sqlite3_column_int(st, 0), 3);
+	assert_true(sqlite3_column_double(st, 1) == now - 30);
+	assert_true(sqlite3_column_double(st, 2) == now - 30);
+	sqlite3_finalize(st);
 	oyk_db_close(db);
 	temp_dir_remove(dir);
 }

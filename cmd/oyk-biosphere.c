@@ -141,13 +141,6 @@ static void on_warn(void *ctx, const char *msg)
 	fprintf(stderr, "%s: %s\n", argv0, msg);
 }
 
-static double mono(void)
-{
-	struct timespec t;
-	clock_gettime(CLOCK_MONOTONIC, &t);
-	return t.tv_sec + t.tv_nsec * 1e-9;
-}
-
 static void sleep_until(double at)
 {
 	struct timespec t = { (time_t)at, (long)((at - floor(at)) * 1e9) };
@@ -651,7 +644,7 @@ int main(int argc, char **argv)
 	struct oyk_buf line = OYK_BUF_INIT;
 	const double dt = 0.002;
 	const long per_sec = 500, hz = OYK_FRAME_HZ;
-	double start = mono(), pace = start; /* wall time of frame 0 */
+	double start = oyk_clock_mono(), pace = start; /* wall time of frame 0 */
 	long stepped = 0, frame = 0;
 	double next_stats = 0.0;
 	int failed = 0;
@@ -665,7 +658,7 @@ int main(int argc, char **argv)
 	while (!failed && !stopping && !o.failed) {
 		/* frame k falls on step ceil(k·500/60) of the World */
 		long until = (frame * per_sec + hz - 1) / hz;
-		double now = fast ? stepped * dt : mono() - start;
+		double now = fast ? stepped * dt : oyk_clock_mono() - start;
 		/* what came while the World slept drives the next steps */
 		ctl.now = now;
 		control_poll(&ctl);
@@ -716,7 +709,7 @@ int main(int argc, char **argv)
 				break;
 			}
 			double wake = pace + (double)frame / hz;
-			double late = mono() - wake;
+			double late = oyk_clock_mono() - wake;
 			/* more than a quarter second behind (a busy machine):
 			 * the World slows down rather than rushing to catch up */
 			if (late > 0.25)

@@ -81,12 +81,6 @@ struct oyk_agents {
 	int down;                /* shut down: the site may be gone */
 };
 
-static double wall(void)
-{
-	struct timespec ts;
-	clock_gettime(CLOCK_REALTIME, &ts);
-	return (double)ts.tv_sec + ts.tv_nsec / 1e9;
-}
 
 static void say(struct oyk_agents *a, const char *fmt, ...)
 	__attribute__((format(printf, 2, 3)));
@@ -235,7 +229,7 @@ static void session_open(struct oyk_agent *s)
 	oyk_embed_quota(s->owner.tier, &q);
 	int ok;
 	double used = oyk_embed_minutes_today(s->all->db, s->owner.workspace_id,
-					      wall(), &ok);
+					      oyk_clock_wall(), &ok);
 	struct oyk_buf b = OYK_BUF_INIT;
 	oyk_buf_printf(&b, "{\"type\":\"session_open\",\"session\":%lld,"
 		       "\"workspace\":", (long long)s->session);
@@ -546,7 +540,7 @@ static void request(struct oyk_agent *s, const struct oyk_embed_request *r)
 	if (q.minutes_per_day) {
 		int ok;
 		double used = oyk_embed_minutes_today(a->db, s->owner.workspace_id,
-						      wall(), &ok);
+						      oyk_clock_wall(), &ok);
 		if (used >= q.minutes_per_day) {
 			snprintf(msg, sizeof msg, "workspace '%s' has used its %d "
 				 "minutes of today (UTC)", s->owner.workspace,
@@ -596,7 +590,7 @@ int oyk_agent_message(struct oyk_agent *s, const char *text, size_t len)
 		double sent = oyk_embed_sent_at(&s->steps, m.step);
 		if (oyk_embed_answered(&s->steps, m.step)) {
 			world_say(s, "act", m.action);
-			s->rtt[s->rtt_n++ % RTT_KEEP] = (float)((wall() - sent) * 1e3);
+			s->rtt[s->rtt_n++ % RTT_KEEP] = (float)((oyk_clock_wall() - sent) * 1e3);
 		}
 		break;
 	case OYK_EMBED_RELEASE:
@@ -671,7 +665,7 @@ static void grant(struct oyk_agent *s, json_t *ev)
 	const char *name = json_string_value(json_object_get(ev, "name"));
 	snprintf(s->creature_id, sizeof s->creature_id, "%s", cid ? cid : "");
 	s->state = EMBODIED;
-	s->granted_at = wall();
+	s->granted_at = oyk_clock_wall();
 	s->have_xy = 0;
 	s->last_t = 0;
 	s->end_reason = NULL;
@@ -771,7 +765,7 @@ static void end_embodiment(struct oyk_agent *s, const char *reason,
 	int respawn = s->req.auto_respawn && s->state == EMBODIED &&
 		      (!strcmp(reason, "wandered") || !strcmp(reason, "fell") ||
 		       !strcmp(reason, "aged_out"));
-	struct oyk_embed_end e = { wall(), reason, s->steps.sent,
+	struct oyk_embed_end e = { oyk_clock_wall(), reason, s->steps.sent,
 				   s->steps.skipped, dist, lifespan };
 	char err[300];
 	if (s->record_id > 0 &&

@@ -29,12 +29,6 @@ struct oyk_child {
 	double backoff;
 };
 
-static double mono(void)
-{
-	struct timespec t;
-	clock_gettime(CLOCK_MONOTONIC, &t);
-	return t.tv_sec + t.tv_nsec * 1e-9;
-}
 
 static void say(struct oyk_child *c, const char *fmt, const char *a, long b)
 {
@@ -137,7 +131,7 @@ static void *supervise(void *arg)
 
 		char *const *argv = c->o.args(c->o.ctx);
 		int out_fd = -1, in_fd = -1;
-		double started = mono();
+		double started = oyk_clock_mono();
 		pthread_mutex_lock(&c->mu);
 		pid_t pid = c->stopping ? 0 : launch(c, argv, &out_fd, &in_fd);
 		c->pid = pid;
@@ -179,7 +173,7 @@ static void *supervise(void *arg)
 		/* back off: doubling while it keeps dying young, reset by a
 		 * child that lived a while */
 		pthread_mutex_lock(&c->mu);
-		if (mono() - started > 30.0)
+		if (oyk_clock_mono() - started > 30.0)
 			c->backoff = c->o.backoff_min;
 		double wait = c->restart_now ? 0.0 : c->backoff;
 		if (!c->restart_now) {
@@ -311,7 +305,7 @@ void oyk_child_stop(struct oyk_child *c, int sig, double grace)
 	pthread_mutex_unlock(&c->mu);
 	/* the supervisor ends once the child has: wait for that, then
 	 * make it happen */
-	double until = mono() + grace;
+	double until = oyk_clock_mono() + grace;
 	int killed = 0;
 	for (;;) {
 		pthread_mutex_lock(&c->mu);
@@ -319,7 +313,7 @@ void oyk_child_stop(struct oyk_child *c, int sig, double grace)
 		pthread_mutex_unlock(&c->mu);
 		if (pid <= 0)
 			break;
-		if (!killed && mono() > until) {
+		if (!killed && oyk_clock_mono() > until) {
 			kill(-pid, SIGKILL);
 			killed = 1;
 		}

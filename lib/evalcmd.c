@@ -28,12 +28,6 @@
 
 enum { ASKED = 0, GOT = 1, SPOILED = -1, KNOWN = 2 };
 
-static double mono(void)
-{
-	struct timespec ts;
-	clock_gettime(CLOCK_MONOTONIC, &ts);
-	return (double)ts.tv_sec + ts.tv_nsec / 1e9;
-}
 
 static void note(struct oyk_buf *notes, const char *fmt, const char *a,
 		 long b)
@@ -160,7 +154,7 @@ int oyk_evalcmd_run(const char *cmd, double duration, double timeout,
 		oyk_genome_print(&send, &q, NULL);
 		oyk_buf_puts(&send, "\n");
 	}
-	double t0 = mono();
+	double t0 = oyk_clock_mono();
 	double deadline = timeout > 0 ? t0 + timeout : INFINITY;
 	double linger = INFINITY; /* when the done command must be gone */
 	double killed_at = -1;    /* when SIGTERM went to the group */
@@ -175,7 +169,7 @@ int oyk_evalcmd_run(const char *cmd, double duration, double timeout,
 	/* Write and read at once: the evaluator may answer before it has
 	 * read everything, and both pipes are bounded. */
 	while (rfd >= 0) {
-		double t = mono();
+		double t = oyk_clock_mono();
 		if (killed_at < 0) {
 			if (stop && *stop >= 2) {
 				killed_at = t;
@@ -244,7 +238,7 @@ int oyk_evalcmd_run(const char *cmd, double duration, double timeout,
 			recv.len = rest;
 		}
 		if (wfd < 0 && linger == INFINITY && !waiting(st, n))
-			linger = mono() + LINGER;
+			linger = oyk_clock_mono() + LINGER;
 	}
 	if (rfd >= 0)
 		close(rfd);
@@ -257,7 +251,7 @@ int oyk_evalcmd_run(const char *cmd, double duration, double timeout,
 		pid_t w = waitpid(pid, &status, WNOHANG);
 		if (w == pid || (w < 0 && errno != EINTR))
 			break;
-		double t = mono();
+		double t = oyk_clock_mono();
 		if (killed_at < 0 && (t >= deadline || t >= linger ||
 				      (stop && *stop >= 2))) {
 			timed_out = t >= deadline;

@@ -34,19 +34,7 @@ struct evolution {
 	int event_failed;  /* the reader of the events went away: stop */
 };
 
-static double now_unix(void)
-{
-	struct timespec ts;
-	clock_gettime(CLOCK_REALTIME, &ts);
-	return (double)ts.tv_sec + ts.tv_nsec / 1e9;
-}
 
-static double now_mono(void)
-{
-	struct timespec ts;
-	clock_gettime(CLOCK_MONOTONIC, &ts);
-	return (double)ts.tv_sec + ts.tv_nsec / 1e9;
-}
 
 static int stopping(const struct evolution *e, int level)
 {
@@ -285,7 +273,7 @@ static void sort_population(struct oyk_member *p)
 static int commit(struct evolution *e, const struct oyk_member *next,
 		  double best, double mean, char *err, size_t errsz)
 {
-	double t = now_unix();
+	double t = oyk_clock_wall();
 	if (oyk_db_begin(e->db, err, errsz))
 		return -1;
 	for (int i = 0; i < OYK_POP_SIZE; i++) {
@@ -369,7 +357,7 @@ static int generation(struct evolution *e, char *err, size_t errsz)
 {
 	struct oyk_member next[OYK_POP_SIZE];
 	int first_new, fresh;
-	double t0 = now_mono();
+	double t0 = oyk_clock_mono();
 	int n = breed(e, next, &first_new, &fresh, err, errsz);
 	if (n < 0)
 		return -1;
@@ -401,7 +389,7 @@ static int generation(struct evolution *e, char *err, size_t errsz)
 	announce(e, fresh, best, mean);
 	e->session_gens++;
 	if (e->o->progress) {
-		double t1 = now_mono();
+		double t1 = oyk_clock_mono();
 		struct oyk_progress p = { e->run_id, e->next, e->target, best,
 					  mean, t1 > t0 ? n / (t1 - t0) : 0, -1 };
 		if (e->target > 0)
@@ -487,7 +475,7 @@ static int start(struct evolution *e, char *err, size_t errsz)
 		e->duration = o->duration > 0 ? o->duration : OYK_EVAL_DURATION;
 		e->density = o->density > 0 ? o->density : OYK_DENSITY;
 		e->run_id = oyk_db_run_create(e->db, seed, e->target, e->duration,
-					      e->density, now_unix(), err,
+					      e->density, oyk_clock_wall(), err,
 					      errsz);
 		if (e->run_id < 0)
 			return -1;
@@ -507,7 +495,7 @@ int oyk_evolve(const struct oyk_evolve_opts *o, char *err, size_t errsz)
 	static struct evolution e; /* large; one evolution per process */
 	memset(&e, 0, sizeof e);
 	e.o = o;
-	e.started = now_mono();
+	e.started = oyk_clock_mono();
 	e.db = oyk_db_open(o->db_path, 0, err, errsz);
 	if (!e.db)
 		return -1;

@@ -31,12 +31,6 @@ int oyk_tier_of(const char *name)
 	return -1;
 }
 
-static double now_unix(void)
-{
-	struct timespec ts;
-	clock_gettime(CLOCK_REALTIME, &ts);
-	return (double)ts.tv_sec + ts.tv_nsec / 1e9;
-}
 
 static int fail(sqlite3 *h, char *err, size_t errsz)
 {
@@ -107,7 +101,7 @@ static int64_t workspace_get(sqlite3 *h, const char *name, int tier,
 		return fail(h, err, errsz);
 	sqlite3_bind_text(st, 1, name, -1, SQLITE_STATIC);
 	sqlite3_bind_text(st, 2, tier_names[tier], -1, SQLITE_STATIC);
-	sqlite3_bind_double(st, 3, now_unix());
+	sqlite3_bind_double(st, 3, oyk_clock_wall());
 	int rc = sqlite3_step(st);
 	sqlite3_finalize(st);
 	if (rc != SQLITE_DONE)
@@ -152,7 +146,7 @@ int oyk_key_add(struct oyk_db *db, const char *workspace, int tier,
 	sqlite3_bind_int64(st, 1, ws);
 	sqlite3_bind_text(st, 2, out->prefix, -1, SQLITE_STATIC);
 	sqlite3_bind_text(st, 3, hex, -1, SQLITE_STATIC);
-	sqlite3_bind_double(st, 4, now_unix());
+	sqlite3_bind_double(st, 4, oyk_clock_wall());
 	if (sqlite3_step(st) != SQLITE_DONE) {
 		fail(h, err, errsz);
 		goto rollback;
@@ -226,7 +220,7 @@ int oyk_key_revoke(struct oyk_db *db, const char *which, char *err,
 		sqlite3_bind_int64(st, 1, id);
 	else
 		sqlite3_bind_text(st, 1, whole ? hex : prefix, -1, SQLITE_STATIC);
-	sqlite3_bind_double(st, 2, now_unix());
+	sqlite3_bind_double(st, 2, oyk_clock_wall());
 	int rc = sqlite3_step(st);
 	sqlite3_finalize(st);
 	if (rc != SQLITE_DONE)

@@ -107,6 +107,15 @@ uint64_t oyk_rng_below(struct oyk_rng *r, uint64_t n);
 double oyk_rng_normal(struct oyk_rng *r);
 
 /* ------------------------------------------------------------------ */
+/* clock — wall and monotonic time                                     */
+/* ------------------------------------------------------------------ */
+
+/* Unix seconds, for what the record stores. */
+double oyk_clock_wall(void);
+/* Seconds of a monotonic clock, for intervals and deadlines. */
+double oyk_clock_mono(void);
+
+/* ------------------------------------------------------------------ */
 /* id — genome ids                                                     */
 /* ------------------------------------------------------------------ */
 

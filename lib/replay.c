@@ -55,12 +55,6 @@ struct oyk_replays {
 	int n;
 };
 
-static double mono(void)
-{
-	struct timespec t;
-	clock_gettime(CLOCK_MONOTONIC, &t);
-	return t.tv_sec + t.tv_nsec * 1e-9;
-}
 
 struct oyk_replays *oyk_replays_new(const struct oyk_replay_opts *o)
 {
@@ -156,7 +150,7 @@ static int recorded(struct oyk_replay *r, const struct oyk_traj *t,
 		return 0;
 	start_line(r, "trajectory", t->hz);
 	double ts = t->timestep > 0 ? t->timestep : 0.002;
-	double end = t->step[t->n - 1] * ts, t0 = mono();
+	double end = t->step[t->n - 1] * ts, t0 = oyk_clock_mono();
 	struct oyk_buf b = OYK_BUF_INIT;
 	int ok = 1;
 	for (long k = 0; ok; k++) {
@@ -167,7 +161,7 @@ static int recorded(struct oyk_replay *r, const struct oyk_traj *t,
 		if (last)
 			at = end;
 		struct timespec due;
-		double when = t0 + at, now = mono();
+		double when = t0 + at, now = oyk_clock_mono();
 		if (when > now) {
 			double left = when - now;
 			due.tv_sec = (time_t)left;
@@ -175,7 +169,7 @@ static int recorded(struct oyk_replay *r, const struct oyk_traj *t,
 			while (nanosleep(&due, &due) && errno == EINTR)
 				;
 		}
-		if (gone(r) || mono() > r->ends)
+		if (gone(r) || oyk_clock_mono() > r->ends)
 			break;
 		oyk_buf_reset(&b);
 		if (oyk_traj_frame(p, t, at, last, &b, err, sizeof err))
@@ -241,7 +235,7 @@ static void simulate(struct oyk_replay *r)
 	int killed = 0;
 	while (r->pid > 0) {
 		struct pollfd p = { out[0], POLLIN, 0 };
-		int left = (int)((r->ends - mono()) * 1000);
+		int left = (int)((r->ends - oyk_clock_mono()) * 1000);
 		if (!killed && (gone(r) || left <= 0)) {
 			kill(r->pid, SIGKILL); /* bounded: left or overdue */
 			killed = 1;
@@ -354,7 +348,7 @@ struct oyk_replay *oyk_replay_start(struct oyk_replays *rs, const char *id,
 				 d > 0 ? d : OYK_EVAL_DURATION);
 			snprintf(r->density, sizeof r->density, "%.17g",
 				 sqlite3_column_double(st, 2));
-			r->ends = mono() + (d > 0 ? d : OYK_EVAL_DURATION) +
+			r->ends = oyk_clock_mono() + (d > 0 ? d : OYK_EVAL_DURATION) +
 				  GRACE_S;
 		}
 	}
@@ -372,7 +366,7 @@ struct oyk_replay *oyk_replay_start(struct oyk_replays *rs, const char *id,
 	pthread_mutex_lock(&rs->mu);
 	if (rs->n >= rs->o.max) {
 		/* when the soonest running replay is due to end */
-		double soonest = 1e9, now = mono();
+		double soonest = 1e9, now = oyk_clock_mono();
 		for (int i = 0; i < rs->n; i++)
 			if (rs->running[i]->ends - GRACE_S < soonest)
 				soonest = rs->running[i]->ends - GRACE_S;

@@ -767,12 +767,6 @@ static int ws_check_stall(struct oyk_server *s, struct lws *wsi,
 
 /* ---- the embedding API ---- */
 
-static double wall_now(void)
-{
-	struct timespec ts;
-	clock_gettime(CLOCK_REALTIME, &ts);
-	return (double)ts.tv_sec + ts.tv_nsec / 1e9;
-}
 
 /* Bound to the embed protocol (each vhost has its own copy of the
  * protocols: compare names, not pointers). */
@@ -850,7 +844,7 @@ static int embed_writeable(struct lws *wsi, struct pss *pss)
 {
 	if (pss->closing_since)
 		return 0; /* our close is sent: waiting for the client's */
-	double now = wall_now();
+	double now = oyk_clock_wall();
 	oyk_agent_pump(pss->agent, now);
 	embed_timer(wsi, pss, now);
 	if (oyk_agent_take(pss->agent, &pss->out)) {
@@ -933,7 +927,7 @@ static int embed_timer_fired(struct oyk_server *s, struct lws *wsi,
 		return 0;
 	}
 	lws_callback_on_writable(wsi); /* pumps, and sets the next timer */
-	embed_timer(wsi, pss, wall_now());
+	embed_timer(wsi, pss, oyk_clock_wall());
 	return 0;
 }
 

@@ -46,12 +46,6 @@ struct oyk_sustain {
 	long measured, known;
 };
 
-static double now_unix(void)
-{
-	struct timespec ts;
-	clock_gettime(CLOCK_REALTIME, &ts);
-	return ts.tv_sec + ts.tv_nsec / 1e9;
-}
 
 static void warn(struct oyk_sustain *s, const char *msg)
 {
@@ -140,7 +134,7 @@ static void store(struct oyk_sustain *s, struct oyk_db *db, const char *id,
 	sqlite3_bind_double(st, 3, s->o.seconds);
 	sqlite3_bind_double(st, 4, density);
 	sqlite3_bind_double(st, 5, distance);
-	sqlite3_bind_double(st, 6, now_unix());
+	sqlite3_bind_double(st, 6, oyk_clock_wall());
 	int rc = sqlite3_step(st);
 	sqlite3_finalize(st);
 	if (rc != SQLITE_DONE) {

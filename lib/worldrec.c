@@ -125,12 +125,6 @@ struct oyk_worldrec {
 	char err[600];
 };
 
-static double unix_now(void)
-{
-	struct timespec t;
-	clock_gettime(CLOCK_REALTIME, &t);
-	return t.tv_sec + t.tv_nsec * 1e-9;
-}
 
 static int sql_fail(struct oyk_worldrec *w, char *err, size_t errsz,
 		    const char *what)
@@ -269,7 +263,7 @@ static int session_insert(struct oyk_worldrec *w,
 			       "VALUES (?, ?, ?, ?, ?, ?, ?, ?)", -1, &st,
 			       NULL) != SQLITE_OK)
 		return sql_fail(w, err, errsz, "write");
-	sqlite3_bind_double(st, 1, unix_now());
+	sqlite3_bind_double(st, 1, oyk_clock_wall());
 	/* the seed's 64 bits as SQLite's signed integer, as runs.seed */
 	if (s->seeded)
 		sqlite3_bind_int64(st, 2, (int64_t)s->seed);
@@ -626,7 +620,7 @@ static int episode_insert(struct oyk_worldrec *w, const struct life *e,
 	sqlite3_bind_double(st, k++, e->spawned_t);
 	sqlite3_bind_double(st, k++, ended_t);
 	sqlite3_bind_double(st, k++, e->spawned_at);
-	sqlite3_bind_double(st, k++, unix_now());
+	sqlite3_bind_double(st, k++, oyk_clock_wall());
 	sqlite3_bind_text(st, k++, reasons[why], -1, SQLITE_STATIC);
 	sqlite3_bind_int(st, k++, w->rec.hz);
 	sqlite3_bind_int(st, k++, w->rec.n_joints);
@@ -720,7 +714,7 @@ static void start(struct oyk_worldrec *w, struct life *e,
 	e->who = r->who;
 	e->spawn_step = steps;
 	e->spawned_t = oyk_biosphere_time(b);
-	e->spawned_at = unix_now();
+	e->spawned_at = oyk_clock_wall();
 	e->x0 = e->x = q[0];
 	e->y0 = e->y = q[1];
 	e->next = 0;
@@ -861,7 +855,7 @@ int oyk_worldrec_stop(struct oyk_worldrec *w, char *err, size_t errsz)
 	if (!w->failed &&
 	    (sqlite3_prepare_v2(w->h, "UPDATE sessions SET ended_at = ? WHERE "
 				"id = ?", -1, &st, NULL) != SQLITE_OK ||
-	     sqlite3_bind_double(st, 1, unix_now()) != SQLITE_OK ||
+	     sqlite3_bind_double(st, 1, oyk_clock_wall()) != SQLITE_OK ||
 	     sqlite3_bind_int64(st, 2, w->session) != SQLITE_OK ||
 	     sqlite3_step(st) != SQLITE_DONE)) {
 		sql_fail(w, msg, sizeof msg, "write");

@@ -308,7 +308,10 @@ static int preflight(struct lws *wsi, struct pss *pss, const char *methods)
 	unsigned char buf[LWS_PRE + 1024], *start = buf + LWS_PRE, *p = start,
 		      *end = buf + sizeof buf - 1;
 	oyk_buf_reset(&pss->body);
-	pss->status = 204;
+	/* headers only, the transaction completed here: nothing is left for
+	 * HTTP_WRITEABLE (a status kept would have it write an empty final
+	 * on the next wake of this keep-alive connection) */
+	pss->status = 0;
 	if (lws_add_http_common_headers(wsi, 204, "application/json", 0, &p,
 					end) ||
 	    add(wsi, "access-control-allow-origin:", "*", &p, end) ||

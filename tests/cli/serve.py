@@ -435,6 +435,26 @@ def main():
     eq("head", http("HEAD", "/api/stats")[0], 200)
     status, h, _ = http("OPTIONS", "/api/run/pause")
     eq("preflight", (status, h.get("access-control-allow-methods")), (204, "POST, OPTIONS"))
+    # a preflight, then requests on the same connection while the streams'
+    # wakes go by: each answer whole, nothing stray between them
+    import http.client
+    conn = http.client.HTTPConnection("127.0.0.1", PORT, timeout=10)
+    conn.request("OPTIONS", "/api/run/pause")
+    r = conn.getresponse()
+    r.read()
+    eq("keep-alive preflight", r.status, 204)
+    answers = []
+    for _ in range(3):
+        time.sleep(0.3)  # the World's frames wake every connection meanwhile
+        conn.request("GET", "/api/stats")
+        r = conn.getresponse()
+        body = r.read()
+        try:
+            answers.append((r.status, "generations_observed" in json.loads(body)))
+        except ValueError:
+            answers.append((r.status, body[:80]))
+    conn.close()
+    eq("after a preflight, the same connection answers", answers, [(200, True)] * 3)
 
     # ---- static ----
     mark('static')

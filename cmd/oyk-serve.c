@@ -166,8 +166,10 @@ static int read_token(const char *path, char *out, size_t outsz)
 	while (n && (p[n - 1] == '\n' || p[n - 1] == '\r' || p[n - 1] == ' ' ||
 		     p[n - 1] == '\t'))
 		p[--n] = '\0';
-	if (n < 8) {
-		fprintf(stderr, "%s: '%s': the admin token must be at least 8 "
+	/* the server reads at most 512 bytes of Authorization ("Bearer "
+	 * and the token): a longer token could never be given */
+	if (n < 8 || n > 400) {
+		fprintf(stderr, "%s: '%s': the admin token must be 8 to 400 "
 			"characters on its first line\n", argv0, path);
 		return OYK_EXIT_USAGE;
 	}

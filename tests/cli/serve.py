@@ -219,6 +219,11 @@ def main():
         f.write("abc\n")
     r = tool("oyk-serve", "--admin-token-file", short)
     eq("short token", r.returncode, 2)
+    long_tok = os.path.join(TMP, "long")
+    with open(long_tok, "w") as f:
+        f.write("x" * 401 + "\n")  # over what an Authorization header can carry here
+    r = tool("oyk-serve", "--admin-token-file", long_tok)
+    eq("long token", (r.returncode, "8 to 400 characters" in r.stderr), (2, True))
     r = tool("oyk-serve", "--web", os.path.join(TMP, "nowhere"), "--port",
              str(PORT), "--db", os.path.join(TMP, "x.db"))
     eq("missing web dir", r.returncode, 1)

@@ -2082,15 +2082,23 @@ struct oyk_replay;
 struct oyk_replays *oyk_replays_new(const struct oyk_replay_opts *o);
 /* Kill every replay's child and free rs. */
 void oyk_replays_free(struct oyk_replays *rs);
-/* Start replaying genome id: `oyk-eval --frames --realtime` with its
+/* Start replaying genome id on a thread of its own, which reads the
+ * record (no SQL on the caller's thread): from its recorded trajectory
+ * when there is one, else by `oyk-eval --frames --realtime` with its
  * run's duration and density, a child bounded to that duration plus
  * 30 s. NULL with a JSON refusal ({"type":"replay_refused","reason",
- * "retry_after"}) in refusal, *busy 1 when the cap was the reason. */
+ * "retry_after"}) in refusal when id is malformed or the cap is reached
+ * (*busy 1 then); a well-formed id not in the record is refused by the
+ * replay itself (oyk_replay_refused). */
 struct oyk_replay *oyk_replay_start(struct oyk_replays *rs, const char *id,
 				    struct oyk_buf *refusal, int *busy);
 /* The next line for the client into out: 1, 0 when none yet, -1 when the
  * replay is over and every line was taken. */
 int oyk_replay_next(struct oyk_replay *r, struct oyk_buf *out);
+/* 1 when the genome was not in the record (or the record could not be
+ * read): the replay's one line is its replay_refused, and it is closed
+ * as refused. Known once oyk_replay_next has returned -1. */
+int oyk_replay_refused(const struct oyk_replay *r);
 /* The client left (or was given everything): r is not used again. */
 void oyk_replay_stop(struct oyk_replay *r);
 /* Replays running now. */

@@ -42,6 +42,7 @@ struct oyk_replay {
 	int done;     /* the child has ended and every line is queued */
 	int refs;     /* the thread's and the client's */
 	int gone;     /* the client left */
+	int refused;  /* not in the record: its one line says so */
 	double ends;  /* when it should be over (monotonic s) */
 	char id[OYK_ID_LEN + 1];
 	struct oyk_buf genome;
@@ -80,6 +81,16 @@ static void unref(struct oyk_replay *r)
 	}
 	oyk_buf_free(&r->genome);
 	free(r);
+}
+
+static void refuse(struct oyk_buf *out, const char *why, long retry)
+{
+	oyk_buf_reset(out);
+	oyk_buf_puts(out, "{\"type\":\"replay_refused\",\"reason\":");
+	oyk_json_print_string(out, why, strlen(why));
+	if (retry >= 0)
+		oyk_buf_printf(out, ",\"retry_after\":%ld", retry);
+	oyk_buf_puts(out, "}");
 }
 
 static void push(struct oyk_replay *r, const char *s, size_t n)
@@ -271,24 +282,69 @@ static void simulate(struct oyk_replay *r)
 			;
 }
 
+/* The genome, its run's duration and density from the record: 1, or 0
+ * with the reason it is refused queued for the client. */
+static int look_up(struct oyk_replay *r, struct oyk_db *db)
+{
+	struct oyk_replays *rs = r->rs;
+	sqlite3_stmt *st = NULL;
+	int found = 0;
+	if (db && sqlite3_prepare_v2(oyk_db_handle(db),
+		"SELECT g.genome_json, coalesce(s.eval_duration, 15), "
+		"coalesce(s.density, " OYK_DENSITY_LEGACY_SQL ") FROM genomes g "
+		"LEFT JOIN run_settings s ON s.run_id = g.run_id WHERE g.id = ?",
+		-1, &st, NULL) == SQLITE_OK) {
+		sqlite3_bind_text(st, 1, r->id, -1, SQLITE_STATIC);
+		if (sqlite3_step(st) == SQLITE_ROW) {
+			found = 1;
+			oyk_buf_append(&r->genome,
+				       (const char *)sqlite3_column_text(st, 0),
+				       sqlite3_column_bytes(st, 0));
+			oyk_buf_puts(&r->genome, "\n");
+			double d = sqlite3_column_double(st, 1);
+			if (!(d > 0))
+				d = OYK_EVAL_DURATION;
+			snprintf(r->duration, sizeof r->duration, "%.17g", d);
+			snprintf(r->density, sizeof r->density, "%.17g",
+				 sqlite3_column_double(st, 2));
+			pthread_mutex_lock(&rs->mu);
+			r->ends = oyk_clock_mono() + d + GRACE_S;
+			pthread_mutex_unlock(&rs->mu);
+		}
+	}
+	sqlite3_finalize(st);
+	if (!found) {
+		char why[120];
+		snprintf(why, sizeof why, db ? "no genome %s in the record"
+			 : "the record cannot be read now", r->id);
+		struct oyk_buf b = OYK_BUF_INIT;
+		refuse(&b, why, db ? -1 : 5);
+		r->refused = 1;
+		push(r, b.data, b.len);
+		oyk_buf_free(&b);
+	}
+	return found;
+}
+
 static void *run(void *arg)
 {
 	struct oyk_replay *r = arg;
 	struct oyk_replays *rs = r->rs;
-	/* its recorded trajectory when there is one (a damaged one is
-	 * simulated instead), read here, off the service thread */
+	/* the genome, and its recorded trajectory when there is one (a
+	 * damaged one is simulated instead), read here, off the service
+	 * thread */
 	char err[400];
 	struct oyk_traj t = { 0 };
 	struct oyk_traj_info info;
 	int have = 0;
 	struct oyk_db *db = oyk_db_open(rs->o.db_path, OYK_DB_READONLY, err,
 					sizeof err);
-	if (db) {
+	int found = look_up(r, db);
+	if (db && found)
 		have = oyk_db_trajectory_get(db, r->id, &t, &info, err,
 					     sizeof err) == 1 && t.n > 0;
-		oyk_db_close(db);
-	}
-	if (!have || !recorded(r, &t, &info))
+	oyk_db_close(db);
+	if (found && (!have || !recorded(r, &t, &info)))
 		simulate(r);
 	oyk_traj_free(&t);
 	pthread_mutex_lock(&rs->mu);
@@ -305,16 +361,6 @@ static void *run(void *arg)
 	return NULL;
 }
 
-static void refuse(struct oyk_buf *out, const char *why, long retry)
-{
-	oyk_buf_reset(out);
-	oyk_buf_puts(out, "{\"type\":\"replay_refused\",\"reason\":");
-	oyk_json_print_string(out, why, strlen(why));
-	if (retry >= 0)
-		oyk_buf_printf(out, ",\"retry_after\":%ld", retry);
-	oyk_buf_puts(out, "}");
-}
-
 struct oyk_replay *oyk_replay_start(struct oyk_replays *rs, const char *id,
 				    struct oyk_buf *refusal, int *busy)
 {
@@ -324,43 +370,13 @@ struct oyk_replay *oyk_replay_start(struct oyk_replays *rs, const char *id,
 		       "digits)", -1);
 		return NULL;
 	}
-	/* the genome, its run's duration and density, from the record */
-	char err[400];
-	struct oyk_db *db = oyk_db_open(rs->o.db_path, OYK_DB_READONLY, err,
-					sizeof err);
-	sqlite3_stmt *st = NULL;
+	/* no SQL here, on the service thread: the replay's own thread
+	 * looks the genome up, and refuses it there when it is not in the
+	 * record */
 	struct oyk_replay *r = calloc(1, sizeof *r);
-	int found = 0;
-	if (r && db && sqlite3_prepare_v2(oyk_db_handle(db),
-		"SELECT g.genome_json, coalesce(s.eval_duration, 15), "
-		"coalesce(s.density, " OYK_DENSITY_LEGACY_SQL ") FROM genomes g "
-		"LEFT JOIN run_settings s ON s.run_id = g.run_id WHERE g.id = ?",
-		-1, &st, NULL) == SQLITE_OK) {
-		sqlite3_bind_text(st, 1, id, -1, SQLITE_STATIC);
-		if (sqlite3_step(st) == SQLITE_ROW) {
-			found = 1;
-			oyk_buf_append(&r->genome,
-				       (const char *)sqlite3_column_text(st, 0),
-				       sqlite3_column_bytes(st, 0));
-			oyk_buf_puts(&r->genome, "\n");
-			double d = sqlite3_column_double(st, 1);
-			snprintf(r->duration, sizeof r->duration, "%.17g",
-				 d > 0 ? d : OYK_EVAL_DURATION);
-			snprintf(r->density, sizeof r->density, "%.17g",
-				 sqlite3_column_double(st, 2));
-			r->ends = oyk_clock_mono() + (d > 0 ? d : OYK_EVAL_DURATION) +
-				  GRACE_S;
-		}
-	}
-	sqlite3_finalize(st);
-	oyk_db_close(db);
-	if (!r || !found) {
-		if (r)
-			oyk_buf_free(&r->genome);
-		free(r);
-		char why[120];
-		snprintf(why, sizeof why, "no genome %s in the record", id);
-		refuse(refusal, r ? why : "out of memory", -1);
+	if (!r) {
+		refuse(refusal, "out of memory", 5);
+		*busy = 1;
 		return NULL;
 	}
 	pthread_mutex_lock(&rs->mu);
@@ -377,18 +393,18 @@ struct oyk_replay *oyk_replay_start(struct oyk_replays *rs, const char *id,
 		long retry = (long)ceil(soonest - now);
 		refuse(refusal, why, retry > 1 ? retry : 1);
 		*busy = 1;
-		oyk_buf_free(&r->genome);
 		free(r);
 		return NULL;
 	}
 	r->rs = rs;
 	r->refs = 2;
+	/* until the thread knows the run's duration */
+	r->ends = oyk_clock_mono() + OYK_EVAL_DURATION + GRACE_S;
 	snprintf(r->id, sizeof r->id, "%s", id);
 	rs->running[rs->n++] = r;
 	if (pthread_create(&r->thread, NULL, run, r)) {
 		rs->n--;
 		pthread_mutex_unlock(&rs->mu);
-		oyk_buf_free(&r->genome);
 		free(r);
 		refuse(refusal, "cannot start a replay now", 5);
 		*busy = 1;
@@ -397,6 +413,11 @@ struct oyk_replay *oyk_replay_start(struct oyk_replays *rs, const char *id,
 	pthread_detach(r->thread);
 	pthread_mutex_unlock(&rs->mu);
 	return r;
+}
+
+int oyk_replay_refused(const struct oyk_replay *r)
+{
+	return r->refused;
 }
 
 int oyk_replay_next(struct oyk_replay *r, struct oyk_buf *out)

@@ -986,8 +986,12 @@ static int replay_writeable(struct lws *wsi, struct pss *pss)
 		return 0; /* woken again with the next line */
 	if (r < 0) {
 		static const char why[] = "replay complete";
-		lws_close_reason(wsi, LWS_CLOSE_STATUS_NORMAL,
-				 (unsigned char *)why, sizeof why - 1);
+		if (oyk_replay_refused(pss->replay))
+			lws_close_reason(wsi, LWS_CLOSE_STATUS_POLICY_VIOLATION,
+					 (unsigned char *)"refused", 7);
+		else
+			lws_close_reason(wsi, LWS_CLOSE_STATUS_NORMAL,
+					 (unsigned char *)why, sizeof why - 1);
 		return -1;
 	}
 	if (ws_line(wsi, pss, &pss->out))

@@ -13,6 +13,7 @@ subscriber example connects to).
 """
 import asyncio
 import json
+from http.client import HTTPConnection
 import os
 import shutil
 import signal
@@ -442,8 +443,7 @@ def main():
     eq("preflight", (status, h.get("access-control-allow-methods")), (204, "POST, OPTIONS"))
     # a preflight, then requests on the same connection while the streams'
     # wakes go by: each answer whole, nothing stray between them
-    import http.client
-    conn = http.client.HTTPConnection("127.0.0.1", PORT, timeout=10)
+    conn = HTTPConnection("127.0.0.1", PORT, timeout=10)
     conn.request("OPTIONS", "/api/run/pause")
     r = conn.getresponse()
     r.read()

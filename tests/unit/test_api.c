@@ -422,10 +422,12 @@ static void check_generations(json_t *v, long long run, long long last,
 	assert_int_equal(json_array_size(list), n);
 	for (int i = 0; i < n; i++) {
 		json_t *e = json_array_get(list, i);
-		assert_int_equal(json_object_size(e), 3);
+		assert_int_equal(json_object_size(e), 4);
 		assert_int_equal(int_of(e, "generation"), gens[i]);
 		assert_true(json_is_real(json_object_get(e, "best_fitness")));
 		assert_true(json_is_real(json_object_get(e, "mean_fitness")));
+		/* the distinct founders of its population */
+		assert_true(int_of(e, "lineages_alive") >= 0);
 	}
 	json_decref(v);
 }
@@ -456,6 +458,18 @@ static void generations_with_arguments(void **state)
 	assert_true(real_of(json_array_get(list, 1), "best_fitness") == 61.0);
 	assert_true(real_of(json_array_get(list, 1), "mean_fitness") == 55.5);
 	check_generations(v, 1, 1, all, 2);
+	/* /api/runs: both runs, newest first, how far each got */
+	v = get(a, "/api/runs", NULL, NULL, 200);
+	list = json_object_get(v, "runs");
+	assert_int_equal(json_array_size(list), 2);
+	assert_int_equal(int_of(json_array_get(list, 0), "run_id"), 2);
+	assert_int_equal(int_of(json_array_get(list, 0), "generations"), 3);
+	assert_true(real_of(json_array_get(list, 0), "best_fitness") == 11.25);
+	assert_int_equal(int_of(json_array_get(list, 1), "run_id"), 1);
+	assert_int_equal(int_of(json_array_get(list, 1), "generations"), 2);
+	assert_true(json_is_real(json_object_get(json_array_get(list, 1),
+						 "density")));
+	json_decref(v);
 	check_generations(get(a, "/api/generations", "from=1", NULL, 200), 2, 2,
 			  all + 1, 2);
 	check_generations(get(a, "/api/generations", "limit=1", NULL, 200), 2,
@@ -1326,15 +1340,15 @@ static void unknown_endpoints(void **state)
 	static const char *const known[] = {
 		"/api/stats", "/api/lineage", "/api/genome", "/api/genome/",
 		"/api/genome/abc", "/api/generations", "/api/biosphere",
-		"/api/run", "/api/dataset/genomes", "/api/dataset/exports",
-		"/api/dataset/trajectories",
+		"/api/run", "/api/runs", "/api/dataset/genomes",
+		"/api/dataset/exports", "/api/dataset/trajectories",
 	};
 	for (size_t i = 0; i < sizeof known / sizeof *known; i++)
 		if (!oyk_api_known(known[i]))
 			fail_msg("oyk_api_known(\"%s\") is 0", known[i]);
 	static const char *const unknown[] = {
 		"/api/genomes", "/api/nope", "/api", "/api/", "/api/stats/",
-		"/api/run/pause", "/api/run/resume", "/api/runs", "", "/",
+		"/api/run/pause", "/api/run/resume", "/api/runs/", "", "/",
 		"/api/biospherex", "/stream", "/api/dataset", "/api/dataset/",
 		"/api/dataset/genomes/", "/api/dataset/genome",
 		"/api/dataset/exports/x", "/api/dataset/trajectories/",

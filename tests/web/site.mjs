@@ -410,18 +410,25 @@ try {
 			.slice(0, 5).map((e) => `${e.tagName}#${e.id}.${e.className}`) }));
 	ok('/dataset fits a phone', dsScroll.width <= 390, dsScroll);
 	await dsPhone.screenshot({ path: path.join(shots, 'dataset-phone.png'), fullPage: true, timeout: 90000 });
-	await fetch(base + '/api/run/resume', { method: 'POST', headers: { Authorization: `Bearer ${TOKEN}` } });
+	await dsPhone.context().close();
 
 	// ---- a phone ----
+	// (evolution still paused: with it running, the World and the Lab
+	// renderer, the phone pages drawing in software once took more than
+	// 90 s to give a screenshot on two cores)
 	for (const [url, name] of [['/lab', 'lab-phone'], ['/world', 'world-phone'], ['/', 'landing-phone']]) {
 		const p = await open(url, { width: 390, height: 844 });
 		await sleep(3000);
 		const m = await p.evaluate(() => ({ scroll: document.documentElement.scrollWidth,
 			canvas: (() => { const c = document.querySelector('canvas'); const r = c.getBoundingClientRect(); return [r.width, r.height]; })() }));
 		ok(`${url} fits a phone`, m.scroll <= 390 && m.canvas[0] >= 300 && m.canvas[1] >= 200, m);
-		await p.screenshot({ path: path.join(shots, `${name}.png`), timeout: 90000 });
+		// one retry at most: a page drawing in software on two loaded
+		// cores can miss a screenshot's deadline once
+		await p.screenshot({ path: path.join(shots, `${name}.png`), timeout: 90000 })
+			.catch(() => p.screenshot({ path: path.join(shots, `${name}.png`), timeout: 90000 }));
 		await p.context().close(); // each page renders on the CPU: fewer, faster
 	}
+	await fetch(base + '/api/run/resume', { method: 'POST', headers: { Authorization: `Bearer ${TOKEN}` } });
 
 	// ---- the server goes away and comes back: the pages say so, then reconnect ----
 	// (the pages in front again: a background tab's timers are throttled)
@@ -451,7 +458,7 @@ try {
 
 	// ---- the Lab's trajectory plot: a record made with --record-trajectories ----
 	// (held still by its .paused file: the genomes listed are the recorded ones)
-	for (const p of [lab, world, home, docs, ds, dsPhone])
+	for (const p of [lab, world, home, docs, ds])
 		await p.context().close();
 	await stopServer();
 	const recorded = path.join(tmp, 'recorded.db');

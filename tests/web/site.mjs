@@ -280,8 +280,10 @@ try {
 		const ns = await home.$$eval('.counter .n', (es) => es.map((e) => e.textContent));
 		return ns.length === 4 && ns.every((n) => /^\d[\d,]*$/.test(n)) && ns;
 	}, 10000));
-	const stats = JSON.parse((await api('/api/stats')).text);
+	// (evolution is running: the page's count first, then the record's,
+	// which can only have grown meanwhile)
 	const shownGenomes = Number((await home.textContent('#c-genomes')).replace(/,/g, ''));
+	const stats = JSON.parse((await api('/api/stats')).text);
 	ok('landing counter is the record\'s', shownGenomes > 0 && shownGenomes <= stats.morphologies_catalogued, [shownGenomes, stats]);
 	await sleep(2500);
 	const hc = await canvasContent(home, '#live canvas');

@@ -730,8 +730,10 @@ def main():
     i = argv.index(b"--eval-cmd")
     eq("oyk-evolve gets the eval-cmd", argv[i:i + 4],
        [b"--eval-cmd", ecmd.encode(), b"--eval-timeout", b"45"])
+    # (tee is still writing the next generation's genomes: a last line
+    # without its newline is not whole yet)
     with open(seen) as f:
-        sent = [json.loads(line)["id"] for line in f]
+        sent = [json.loads(line)["id"] for line in f.read().split("\n")[:-1]]
     ok("the eval-cmd evaluated the record's genomes",
        len(sent) >= 20 and set(sent[:20]) == {r[0] for r in q(cdb, "SELECT genome_id FROM populations WHERE generation = 0")}, len(sent))
     eq("stop the eval-cmd site", srv.stop(), 0)

@@ -1,7 +1,9 @@
 /* child — a tool run as a supervised child process: started in a process
  * group of its own, its stdout read line by line on a thread of its own,
- * restarted with back-off when it dies, held while the caller says so,
- * stopped with a signal and, failing that, killed. */
+ * its stdin written from a bounded queue by another (a caller never waits
+ * on a child that reads slowly), restarted with back-off when it dies,
+ * held while the caller says so, stopped with a signal and, failing
+ * that, killed; it dies with the server. */
 #include <errno.h>
 #include <fcntl.h>
 #include <poll.h>
@@ -9,6 +11,7 @@
 #include <signal.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/prctl.h>
 #include <sys/wait.h>
 #include <time.h>
 #include <unistd.h>
@@ -24,6 +27,14 @@ struct oyk_child {
 	int restart_now; /* the next start skips the back-off */
 	pid_t pid;       /* > 0 while running */
 	int in_fd;       /* its stdin, when asked for; -1 otherwise */
+	/* stdin's queue: whole writes appended under mu, written by the
+	 * writer thread; q_out bytes of them are being written now */
+	pthread_t writer;
+	int has_writer;
+	pthread_cond_t wcv;
+	struct oyk_buf q;
+	size_t q_out, q_max;
+	long refused;
 	int starts;
 	int last_status;
 	double backoff;
@@ -53,9 +64,15 @@ static pid_t launch(struct oyk_child *c, char *const *argv, int *out_fd,
 		close(out[1]);
 		return -1;
 	}
+	pid_t parent = getpid();
 	pid_t pid = fork();
 	if (pid == 0) {
 		setpgid(0, 0);
+		/* a server killed (-9) takes its children with it; the thread
+		 * that forks (the supervisor) outlives the child */
+		prctl(PR_SET_PDEATHSIG, SIGTERM);
+		if (getppid() != parent)
+			_exit(127);
 		sigset_t none;
 		sigemptyset(&none);
 		sigprocmask(SIG_SETMASK, &none, NULL);
@@ -155,6 +172,7 @@ static void *supervise(void *arg)
 			if (c->in_fd >= 0)
 				close(c->in_fd);
 			c->in_fd = -1;
+			oyk_buf_reset(&c->q); /* for a child that is gone */
 			c->pid = 0;
 			c->last_status = st;
 			int expected = c->stopping || c->restart_now;
@@ -196,6 +214,55 @@ static void *supervise(void *arg)
 	return NULL;
 }
 
+/* The writer: what is queued goes to the child's stdin, on this thread
+ * alone, so that a child that does not read blocks nobody else. A write
+ * to a child that went away fails (EPIPE; SIGPIPE is held here) and its
+ * bytes are dropped, as the supervisor drops the queue. */
+static void *write_queue(void *arg)
+{
+	struct oyk_child *c = arg;
+	sigset_t pipe_sig;
+	sigemptyset(&pipe_sig);
+	sigaddset(&pipe_sig, SIGPIPE);
+	pthread_sigmask(SIG_BLOCK, &pipe_sig, NULL);
+	pthread_mutex_lock(&c->mu);
+	for (;;) {
+		while (!c->stopping && (!c->q.len || c->in_fd < 0))
+			pthread_cond_wait(&c->wcv, &c->mu);
+		if (c->stopping)
+			break;
+		struct oyk_buf chunk = c->q;
+		c->q = (struct oyk_buf)OYK_BUF_INIT;
+		c->q_out = chunk.len;
+		/* close-on-exec: no other child inherits it */
+		int fd = fcntl(c->in_fd, F_DUPFD_CLOEXEC, 0);
+		pthread_mutex_unlock(&c->mu);
+		const char *p = chunk.data;
+		size_t left = fd >= 0 ? chunk.len : 0;
+		while (left > 0) {
+			ssize_t n = write(fd, p, left);
+			if (n < 0 && errno == EINTR)
+				continue;
+			if (n <= 0) {
+				if (errno == EPIPE) {
+					struct timespec zero = { 0, 0 };
+					sigtimedwait(&pipe_sig, NULL, &zero);
+				}
+				break; /* it died: the supervisor restarts it */
+			}
+			p += n;
+			left -= (size_t)n;
+		}
+		if (fd >= 0)
+			close(fd);
+		oyk_buf_free(&chunk);
+		pthread_mutex_lock(&c->mu);
+		c->q_out = 0;
+	}
+	pthread_mutex_unlock(&c->mu);
+	return NULL;
+}
+
 struct oyk_child *oyk_child_start(const struct oyk_child_opts *o, char *err,
 				  size_t errsz)
 {
@@ -211,13 +278,24 @@ struct oyk_child *oyk_child_start(const struct oyk_child_opts *o, char *err,
 		c->o.backoff_max = 30.0;
 	c->backoff = c->o.backoff_min;
 	c->in_fd = -1;
+	c->q_max = c->o.queue_max > 0 ? c->o.queue_max : OYK_CHILD_QUEUE_MAX;
 	pthread_mutex_init(&c->mu, NULL);
-	pthread_condattr_t ca;
-	pthread_condattr_init(&ca);
-	pthread_cond_init(&c->cv, &ca);
-	pthread_condattr_destroy(&ca);
-	if (pthread_create(&c->thread, NULL, supervise, c)) {
+	pthread_cond_init(&c->cv, NULL);
+	pthread_cond_init(&c->wcv, NULL);
+	if (c->o.want_stdin &&
+	    pthread_create(&c->writer, NULL, write_queue, c) == 0)
+		c->has_writer = 1;
+	if ((c->o.want_stdin && !c->has_writer) ||
+	    pthread_create(&c->thread, NULL, supervise, c)) {
 		oyk_errf(err, errsz, "cannot start a thread for %s", o->name);
+		if (c->has_writer) {
+			pthread_mutex_lock(&c->mu);
+			c->stopping = 1;
+			pthread_cond_broadcast(&c->wcv);
+			pthread_mutex_unlock(&c->mu);
+			pthread_join(c->writer, NULL);
+		}
+		pthread_cond_destroy(&c->wcv);
 		pthread_cond_destroy(&c->cv);
 		pthread_mutex_destroy(&c->mu);
 		free(c);
@@ -229,25 +307,28 @@ struct oyk_child *oyk_child_start(const struct oyk_child_opts *o, char *err,
 int oyk_child_write(struct oyk_child *c, const char *data, size_t len)
 {
 	pthread_mutex_lock(&c->mu);
-	/* close-on-exec: no other child inherits it */
-	int fd = c->in_fd >= 0 ? fcntl(c->in_fd, F_DUPFD_CLOEXEC, 0) : -1;
-	pthread_mutex_unlock(&c->mu);
-	if (fd < 0)
-		return -1;
 	int rc = 0;
-	while (len > 0) {
-		ssize_t n = write(fd, data, len);
-		if (n < 0 && errno == EINTR)
-			continue;
-		if (n <= 0) {
-			rc = -1; /* it died (EPIPE): the supervisor restarts it */
-			break;
-		}
-		data += n;
-		len -= (size_t)n;
+	if (c->in_fd < 0 || !c->has_writer)
+		rc = -1;
+	else if (c->q.len + c->q_out + len > c->q_max) {
+		c->refused++;
+		rc = -2; /* it reads too slowly: the caller decides */
+	} else {
+		oyk_buf_append(&c->q, data, len);
+		pthread_cond_broadcast(&c->wcv);
 	}
-	close(fd);
+	pthread_mutex_unlock(&c->mu);
 	return rc;
+}
+
+size_t oyk_child_queued(struct oyk_child *c, long *refused)
+{
+	pthread_mutex_lock(&c->mu);
+	size_t n = c->q.len + c->q_out;
+	if (refused)
+		*refused = c->refused;
+	pthread_mutex_unlock(&c->mu);
+	return n;
 }
 
 int oyk_child_signal(struct oyk_child *c, int sig)
@@ -302,6 +383,7 @@ void oyk_child_stop(struct oyk_child *c, int sig, double grace)
 	if (pid > 0)
 		kill(-pid, sig);
 	pthread_cond_broadcast(&c->cv);
+	pthread_cond_broadcast(&c->wcv);
 	pthread_mutex_unlock(&c->mu);
 	/* the supervisor ends once the child has: wait for that, then
 	 * make it happen */
@@ -321,6 +403,10 @@ void oyk_child_stop(struct oyk_child *c, int sig, double grace)
 		nanosleep(&ts, NULL);
 	}
 	pthread_join(c->thread, NULL);
+	if (c->has_writer)
+		pthread_join(c->writer, NULL); /* its child is gone: EPIPE */
+	oyk_buf_free(&c->q);
+	pthread_cond_destroy(&c->wcv);
 	pthread_cond_destroy(&c->cv);
 	pthread_mutex_destroy(&c->mu);
 	free(c);

@@ -1364,7 +1364,11 @@ struct oyk_child_opts {
 	int (*may_start)(void *ctx);
 	void *ctx;
 	double backoff_min, backoff_max; /* seconds; 0: 0.5 and 30 */
+	size_t queue_max; /* stdin bytes queued at most; 0: OYK_CHILD_QUEUE_MAX */
 };
+
+/* What a child's stdin may hold queued, not yet read by the child. */
+#define OYK_CHILD_QUEUE_MAX (1u << 20)
 
 struct oyk_child;
 
@@ -1374,9 +1378,16 @@ struct oyk_child;
  * lived 30 s. Its stderr is the server's. NULL with a message. */
 struct oyk_child *oyk_child_start(const struct oyk_child_opts *o, char *err,
 				  size_t errsz);
-/* Write len bytes to the running child's stdin; -1 when there is none,
- * or it went away. Thread-safe. */
+/* Queue len bytes for the running child's stdin, written whole (never
+ * interleaved with another call's) by a thread of the child's own: the
+ * caller never waits. 0 when queued; -1 when no child runs (or it has no
+ * stdin); -2 when the queue is full (queue_max: the child reads too
+ * slowly), nothing queued. Bytes queued for a child that ends are
+ * dropped. Thread-safe. */
 int oyk_child_write(struct oyk_child *c, const char *data, size_t len);
+/* Bytes queued or being written now; *refused (optional) the writes
+ * refused as full so far. */
+size_t oyk_child_queued(struct oyk_child *c, long *refused);
 /* Send sig to the running child's process group; -1 when none runs. */
 int oyk_child_signal(struct oyk_child *c, int sig);
 /* Send sig to it and start it again at once, without the back-off. */
@@ -1387,7 +1398,9 @@ void oyk_child_wake(struct oyk_child *c);
 int oyk_child_running(struct oyk_child *c);
 int oyk_child_starts(struct oyk_child *c);
 /* Stop supervising: send sig to the child's process group, SIGKILL after
- * grace seconds if it is still there, wait for it, free c. */
+ * grace seconds if it is still there, wait for it, free c. Waits: call it
+ * from a thread that may (the agents stop sandboxes on threads of their
+ * own). A child also gets SIGTERM when the server dies. */
 void oyk_child_stop(struct oyk_child *c, int sig, double grace);
 
 /* ------------------------------------------------------------------ */

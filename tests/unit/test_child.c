@@ -386,6 +386,88 @@ static void cannot_exec_is_an_exit_127(void **state)
 	rec_free(r);
 }
 
+/* A child that never reads its stdin: writes are queued, never wait, and
+ * are refused (-2) once queue_max is reached; the queue is dropped with
+ * the child. */
+static void write_never_waits(void **state)
+{
+	(void)state;
+	struct rec *r = rec_new("echo up; exec sleep 30");
+	struct oyk_child_opts o = opts_for(r, 10, 20);
+	o.want_stdin = 1;
+	o.queue_max = 256 * 1024;
+	struct oyk_child *c = start(&o);
+	assert_true(wait_for(r, &r->n_lines, 1, 2.0));
+	static char line[4096];
+	memset(line, 'x', sizeof line - 1);
+	line[sizeof line - 1] = '\n';
+	double t0 = mono();
+	int queued = 0, full = 0;
+	/* 4 MB against a 64 kB pipe and a 256 kB queue */
+	for (int i = 0; i < 1000; i++) {
+		int rc = oyk_child_write(c, line, sizeof line);
+		if (rc == 0)
+			queued++;
+		else if (rc == -2)
+			full++;
+		else
+			fail_msg("oyk_child_write gave %d", rc);
+	}
+	double took = mono() - t0;
+	if (took > 0.5)
+		fail_msg("1000 writes to a child that does not read took %.3f s",
+			 took);
+	assert_true(full > 0);
+	/* what the pipe and the queue hold, no more */
+	assert_true(queued <= (int)((o.queue_max + 65536 * 2) / sizeof line) + 1);
+	long refused;
+	assert_true(oyk_child_queued(c, &refused) <= o.queue_max);
+	assert_int_equal(refused, full);
+	oyk_child_stop(c, SIGTERM, 1.0); /* does not hang on the full pipe */
+	rec_free(r);
+}
+
+/* A server killed with SIGKILL takes its children with it. */
+static void child_dies_with_its_server(void **state)
+{
+	(void)state;
+	int p[2];
+	assert_int_equal(pipe(p), 0);
+	pid_t server = fork();
+	assert_true(server >= 0);
+	if (server == 0) {
+		close(p[0]);
+		struct rec *r = rec_new("echo $$; exec sleep 30");
+		struct oyk_child_opts o = opts_for(r, 10, 20);
+		struct oyk_child *c = start(&o);
+		if (!wait_for(r, &r->n_lines, 1, 2.0))
+			_exit(1);
+		(void)c;
+		dprintf(p[1], "%s\n", r->lines[0]);
+		for (;;)
+			pause();
+	}
+	close(p[1]);
+	char buf[32] = "";
+	ssize_t n = read(p[0], buf, sizeof buf - 1);
+	close(p[0]);
+	assert_true(n > 0);
+	pid_t kid = (pid_t)atol(buf);
+	assert_true(kid > 0);
+	assert_int_equal(kill(kid, 0), 0);
+	kill(server, SIGKILL);
+	waitpid(server, NULL, 0);
+	int dead = 0;
+	for (int i = 0; i < 200 && !dead; i++) {
+		dead = gone(kid);
+		if (!dead)
+			nap(0.01);
+	}
+	if (!dead)
+		kill(kid, SIGKILL);
+	assert_true(dead);
+}
+
 int main(void)
 {
 	/* a child gone while written to must not end the tests */
@@ -398,6 +480,8 @@ int main(void)
 		cmocka_unit_test(restart_is_at_once),
 		cmocka_unit_test(stop_kills_after_the_grace),
 		cmocka_unit_test(cannot_exec_is_an_exit_127),
+		cmocka_unit_test(write_never_waits),
+		cmocka_unit_test(child_dies_with_its_server),
 	};
 	return cmocka_run_group_tests_name("child", tests, NULL, NULL);
 }

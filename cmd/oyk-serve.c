@@ -20,7 +20,7 @@ static const char usage[] =
 	"usage: oyk-serve [--db PATH] [--port N] [--host ADDR] [--web DIR]\n"
 	"                 [--jobs N] [--admin-token-file F] [--duration S]\n"
 	"                 [--density KG_M3]\n"
-	"                 [--residents N] [--idle-timeout S]\n"
+	"                 [--residents N] [--idle-timeout S] [--embed-idle S]\n"
 	"                 [--record-trajectories [--trajectory-hz HZ]]\n"
 	"                 [--age-out S] [--stall-window S] [--replays N]\n"
 	"                 [--eval-cmd CMD [--eval-timeout S]]\n"
@@ -70,6 +70,9 @@ static const char usage[] =
 	"                            that has taken nothing for S seconds\n"
 	"                            while messages were due to it, 2 to\n"
 	"                            3600 (default 30)\n"
+	"      --embed-idle S        close an /embed/v1 session that has had\n"
+	"                            no body for S seconds (4008), 1 to 3600\n"
+	"                            (default 60)\n"
 	"      --no-deflate          do not offer permessage-deflate (every\n"
 	"                            WebSocket client gets plain messages)\n"
 	"      --deflate-compact     offer it on ?format=compact streams too\n"
@@ -336,6 +339,7 @@ int main(int argc, char **argv)
 		{ "eval-timeout", required_argument, NULL, 'X' },
 		{ "no-deflate", no_argument, NULL, 'Z' + 1 },
 		{ "deflate-compact", no_argument, NULL, 'Z' + 2 },
+		{ "embed-idle", required_argument, NULL, 'Z' + 3 },
 		{ "help", no_argument, NULL, 'h' },
 		{ "version", no_argument, NULL, 'V' },
 		{ NULL, 0, NULL, 0 },
@@ -349,6 +353,7 @@ int main(int argc, char **argv)
 	long record_hz = 0, replays_max = OYK_REPLAY_DEFAULT;
 	int record = 0, no_deflate = 0, deflate_compact = 0;
 	double age_out = 0, eval_timeout = -1, stall_window = -1;
+	double embed_idle = OYK_EMBED_IDLE_SECS;
 	const char *eval_cmd = NULL;
 	char err[600];
 	int c;
@@ -401,6 +406,10 @@ int main(int argc, char **argv)
 			break;
 		case 'Z' + 2:
 			deflate_compact = 1;
+			break;
+		case 'Z' + 3:
+			bad = oyk_parse_real(optarg, 1, 3600, &embed_idle,
+					     "--embed-idle", err, sizeof err);
 			break;
 		case 'A':
 			bad = oyk_parse_real(optarg, 0.1, 86400, &age_out,
@@ -492,7 +501,7 @@ int main(int argc, char **argv)
 	struct oyk_agents_opts ao = {
 		.db_path = db, .biosphere_bin = biosphere_bin,
 		.world_write = agents_world_write, .wake = agents_wake,
-		.log = log_line,
+		.log = log_line, .idle_secs = embed_idle,
 	};
 	agents = oyk_agents_new(&ao, err, sizeof err);
 	if (!agents) {

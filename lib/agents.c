@@ -7,7 +7,13 @@
  * here but oyk_agents_world_line / oyk_agents_world_gone, which the
  * World's reader thread calls (and a sandbox's reader thread, inside):
  * they only queue the line for its session, under mu, and wake the
- * service thread, which takes the queue in oyk_agent_pump. */
+ * service thread, which takes the queue in oyk_agent_pump.
+ *
+ * Bounds: what waits for a client is capped (OYK_EMBED_QUEUE_LINES and
+ * _BYTES; past them the session is closed, 1008); a session writes to the
+ * World only what its steps allow (one action per observation); a
+ * sandbox lives as long as its embodiment and is stopped on a thread of
+ * its own, counted against its workspace's quota until it is gone. */
 #include <math.h>
 #include <pthread.h>
 #include <stdarg.h>
@@ -27,6 +33,21 @@ struct line {
 	struct line *next;
 	size_t len;
 	char text[];
+};
+
+/* A sandbox: a private oyk-biosphere for one embodiment. Its callbacks,
+ * on its supervisor's thread, see only this (never the session, which may
+ * be gone while the sandbox is stopped), under all->mu for the flags. */
+struct sandbox {
+	struct oyk_agents *all;
+	struct oyk_child *child;
+	struct sandbox *next;    /* in all->stopping while being stopped */
+	int64_t session, workspace;
+	char slot[16];
+	char *argv[8];
+	char seed[24];
+	struct oyk_buf embody;   /* written once it runs */
+	int ready, started;      /* child is set: it may start; it did */
 };
 
 struct oyk_agent {
@@ -55,17 +76,14 @@ struct oyk_agent {
 	int have_xy;
 	const char *end_reason;  /* overrides the World's (quota, latency) */
 	double quota_checked;
-	/* a sandbox: its own oyk-biosphere */
-	struct oyk_child *sandbox;
-	char *sandbox_argv[8];
-	char sandbox_seed[24];
-	struct oyk_buf sandbox_embody; /* written once it runs */
-	int sandbox_started;
-	int sandbox_ready;   /* s->sandbox is set: it may start (a->mu) */
+	struct sandbox *sandbox; /* this embodiment's, or NULL */
+	double idle_since;       /* wall: without a body since */
 	/* from the World's thread, under all->mu */
 	struct line *in_head, **in_tail;
-	/* to the client */
+	/* to the client, out_n lines of out_bytes */
 	struct line *out_head, **out_tail;
+	long out_n;
+	size_t out_bytes;
 	int close_code;
 	char close_reason[64];
 };
@@ -79,6 +97,10 @@ struct oyk_agents {
 	int64_t next_session;
 	struct oyk_rng rng;      /* random bodies, sandbox seeds */
 	int down;                /* shut down: the site may be gone */
+	/* sandboxes being stopped (under mu; cv when one is gone) */
+	struct sandbox *stopping;
+	pthread_cond_t cv;
+	long overflows, idle_closed; /* sessions closed for these */
 };
 
 
@@ -109,11 +131,34 @@ static struct line *line_new(const char *text, size_t len)
 	return l;
 }
 
-static void send_buf(struct oyk_agent *s, const struct oyk_buf *b)
+static void overflow(struct oyk_agent *s);
+
+static void queue_out(struct oyk_agent *s, const char *text, size_t len)
 {
-	struct line *l = line_new(b->data, b->len);
+	struct line *l = line_new(text, len);
 	*s->out_tail = l;
 	s->out_tail = &l->next;
+	s->out_n++;
+	s->out_bytes += len;
+}
+
+/* Queue a message for the client; one that would pass the bound closes
+ * the session instead (a client that does not read what it asks for). */
+static void send_text(struct oyk_agent *s, const char *text, size_t len)
+{
+	if (s->state == CLOSING && s->close_code == OYK_EMBED_CLOSE_OVERFLOW)
+		return; /* closed for it: only its reason goes */
+	if (s->out_n + 1 > OYK_EMBED_QUEUE_LINES ||
+	    s->out_bytes + len > OYK_EMBED_QUEUE_BYTES) {
+		overflow(s);
+		return;
+	}
+	queue_out(s, text, len);
+}
+
+static void send_buf(struct oyk_agent *s, const struct oyk_buf *b)
+{
+	send_text(s, b->data, b->len);
 }
 
 static void send_error(struct oyk_agent *s, const char *code, const char *msg)
@@ -149,6 +194,7 @@ struct oyk_agents *oyk_agents_new(const struct oyk_agents_opts *o, char *err,
 	/* the db is opened at the first handshake (and tried again at the
 	 * next when it cannot be yet: oyk-evolve may be making it) */
 	pthread_mutex_init(&a->mu, NULL);
+	pthread_cond_init(&a->cv, NULL);
 	a->next_slot = 1;
 	a->next_session = 1;
 	return a;
@@ -156,6 +202,9 @@ struct oyk_agents *oyk_agents_new(const struct oyk_agents_opts *o, char *err,
 
 static void end_embodiment(struct oyk_agent *s, const char *reason,
 			   double lifespan, double distance, int tell_world);
+static void world_say(struct oyk_agent *s, const char *type, const double *act);
+static void drop_sandbox(struct oyk_agent *s);
+static void idle(struct oyk_agent *s);
 static double distance(const struct oyk_agent *s);
 
 void oyk_agents_free(struct oyk_agents *a)
@@ -164,7 +213,13 @@ void oyk_agents_free(struct oyk_agents *a)
 		return;
 	while (a->list)
 		oyk_agent_close(a->list, 0);
+	/* the sandboxes' stoppers use a: wait for the last */
+	pthread_mutex_lock(&a->mu);
+	while (a->stopping)
+		pthread_cond_wait(&a->cv, &a->mu);
+	pthread_mutex_unlock(&a->mu);
 	oyk_db_close(a->db);
+	pthread_cond_destroy(&a->cv);
 	pthread_mutex_destroy(&a->mu);
 	free(a);
 }
@@ -213,14 +268,82 @@ void oyk_agents_shutdown(struct oyk_agents *a)
 	a->down = 1; /* nothing more goes to the World */
 }
 
-/* How many of the workspace's sessions hold or are getting a body. */
+/* How many of the workspace's sessions hold or are getting a body, and
+ * its sandboxes not gone yet. */
 static int live_agents(struct oyk_agents *a, int64_t workspace)
 {
 	int n = 0;
 	for (struct oyk_agent *s = a->list; s; s = s->next)
 		n += s->owner.workspace_id == workspace && s->state != IDLE &&
 		     s->state != CLOSING;
+	pthread_mutex_lock(&a->mu);
+	for (struct sandbox *b = a->stopping; b; b = b->next)
+		n += b->workspace == workspace;
+	pthread_mutex_unlock(&a->mu);
 	return n;
+}
+
+void oyk_agents_counts(struct oyk_agents *a, struct oyk_agents_counts *out)
+{
+	memset(out, 0, sizeof *out);
+	for (struct oyk_agent *s = a->list; s; s = s->next) {
+		out->sessions++;
+		out->embodied += s->state == EMBODIED;
+		out->sandboxes += s->sandbox != NULL;
+		out->queued_lines += s->out_n;
+	}
+	pthread_mutex_lock(&a->mu);
+	for (struct sandbox *b = a->stopping; b; b = b->next)
+		out->sandboxes_stopping++;
+	pthread_mutex_unlock(&a->mu);
+	out->overflows = a->overflows;
+	out->idle_closed = a->idle_closed;
+}
+
+int oyk_agents_sockets(struct oyk_agents *a, int64_t key_id)
+{
+	int n = 0;
+	for (struct oyk_agent *s = a->list; s; s = s->next)
+		n += s->owner.key_id == key_id;
+	return n;
+}
+
+static double idle_secs(const struct oyk_agents *a)
+{
+	return a->o.idle_secs > 0 ? a->o.idle_secs : OYK_EMBED_IDLE_SECS;
+}
+
+/* The client does not read what it asks for: what waits for it is
+ * dropped, the body released (recorded "overflow", charged in full), and
+ * the session closed with 1008 after one error saying why. */
+static void overflow(struct oyk_agent *s)
+{
+	long n = s->out_n;
+	free_lines(s->out_head);
+	s->out_head = NULL;
+	s->out_tail = &s->out_head;
+	s->out_n = 0;
+	s->out_bytes = 0;
+	int was = s->state;
+	s->all->overflows++;
+	s->req.auto_respawn = 0;
+	s->state = CLOSING; /* from here nothing more is queued */
+	s->close_code = OYK_EMBED_CLOSE_OVERFLOW;
+	snprintf(s->close_reason, sizeof s->close_reason, "send queue overflow");
+	if (was == EMBODIED || was == RELEASING)
+		end_embodiment(s, "overflow", s->last_t, distance(s), 1);
+	else if (was == REQUESTED)
+		world_say(s, "release", NULL);
+	drop_sandbox(s);
+	s->state = CLOSING;
+	struct oyk_buf b = OYK_BUF_INIT;
+	char msg[200];
+	snprintf(msg, sizeof msg, "%ld messages (the limit is %d, or %d bytes) "
+		 "wait unread: the session is closed", n, OYK_EMBED_QUEUE_LINES,
+		 OYK_EMBED_QUEUE_BYTES);
+	oyk_embed_error(&b, "queue-overflow", msg);
+	queue_out(s, b.data, b.len);
+	oyk_buf_free(&b);
 }
 
 static void session_open(struct oyk_agent *s)
@@ -267,6 +390,7 @@ struct oyk_agent *oyk_agent_open(struct oyk_agents *a,
 	s->owner = *owner;
 	s->in_tail = &s->in_head;
 	s->out_tail = &s->out_head;
+	s->idle_since = oyk_clock_wall();
 	pthread_mutex_lock(&a->mu);
 	s->session = a->next_session++;
 	s->next = a->list;
@@ -355,17 +479,19 @@ static int find_body(struct oyk_agent *s)
 	return 0;
 }
 
+/* A line to the session's World (its sandbox, or the shared one): 0, or
+ * -1 (none runs) or -2 (its queue is full); never waits. */
 static int world_write(struct oyk_agent *s, const struct oyk_buf *b)
 {
 	if (s->all->down)
 		return -1;
 	if (s->sandbox) {
 		pthread_mutex_lock(&s->all->mu);
-		int started = s->sandbox_started;
+		int started = s->sandbox->started;
 		pthread_mutex_unlock(&s->all->mu);
 		if (!started)
-			return 0; /* the first line waits in sandbox_embody */
-		return oyk_child_write(s->sandbox, b->data, b->len);
+			return 0; /* the first line waits in its embody */
+		return oyk_child_write(s->sandbox->child, b->data, b->len);
 	}
 	return s->all->o.world_write(s->all->o.ctx, b->data, b->len);
 }
@@ -391,58 +517,144 @@ static void world_say(struct oyk_agent *s, const char *type, const double *act)
 /* A sandbox's oyk-biosphere: started once, never again. */
 static char *const *sandbox_args(void *ctx)
 {
-	struct oyk_agent *s = ctx;
-	char **v = s->sandbox_argv;
+	struct sandbox *b = ctx;
+	char **v = b->argv;
 	int n = 0;
-	v[n++] = (char *)s->all->o.biosphere_bin;
+	v[n++] = (char *)b->all->o.biosphere_bin;
 	v[n++] = "--sandbox";
 	v[n++] = "--seed";
-	v[n++] = s->sandbox_seed;
+	v[n++] = b->seed;
 	v[n] = NULL;
 	return v;
 }
 
-/* Not before embody() has stored the child (the supervisor's first start
- * writes through s->sandbox), and only once. */
+/* Not before b->child is stored (the supervisor's first start writes
+ * through it), and only once. */
 static int sandbox_may_start(void *ctx)
 {
-	struct oyk_agent *s = ctx;
-	pthread_mutex_lock(&s->all->mu);
-	int ok = s->sandbox_ready && !s->sandbox_started;
-	pthread_mutex_unlock(&s->all->mu);
+	struct sandbox *b = ctx;
+	pthread_mutex_lock(&b->all->mu);
+	int ok = b->ready && !b->started;
+	pthread_mutex_unlock(&b->all->mu);
 	return ok;
 }
 
 static void sandbox_line(void *ctx, const char *line, size_t len)
 {
-	struct oyk_agent *s = ctx;
-	oyk_agents_world_line(s->all, line, len);
+	struct sandbox *b = ctx;
+	oyk_agents_world_line(b->all, line, len);
 }
 
 static void sandbox_state(void *ctx, int running, int status)
 {
-	struct oyk_agent *s = ctx;
+	struct sandbox *b = ctx;
 	(void)status;
-	struct oyk_agents *a = s->all;
+	struct oyk_agents *a = b->all;
 	if (running) {
 		pthread_mutex_lock(&a->mu);
-		s->sandbox_started = 1;
+		b->started = 1;
 		pthread_mutex_unlock(&a->mu);
-		oyk_child_write(s->sandbox, s->sandbox_embody.data,
-				s->sandbox_embody.len);
+		oyk_child_write(b->child, b->embody.data, b->embody.len);
 		return;
 	}
 	/* it ended: whatever it held is gone */
 	char line[128];
 	int n = snprintf(line, sizeof line, "{\"type\":\"embed_terminated\","
-			 "\"slot\":\"%s\",\"reason\":\"stopped\"}", s->slot);
+			 "\"slot\":\"%s\",\"reason\":\"stopped\"}", b->slot);
 	oyk_agents_world_line(a, line, (size_t)n);
 }
 
 static void sandbox_log(void *ctx, const char *msg)
 {
-	struct oyk_agent *s = ctx;
-	say(s->all, "session %lld: %s", (long long)s->session, msg);
+	struct sandbox *b = ctx;
+	say(b->all, "session %lld: %s", (long long)b->session, msg);
+}
+
+/* A sandbox for s's embodiment (its embody line in line, taken). */
+static struct sandbox *sandbox_start(struct oyk_agent *s, struct oyk_buf *line,
+				     char *err, size_t errsz)
+{
+	struct oyk_agents *a = s->all;
+	struct sandbox *b = calloc(1, sizeof *b);
+	if (!b) {
+		oyk_errf(err, errsz, "out of memory");
+		return NULL;
+	}
+	b->all = a;
+	b->session = s->session;
+	b->workspace = s->owner.workspace_id;
+	snprintf(b->slot, sizeof b->slot, "%s", s->slot);
+	snprintf(b->seed, sizeof b->seed, "%llu",
+		 (unsigned long long)oyk_rng_u64(&a->rng));
+	b->embody = *line;
+	*line = (struct oyk_buf)OYK_BUF_INIT;
+	struct oyk_child_opts co = {
+		.name = "sandbox", .args = sandbox_args, .want_stdin = 1,
+		.line = sandbox_line, .state = sandbox_state,
+		.log = sandbox_log, .may_start = sandbox_may_start, .ctx = b,
+	};
+	struct oyk_child *c = oyk_child_start(&co, err, errsz);
+	if (!c) {
+		oyk_buf_free(&b->embody);
+		free(b);
+		return NULL;
+	}
+	pthread_mutex_lock(&a->mu);
+	b->child = c;
+	b->ready = 1;
+	pthread_mutex_unlock(&a->mu);
+	oyk_child_wake(c);
+	return b;
+}
+
+static void *sandbox_stopper(void *arg)
+{
+	struct sandbox *b = arg;
+	struct oyk_agents *a = b->all;
+	oyk_child_stop(b->child, SIGTERM, 1.0);
+	pthread_mutex_lock(&a->mu);
+	for (struct sandbox **p = &a->stopping; *p; p = &(*p)->next)
+		if (*p == b) {
+			*p = b->next;
+			break;
+		}
+	pthread_cond_broadcast(&a->cv);
+	pthread_mutex_unlock(&a->mu);
+	oyk_buf_free(&b->embody);
+	free(b);
+	return NULL;
+}
+
+/* The embodiment is over: its sandbox stops, on a thread of its own (the
+ * service thread does not wait up to a second for each), and counts
+ * against the quota until it is gone. */
+static void drop_sandbox(struct oyk_agent *s)
+{
+	struct sandbox *b = s->sandbox;
+	if (!b)
+		return;
+	s->sandbox = NULL;
+	struct oyk_agents *a = b->all;
+	pthread_mutex_lock(&a->mu);
+	b->next = a->stopping;
+	a->stopping = b;
+	pthread_mutex_unlock(&a->mu);
+	pthread_t t;
+	pthread_attr_t at;
+	pthread_attr_init(&at);
+	pthread_attr_setdetachstate(&at, PTHREAD_CREATE_DETACHED);
+	if (pthread_create(&t, &at, sandbox_stopper, b))
+		sandbox_stopper(b); /* no thread: here, then */
+	pthread_attr_destroy(&at);
+}
+
+/* Without a body from now on. */
+static void idle(struct oyk_agent *s)
+{
+	s->state = IDLE;
+	s->slot[0] = '\0';
+	s->idle_since = oyk_clock_wall();
+	drop_sandbox(s);
 }
 
 static void embody(struct oyk_agent *s, int respawn)
@@ -450,7 +662,7 @@ static void embody(struct oyk_agent *s, int respawn)
 	struct oyk_agents *a = s->all;
 	if (!respawn || !s->req.lock_body) {
 		if (find_body(s)) {
-			s->state = IDLE;
+			idle(s);
 			return;
 		}
 	}
@@ -478,38 +690,25 @@ static void embody(struct oyk_agent *s, int respawn)
 	oyk_genome_print(&b, &s->body, NULL);
 	oyk_buf_puts(&b, "}\n");
 	s->state = REQUESTED;
+	drop_sandbox(s); /* (none: an embodiment's ends with it) */
 	if (s->req.sandbox) {
-		if (!s->sandbox) {
-			snprintf(s->sandbox_seed, sizeof s->sandbox_seed, "%llu",
-				 (unsigned long long)oyk_rng_u64(&a->rng));
-			oyk_buf_free(&s->sandbox_embody);
-			s->sandbox_embody = b;
-			struct oyk_child_opts co = {
-				.name = "sandbox", .args = sandbox_args,
-				.want_stdin = 1, .line = sandbox_line,
-				.state = sandbox_state, .log = sandbox_log,
-				.may_start = sandbox_may_start, .ctx = s,
-			};
-			char err[300];
-			s->sandbox = oyk_child_start(&co, err, sizeof err);
-			if (!s->sandbox) {
-				s->state = IDLE;
-				send_error(s, "unavailable", err);
-				return;
-			}
-			pthread_mutex_lock(&a->mu);
-			s->sandbox_ready = 1;
-			pthread_mutex_unlock(&a->mu);
-			oyk_child_wake(s->sandbox);
-			return;
+		/* a sandbox of its own, for this embodiment */
+		char err[300];
+		if (!(s->sandbox = sandbox_start(s, &b, err, sizeof err))) {
+			oyk_buf_free(&b);
+			idle(s);
+			send_error(s, "unavailable", err);
 		}
+		return;
 	}
-	if (world_write(s, &b)) {
-		s->state = IDLE;
-		send_error(s, "unavailable", "the World is restarting: try again "
-			   "in a few seconds");
-	}
+	int rc = world_write(s, &b);
 	oyk_buf_free(&b);
+	if (rc) {
+		idle(s);
+		send_error(s, "unavailable", rc == -2 ? "the World is busy: try "
+			   "again in a few seconds" : "the World is restarting: "
+			   "try again in a few seconds");
+	}
 }
 
 static void request(struct oyk_agent *s, const struct oyk_embed_request *r)
@@ -563,10 +762,13 @@ int oyk_agent_message(struct oyk_agent *s, const char *text, size_t len)
 		return 0;
 	if (oyk_embed_parse(text, len, s->n_joints, &m)) {
 		if (m.type == OYK_EMBED_ACTION && s->state == EMBODIED &&
-		    !strcmp(m.code, "bad-action")) {
+		    !strcmp(m.code, "bad-action") && m.step >= 0 &&
+		    !isnan(oyk_embed_sent_at(&s->steps, m.step))) {
+			/* a waiting step answered badly: zeros, as a skip; the
+			 * World hears of a step once at most, so a flood of
+			 * bad actions costs it nothing */
 			oyk_embed_miss(&s->steps, m.step);
-			if (m.step >= 0)
-				world_say(s, "act", (const double[OYK_JOINT_MAX]){ 0 });
+			world_say(s, "act", (const double[OYK_JOINT_MAX]){ 0 });
 		}
 		send_error(s, m.code, m.message);
 		return 0;
@@ -678,8 +880,16 @@ static void grant(struct oyk_agent *s, json_t *ev)
 	};
 	char err[300];
 	s->record_id = oyk_embed_record_start(s->all->db, &r, err, sizeof err);
-	if (s->record_id < 0)
+	if (s->record_id < 0) {
+		/* metering fails closed: an embodiment is never unrecorded */
 		say(s->all, "embed: session %lld: %s", (long long)s->session, err);
+		world_say(s, "release", NULL);
+		s->record_id = 0;
+		idle(s);
+		send_error(s, "unavailable", "the embodiment cannot be recorded "
+			   "now: try again in a few seconds");
+		return;
+	}
 	struct oyk_buf b = OYK_BUF_INIT;
 	oyk_buf_printf(&b, "{\"type\":\"embody_grant\",\"slot\":\"%s\","
 		       "\"creature_id\":\"%s\",\"genome_id\":\"%s\",\"lineage\":",
@@ -715,9 +925,7 @@ static void observed(struct oyk_agent *s, const struct line *l, json_t *ev,
 		s->have_xy = 1;
 	}
 	oyk_embed_sent(&s->steps, (long)json_integer_value(step), now);
-	struct line *c = line_new(l->text, l->len);
-	*s->out_tail = c;
-	s->out_tail = &c->next;
+	send_text(s, l->text, l->len);
 }
 
 static double distance(const struct oyk_agent *s)
@@ -787,8 +995,7 @@ static void end_embodiment(struct oyk_agent *s, const char *reason,
 		send_buf(s, &b);
 		oyk_buf_free(&b);
 	}
-	s->slot[0] = '\0';
-	s->state = IDLE;
+	idle(s);
 	if (respawn)
 		embody(s, 1);
 }
@@ -812,8 +1019,7 @@ static void from_world(struct oyk_agent *s, struct line *l, double now)
 			world_say(s, "release", NULL);
 	} else if (!strcmp(type, "embed_refused")) {
 		const char *why = json_string_value(json_object_get(ev, "reason"));
-		s->state = IDLE;
-		s->slot[0] = '\0';
+		idle(s);
 		send_error(s, "world-full", why ? why : "the World refused the "
 			   "body");
 	} else if (!strcmp(type, "embed_terminated")) {
@@ -826,8 +1032,7 @@ static void from_world(struct oyk_agent *s, struct line *l, double now)
 			char msg[160];
 			snprintf(msg, sizeof msg, "the World could not take the "
 				 "body (%s): try again", why ? why : "stopped");
-			s->state = IDLE;
-			s->slot[0] = '\0';
+			idle(s);
 			send_error(s, "unavailable", msg);
 		} else if (s->state != IDLE) {
 			end_embodiment(s, reason, ls ? json_number_value(ls)
@@ -861,6 +1066,18 @@ void oyk_agent_pump(struct oyk_agent *s, double now)
 		if (s->state != CLOSING)
 			from_world(s, l, now);
 	free_lines(in);
+	if (s->state == IDLE && now - s->idle_since > idle_secs(a)) {
+		char msg[160];
+		snprintf(msg, sizeof msg, "no body for %g s: the session is "
+			 "closed (embody within that time of connecting or of "
+			 "the last body's end)", idle_secs(a));
+		send_error(s, "idle", msg);
+		a->idle_closed++;
+		s->state = CLOSING;
+		s->close_code = OYK_EMBED_CLOSE_IDLE;
+		snprintf(s->close_reason, sizeof s->close_reason, "idle");
+		return;
+	}
 	if (s->state != EMBODIED)
 		return;
 	long step;
@@ -899,6 +1116,8 @@ void oyk_agent_pump(struct oyk_agent *s, double now)
 
 double oyk_agent_deadline(const struct oyk_agent *s)
 {
+	if (s->state == IDLE)
+		return s->idle_since + idle_secs(s->all);
 	double d = s->state == EMBODIED ? oyk_embed_next_deadline(&s->steps)
 					: INFINITY;
 	if (s->state == EMBODIED && s->owner.tier == OYK_TIER_FREE &&
@@ -915,6 +1134,8 @@ int oyk_agent_take(struct oyk_agent *s, struct oyk_buf *out)
 	s->out_head = l->next;
 	if (!s->out_head)
 		s->out_tail = &s->out_head;
+	s->out_n--;
+	s->out_bytes -= l->len;
 	oyk_buf_reset(out);
 	oyk_buf_append(out, l->text, l->len);
 	free(l);
@@ -948,9 +1169,7 @@ void oyk_agent_close(struct oyk_agent *s, int dropped)
 			break;
 		}
 	pthread_mutex_unlock(&a->mu);
-	if (s->sandbox)
-		oyk_child_stop(s->sandbox, SIGTERM, 1.0);
-	oyk_buf_free(&s->sandbox_embody);
+	drop_sandbox(s);
 	free_lines(s->in_head);
 	free_lines(s->out_head);
 	free(s);

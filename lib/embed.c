@@ -14,6 +14,31 @@
 static int bad(struct oyk_embed_msg *m, const char *code, const char *fmt, ...)
 	__attribute__((format(printf, 3, 4)));
 
+/* Make s well-formed UTF-8 in place: a message may quote the client's
+ * bytes (Jansson's "near '...'" stops inside a character; a type is cut
+ * at 40 bytes), and the error line carrying it must be valid JSON and a
+ * valid WebSocket text frame. A lead byte too near the end for its
+ * character (one cut short) ends the text; any other stray byte becomes
+ * '?'. */
+static void utf8_clean(char *s)
+{
+	size_t n = strlen(s);
+	for (size_t i = 0; i < n;) {
+		unsigned char c = (unsigned char)s[i];
+		size_t k = c < 0x80 ? 1 : c >= 0xc2 && c <= 0xdf ? 2
+			 : c >= 0xe0 && c <= 0xef ? 3 : c >= 0xf0 && c <= 0xf4 ? 4
+			 : 0;
+		if (k && k <= n - i && oyk_utf8_valid(s + i, k)) {
+			i += k;
+		} else if (k > n - i) {
+			s[i] = '\0'; /* the last character, cut short */
+			return;
+		} else {
+			s[i++] = '?';
+		}
+	}
+}
+
 static int bad(struct oyk_embed_msg *m, const char *code, const char *fmt, ...)
 {
 	snprintf(m->code, sizeof m->code, "%s", code);
@@ -21,6 +46,7 @@ static int bad(struct oyk_embed_msg *m, const char *code, const char *fmt, ...)
 	va_start(ap, fmt);
 	vsnprintf(m->message, sizeof m->message, fmt, ap);
 	va_end(ap);
+	utf8_clean(m->message);
 	return -1;
 }
 
@@ -182,9 +208,18 @@ int oyk_embed_parse(const char *text, size_t len, int n_joints,
 				p += 6;
 				while (p < text + len && (*p == ' ' || *p == ':'))
 					p++;
+				/* the text is not NUL-terminated: strtol reads a
+				 * copy of the digits, never past len */
+				char num[24];
+				size_t k = 0;
+				while (p + k < text + len && k < sizeof num - 1 &&
+				       p[k] >= '0' && p[k] <= '9')
+					k++;
+				memcpy(num, p, k);
+				num[k] = '\0';
 				char *end;
-				long v = strtol(p, &end, 10);
-				if (end != p && v >= 0)
+				long v = strtol(num, &end, 10);
+				if (end != num && v >= 0)
 					m->step = v;
 			}
 			return bad(m, "bad-action", "step %ld: the action holds "
@@ -302,6 +337,8 @@ void oyk_embed_quota(enum oyk_tier tier, struct oyk_embed_quota *q)
 	q->concurrent = tier == OYK_TIER_PAID ? 4 : 1;
 	q->minutes_per_day = tier == OYK_TIER_PAID ? 0 : 60;
 	q->sandbox = tier == OYK_TIER_PAID;
+	/* room for a reconnect while the old socket closes */
+	q->sockets = 2 * q->concurrent + 2;
 }
 
 static double day_start(double now)

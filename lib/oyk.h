@@ -761,6 +761,12 @@ int oyk_key_check(struct oyk_db *db, const char *key,
 #define OYK_EMBED_BUDGET_MAX_MS 100
 #define OYK_EMBED_SKIPS 3           /* in a row: the session is closed */
 #define OYK_EMBED_CLOSE_LATENCY 4029
+#define OYK_EMBED_CLOSE_IDLE 4008    /* no body for OYK_EMBED_IDLE_SECS */
+#define OYK_EMBED_CLOSE_OVERFLOW 1008 /* its messages wait unread */
+#define OYK_EMBED_IDLE_SECS 60.0
+/* What may wait for one client at most (oyk-serve(1) LIMITS). */
+#define OYK_EMBED_QUEUE_LINES 1024
+#define OYK_EMBED_QUEUE_BYTES (1 << 20)
 #define OYK_EMBED_NAME_MAX 32       /* characters */
 #define OYK_EMBED_NEIGHBOR_RADIUS 5.0
 #define OYK_EMBED_WAITING 16        /* steps waiting for an action */
@@ -828,6 +834,7 @@ struct oyk_embed_quota {
 	int concurrent;       /* agents live at once per workspace */
 	int minutes_per_day;  /* 0: no daily limit */
 	int sandbox;          /* the sandbox surface is allowed */
+	int sockets;          /* /embed/v1 sockets open at once per key */
 };
 void oyk_embed_quota(enum oyk_tier tier, struct oyk_embed_quota *q);
 /* Minutes the workspace's embodiments used since UTC midnight at now
@@ -882,6 +889,8 @@ struct oyk_agents_opts {
 	void (*wake)(void *ctx);
 	void (*log)(void *ctx, const char *msg);
 	void *ctx;
+	double idle_secs; /* a session without a body is closed after;
+			     0: OYK_EMBED_IDLE_SECS */
 };
 
 struct oyk_agents;
@@ -899,6 +908,15 @@ void oyk_agents_free(struct oyk_agents *a);
 /* A handshake's key: as oyk_key_check. */
 int oyk_agents_auth(struct oyk_agents *a, const char *key,
 		    struct oyk_key_owner *owner, char *err, size_t errsz);
+/* How many sessions (sockets) the key has open now (service thread). */
+int oyk_agents_sockets(struct oyk_agents *a, int64_t key_id);
+/* For GET /api/server (service thread). */
+struct oyk_agents_counts {
+	int sessions, embodied, sandboxes, sandboxes_stopping;
+	long queued_lines;       /* waiting for their clients, all sessions */
+	long overflows, idle_closed;
+};
+void oyk_agents_counts(struct oyk_agents *a, struct oyk_agents_counts *out);
 /* A line of the World (or a sandbox) meant for an agent (types
  * step_observation and embed_*): queued for its session. Any thread. */
 void oyk_agents_world_line(struct oyk_agents *a, const char *line, size_t len);
@@ -1424,6 +1442,10 @@ struct oyk_live {
 	char biosphere_stats[1024]; /* its latest biosphere_stats, or "" */
 	int evolve_running;
 	int paused;
+	/* the World's control channel (its stdin): bytes queued, writes
+	 * refused as full (oyk_child_queued) */
+	size_t world_queued;
+	long world_refused;
 };
 
 struct oyk_api;

@@ -79,6 +79,8 @@ struct pss {
 #define STALL_CHECK_US 1000000 /* how often a client is looked at */
 #define EXPORT_WRITE 65536     /* an export's bytes per writeable turn */
 #define QUERY_MAX 4096         /* a query's fragments (the headers' room) */
+#define EMBED_WRITE_LINES 32   /* an embed client's messages a turn, */
+#define EMBED_WRITE_BYTES 65536 /* and their bytes at most */
 
 /* permessage-deflate (RFC 7692), libwebsockets' own, for the clients that
  * ask for it. Settings by measurement on World frames (oyk-serve(1)):
@@ -551,11 +553,26 @@ static void server_stats(struct oyk_server *s, struct oyk_buf *out)
 		       "\"payload_bytes_per_second\":%.0f,"
 		       "\"frames_dropped\":%llu,\"cpu_seconds\":%.3f,"
 		       "\"rss_kb\":%ld,\"uptime_seconds\":%.3f,"
-		       "\"deflate\":%s}", (unsigned long long)wire,
+		       "\"deflate\":%s", (unsigned long long)wire,
 		       (unsigned long long)payload, st->wire_rate,
 		       st->payload_rate, (unsigned long long)dropped, cpu, rss,
 		       (double)(now - st->started) / 1e6,
 		       s->o.no_deflate ? "false" : "true");
+	/* the embedding API's bounds at work (oyk-serve(1) LIMITS) */
+	struct oyk_live live = { 0 };
+	if (s->o.live)
+		s->o.live(s->o.ctx, &live);
+	struct oyk_agents_counts ac = { 0 };
+	if (s->o.agents)
+		oyk_agents_counts(s->o.agents, &ac);
+	oyk_buf_printf(out, ",\"embed\":{\"sessions\":%d,\"embodied\":%d,"
+		       "\"sandboxes\":%d,\"sandboxes_stopping\":%d,"
+		       "\"queued_messages\":%ld,\"closed_overflow\":%ld,"
+		       "\"closed_idle\":%ld},\"world_control\":{"
+		       "\"queued_bytes\":%zu,\"refused_writes\":%ld}}",
+		       ac.sessions, ac.embodied, ac.sandboxes,
+		       ac.sandboxes_stopping, ac.queued_lines, ac.overflows,
+		       ac.idle_closed, live.world_queued, live.world_refused);
 }
 
 static int http_request(struct oyk_server *s, struct lws *wsi, struct pss *pss,
@@ -817,20 +834,33 @@ static int embed_auth(struct oyk_server *s, struct lws *wsi,
 				       sizeof err)) != 1)
 		why = rc < 0 ? "the record cannot be read: try again" : owner->why;
 	memset(key, 0, sizeof key);
-	if (rc == 1)
-		return 1;
+	const char *status = rc < 0 ? "503 Service Unavailable"
+				    : "401 Unauthorized";
+	char many[200];
+	if (rc == 1) {
+		struct oyk_embed_quota q;
+		oyk_embed_quota(owner->tier, &q);
+		if (oyk_agents_sockets(s->o.agents, owner->key_id) < q.sockets)
+			return 1;
+		snprintf(many, sizeof many, "this key has %d sockets open, the "
+			 "%s tier's limit: close one first", q.sockets,
+			 oyk_tier_name(owner->tier));
+		why = many;
+		status = "429 Too Many Requests";
+	}
 	/* libwebsockets 4.1 hangs up on a refused upgrade; the answer is
 	 * written first, raw, so a client can tell why */
 	unsigned char buf[LWS_PRE + 700];
 	int n = snprintf((char *)buf + LWS_PRE, sizeof buf - LWS_PRE,
 			 "HTTP/1.1 %s\r\nContent-Type: text/plain; "
 			 "charset=utf-8\r\nContent-Length: %zu\r\nConnection: "
-			 "close\r\n\r\n%s\n", rc < 0 ? "503 Service Unavailable"
-			 : "401 Unauthorized", strlen(why) + 1, why);
+			 "close\r\n\r\n%s\n", status, strlen(why) + 1, why);
 	if (n > 0 && n < (int)(sizeof buf - LWS_PRE))
 		lws_write(wsi, buf + LWS_PRE, (size_t)n, LWS_WRITE_RAW);
 	return 0;
 }
+
+static int ws_line(struct lws *wsi, struct pss *pss, const struct oyk_buf *b);
 
 static void embed_timer(struct lws *wsi, struct pss *pss, double now)
 {
@@ -850,22 +880,20 @@ static int embed_writeable(struct lws *wsi, struct pss *pss)
 	double now = oyk_clock_wall();
 	oyk_agent_pump(pss->agent, now);
 	embed_timer(wsi, pss, now);
-	if (oyk_agent_take(pss->agent, &pss->out)) {
-		size_t need = LWS_PRE + pss->out.len;
-		if (need > pss->wcap) {
-			unsigned char *p = realloc(pss->wbuf, need);
-			if (!p)
-				return -1;
-			pss->wbuf = p;
-			pss->wcap = need;
-		}
-		memcpy(pss->wbuf + LWS_PRE, pss->out.data, pss->out.len);
-		int n = lws_write(wsi, pss->wbuf + LWS_PRE, pss->out.len,
-				  LWS_WRITE_TEXT);
-		if (n < (int)pss->out.len)
+	/* several messages a turn, while the socket takes them */
+	size_t sent = 0;
+	int lines = 0;
+	while (lines < EMBED_WRITE_LINES && sent < EMBED_WRITE_BYTES &&
+	       (lines == 0 || !lws_send_pipe_choked(wsi)) &&
+	       oyk_agent_take(pss->agent, &pss->out)) {
+		if (ws_line(wsi, pss, &pss->out))
 			return -1;
+		sent += pss->out.len;
+		lines++;
+	}
+	if (lines) {
 		pss->took = lws_now_usecs();
-		lws_callback_on_writable(wsi);
+		lws_callback_on_writable(wsi); /* there may be more */
 		return 0;
 	}
 	pss->took = lws_now_usecs();

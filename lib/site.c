@@ -596,6 +596,8 @@ void oyk_site_live(struct oyk_site *s, struct oyk_live *out)
 	pthread_mutex_lock(&s->mu);
 	*out = s->live;
 	pthread_mutex_unlock(&s->mu);
+	out->world_queued = s->world ? oyk_child_queued(s->world,
+							&out->world_refused) : 0;
 }
 
 int oyk_site_pause(struct oyk_site *s, int paused)

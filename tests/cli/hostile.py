@@ -1,0 +1,265 @@
+"""Hostile clients against a live oyk-serve (loopback only, bounded): each
+does one attack of issue 16's findings and then checks the server: its RSS
+bounded, /api/stats answering, other clients' steps and frames going on,
+quotas holding, the record intact.
+
+- a junk flood from a free key that does not read its replies: closed
+  with 1008 after one queue-overflow error; RSS grows by at most 16 MB
+- sandbox churn: embody in a sandbox, release, keep the socket; never
+  more sandbox processes than the paid quota (4); a key's sockets capped
+  (429 past them); idle sessions closed with 4008
+- a flood of bad actions from one workspace while another's agent keeps
+  its steps and a World viewer its frames; the World's control channel
+  is not flooded (one zero action per observed step at most)
+
+Run with Debian's python3 (python3-websockets):
+    OYK_BIN=build/bin /usr/bin/python3 tests/cli/hostile.py
+OYK_TEST_PORT sets the port (default 8767). Helpers are embed.py's.
+"""
+import asyncio
+import json
+import os
+import shutil
+import subprocess
+import sys
+import time
+
+import websockets
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import embed as E  # noqa: E402  (the embedding tests' client and server)
+
+ok, eq, q, get_json = E.ok, E.eq, E.q, E.get_json
+
+
+def sandboxes():
+    r = subprocess.run(["pgrep", "-f", "oyk-biosphere --sandbox"],
+                       capture_output=True, text=True)
+    return len(r.stdout.split())
+
+
+async def close_of(ws, timeout=15):
+    """Read until the server closes: (messages, close code, reason)."""
+    seen = []
+    end = time.monotonic() + timeout
+    try:
+        while time.monotonic() < end:
+            seen.append(json.loads(await asyncio.wait_for(ws.recv(), max(0.01, end - time.monotonic()))))
+    except websockets.exceptions.ConnectionClosed as e:
+        return seen, e.code, e.reason
+    except asyncio.TimeoutError:
+        pass
+    return seen, None, None
+
+
+async def junk_flood(keys, n=100_000):
+    before = get_json("/api/server")["rss_kb"]
+    ws = await websockets.connect(E.URL, subprotocols=E.subprotocols(keys["free"]),
+                                  max_size=2 ** 22)
+    await ws.recv()  # session_open
+    ws.transport.pause_reading()  # never reads a reply
+    sent, stats_worst = 0, 0.0
+    try:
+        for i in range(n):
+            await ws.send("x")
+            sent += 1
+            if i % 10_000 == 0:
+                t0 = time.monotonic()
+                get_json("/api/stats")
+                stats_worst = max(stats_worst, time.monotonic() - t0)
+    except websockets.exceptions.ConnectionClosed:
+        pass
+    ws.transport.resume_reading()
+    seen, code, reason = await close_of(ws)
+    after = get_json("/api/server")
+    grew = (after["rss_kb"] - before) / 1024
+    print(f"  junk flood: {sent} messages sent, closed {code} {reason!r} after "
+          f"{len(seen)} messages read; RSS {before / 1024:.1f} -> {after['rss_kb'] / 1024:.1f} MB; "
+          f"/api/stats at worst {stats_worst * 1e3:.0f} ms")
+    eq("flooder closed with 1008", (code, reason), (1008, "send queue overflow"))
+    ok("its last message says why", bool(seen) and seen[-1].get("code") == "queue-overflow",
+       seen[-1:] if seen else "nothing")
+    ok("RSS grew by at most 16 MB", grew <= 16, f"{grew:.1f} MB")
+    ok("/api/stats answered during the flood", stats_worst < 5, stats_worst)
+    eq("counted", after["embed"]["closed_overflow"] >= 1, True)
+
+
+async def sandbox_churn(db, keys):
+    """Embody in a sandbox, release, keep the socket open: ten times."""
+    most, held = 0, []
+    for i in range(10):
+        c = await E.Client.open(keys["paid"])
+        held.append(c)
+        g = await c.embody(surface="sandbox", body={"source": "random"}, name=f"churn{i}")
+        if g.get("code") == "concurrent-agents":
+            # the last sandboxes still being stopped count: wait, once
+            await asyncio.sleep(1.5)
+            g = await c.embody(surface="sandbox", body={"source": "random"}, name=f"churn{i}")
+        eq(f"churn {i}: granted", g.get("type"), "embody_grant")
+        if g.get("type") != "embody_grant":
+            break
+        await c.drive(0.3, lambda m: [0.0] * g["n_joints"])
+        now = sandboxes()  # its own, and any still being stopped
+        ok(f"churn {i}: its sandbox runs", now >= 1, now)
+        most = max(most, now)
+        await c.send(type="release")
+        eq(f"churn {i}: released", (await c.expect("terminated"))["reason"], "released")
+        most = max(most, sandboxes())
+    await asyncio.sleep(1.5)
+    left = sandboxes()
+    print(f"  sandbox churn: at most {most} sandbox processes, {left} left after 1.5 s")
+    ok("never more sandboxes than the quota", most <= 4, most)
+    eq("a released session's sandbox stops", left, 0)
+    st = get_json("/api/server")["embed"]
+    eq("none stopping", st["sandboxes_stopping"], 0)
+    # the key's sockets are capped (paid: 2 x 4 + 2 = 10), with a reason
+    try:
+        ws = await websockets.connect(E.URL, subprotocols=E.subprotocols(keys["paid"]))
+        await ws.close()
+        ok("an eleventh socket refused", False, "connected")
+    except websockets.exceptions.InvalidStatusCode as e:
+        eq("an eleventh socket refused: 429", e.status_code, 429)
+    # four at once, a fifth refused, all in sandboxes
+    for c in held:
+        await c.close()
+    await asyncio.sleep(0.5)
+    cs = [await E.Client.open(keys["paid"]) for _ in range(5)]
+    gs = [await c.embody(surface="sandbox", body={"source": "random"}, step_hz=1) for c in cs]
+    eq("four sandboxes, a fifth refused", [g.get("code", g["type"]) for g in gs],
+       ["embody_grant"] * 4 + ["concurrent-agents"])
+    await asyncio.sleep(1.0)
+    ok("four sandbox processes", sandboxes() <= 4, sandboxes())
+    # closing them all at once does not hold the service thread
+    t0 = time.monotonic()
+    for c in cs:
+        c.ws.transport.abort()
+    get_json("/api/stats")
+    took = time.monotonic() - t0
+    ok("closing four sandboxes does not wait on them", took < 1.0, f"{took:.2f} s")
+    await asyncio.sleep(2.0)
+    eq("their sandboxes stopped", sandboxes(), 0)
+    eq("sandbox sessions recorded",
+       q(db, "SELECT count(*) FROM embed_sessions WHERE surface = 'sandbox' AND ended_at IS NULL"),
+       [(0,)])
+
+
+async def idle_sessions(keys):
+    ws = await websockets.connect(E.URL, subprotocols=E.subprotocols(keys["free"]))
+    t0 = time.monotonic()
+    seen, code, reason = await close_of(ws, timeout=20)
+    took = time.monotonic() - t0
+    eq("an idle session is closed with 4008", (code, reason), (4008, "idle"))
+    ok("told why", [m.get("code") for m in seen[-1:]] == ["idle"], seen[-2:])
+    ok("after --embed-idle (5 s)", 4 < took < 15, f"{took:.1f} s")
+
+
+async def action_flood(keys):
+    flooder = await E.Client.open(keys["free"])
+    # (it answers its own steps between the bursts, so the flood lasts:
+    # 20 Hz, and the longest budget)
+    gf = await flooder.embody(name="flooder", body={"source": "random"},
+                              step_hz=20, latency_budget_ms=100)
+    eq("flooder embodied", gf.get("type"), "embody_grant")
+    steady = await E.Client.open(keys["paid"])
+    gs = await steady.embody(name="steady")
+    eq("steady embodied", gs.get("type"), "embody_grant")
+    before = get_json("/api/server")
+    frames = reconnects = 0
+    async with websockets.connect(f"ws://127.0.0.1:{E.PORT}/biosphere/stream",
+                                  max_size=2 ** 24) as viewer:
+        async def count():
+            nonlocal frames
+            async for text in viewer:
+                if text.startswith('{"t"'):
+                    frames += 1
+        counter = asyncio.get_running_loop().create_task(count())
+        # the flood: wrong lengths for steps it has answered already (its
+        # reader task answers each observation in time, so it keeps its
+        # body, and reads every reply, so it is not closed for overflow),
+        # as fast as the socket takes them; each once cost the World a
+        # zero action on its control channel
+        bad = json.dumps({"type": "step_action", "step": 0, "action": [0.0] * 40})
+
+        # (its own errors come before its observations, so it answers
+        # them late and is soon closed for skips: it comes back, embodied
+        # again, until the time is up; a flood costs the flooder)
+        async def flood(seconds):
+            nonlocal flooder, gf, reconnects
+            end, n, answered = time.monotonic() + seconds, 0, -1
+            while time.monotonic() < end:
+                last = max([m["step"] for m in flooder.seen[-50:]
+                            if m.get("type") == "step_observation"] or [0])
+                try:
+                    if last > answered:
+                        await flooder.ws.send(json.dumps({"type": "step_action", "step": last,
+                                                          "action": [0.0] * gf["n_joints"]}))
+                        answered = last
+                    for k in range(50):
+                        await flooder.ws.send(bad.replace('"step": 0',
+                                                          f'"step": {max(0, last - 10 - k % 3)}'))
+                        n += 1
+                except websockets.exceptions.ConnectionClosed:
+                    flooder.reader.cancel()
+                    flooder = await E.Client.open(keys["free"])
+                    gf = await flooder.embody(name="flooder", body={"source": "random"},
+                                              step_hz=20, latency_budget_ms=100)
+                    answered = -1
+                    reconnects += 1
+                await asyncio.sleep(0)
+            return n
+        flood_task = asyncio.get_running_loop().create_task(flood(4.0))
+        obs, stop = await steady.drive(4.0, lambda m: [0.1] * gs["n_joints"],
+                                       stop_on=("terminated",))
+        n = await flood_task
+        counter.cancel()
+    after = get_json("/api/server")
+    skipped = [m for m in steady.seen if m.get("type") == "step_skipped"]
+    wc = after["world_control"]
+    print(f"  action flood: {n} bad actions in 4 s ({reconnects} reconnects); the steady agent {len(obs)} steps, "
+          f"{len(skipped)} skipped; World viewer {frames / 4:.1f} frames/s; World control "
+          f"queue {wc['queued_bytes']} B, refused {wc['refused_writes'] - before['world_control']['refused_writes']}")
+    ok("the flood was a flood", n > 2000, n)
+    eq("the steady agent kept its body", stop, None)
+    ok("its steps came", len(obs) > 120, len(obs))
+    ok("it was not closed for skips", all(m["consecutive"] < 3 for m in skipped), skipped[-3:])
+    ok("the World's frames kept coming", frames > 100, frames)
+    eq("the World's control channel never refused", wc["refused_writes"],
+       before["world_control"]["refused_writes"])
+    for c in (flooder, steady):
+        await c.send(type="release")
+        await c.expect("terminated", timeout=20, skip=("step_observation", "step_skipped", "error"))
+        await c.close()
+
+
+def main():
+    db = os.path.join(E.TMP, "h.db")
+    r = E.tool("oyk-evolve", "--db", db, "--seed", "5", "--generations", "2",
+               "--duration", "2", "--quiet")
+    eq("fixture", r.returncode, 0)
+    open(db + ".paused", "w").write("paused\n")
+    keys = {}
+    for name, ws, tier in [("free", "free-lab", "free"), ("paid", "paid-lab", "paid")]:
+        r = E.tool("oyk-serve", "key", "add", "--workspace", ws, "--tier", tier, "--db", db)
+        eq(f"key add {name}", r.returncode, 0)
+        keys[name] = r.stdout.strip()
+    server = E.start_server(db, "--embed-idle", "5")
+    try:
+        asyncio.run(junk_flood(keys))
+        asyncio.run(sandbox_churn(db, keys))
+        asyncio.run(idle_sessions(keys))
+        asyncio.run(action_flood(keys))
+        eq("the site still answers", "morphologies_catalogued" in get_json("/api/stats"), True)
+    finally:
+        rc = E.stop_server(server)
+    eq("clean stop", rc, 0)
+    eq("no embodiment left open", q(db, "SELECT count(*) FROM embed_sessions WHERE ended_at IS NULL"), [(0,)])
+    eq("integrity", q(db, "PRAGMA integrity_check"), [("ok",)])
+    print(f"hostile: {E.passed} passed, {E.failed} failed")
+    if E.failed:
+        print(open(os.path.join(E.TMP, "serve.log")).read()[-4000:], file=sys.stderr)
+    shutil.rmtree(E.TMP, ignore_errors=True)
+    sys.exit(1 if E.failed else 0)
+
+
+if __name__ == "__main__":
+    main()

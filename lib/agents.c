@@ -679,8 +679,9 @@ static void embody(struct oyk_agent *s, int respawn)
 	oyk_buf_printf(&b, "{\"type\":\"embody\",\"slot\":\"%s\",\"name\":",
 		       s->slot);
 	oyk_json_print_string(&b, name, strlen(name));
-	oyk_buf_printf(&b, ",\"step_hz\":%d,\"lineage\":\"%s\",",
-		       s->req.step_hz, s->lineage);
+	oyk_buf_printf(&b, ",\"step_hz\":%d,\"lineage\":", s->req.step_hz);
+	oyk_json_print_string(&b, s->lineage, strlen(s->lineage));
+	oyk_buf_puts(&b, ",");
 	if (s->density > 0) {
 		oyk_buf_puts(&b, "\"density\":");
 		oyk_buf_real(&b, s->density);
@@ -892,8 +893,9 @@ static void grant(struct oyk_agent *s, json_t *ev)
 	}
 	struct oyk_buf b = OYK_BUF_INIT;
 	oyk_buf_printf(&b, "{\"type\":\"embody_grant\",\"slot\":\"%s\","
-		       "\"creature_id\":\"%s\",\"genome_id\":\"%s\",\"lineage\":",
-		       s->slot, s->creature_id, s->body.id);
+		       "\"creature_id\":", s->slot);
+	oyk_json_print_string(&b, s->creature_id, strlen(s->creature_id));
+	oyk_buf_printf(&b, ",\"genome_id\":\"%s\",\"lineage\":", s->body.id);
 	oyk_json_print_string(&b, s->lineage, strlen(s->lineage));
 	oyk_buf_puts(&b, ",\"name\":");
 	oyk_json_print_string(&b, name ? name : "", name ? strlen(name) : 0);

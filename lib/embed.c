@@ -58,17 +58,32 @@ const char *oyk_embed_source_name(enum oyk_embed_source s)
 	return (int)s >= 0 && (int)s < 4 ? source_names[s] : "?";
 }
 
-/* A name shown over a creature: printable, no quotes or controls that a
- * page would have to escape twice; UTF-8 is fine. */
+/* A name shown over a creature: printable, no quotes, backslashes or
+ * angle brackets that a page would have to escape twice, no controls (C0,
+ * DEL, C1) and no bidirectional overrides or marks (U+061C, U+200E/F,
+ * U+202A-E, U+2066-9) that would turn the text around it; other UTF-8 is
+ * fine. */
 static int name_ok(const char *s, size_t n)
 {
 	if (n < 1 || !oyk_utf8_valid(s, n))
 		return 0;
 	size_t chars = 0;
+	const unsigned char *u = (const unsigned char *)s;
 	for (size_t i = 0; i < n; i++) {
-		unsigned char c = (unsigned char)s[i];
-		if (c < 0x20 || c == 0x7f)
+		unsigned char c = u[i];
+		if (c < 0x20 || c == 0x7f || strchr("\"'\\<>`", c))
 			return 0;
+		if (c == 0xc2 && i + 1 < n && u[i + 1] >= 0x80 && u[i + 1] <= 0x9f)
+			return 0; /* C1 */
+		if (c == 0xd8 && i + 1 < n && u[i + 1] == 0x9c)
+			return 0; /* U+061C */
+		if (c == 0xe2 && i + 2 < n && u[i + 1] == 0x80 &&
+		    (u[i + 2] == 0x8e || u[i + 2] == 0x8f ||
+		     (u[i + 2] >= 0xaa && u[i + 2] <= 0xae)))
+			return 0; /* U+200E/F, U+202A-E */
+		if (c == 0xe2 && i + 2 < n && u[i + 1] == 0x81 &&
+		    u[i + 2] >= 0xa6 && u[i + 2] <= 0xa9)
+			return 0; /* U+2066-9 */
 		if ((c & 0xc0) != 0x80)
 			chars++;
 	}
@@ -144,7 +159,9 @@ static int parse_embody(json_t *o, struct oyk_embed_msg *m)
 		const char *n = json_string_value(name);
 		if (!n || !name_ok(n, json_string_length(name)))
 			return bad(m, "bad-request", "name must be 1 to %d "
-				   "printable characters", OYK_EMBED_NAME_MAX);
+				   "printable characters, without quotes, "
+				   "backslashes, angle brackets or direction "
+				   "marks", OYK_EMBED_NAME_MAX);
 		snprintf(r->name, sizeof r->name, "%s", n);
 	}
 	long hz = r->step_hz, budget = r->budget_ms;

@@ -341,6 +341,7 @@ acts=$(jq -nc --argjson n "$nj1" '[range($n)] | map(1)')
 	for i in 1 2 3; do echo "{\"type\":\"act\",\"slot\":\"e1\",\"action\":$acts}"; sleep 0.05; done
 	echo "{\"type\":\"embody\",\"slot\":\"e1\",\"genome\":$g1}"
 	echo '{"type":"embody","slot":"e2","genome":{"id":"nope"}}'
+	echo "{\"type\":\"embody\",\"slot\":\"e\\\"4\",\"genome\":$g1}"
 	echo "{\"type\":\"embody\",\"slot\":\"e3\",\"pose\":{\"x\":14.5,\"y\":0,\"yaw\":0},\"genome\":$g1}"
 	sleep 0.3
 	echo '{"type":"release","slot":"e1"}'
@@ -355,6 +356,7 @@ eq "observation shapes" "$(events step_observation "$tmp/w" | head -1 | jq -c '[
 eq "neighbors within 5 m" "$(events step_observation "$tmp/w" | jq '.neighbors[].relative_position | map(. * .) | add | sqrt | select(. > 5.0)' | wc -l | tr -d ' ')" 0
 eq "a taken slot refused" "$(events embed_refused "$tmp/w" | jq -r 'select(.slot == "e1") | .reason' | head -1)" "slot 'e1' is taken"
 grep -q '"slot":"e2","reason":"genome: ' "$tmp/w" && ok || bad "a bad genome refused: $(events embed_refused "$tmp/w")"
+eq "a slot that is not a name refused, its answer JSON" "$(events embed_refused "$tmp/w" | jq -r 'select(.slot == "e\"4") | .reason')" "slot: 1 to 15 letters, digits, '-' or '_'"
 eq "an agent wanders too" "$(events embed_terminated "$tmp/w" | jq -c 'select(.slot == "e3") | .reason')" '"wandered"'
 eq "released" "$(events embed_terminated "$tmp/w" | jq -c 'select(.slot == "e1") | [.reason, .steps > 0, .lifespan_s > 0]')" '["released",true,true]'
 eq "released once" "$(events embed_terminated "$tmp/w" | jq -r 'select(.slot == "e1")' | grep -c released)" 1

@@ -51,6 +51,24 @@ static void embody_requests(void **state)
 		{ "{\"type\":\"embody_request\",\"body\":{\"source\":\"top\"},"
 		  "\"name\":\"tab\\there\"}", "bad-request", "name must be" },
 		{ "{\"type\":\"embody_request\",\"body\":{\"source\":\"top\"},"
+		  "\"name\":\"quo\\\"te\"}", "bad-request", "name must be" }, /* a quote */
+		{ "{\"type\":\"embody_request\",\"body\":{\"source\":\"top\"},"
+		  "\"name\":\"it's\"}", "bad-request", "name must be" }, /* an apostrophe */
+		{ "{\"type\":\"embody_request\",\"body\":{\"source\":\"top\"},"
+		  "\"name\":\"back\\\\slash\"}", "bad-request", "name must be" }, /* a backslash */
+		{ "{\"type\":\"embody_request\",\"body\":{\"source\":\"top\"},"
+		  "\"name\":\"<b>bold</b>\"}", "bad-request", "name must be" }, /* angle brackets */
+		{ "{\"type\":\"embody_request\",\"body\":{\"source\":\"top\"},"
+		  "\"name\":\"c1\\u0085\"}", "bad-request", "name must be" }, /* C1 control (NEL) */
+		{ "{\"type\":\"embody_request\",\"body\":{\"source\":\"top\"},"
+		  "\"name\":\"rtl\\u202eevil\"}", "bad-request", "name must be" }, /* right-to-left override */
+		{ "{\"type\":\"embody_request\",\"body\":{\"source\":\"top\"},"
+		  "\"name\":\"iso\\u2067x\"}", "bad-request", "name must be" }, /* isolate */
+		{ "{\"type\":\"embody_request\",\"body\":{\"source\":\"top\"},"
+		  "\"name\":\"mark\\u200fx\"}", "bad-request", "name must be" }, /* right-to-left mark */
+		{ "{\"type\":\"embody_request\",\"body\":{\"source\":\"top\"},"
+		  "\"name\":\"arab\\u061cx\"}", "bad-request", "name must be" }, /* Arabic letter mark */
+		{ "{\"type\":\"embody_request\",\"body\":{\"source\":\"top\"},"
 		  "\"latency_budget_ms\":101}", "bad-request",
 		  "latency_budget_ms must be a whole number from 1 to 100" },
 		{ "{\"type\":\"embody_request\",\"body\":{\"source\":\"top\"},"
@@ -98,6 +116,55 @@ static void step_actions(void **state)
 	assert_string_equal(m.code, "bad-request");
 	assert_int_equal(PARSE("{\"type\":\"release\"}", 3, &m), 0);
 	assert_int_equal(m.type, OYK_EMBED_RELEASE);
+}
+
+/* The NaN of a Python client: the step is read from the message's own
+ * bytes, which are not NUL-terminated (strtol read past them: found by
+ * tests/fuzz/fuzz_embed.c). */
+static void nan_step_within_the_message(void **state)
+{
+	(void)state;
+	static const char text[] = "{\"type\":\"step_action\",\"action\":[NaN],"
+				   "\"step\":12";
+	/* what follows the message in the buffer is not the message's */
+	char *buf = malloc(sizeof text + 2);
+	memcpy(buf, text, sizeof text - 1);
+	memcpy(buf + sizeof text - 1, "345", 3);
+	struct oyk_embed_msg m;
+	assert_int_equal(oyk_embed_parse(buf, sizeof text - 1, 3, &m), -1);
+	assert_string_equal(m.code, "bad-action");
+	assert_int_equal(m.step, 12);
+	assert_string_equal(m.message, "step 12: the action holds NaN or "
+			    "Infinity (not numbers in JSON)");
+	free(buf);
+}
+
+/* A refusal quoting the client's bytes is UTF-8 still, so that its error
+ * line is JSON (found by tests/fuzz/fuzz_embed.c): Jansson's "near" text
+ * stops inside a character, and a type is cut at 40 bytes. */
+static void refusals_are_utf8(void **state)
+{
+	(void)state;
+	struct oyk_embed_msg m;
+	assert_int_equal(PARSE("\"\\\\\\\xd7\xb2", 3, &m), -1);
+	assert_string_equal(m.code, "bad-message");
+	assert_string_equal(m.message, "not JSON: invalid escape near "
+			    "'\"\\\\\\?'");
+	char type[80];
+	snprintf(type, sizeof type, "{\"type\":\"%s\xc3\xa9\xc3\xa9\"}",
+		 "aaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaa"); /* 39 a */
+	assert_int_equal(PARSE(type, 3, &m), -1);
+	assert_string_equal(m.message, "unknown message type 'aaaaaaaaaaaaaaaaaa"
+			    "aaaaaaaaaaaaaaaaaaaaa?' (embody_request, step_action, "
+			    "release)");
+	struct oyk_buf b = OYK_BUF_INIT;
+	oyk_embed_error(&b, m.code, m.message);
+	json_t *v = json_loadb(b.data, b.len, 0, NULL);
+	assert_non_null(v);
+	assert_string_equal(json_string_value(json_object_get(v, "message")),
+			    m.message);
+	json_decref(v);
+	oyk_buf_free(&b);
 }
 
 static void deadlines_and_skips(void **state)
@@ -270,6 +337,8 @@ int main(void)
 	const struct CMUnitTest tests[] = {
 		cmocka_unit_test(embody_requests),
 		cmocka_unit_test(step_actions),
+		cmocka_unit_test(nan_step_within_the_message),
+		cmocka_unit_test(refusals_are_utf8),
 		cmocka_unit_test(deadlines_and_skips),
 		cmocka_unit_test(quotas_and_record),
 		cmocka_unit_test(errors_as_json),

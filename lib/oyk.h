@@ -1008,8 +1008,12 @@ int oyk_source_draw_kind(struct oyk_source *s, enum oyk_source_kind kind,
 
 /* Our extension (oyk(7) THE WORLD): a candidate resident whose sustained
  * distance (oyk-eval --sustain: root travel from 15 s to 60 s) is under
- * 1 m is drawn again by the same rule, up to 3 times, then taken anyway. */
-#define OYK_SUSTAIN_MIN 1.0
+ * 4.5 m (0.1 m/s: the pace of 1 m in 10 s, what the World's liveliness
+ * counts) is drawn again by the same rule, up to 3 times, then taken
+ * anyway. (1 m, the first default, let through residents that crawl a
+ * metre in 45 s: on a --duration 60 record the share of lively windows
+ * was 42.9% with it, 50.3% with 4.5 m; tests/bench/liveliness.sh.) */
+#define OYK_SUSTAIN_MIN 4.5
 #define OYK_SUSTAIN_REDRAWS 3
 
 struct oyk_sustain_opts {

@@ -95,12 +95,34 @@ int oyk_write_line(FILE *f, const struct oyk_buf *b)
 	return 0;
 }
 
+/* The length of the UTF-8 sequence that starts with byte c (1 for ASCII,
+ * 0 for a byte no sequence starts with). */
+static size_t utf8_len(unsigned char c)
+{
+	return c < 0x80 ? 1 : c >= 0xc2 && c <= 0xdf ? 2
+	       : c >= 0xe0 && c <= 0xef ? 3 : c >= 0xf0 && c <= 0xf4 ? 4 : 0;
+}
+
 void oyk_json_print_string(struct oyk_buf *b, const char *s, size_t n)
 {
 	static const char hex[] = "0123456789abcdef";
 	oyk_buf_puts(b, "\"");
 	for (size_t i = 0; i < n; i++) {
 		unsigned char c = (unsigned char)s[i];
+		if (c >= 0x80) {
+			/* a byte that is not part of well-formed UTF-8 (a message
+			 * quoting the bytes of a broken input, a label cut in the
+			 * middle of a character) would make the whole text
+			 * invalid JSON: it becomes U+FFFD */
+			size_t k = utf8_len(c);
+			if (k && k <= n - i && oyk_utf8_valid(s + i, k)) {
+				oyk_buf_append(b, s + i, k);
+				i += k - 1;
+			} else {
+				oyk_buf_puts(b, "\xef\xbf\xbd");
+			}
+			continue;
+		}
 		switch (c) {
 		case '"': oyk_buf_puts(b, "\\\""); break;
 		case '\\': oyk_buf_puts(b, "\\\\"); break;

@@ -68,12 +68,39 @@ static void blank(void **state)
 	assert_false(oyk_line_blank(" {", 2));
 }
 
+/* The escaper writes valid JSON whatever the bytes: well-formed UTF-8 as
+ * it is, controls escaped, any other byte as U+FFFD (a message quoting a
+ * broken input was invalid JSON: found by tests/fuzz/fuzz_embed.c). */
+static void strings_always_json(void **state)
+{
+	(void)state;
+	struct oyk_buf b = OYK_BUF_INIT;
+	static const char ok[] = "a\"\\\n\x01 \xc3\xa9\xe2\x82\xac\xf0\x9f\x98\x80";
+	oyk_json_print_string(&b, ok, sizeof ok - 1);
+	assert_string_equal(b.data, "\"a\\\"\\\\\\n\\u0001 \xc3\xa9\xe2\x82\xac"
+			    "\xf0\x9f\x98\x80\"");
+	oyk_buf_reset(&b);
+	/* a stray continuation, an overlong form, a surrogate, a lead byte
+	 * cut short by the end */
+	static const char broken[] = "x\x80y\xc0\xafz\xed\xa0\x80w\xe2\x82";
+	oyk_json_print_string(&b, broken, sizeof broken - 1);
+	assert_string_equal(b.data, "\"x\xef\xbf\xbdy\xef\xbf\xbd\xef\xbf\xbdz"
+			    "\xef\xbf\xbd\xef\xbf\xbd\xef\xbf\xbdw\xef\xbf\xbd"
+			    "\xef\xbf\xbd\"");
+	assert_true(oyk_utf8_valid(b.data, b.len));
+	json_t *v = json_loadb(b.data, b.len, JSON_DECODE_ANY, NULL);
+	assert_non_null(v);
+	json_decref(v);
+	oyk_buf_free(&b);
+}
+
 int main(void)
 {
 	const struct CMUnitTest tests[] = {
 		cmocka_unit_test(lines_of_any_length),
 		cmocka_unit_test(genomes_blanks_and_rejects),
 		cmocka_unit_test(blank),
+		cmocka_unit_test(strings_always_json),
 	};
 	return cmocka_run_group_tests_name("jsonl", tests, NULL, NULL);
 }

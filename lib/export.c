@@ -5,6 +5,7 @@
  *
  * Every table is one SELECT whose columns are described once below (name,
  * type, nullable); the three writers follow that description. */
+#include <ctype.h>
 #include <errno.h>
 #include <jansson.h>
 #include <limits.h>
@@ -193,7 +194,9 @@ static int parse_double(const char *s, size_t n, double *out)
 	memcpy(buf, s, n);
 	buf[n] = '\0';
 	char *end;
-	if (buf[0] == ' ' || buf[0] == '\t')
+	/* strtod would skip any leading white space (a %0C or %0B of a
+	 * query among it); the text is the number alone */
+	if (isspace((unsigned char)buf[0]))
 		return -1;
 	double v = strtod(buf, &end);
 	if (*end || end == buf || !isfinite(v))

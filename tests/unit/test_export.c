@@ -87,6 +87,13 @@ static void filters_from_text(void **state)
 		{ "fitness", "inf:", "not a range of numbers" },
 		{ "fitness", "nan:1", "not a range of numbers" },
 		{ "fitness", "1:x", "not a range of numbers" },
+		/* strtod skips any leading white space: none is a number
+		 * (found by tests/fuzz/fuzz_filter.c) */
+		{ "fitness", " 1:2", "not a range of numbers" },
+		{ "fitness", "\f1:2", "not a range of numbers" },
+		{ "fitness", "1:\v2", "not a range of numbers" },
+		{ "fitness", "\n1:", "not a range of numbers" },
+		{ "fitness", ":\r2", "not a range of numbers" },
 		{ "lineage", "", "empty label" },
 		{ "colour", "red", "'colour' is not a filter" },
 	};

@@ -16,7 +16,7 @@ DEB_PACKAGES = gcc make pkg-config libmujoco-dev libjansson-dev \
                mandoc chromium zlib1g-dev libssl-dev libhdf5-dev \
                python3-h5py python3-numpy man-db ffmpeg libegl-dev libegl1 \
                libegl-mesa0 libgl1-mesa-dri openssh-server rsync \
-               slurmctld slurmd slurm-client munge
+               slurmctld slurmd slurm-client munge clang-14 libclang-rt-14-dev
 
 CC      ?= cc
 PKGS     = jansson sqlite3 libwebsockets zlib libcrypto hdf5
@@ -51,7 +51,8 @@ UNITS    := $(patsubst tests/unit/%.c,$(B)/tests/%,$(UNIT_SRC))
 BENCHES  := $(patsubst tests/bench/%.c,$(B)/bench/%,$(BENCH_SRC))
 
 .PHONY: all help deps test test-unit test-cli test-asan test-web test-doc \
-        test-clients test-cluster bench run install uninstall clean web
+        test-clients test-cluster bench run install uninstall clean web \
+        fuzz test-fuzz
 .DEFAULT_GOAL := all
 .SECONDARY:
 
@@ -73,6 +74,7 @@ help:
 	@echo "make deps       install the missing Debian packages (root or sudo)"
 	@echo "make test       deps, build, unit + CLI + browser + cluster + doc tests, then unit + CLI under ASan+UBSan"
 	@echo "make test-doc   run README.md's and the man pages' examples as written"
+	@echo "make fuzz       run each libFuzzer harness for FUZZ_SECS s (default 60; make test-fuzz: corpora + 10 s each)"
 	@echo "make bench      deps, build, run the benchmarks in tests/bench/"
 	@echo "make run        deps, build, start the live site (oyk-serve)"
 	@echo "make install    install binaries and man pages (PREFIX, DESTDIR)"
@@ -196,7 +198,7 @@ test-asan:
 
 test: deps
 	$(Q)$(MAKE) --no-print-directory all test-unit test-cli test-web \
-	  test-cluster test-doc
+	  test-cluster test-doc test-fuzz
 	$(Q)ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 \
 	  LSAN_OPTIONS=suppressions=$(CURDIR)/tests/lsan.supp \
 	  UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
@@ -239,5 +241,7 @@ uninstall:
 
 clean:
 	$(Q)rm -rf build
+
+include tests/fuzz/fuzz.mk
 
 -include $(shell find $(B)/obj -name '*.d' 2>/dev/null)

@@ -13,6 +13,7 @@ WEBDIR   = $(PREFIX)/share/oyk/web
 DEB_PACKAGES = gcc make pkg-config libmujoco-dev libjansson-dev \
                libsqlite3-dev libwebsockets-dev libcmocka-dev jq parallel \
                time sqlite3 python3 python3-websockets curl procps iproute2 \
+               nginx openssl \
                mandoc chromium zlib1g-dev libssl-dev libhdf5-dev \
                python3-h5py python3-numpy man-db ffmpeg libegl-dev libegl1 \
                libegl-mesa0 libgl1-mesa-dri openssh-server rsync \
@@ -155,6 +156,7 @@ test-cli: $(BINS) $(UNITS) $(EXAMPLES) $(B)/bench/wsload \
 	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin $(T) /usr/bin/python3 tests/cli/newick.py
 	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin $(T) /usr/bin/python3 tests/cli/replay.py
 	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin $(T) /usr/bin/python3 tests/cli/serve.py
+	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin $(T) sh tests/cli/deploy.sh
 	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin $(T) /usr/bin/python3 tests/cli/embed.py
 	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin OYK_BENCH=$(CURDIR)/$(B)/bench \
 	  $(T) /usr/bin/python3 tests/cli/streams.py

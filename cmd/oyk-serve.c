@@ -25,6 +25,7 @@ static const char usage[] =
 	"                 [--age-out S] [--stall-window S] [--replays N]\n"
 	"                 [--eval-cmd CMD [--eval-timeout S]]\n"
 	"                 [--no-deflate | --deflate-compact]\n"
+	"                 [--tls-cert FILE --tls-key FILE]\n"
 	"       oyk-serve key add --workspace W [--tier free|paid] [--db PATH]\n"
 	"       oyk-serve key list [--workspace W] [--db PATH]\n"
 	"       oyk-serve key revoke ID|PREFIX [--db PATH]\n"
@@ -38,7 +39,8 @@ static const char usage[] =
 	"  -d, --db PATH             the database (default: $OYK_DB, else\n"
 	"                            data/oykos.db); oyk-evolve makes it\n"
 	"  -p, --port N              TCP port (default 8765)\n"
-	"  -H, --host ADDR           address to listen on (default 127.0.0.1)\n"
+	"  -H, --host ADDR           address to listen on (default 127.0.0.1;\n"
+	"                            keep it behind a reverse proxy)\n"
 	"  -w, --web DIR             the static pages (default: the site built\n"
 	"                            beside the binary, ../web, else the\n"
 	"                            installed ones)\n"
@@ -77,6 +79,11 @@ static const char usage[] =
 	"                            WebSocket client gets plain messages)\n"
 	"      --deflate-compact     offer it on ?format=compact streams too\n"
 	"                            (by default their frames go plain)\n"
+	"      --tls-cert FILE       serve HTTPS and WSS only, with this PEM\n"
+	"                            certificate (chain); plain HTTP on the\n"
+	"                            port gets no answer\n"
+	"      --tls-key FILE        its PEM private key, unencrypted (both\n"
+	"                            or neither)\n"
 	"  -h, --help                show this help\n"
 	"  -V, --version             show the version\n"
 	"\n"
@@ -87,7 +94,8 @@ static const char usage[] =
 	"\n"
 	"SIGINT or SIGTERM stops the children (evolution commits the\n"
 	"generation in flight) and the server. Exit status: 0 stopped, 1\n"
-	"failure (the port, the pages, the token file), 2 usage error.\n";
+	"failure (the port, the pages, the token file, the certificate or\n"
+	"key), 2 usage error.\n";
 
 static volatile int stop;
 static struct oyk_server *server;
@@ -340,12 +348,14 @@ int main(int argc, char **argv)
 		{ "no-deflate", no_argument, NULL, 'Z' + 1 },
 		{ "deflate-compact", no_argument, NULL, 'Z' + 2 },
 		{ "embed-idle", required_argument, NULL, 'Z' + 3 },
+		{ "tls-cert", required_argument, NULL, 'Z' + 40 },
+		{ "tls-key", required_argument, NULL, 'Z' + 41 },
 		{ "help", no_argument, NULL, 'h' },
 		{ "version", no_argument, NULL, 'V' },
 		{ NULL, 0, NULL, 0 },
 	};
 	const char *db = getenv("OYK_DB"), *host = "127.0.0.1", *web = NULL;
-	const char *token_file = NULL;
+	const char *token_file = NULL, *tls_cert = NULL, *tls_key = NULL;
 	long port = 8765, residents = OYK_RESIDENTS_DEFAULT, idle = 30;
 	long cpus = sysconf(_SC_NPROCESSORS_ONLN);
 	long jobs = cpus > 1 ? cpus - 1 : 1;
@@ -411,6 +421,12 @@ int main(int argc, char **argv)
 			bad = oyk_parse_real(optarg, 1, 3600, &embed_idle,
 					     "--embed-idle", err, sizeof err);
 			break;
+		case 'Z' + 40:
+			tls_cert = optarg;
+			break;
+		case 'Z' + 41:
+			tls_key = optarg;
+			break;
 		case 'A':
 			bad = oyk_parse_real(optarg, 0.1, 86400, &age_out,
 					     "--age-out", err, sizeof err);
@@ -454,6 +470,10 @@ int main(int argc, char **argv)
 		return tool_usage_error(argv0, "--record-trajectories and "
 					"--eval-cmd: trajectories are recorded "
 					"by the built-in evaluation");
+	if (!tls_cert != !tls_key)
+		return tool_usage_error(argv0, tls_cert ? "--tls-cert without "
+					"--tls-key" : "--tls-key without "
+					"--tls-cert");
 	if (optind < argc) {
 		snprintf(err, sizeof err, "unexpected argument '%s'", argv[optind]);
 		return tool_usage_error(argv0, err);
@@ -528,6 +548,7 @@ int main(int argc, char **argv)
 		.idle_timeout = (int)idle, .hub = hub, .api = api,
 		.live = live, .pause = pause_run, .stop = &stop,
 		.no_deflate = no_deflate, .deflate_compact = deflate_compact,
+		.tls_cert = tls_cert, .tls_key = tls_key,
 	};
 	/* the site is made after the server (which must have the port
 	 * first), and the server needs the site for its callbacks */
@@ -571,8 +592,8 @@ int main(int argc, char **argv)
 	oyk_server_set_ctx(server, site);
 	pthread_t sig_thread;
 	pthread_create(&sig_thread, NULL, wait_signals, &set);
-	fprintf(stderr, "%s: serving http://%s:%ld/ (db '%s', pages '%s')\n",
-		argv0, host, port, db, web);
+	fprintf(stderr, "%s: serving http%s://%s:%ld/ (db '%s', pages '%s')\n",
+		argv0, tls_cert ? "s" : "", host, port, db, web);
 	int rc = oyk_server_run(server);
 	if (rc)
 		fprintf(stderr, "%s: the event loop failed\n", argv0);

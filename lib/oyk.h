@@ -1550,6 +1550,10 @@ struct oyk_serve_opts {
 	struct oyk_replays *replays; /* /replay; NULL: not served */
 	int no_deflate;          /* 1: permessage-deflate is not offered */
 	int deflate_compact;     /* 1: offered on ?format=compact streams too */
+	const char *tls_cert;    /* PEM certificate (chain) file: everything
+				    on the port is TLS; NULL: plain HTTP */
+	const char *tls_key;     /* its PEM private key (unencrypted); set
+				    with tls_cert, or neither */
 };
 
 struct oyk_server;

@@ -1216,6 +1216,53 @@ static void lws_log(int level, const char *line)
 	(void)line; /* libwebsockets' chatter is not ours to print */
 }
 
+/* A certificate or key TLS cannot use is refused here, by its file's
+ * name, not as a context lws will not make (its messages are muted).
+ * The key must be unencrypted: OpenSSL would ask a service's absent
+ * terminal for the passphrase ("" answers instead, and fails). */
+static int tls_check(const char *cert, const char *key, char *err,
+		     size_t errsz)
+{
+#if !defined(LWS_WITH_TLS) || defined(LWS_WITH_MBEDTLS)
+	(void)cert;
+	(void)key;
+	return oyk_errf(err, errsz, "TLS: libwebsockets %s is built without "
+			"OpenSSL", lws_get_library_version());
+#else
+	if (!cert || !key)
+		return oyk_errf(err, errsz, "TLS needs a certificate and its key");
+	FILE *f = fopen(cert, "r");
+	if (!f)
+		return oyk_errf(err, errsz, "cannot read the certificate '%s': %s",
+				cert, strerror(errno));
+	X509 *x = PEM_read_X509(f, NULL, NULL, NULL);
+	fclose(f);
+	EVP_PKEY *k = NULL;
+	int rc = -1;
+	if (!x) {
+		oyk_errf(err, errsz, "'%s' holds no PEM certificate", cert);
+	} else if (!(f = fopen(key, "r"))) {
+		oyk_errf(err, errsz, "cannot read the private key '%s': %s", key,
+			 strerror(errno));
+	} else {
+		k = PEM_read_PrivateKey(f, NULL, NULL, (void *)"");
+		fclose(f);
+		if (!k)
+			oyk_errf(err, errsz, "'%s' holds no unencrypted PEM "
+				 "private key", key);
+		else if (X509_check_private_key(x, k) != 1)
+			oyk_errf(err, errsz, "the private key '%s' does not "
+				 "match the certificate '%s'", key, cert);
+		else
+			rc = 0;
+	}
+	EVP_PKEY_free(k);
+	X509_free(x);
+	ERR_clear_error(); /* lws reads OpenSSL's error queue as its own */
+	return rc;
+#endif
+}
+
 struct oyk_server *oyk_server_new(const struct oyk_serve_opts *o, char *err,
 				  size_t errsz)
 {
@@ -1229,6 +1276,11 @@ struct oyk_server *oyk_server_new(const struct oyk_serve_opts *o, char *err,
 	if (!realpath(o->web_dir, s->web)) {
 		oyk_errf(err, errsz, "cannot use '%s' for the pages: %s",
 			 o->web_dir, strerror(errno));
+		free(s);
+		return NULL;
+	}
+	if ((o->tls_cert || o->tls_key) &&
+	    tls_check(o->tls_cert, o->tls_key, err, errsz)) {
 		free(s);
 		return NULL;
 	}
@@ -1256,11 +1308,22 @@ struct oyk_server *oyk_server_new(const struct oyk_serve_opts *o, char *err,
 	info.keepalive_timeout = 10;
 	info.options = LWS_SERVER_OPTION_HTTP_HEADERS_SECURITY_BEST_PRACTICES_ENFORCE |
 		       LWS_SERVER_OPTION_VALIDATE_UTF8;
+	if (o->tls_cert) {
+		/* the whole port is TLS: without ALLOW_NON_SSL_ON_SSL_PORT a
+		 * plain request fails the handshake and is closed unanswered */
+		info.options |= LWS_SERVER_OPTION_DO_SSL_GLOBAL_INIT;
+		info.ssl_cert_filepath = o->tls_cert;
+		info.ssl_private_key_filepath = o->tls_key;
+		/* HTTP/1.1 only (lws would offer h2 by ALPN): WebSockets are
+		 * routed by the request line's URI (WSI_TOKEN_GET_URI), and an
+		 * h2 stream has a :path instead */
+		info.alpn = "http/1.1";
+	}
 	s->ctx = lws_create_context(&info);
 	if (!s->ctx) {
-		oyk_errf(err, errsz, "cannot listen on %s:%d (in use, or not "
+		oyk_errf(err, errsz, "cannot listen on %s:%d%s (in use, or not "
 			 "an address of this machine?)", o->host ? o->host : "*",
-			 o->port);
+			 o->port, o->tls_cert ? " with TLS" : "");
 		free(s);
 		return NULL;
 	}

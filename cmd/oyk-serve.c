@@ -25,6 +25,8 @@ static const char usage[] =
 	"                 [--age-out S] [--stall-window S] [--replays N]\n"
 	"                 [--eval-cmd CMD [--eval-timeout S]]\n"
 	"                 [--no-deflate | --deflate-compact]\n"
+	"                 [--exports N] [--exports-per-client N]\n"
+	"                 [--export-max-life S]\n"
 	"                 [--tls-cert FILE --tls-key FILE]\n"
 	"       oyk-serve key add --workspace W [--tier free|paid] [--db PATH]\n"
 	"       oyk-serve key list [--workspace W] [--db PATH]\n"
@@ -75,6 +77,13 @@ static const char usage[] =
 	"      --embed-idle S        close an /embed/v1 session that has had\n"
 	"                            no body for S seconds (4008), 1 to 3600\n"
 	"                            (default 60)\n"
+	"      --exports N           exports streaming at once, 1 to 256\n"
+	"                            (default 8); past it 503, Retry-After\n"
+	"      --exports-per-client N  of them from one address (default 2);\n"
+	"                            past it 429, Retry-After\n"
+	"      --export-max-life S   cut an export (and its snapshot of the\n"
+	"                            record) short after S seconds, 1 to\n"
+	"                            86400 (default 600)\n"
 	"      --no-deflate          do not offer permessage-deflate (every\n"
 	"                            WebSocket client gets plain messages)\n"
 	"      --deflate-compact     offer it on ?format=compact streams too\n"
@@ -348,6 +357,9 @@ int main(int argc, char **argv)
 		{ "no-deflate", no_argument, NULL, 'Z' + 1 },
 		{ "deflate-compact", no_argument, NULL, 'Z' + 2 },
 		{ "embed-idle", required_argument, NULL, 'Z' + 3 },
+		{ "exports", required_argument, NULL, 'Z' + 4 },
+		{ "exports-per-client", required_argument, NULL, 'Z' + 5 },
+		{ "export-max-life", required_argument, NULL, 'Z' + 6 },
 		{ "tls-cert", required_argument, NULL, 'Z' + 40 },
 		{ "tls-key", required_argument, NULL, 'Z' + 41 },
 		{ "help", no_argument, NULL, 'h' },
@@ -364,6 +376,8 @@ int main(int argc, char **argv)
 	int record = 0, no_deflate = 0, deflate_compact = 0;
 	double age_out = 0, eval_timeout = -1, stall_window = -1;
 	double embed_idle = OYK_EMBED_IDLE_SECS;
+	long exports_max = OYK_EXPORTS_MAX, exports_per = OYK_EXPORTS_PER_CLIENT;
+	double export_life = OYK_EXPORT_MAX_LIFE;
 	const char *eval_cmd = NULL;
 	char err[600];
 	int c;
@@ -420,6 +434,20 @@ int main(int argc, char **argv)
 		case 'Z' + 3:
 			bad = oyk_parse_real(optarg, 1, 3600, &embed_idle,
 					     "--embed-idle", err, sizeof err);
+			break;
+		case 'Z' + 4:
+			bad = oyk_parse_long(optarg, 1, OYK_EXPORTS_MAX_LIMIT,
+					     &exports_max, "--exports", err,
+					     sizeof err);
+			break;
+		case 'Z' + 5:
+			bad = oyk_parse_long(optarg, 1, OYK_EXPORTS_MAX_LIMIT,
+					     &exports_per, "--exports-per-client",
+					     err, sizeof err);
+			break;
+		case 'Z' + 6:
+			bad = oyk_parse_real(optarg, 1, 86400, &export_life,
+					     "--export-max-life", err, sizeof err);
 			break;
 		case 'Z' + 40:
 			tls_cert = optarg;
@@ -549,6 +577,9 @@ int main(int argc, char **argv)
 		.live = live, .pause = pause_run, .stop = &stop,
 		.no_deflate = no_deflate, .deflate_compact = deflate_compact,
 		.tls_cert = tls_cert, .tls_key = tls_key,
+		.exports_max = (int)exports_max,
+		.exports_per_client = (int)exports_per,
+		.export_max_life = export_life,
 	};
 	/* the site is made after the server (which must have the port
 	 * first), and the server needs the site for its callbacks */

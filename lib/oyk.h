@@ -1529,6 +1529,13 @@ int oyk_api_known(const char *path);
 enum { OYK_STREAM_LAB, OYK_STREAM_WORLD, OYK_STREAM_LAB_COMPACT,
        OYK_STREAM_WORLD_COMPACT, OYK_STREAMS };
 
+/* Exports (GET /api/dataset/exports, trajectories as Parquet) streaming
+ * at once, per client address, and the life of each (oyk-serve(1)). */
+#define OYK_EXPORTS_MAX 8
+#define OYK_EXPORTS_MAX_LIMIT 256
+#define OYK_EXPORTS_PER_CLIENT 2
+#define OYK_EXPORT_MAX_LIFE 600.0
+
 struct oyk_serve_opts {
 	const char *host;        /* address to listen on; NULL: all */
 	int port;
@@ -1548,6 +1555,10 @@ struct oyk_serve_opts {
 				    (and oyk_server_wake was called) */
 	struct oyk_agents *agents; /* /embed/v1; NULL: not served */
 	struct oyk_replays *replays; /* /replay; NULL: not served */
+	int exports_max;         /* exports streaming at once; 0: OYK_EXPORTS_MAX */
+	int exports_per_client;  /* of them per client address; 0: the default */
+	double export_max_life;  /* seconds an export (its snapshot) may
+				    last; 0: OYK_EXPORT_MAX_LIFE */
 	int no_deflate;          /* 1: permessage-deflate is not offered */
 	int deflate_compact;     /* 1: offered on ?format=compact streams too */
 	const char *tls_cert;    /* PEM certificate (chain) file: everything

@@ -48,11 +48,14 @@ struct pss {
 	int awaiting_body; /* a POST whose body is still coming */
 	size_t body_seen;
 	char route[64];    /* the POST route, answered after its body */
-	/* http: an export being streamed */
-	struct oyk_api_export *x;
+	/* http: an export being streamed, read by its producer thread */
+	struct oyk_api_export *x; /* until the producer starts */
+	struct xjob *job;
 	struct oyk_buf xbuf;   /* the file's bytes not yet written ... */
 	size_t xoff;           /* ... from here */
 	int xdone;             /* the export has given its last bytes */
+	lws_usec_t xstarted;   /* when its snapshot began */
+	char peer[64];         /* the client's address (the per-client cap) */
 	int chunked;           /* HTTP/1.1: the chunked transfer coding */
 	unsigned char *frame;  /* LWS_PRE, a chunk's framing and its bytes */
 	/* ws */
@@ -113,9 +116,30 @@ struct serve_stats {
 	lws_usec_t started;
 };
 
+/* An export's producer: a thread of its own reads the record into a
+ * bounded buffer (XJOB_HIGH) that the service thread writes from, so that
+ * no step of it (one sqlite3_step of a filter matching nothing scans a
+ * whole table) runs on the service thread. Freed by whichever of the two
+ * lets go last (refs): the service thread never waits for the thread. */
+struct xjob {
+	pthread_mutex_t mu;
+	pthread_cond_t cv;
+	struct oyk_api_export *x;
+	struct oyk_server *s;
+	struct oyk_buf ready; /* made, not yet taken */
+	int done;             /* 1 the end is in ready, -1 failed */
+	int cancel;
+	int refs;
+};
+#define XJOB_HIGH (256 * 1024)
+
 struct oyk_server {
 	struct oyk_serve_opts o;
 	struct serve_stats st;
+	/* the exports streaming now (service thread), and refusals */
+	struct pss *exporting[OYK_EXPORTS_MAX_LIMIT];
+	int n_exporting;
+	uint64_t exports_refused, exports_expired;
 	struct lws_context *ctx;
 	struct lws_protocols protocols[3];
 	char web[PATH_MAX];
@@ -209,11 +233,17 @@ int oyk_static_resolve(const char *root, const char *uri, char *out,
 
 /* Let go of what an http response holds (an export included: a client
  * gone mid-way frees it here). Safe to call twice. */
+static void xjob_release(struct xjob *j);
+
 static void http_release(struct pss *pss)
 {
 	oyk_buf_free(&pss->body);
 	oyk_api_export_free(pss->x);
 	pss->x = NULL;
+	if (pss->job) {
+		xjob_release(pss->job);
+		pss->job = NULL;
+	}
 	oyk_buf_free(&pss->xbuf);
 	free(pss->frame);
 	pss->frame = NULL;
@@ -379,6 +409,167 @@ static int control(struct oyk_server *s, struct lws *wsi, struct pss *pss)
 	return respond(wsi, pss, 200, NULL, NULL);
 }
 
+static void xjob_free(struct xjob *j)
+{
+	oyk_api_export_free(j->x);
+	oyk_buf_free(&j->ready);
+	pthread_cond_destroy(&j->cv);
+	pthread_mutex_destroy(&j->mu);
+	free(j);
+}
+
+/* One reference let go; the last frees. */
+static void xjob_unref(struct xjob *j)
+{
+	pthread_mutex_lock(&j->mu);
+	int last = --j->refs == 0;
+	pthread_mutex_unlock(&j->mu);
+	if (last)
+		xjob_free(j);
+}
+
+static void *xjob_run(void *arg)
+{
+	struct xjob *j = arg;
+	struct oyk_buf piece = OYK_BUF_INIT;
+	char err[400];
+	for (;;) {
+		pthread_mutex_lock(&j->mu);
+		while (!j->cancel && j->ready.len >= XJOB_HIGH)
+			pthread_cond_wait(&j->cv, &j->mu);
+		int cancel = j->cancel;
+		pthread_mutex_unlock(&j->mu);
+		if (cancel)
+			break;
+		oyk_buf_reset(&piece);
+		int r = oyk_api_export_next(j->x, &piece, err, sizeof err);
+		pthread_mutex_lock(&j->mu);
+		oyk_buf_append(&j->ready, piece.data, piece.len);
+		if (r <= 0)
+			j->done = r == 0 ? 1 : -1;
+		pthread_mutex_unlock(&j->mu);
+		oyk_server_wake(j->s);
+		if (r <= 0)
+			break;
+	}
+	oyk_buf_free(&piece);
+	/* the snapshot ends here, not when the socket goes */
+	pthread_mutex_lock(&j->mu);
+	struct oyk_api_export *x = j->x;
+	j->x = NULL;
+	pthread_mutex_unlock(&j->mu);
+	oyk_api_export_free(x);
+	xjob_unref(j);
+	return NULL;
+}
+
+/* A producer for x (taken); NULL when no thread could be made. */
+static struct xjob *xjob_start(struct oyk_server *s, struct oyk_api_export *x)
+{
+	struct xjob *j = calloc(1, sizeof *j);
+	if (!j) {
+		oyk_api_export_free(x);
+		return NULL;
+	}
+	pthread_mutex_init(&j->mu, NULL);
+	pthread_cond_init(&j->cv, NULL);
+	j->x = x;
+	j->s = s;
+	j->refs = 2;
+	pthread_attr_t at;
+	pthread_attr_init(&at);
+	pthread_attr_setdetachstate(&at, PTHREAD_CREATE_DETACHED);
+	pthread_t t;
+	int bad = pthread_create(&t, &at, xjob_run, j);
+	pthread_attr_destroy(&at);
+	if (bad) {
+		xjob_free(j);
+		return NULL;
+	}
+	return j;
+}
+
+/* The service thread lets go (the client went, or was cut off): the
+ * producer stops at its next step and frees what is left. */
+static void xjob_release(struct xjob *j)
+{
+	pthread_mutex_lock(&j->mu);
+	j->cancel = 1;
+	pthread_cond_signal(&j->cv);
+	pthread_mutex_unlock(&j->mu);
+	xjob_unref(j);
+}
+
+/* What the producer made since (appended to out): 1 more to come, 0 the
+ * end is in, -1 it failed. */
+static int xjob_take(struct xjob *j, struct oyk_buf *out)
+{
+	pthread_mutex_lock(&j->mu);
+	oyk_buf_append(out, j->ready.data, j->ready.len);
+	oyk_buf_reset(&j->ready);
+	int done = j->done;
+	pthread_cond_signal(&j->cv);
+	pthread_mutex_unlock(&j->mu);
+	return done > 0 ? 0 : done < 0 ? -1 : 1;
+}
+
+static void exporting_add(struct oyk_server *s, struct pss *pss)
+{
+	if (s->n_exporting < OYK_EXPORTS_MAX_LIMIT)
+		s->exporting[s->n_exporting++] = pss;
+}
+
+static void exporting_drop(struct oyk_server *s, struct pss *pss)
+{
+	for (int i = 0; i < s->n_exporting; i++)
+		if (s->exporting[i] == pss) {
+			s->exporting[i] = s->exporting[--s->n_exporting];
+			return;
+		}
+}
+
+static lws_usec_t export_life_us(const struct oyk_server *s)
+{
+	double life = s->o.export_max_life > 0 ? s->o.export_max_life
+					       : OYK_EXPORT_MAX_LIFE;
+	return (lws_usec_t)(life * 1e6);
+}
+
+static int exports_max(const struct oyk_server *s)
+{
+	int n = s->o.exports_max > 0 ? s->o.exports_max : OYK_EXPORTS_MAX;
+	return n < OYK_EXPORTS_MAX_LIMIT ? n : OYK_EXPORTS_MAX_LIMIT;
+}
+
+/* 0 when one more export may start for the client at peer; otherwise
+ * the refusal is answered (503 the server's cap, 429 the client's, each
+ * with Retry-After) and its status returned. */
+static int export_refused(struct oyk_server *s, struct lws *wsi,
+			  struct pss *pss)
+{
+	int mine = 0;
+	for (int i = 0; i < s->n_exporting; i++)
+		mine += !strcmp(s->exporting[i]->peer, pss->peer);
+	int per = s->o.exports_per_client > 0 ? s->o.exports_per_client
+					      : OYK_EXPORTS_PER_CLIENT;
+	char msg[200];
+	if (s->n_exporting >= exports_max(s)) {
+		snprintf(msg, sizeof msg, "%d exports are streaming, the server's "
+			 "limit: try again later", s->n_exporting);
+		s->exports_refused++;
+		return respond_error(wsi, pss, 503, msg, "retry-after:", "10")
+			? -1 : 503;
+	}
+	if (mine >= per) {
+		snprintf(msg, sizeof msg, "this address has %d exports streaming, "
+			 "the limit per client: finish one first", mine);
+		s->exports_refused++;
+		return respond_error(wsi, pss, 429, msg, "retry-after:", "10")
+			? -1 : 429;
+	}
+	return 0;
+}
+
 /* Answer GET /api/dataset/exports, or /api/dataset/trajectories (a
  * JSON answer, unless it is a Parquet file): a bad request gets its JSON
  * error before any byte of a file; otherwise the file's headers now, and
@@ -391,6 +582,10 @@ static int export_start(struct oyk_server *s, struct lws *wsi, struct pss *pss,
 	const char *type;
 	char name[64];
 	int status;
+	lws_get_peer_simple(wsi, pss->peer, sizeof pss->peer);
+	if (!strcmp(uri, "/api/dataset/exports") &&
+	    (status = export_refused(s, wsi, pss)))
+		return status < 0 ? -1 : 0;
 	if (!strcmp(uri, "/api/dataset/trajectories"))
 		pss->x = oyk_api_trajectory_new(s->o.api, query, &type, name,
 						&status, &pss->body);
@@ -399,9 +594,24 @@ static int export_start(struct oyk_server *s, struct lws *wsi, struct pss *pss,
 					    &status, &pss->body);
 	if (!pss->x)
 		return respond(wsi, pss, status, NULL, NULL);
+	if (strcmp(uri, "/api/dataset/exports") &&
+	    (status = export_refused(s, wsi, pss))) {
+		oyk_api_export_free(pss->x);
+		pss->x = NULL;
+		return status < 0 ? -1 : 0;
+	}
 	pss->frame = malloc(LWS_PRE + 16 + EXPORT_WRITE + 8);
 	if (!pss->frame)
 		return -1;
+	if (!pss->head) {
+		pss->job = xjob_start(s, pss->x);
+		pss->x = NULL;
+		if (!pss->job)
+			return -1;
+		pss->xstarted = lws_now_usecs();
+		exporting_add(s, pss);
+		lws_set_timer_usecs(wsi, export_life_us(s));
+	}
 	char version[16] = "";
 	pss->chunked = lws_get_network_wsi(wsi) == wsi &&
 		       lws_hdr_copy(wsi, version, sizeof version,
@@ -434,27 +644,30 @@ static int export_start(struct oyk_server *s, struct lws *wsi, struct pss *pss,
 	return 0;
 }
 
-/* The next piece of an export: one bounded step of it when what it gave
- * last is all written, then at most EXPORT_WRITE bytes, so that other
- * clients and the streams are served in between. A client that takes
- * nothing for the idle timeout is closed (and its export freed). */
+/* The next piece of an export: what its producer has made, at most
+ * EXPORT_WRITE bytes a turn, so that other clients and the streams are
+ * served in between. A client that takes nothing for the idle timeout is
+ * closed, and one whose export has outlived --export-max-life is cut
+ * short (no final chunk: it knows), so that no snapshot lives for ever
+ * (the record's WAL cannot be checkpointed past it). */
 static int export_writeable(struct oyk_server *s, struct lws *wsi,
 			    struct pss *pss)
 {
 	lws_set_timeout(wsi, PENDING_TIMEOUT_HTTP_CONTENT, idle_secs(s));
+	if (!pss->head && !pss->xdone &&
+	    lws_now_usecs() - pss->xstarted > export_life_us(s)) {
+		s->exports_expired++;
+		return -1;
+	}
 	if (!pss->head && pss->xoff == pss->xbuf.len && !pss->xdone) {
-		char err[400];
 		oyk_buf_reset(&pss->xbuf);
 		pss->xoff = 0;
-		int r = oyk_api_export_next(pss->x, &pss->xbuf, err, sizeof err);
+		int r = xjob_take(pss->job, &pss->xbuf);
 		if (r < 0)
 			return -1; /* cut short: no final chunk */
 		pss->xdone = r == 0;
-		if (!pss->xbuf.len && !pss->xdone) {
-			/* a Parquet row group is filling */
-			lws_callback_on_writable(wsi);
-			return 0;
-		}
+		if (!pss->xbuf.len && !pss->xdone)
+			return 0; /* woken when the producer has more */
 	}
 	size_t left = pss->head ? 0 : pss->xbuf.len - pss->xoff;
 	size_t n = left < EXPORT_WRITE ? left : EXPORT_WRITE;
@@ -482,6 +695,7 @@ static int export_writeable(struct oyk_server *s, struct lws *wsi,
 		lws_callback_on_writable(wsi);
 		return 0;
 	}
+	exporting_drop(s, pss);
 	http_release(pss);
 	pss->status = 0;
 	lws_set_timeout(wsi, NO_PENDING_TIMEOUT, 0);
@@ -569,17 +783,24 @@ static void server_stats(struct oyk_server *s, struct oyk_buf *out)
 		       "\"sandboxes\":%d,\"sandboxes_stopping\":%d,"
 		       "\"queued_messages\":%ld,\"closed_overflow\":%ld,"
 		       "\"closed_idle\":%ld},\"world_control\":{"
-		       "\"queued_bytes\":%zu,\"refused_writes\":%ld}}",
+		       "\"queued_bytes\":%zu,\"refused_writes\":%ld},"
+		       "\"exports\":{\"streaming\":%d,\"max\":%d,"
+		       "\"refused\":%llu,\"cut_at_max_life\":%llu}}",
 		       ac.sessions, ac.embodied, ac.sandboxes,
 		       ac.sandboxes_stopping, ac.queued_lines, ac.overflows,
-		       ac.idle_closed, live.world_queued, live.world_refused);
+		       ac.idle_closed, live.world_queued, live.world_refused,
+		       s->n_exporting, exports_max(s),
+		       (unsigned long long)s->exports_refused,
+		       (unsigned long long)s->exports_expired);
 }
 
 static int http_request(struct oyk_server *s, struct lws *wsi, struct pss *pss,
 			const char *uri)
 {
-	if (pss->kind == KIND_HTTP)
+	if (pss->kind == KIND_HTTP) {
+		exporting_drop(s, pss);
 		http_release(pss); /* what a previous answer left, if any */
+	}
 	memset(pss, 0, sizeof *pss);
 	pss->kind = KIND_HTTP;
 	enum method m = method_of(wsi);
@@ -659,7 +880,7 @@ static int http_writeable(struct oyk_server *s, struct lws *wsi,
 {
 	if (!pss->status)
 		return 0; /* a wake-up for the WebSockets; nothing to send */
-	if (pss->x)
+	if (pss->x || pss->job)
 		return export_writeable(s, wsi, pss);
 	unsigned char buf[LWS_PRE + 16384];
 	size_t left = pss->head ? 0 : pss->body.len - pss->sent;
@@ -1053,8 +1274,10 @@ static int callback(struct lws *wsi, enum lws_callback_reasons reason,
 		return lws_http_transaction_completed(wsi) ? -1 : 0;
 	case LWS_CALLBACK_CLOSED_HTTP:
 	case LWS_CALLBACK_HTTP_DROP_PROTOCOL:
-		if (pss && pss->kind == KIND_HTTP)
+		if (pss && pss->kind == KIND_HTTP) {
+			exporting_drop(s, pss);
 			http_release(pss);
+		}
 		return 0;
 	case LWS_CALLBACK_FILTER_PROTOCOL_CONNECTION: {
 		if (lws_hdr_copy(wsi, uri, sizeof uri, WSI_TOKEN_GET_URI) <= 0)
@@ -1139,6 +1362,24 @@ static int callback(struct lws *wsi, enum lws_callback_reasons reason,
 			return embed_timer_fired(s, wsi, pss);
 		if (pss->kind == KIND_REPLAY)
 			return 0;
+		if (pss->kind == KIND_HTTP) {
+			/* an export at its max life, however slowly its client
+			 * reads (a full socket is never writeable): cut */
+			if (pss->job && !pss->xdone) {
+				s->exports_expired++;
+				/* reset, not closed: the megabytes the
+				 * socket still holds for it would take
+				 * as long as it reads to drain first */
+				struct linger now = { 1, 0 };
+				int fd = lws_get_socket_fd(wsi);
+				if (fd >= 0)
+					setsockopt(fd, SOL_SOCKET, SO_LINGER,
+						   &now, sizeof now);
+				lws_set_timeout(wsi, PENDING_TIMEOUT_USER_OK,
+						LWS_TO_KILL_ASYNC);
+			}
+			return 0;
+		}
 		if (pss->too_big == 2)
 			return -1; /* the close did not take: ended */
 		return ws_check_stall(s, wsi, pss);

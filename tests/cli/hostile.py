@@ -11,6 +11,10 @@ quotas holding, the record intact.
 - a flood of bad actions from one workspace while another's agent keeps
   its steps and a World viewer its frames; the World's control channel
   is not flooded (one zero action per observed step at most)
+- 60 unread exports from one address, and 30 from ten: only the caps
+  stream (2 a client, 8 in all), the rest refused with 429 or 503 and
+  Retry-After; file descriptors bounded; a slow reader's export is cut
+  at --export-max-life and its snapshot let go
 
 Run with Debian's python3 (python3-websockets):
     OYK_BIN=build/bin /usr/bin/python3 tests/cli/hostile.py
@@ -20,6 +24,7 @@ import asyncio
 import json
 import os
 import shutil
+import socket
 import subprocess
 import sys
 import time
@@ -90,11 +95,15 @@ async def sandbox_churn(db, keys):
     for i in range(10):
         c = await E.Client.open(keys["paid"])
         held.append(c)
-        g = await c.embody(surface="sandbox", body={"source": "random"}, name=f"churn{i}")
+        # (10 Hz and the longest budget: this is about processes, not
+        # latency, and must hold on a loaded machine and under ASan)
+        req = dict(surface="sandbox", body={"source": "random"}, name=f"churn{i}",
+                   step_hz=10, latency_budget_ms=100)
+        g = await c.embody(**req)
         if g.get("code") == "concurrent-agents":
             # the last sandboxes still being stopped count: wait, once
             await asyncio.sleep(1.5)
-            g = await c.embody(surface="sandbox", body={"source": "random"}, name=f"churn{i}")
+            g = await c.embody(**req)
         eq(f"churn {i}: granted", g.get("type"), "embody_grant")
         if g.get("type") != "embody_grant":
             break
@@ -112,17 +121,21 @@ async def sandbox_churn(db, keys):
     eq("a released session's sandbox stops", left, 0)
     st = get_json("/api/server")["embed"]
     eq("none stopping", st["sandboxes_stopping"], 0)
+    for c in held:
+        await c.close()
+    await asyncio.sleep(0.5)
     # the key's sockets are capped (paid: 2 x 4 + 2 = 10), with a reason
+    ten = [await E.Client.open(keys["paid"]) for _ in range(10)]
     try:
         ws = await websockets.connect(E.URL, subprotocols=E.subprotocols(keys["paid"]))
         await ws.close()
         ok("an eleventh socket refused", False, "connected")
     except websockets.exceptions.InvalidStatusCode as e:
         eq("an eleventh socket refused: 429", e.status_code, 429)
-    # four at once, a fifth refused, all in sandboxes
-    for c in held:
+    for c in ten:
         await c.close()
     await asyncio.sleep(0.5)
+    # four at once, a fifth refused, all in sandboxes
     cs = [await E.Client.open(keys["paid"]) for _ in range(5)]
     gs = [await c.embody(surface="sandbox", body={"source": "random"}, step_hz=1) for c in cs]
     eq("four sandboxes, a fifth refused", [g.get("code", g["type"]) for g in gs],
@@ -161,7 +174,9 @@ async def action_flood(keys):
                               step_hz=20, latency_budget_ms=100)
     eq("flooder embodied", gf.get("type"), "embody_grant")
     steady = await E.Client.open(keys["paid"])
-    gs = await steady.embody(name="steady")
+    # (its budget the longest, 100 ms: three floods of the service thread
+    # that long in a row would close it; still a test under ASan)
+    gs = await steady.embody(name="steady", latency_budget_ms=100)
     eq("steady embodied", gs.get("type"), "embody_grant")
     before = get_json("/api/server")
     frames = reconnects = 0
@@ -225,16 +240,125 @@ async def action_flood(keys):
     ok("the World's frames kept coming", frames > 100, frames)
     eq("the World's control channel never refused", wc["refused_writes"],
        before["world_control"]["refused_writes"])
-    for c in (flooder, steady):
-        await c.send(type="release")
-        await c.expect("terminated", timeout=20, skip=("step_observation", "step_skipped", "error"))
-        await c.close()
+    await steady.send(type="release")
+    await steady.expect("terminated", timeout=20)
+    await steady.close()
+    try:  # (the flooder may be closed for its own lateness meanwhile)
+        await flooder.send(type="release")
+        await flooder.expect("terminated", timeout=20,
+                             skip=("step_observation", "step_skipped", "error"))
+    except websockets.exceptions.ConnectionClosed:
+        pass
+    await flooder.close()
+
+
+EXPORT = b"GET /api/dataset/exports?table=genomes&format=jsonl HTTP/1.1\r\nHost: x\r\n\r\n"
+
+
+def raw_export(source="127.0.0.1", rcvbuf=None):
+    s = socket.socket()
+    if rcvbuf:
+        s.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, rcvbuf)
+    s.bind((source, 0))
+    s.connect(("127.0.0.1", E.PORT))
+    s.sendall(EXPORT)
+    return s
+
+
+def status_of(s):
+    s.settimeout(10)
+    head = b""
+    while b"\r\n" not in head:
+        got = s.recv(1)
+        if not got:
+            break
+        head += got
+    return int(head.split()[1]) if head.startswith(b"HTTP/1.1") else None
+
+
+def fds(pid):
+    return len(os.listdir(f"/proc/{pid}/fd"))
+
+
+def unread_exports(server, first=True):
+    base = fds(server.pid)
+    socks = [raw_export() for _ in range(60)]
+    time.sleep(1.0)
+    t0 = time.monotonic()
+    st = get_json("/api/server")
+    took = time.monotonic() - t0
+    during = fds(server.pid)
+    codes = [status_of(s) for s in socks]
+    print(f"  60 unread exports from one address: {codes.count(200)} streaming, "
+          f"{codes.count(429)} refused 429; fds {base} -> {during}; /api/server in {took * 1e3:.0f} ms")
+    eq("two stream, the rest 429", (codes.count(200), codes.count(429)), (2, 58))
+    eq("the server counts them", (st["exports"]["streaming"], st["exports"]["refused"] >= 58), (2, True))
+    ok("fds bounded: the sockets and little else", during - base <= 60 + 8, (base, during))
+    ok("/api/stats answers meanwhile", "morphologies_catalogued" in get_json("/api/stats"))
+    for s in socks:
+        s.close()
+    # thirty from ten addresses: the server's cap of 8
+    socks = [raw_export(f"127.0.0.{2 + i % 10}") for i in range(30)]
+    time.sleep(1.0)
+    codes = [status_of(s) for s in socks]
+    print(f"  30 unread exports from ten addresses: {codes.count(200)} streaming, "
+          f"{codes.count(503)} refused 503, {codes.count(429)} 429")
+    eq("eight stream", codes.count(200), 8)
+    eq("the rest refused", codes.count(503) + codes.count(429), 22)
+    refused = [s for s, c in zip(socks, codes) if c == 503]
+    if refused:
+        s = refused[0]
+        s.settimeout(5)
+        rest = b""
+        try:
+            while b"\r\n\r\n" not in rest:
+                rest += s.recv(4096)
+        except socket.timeout:
+            pass
+        ok("503 says when to retry", b"retry-after: 10" in rest.lower(), rest[:300])
+    for s in socks:
+        s.close()
+    time.sleep(1.0)
+    eq("all let go", get_json("/api/server")["exports"]["streaming"], 0)
+    # (SQLite keeps a closed connection's files open while another
+    # connection of the process holds their locks, for the next to reuse)
+    return fds(server.pid)
+
+
+def slow_reader():
+    """A reader that takes 4 kB a second: cut at --export-max-life (3 s)."""
+    s = raw_export(rcvbuf=4096)
+    t0 = time.monotonic()
+    eq("the slow export starts", status_of(s), 200)
+    got, closed = 0, None
+    s.settimeout(1.0)
+    while time.monotonic() - t0 < 30:
+        try:
+            b = s.recv(4096)
+        except socket.timeout:
+            continue
+        except ConnectionResetError:  # cut: reset, not drained first
+            b = b""
+        if not b:
+            closed = time.monotonic() - t0
+            break
+        got += len(b)
+        tail = b[-5:]
+        time.sleep(1.0)
+    s.close()
+    st = get_json("/api/server")["exports"]
+    print(f"  slow reader: {got} bytes, closed after {closed} s")
+    ok("cut at its max life, promptly", closed is not None and 2.5 < closed < 8, closed)
+    ok("without the last chunk (it knows)", tail != b"0\r\n\r\n", tail)
+    eq("counted", st["cut_at_max_life"] >= 1, True)
 
 
 def main():
     db = os.path.join(E.TMP, "h.db")
-    r = E.tool("oyk-evolve", "--db", db, "--seed", "5", "--generations", "2",
-               "--duration", "2", "--quiet")
+    # (150 short generations: an export of 11 MB, more than the sockets'
+    # buffers hold)
+    r = E.tool("oyk-evolve", "--db", db, "--seed", "5", "--generations", "150",
+               "--duration", "0.1", "--quiet")
     eq("fixture", r.returncode, 0)
     open(db + ".paused", "w").write("paused\n")
     keys = {}
@@ -242,12 +366,16 @@ def main():
         r = E.tool("oyk-serve", "key", "add", "--workspace", ws, "--tier", tier, "--db", db)
         eq(f"key add {name}", r.returncode, 0)
         keys[name] = r.stdout.strip()
-    server = E.start_server(db, "--embed-idle", "5")
+    server = E.start_server(db, "--embed-idle", "5", "--export-max-life", "3")
     try:
         asyncio.run(junk_flood(keys))
         asyncio.run(sandbox_churn(db, keys))
         asyncio.run(idle_sessions(keys))
         asyncio.run(action_flood(keys))
+        after = unread_exports(server)
+        again = unread_exports(server)
+        ok("fds do not grow from one round to the next", again <= after + 2, (after, again))
+        slow_reader()
         eq("the site still answers", "morphologies_catalogued" in get_json("/api/stats"), True)
     finally:
         rc = E.stop_server(server)

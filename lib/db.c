@@ -178,6 +178,14 @@ static const char *const migrations[] = {
 	"  distance REAL NOT NULL,\n"
 	"  computed_at REAL NOT NULL\n"
 	") WITHOUT ROWID;\n",
+	/* 8: the indexes two hot queries lacked: a lineage's best by its
+	 * label (an embodiment's body, /api/lineage's filter) and a
+	 * workspace's embodiments still running or ended today (its daily
+	 * minutes, looked at every 10 s of every free agent) */
+	"CREATE INDEX IF NOT EXISTS idx_lineage_best_label\n"
+	"  ON lineage_best(label);\n"
+	"CREATE INDEX IF NOT EXISTS idx_embed_sessions_ended\n"
+	"  ON embed_sessions(workspace_id, ended_at);\n",
 };
 #define N_MIGRATIONS ((int)(sizeof migrations / sizeof *migrations))
 

@@ -376,7 +376,7 @@ double oyk_embed_minutes_today(struct oyk_db *db, int64_t workspace_id,
 		"SELECT coalesce(sum((min(coalesce(ended_at, ?2), ?2) - "
 		"max(started_at, ?3)) * CASE end_reason WHEN 'dropped' THEN 0.5 "
 		"ELSE 1 END), 0) FROM embed_sessions WHERE workspace_id = ?1 AND "
-		"coalesce(ended_at, ?2) > ?3";
+		"(ended_at IS NULL OR ended_at > ?3)"; /* idx_embed_sessions_ended */
 	sqlite3 *h = oyk_db_handle(db);
 	sqlite3_stmt *st;
 	double v = 0;

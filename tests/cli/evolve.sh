@@ -56,7 +56,7 @@ db="$tmp/a.db"
 oyk-evolve --db "$db" --seed 7 --generations 12 -j 2 --duration $D --quiet >"$tmp/ev" 2>"$tmp/err"
 eq "run exit" $? 0
 eq "quiet stderr" "$(cat "$tmp/err")" ""
-eq "schema version" "$(q "$db" 'PRAGMA user_version')" 7
+eq "schema version" "$(q "$db" 'PRAGMA user_version')" 8
 eq "journal mode" "$(q "$db" 'PRAGMA journal_mode')" wal
 # §12, column for column: name, type, not null, primary key
 cols() { q "$db" "SELECT group_concat(name || ':' || type || ':' || \"notnull\" || ':' || pk, ' ') FROM pragma_table_info('$1')"; }
@@ -100,7 +100,7 @@ sqlite3 "$tmp/v1.db" "DROP TABLE lineage_best; DROP INDEX idx_genomes_fitness_al
 oyk-biosphere --db "$tmp/v1.db" --fast --duration 0.1 >/dev/null 2>"$tmp/err"; eq "reader refuses schema 1" $? 1
 grep -qF "has schema version 1: run oyk-evolve on it once" "$tmp/err" && ok || bad "schema 1 message: $(cat "$tmp/err")"
 oyk-evolve --db "$tmp/v1.db" --resume --generations 12 --quiet >/dev/null 2>"$tmp/err"; eq "upgrade by resume" $? 0
-eq "upgraded version" "$(q "$tmp/v1.db" 'PRAGMA user_version')" 7
+eq "upgraded version" "$(q "$tmp/v1.db" 'PRAGMA user_version')" 8
 eq "backfilled lineage_best" "$(q "$tmp/v1.db" "SELECT root_id, label, fitness FROM lineage_best ORDER BY 1")" "$(q "$db" "$best_by_scan")"
 # a schema-2 db gains the founders' index
 cp "$db" "$tmp/v2.db"
@@ -304,7 +304,7 @@ eq "not ours untouched" "$(q "$tmp/other.db" 'SELECT t, (SELECT user_version FRO
 cp "$tmp/r.db" "$tmp/new.db"
 sqlite3 "$tmp/new.db" 'PRAGMA user_version = 99'
 fault "newer schema" "$tmp/new.db" oyk-evolve --db "$tmp/new.db" --resume --generations 20
-grep -qF "has schema version 99; this oyk knows up to 7" "$tmp/err" && ok || bad "newer schema message: $(cat "$tmp/err")"
+grep -qF "has schema version 99; this oyk knows up to 8" "$tmp/err" && ok || bad "newer schema message: $(cat "$tmp/err")"
 # a second writer is refused while the first runs
 oyk-evolve --db "$tmp/l.db" --seed 1 --duration $D --quiet >"$tmp/evl" 2>&1 &
 pid=$!
@@ -408,7 +408,7 @@ sqlite3 "$tmp/v5.db" "ALTER TABLE run_settings DROP COLUMN density; DROP TABLE s
 oyk-eval --verify --db "$tmp/v5.db" >/dev/null 2>"$tmp/err"; eq "reader of schema 5" $? 1
 grep -qF "has schema version 5: run oyk-evolve on it once to upgrade it" "$tmp/err" && ok || bad "schema 5 reader message: $(cat "$tmp/err")"
 oyk-evolve --db "$tmp/v5.db" --resume --quiet >/dev/null 2>&1
-eq "schema 5 upgraded" "$(q "$tmp/v5.db" 'PRAGMA user_version')" 7
+eq "schema 5 upgraded" "$(q "$tmp/v5.db" 'PRAGMA user_version')" 8
 eq "no stored density" "$(q "$tmp/v5.db" 'SELECT density IS NULL FROM run_settings')" 1
 oyk-eval --verify --db "$tmp/v5.db" >"$tmp/out" 2>"$tmp/err"; eq "schema 5 record verifies" $? 0
 eq "schema 5 verdicts" "$(jq -r .ok "$tmp/out" | sort | uniq -c | tr -s ' ')" " 35 true"

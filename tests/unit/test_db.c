@@ -93,7 +93,7 @@ static void who_may_open(void **state)
 	sqlite3_exec(oyk_db_handle(w), "PRAGMA user_version = 99", NULL, NULL, NULL);
 	oyk_db_close(w);
 	assert_null(oyk_db_open(path("c.db"), 0, err, sizeof err));
-	assert_non_null(strstr(err, "has schema version 99; this oyk knows up to 7"));
+	assert_non_null(strstr(err, "has schema version 99; this oyk knows up to 8"));
 	assert_null(oyk_db_open(path("c.db"), OYK_DB_READONLY, err, sizeof err));
 
 	/* beside the writer: shared opens while it writes, makes a file the
@@ -112,7 +112,10 @@ static void who_may_open(void **state)
 	sqlite3_exec(oyk_db_handle(w), "PRAGMA user_version = 4", NULL, NULL, NULL);
 	assert_null(oyk_db_open(path("s.db"), OYK_DB_SHARED, err, sizeof err));
 	assert_non_null(strstr(err, "in use by oyk-evolve, which upgrades it"));
-	sqlite3_exec(oyk_db_handle(w), "PRAGMA user_version = 7", NULL, NULL, NULL);
+	char restore[64];
+	snprintf(restore, sizeof restore, "PRAGMA user_version = %d",
+		 oyk_db_schema_version());
+	sqlite3_exec(oyk_db_handle(w), restore, NULL, NULL, NULL);
 	oyk_db_close(w);
 	oyk_db_close(s1);
 }

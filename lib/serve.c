@@ -1549,6 +1549,12 @@ struct oyk_server *oyk_server_new(const struct oyk_serve_opts *o, char *err,
 	info.keepalive_timeout = 10;
 	info.options = LWS_SERVER_OPTION_HTTP_HEADERS_SECURITY_BEST_PRACTICES_ENFORCE |
 		       LWS_SERVER_OPTION_VALIDATE_UTF8;
+	/* lws 4.1 puts a numeric IPv4 iface where an IPv6 socket's address
+	 * does not read it, and listens on every address (127.0.0.1 answered
+	 * on the machine's public one): an IPv4 host gets an IPv4 socket */
+	uint8_t v4[16];
+	if (o->host && lws_parse_numeric_address(o->host, v4, sizeof v4) == 4)
+		info.options |= LWS_SERVER_OPTION_DISABLE_IPV6;
 	if (o->tls_cert) {
 		/* the whole port is TLS: without ALLOW_NON_SSL_ON_SSL_PORT a
 		 * plain request fails the handshake and is closed unanswered */

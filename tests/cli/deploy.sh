@@ -168,10 +168,11 @@ except Exception as e:  # the caller compares what is printed
 EOF
 ws() { /usr/bin/python3 "$tmp/ws.py" "$@" "$tmp/cert.pem" 2>&1; }
 C="curl -sS --max-time 10 --cacert $tmp/cert.pem"
-up() { # URL: the server answers and its World is running
+up() { # URL PID: the server answers and its World is running
 	i=0
 	while [ $i -lt 150 ]; do
 		[ "$($C "$1/api/biosphere" 2>/dev/null | jq -r .active 2>/dev/null)" = true ] && return 0
+		kill -0 "$2" 2>/dev/null || return 1
 		sleep 0.2
 		i=$((i + 1))
 	done
@@ -192,8 +193,10 @@ stop() { # PID: SIGTERM, and its exit status
 # ---- oyk-serve --tls-cert: HTTPS and WSS on one port ----
 serve tls.log --tls-cert "$tmp/cert.pem" --tls-key "$tmp/key.pem"
 https=https://127.0.0.1:$port
-up "$https" || { bad "the TLS server did not come up"; done_; }
+up "$https" "$srv" || { bad "the TLS server did not come up"; done_; }
 has "says https" "oyk-serve: serving https://127.0.0.1:$port/" "$tmp/tls.log"
+# --host 127.0.0.1 (the default) is that address alone, not every one
+eq "listens on 127.0.0.1 only" "$(ss -Hltn "sport = :$port" | awk '{print $4}')" "127.0.0.1:$port"
 eq "page over https" "$($C -o "$tmp/page" -w '%{http_code} %{content_type}' "$https/")" "200 text/html; charset=utf-8"
 has "the landing page" "<html" "$tmp/page"
 eq "lab page over https" "$($C -o /dev/null -w '%{http_code}' "$https/lab")" 200
@@ -263,9 +266,9 @@ nginx_pid=$!
 pids="$pids $nginx_pid"
 key=$(oyk-serve key add --workspace w --tier free --db "$db" 2>/dev/null)
 serve plain.log
-up "http://127.0.0.1:$port" || { bad "the plain server did not come up"; done_; }
+up "http://127.0.0.1:$port" "$srv" || { bad "the plain server did not come up"; done_; }
 px=https://127.0.0.1:$ntls
-up "$px" || { bad "nginx did not come up"; done_; }
+up "$px" "$nginx_pid" || { bad "nginx did not come up"; done_; }
 $C -D "$tmp/h" -o "$tmp/page" "$px/" >/dev/null
 has "page through nginx" "<html" "$tmp/page"
 has "HSTS from nginx" "strict-transport-security: max-age=31536000" "$tmp/h"

@@ -198,9 +198,15 @@ int oyk_api_warm(struct oyk_api *a)
 	return h ? count(a, h) : 0;
 }
 
+/* A real of an answer. JSON has no NaN or infinities: a value the record
+ * should never hold (a trajectory's time or fitness so far in a blob
+ * another writer made, or a damaged one) is null, as float32 ones are. */
 static void real(struct oyk_buf *b, double x)
 {
-	oyk_buf_real(b, x);
+	if (!isfinite(x))
+		oyk_buf_puts(b, "null");
+	else
+		oyk_buf_real(b, x);
 }
 
 static int stats(struct oyk_api *a, const struct oyk_live *live,

@@ -727,7 +727,13 @@ static void jsonl_row(struct oyk_export *e, struct oyk_buf *out)
 			oyk_buf_printf(out, "%lld", (long long)v->i);
 			break;
 		case C_REAL:
-			oyk_buf_real(out, v->d);
+			/* JSON has no NaN or infinities (a foreign or damaged
+			 * trajectory's t or fitness_so_far): null, as for
+			 * float32 values */
+			if (isfinite(v->d))
+				oyk_buf_real(out, v->d);
+			else
+				oyk_buf_puts(out, "null");
 			break;
 		case C_F32:
 			oyk_buf_f32(out, v->d);

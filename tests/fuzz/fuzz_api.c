@@ -7,7 +7,9 @@
  * trajectory's row does not match its blob.
  *
  * Input: one byte choosing the entry point (an endpoint of oyk_api_get,
- * the exports, the trajectory stream, or a path read from the input),
+ * the exports, the trajectory stream, a path read from the input, or a
+ * trajectory made of the input's bytes, stored and then read back by
+ * every entry point that serves one: see stored_trajectory),
  * one byte choosing a genome id for the paths that carry one (one of the
  * record's, or a C string of the input), then the raw query string as a
  * C string. In the query, "@0" to "@9" stand for the record's genome
@@ -28,6 +30,8 @@
 #define DAMAGED 4 /* genome 4's trajectory row does not match its blob */
 static char ids[IDS][OYK_ID_LEN + 1];
 static struct oyk_api *api;
+static struct oyk_db *writer; /* kept open: stores the input's trajectory */
+#define STORED 7 /* the genome (run 2) whose trajectory an input may give */
 static struct oyk_live live;
 
 static void add(struct oyk_db *db, int64_t run, struct oyk_rng *r, int i,
@@ -125,7 +129,7 @@ int LLVMFuzzerInitialize(int *argc, char ***argv)
 	FUZZ_INIT_CHECK(!oyk_db_generation_insert(db, run2, 0, 4.5, 4.0, 21.0,
 						  err, sizeof err), "gen", err);
 	FUZZ_INIT_CHECK(!oyk_db_commit(db, err, sizeof err), "commit", err);
-	oyk_db_close(db);
+	writer = db;
 	api = oyk_api_new(path);
 	FUZZ_INIT_CHECK(api, "api", "out of memory");
 	live.biosphere_active = 1;
@@ -242,6 +246,87 @@ static void drain(struct oyk_api_export *x, const char *type,
 	oyk_buf_free(&file);
 }
 
+/* A trajectory made of the input's bytes (any values, NaN and infinities
+ * among them: a record the library did not make itself, or a damaged
+ * one), stored for genome STORED with a row that matches it, then read
+ * back by every entry point that serves trajectories; the row is gone
+ * again afterwards, so that inputs stay independent. */
+static void stored_trajectory(struct fin *in)
+{
+	char err[600];
+	/* the joint counts a creature has: the exports' columns assume them */
+	int nj = OYK_SEG_MIN - 1 + (int)(fin_u8(in) % (OYK_JOINT_MAX - 1));
+	int n = (int)(fin_u8(in) % 8);
+	uint64_t raw = 0;
+	for (int i = 0; i < 8; i++)
+		raw |= (uint64_t)fin_u8(in) << (8 * i);
+	double ts;
+	memcpy(&ts, &raw, sizeof ts);
+	struct oyk_traj t = { 0 };
+	oyk_traj_init(&t, nj, (int)fin_u16(in), fin_u8(in) & 1 ? ts : 0.002);
+	for (int k = 0; k < n; k++) {
+		double v[1 + OYK_IN_MAX + OYK_JOINT_MAX + OYK_TRAJ_POSE];
+		uint32_t step = fin_u8(in) | fin_u8(in) << 8;
+		for (size_t j = 0; j < sizeof v / sizeof *v; j++) {
+			/* a whole byte: a small value; 0xff then 4 more: raw bits */
+			unsigned b = fin_u8(in);
+			if (b == 0xff) {
+				uint32_t bits = 0;
+				for (int i = 0; i < 4; i++)
+					bits |= (uint32_t)fin_u8(in) << (8 * i);
+				float f;
+				memcpy(&f, &bits, sizeof f);
+				v[j] = j == 0 ? (double)f * 1e30 : f;
+			} else {
+				v[j] = ((int)b - 128) / 16.0;
+			}
+		}
+		FUZZ_CHECK(!oyk_traj_add(&t, step, v[0], v + 1, v + 1 + OYK_IN_MAX,
+					 v + 1 + OYK_IN_MAX + OYK_JOINT_MAX), "add");
+	}
+	struct oyk_traj_record rec = { 0 };
+	FUZZ_CHECK(!oyk_traj_encode(&t, &rec, err, sizeof err), "encode: %s", err);
+	oyk_traj_free(&t);
+	if (oyk_db_trajectory_insert(writer, 2, 0, ids[STORED], &rec, err,
+				     sizeof err)) {
+		oyk_buf_free(&rec.blob); /* a NaN fitness: the row refuses it */
+		return;
+	}
+	oyk_buf_free(&rec.blob);
+	char q[128];
+	struct oyk_buf out = OYK_BUF_INIT;
+	snprintf(q, sizeof q, "genome=%s", ids[STORED]);
+	int st = oyk_api_get(api, "/api/dataset/trajectories", q, &live, &out);
+	json_t *v = json_answer(st, &out, "a stored trajectory");
+	if (st == 200)
+		check_traj(v);
+	json_decref(v);
+	const char *type = NULL;
+	char filename[64];
+	snprintf(q, sizeof q, "genome=%s&format=parquet", ids[STORED]);
+	struct oyk_api_export *x = oyk_api_trajectory_new(api, q, &type, filename,
+							  &st, &out);
+	if (x) {
+		drain(x, type, filename);
+		oyk_api_export_free(x);
+	} else {
+		json_decref(json_answer(st, &out, "a stored trajectory's file"));
+	}
+	static const char *const formats[] = { "jsonl", "csv", "parquet" };
+	for (int f = 0; f < 3; f++) {
+		snprintf(q, sizeof q, "table=trajectories&format=%s&run=2",
+			 formats[f]);
+		x = oyk_api_export_new(api, q, &type, filename, &st, &out);
+		FUZZ_CHECK(x, "%s: %d %s", q, st, out.data);
+		drain(x, type, filename);
+		oyk_api_export_free(x);
+	}
+	oyk_buf_free(&out);
+	FUZZ_CHECK(sqlite3_exec(oyk_db_handle(writer), "DELETE FROM trajectories "
+				"WHERE run_id = 2", NULL, NULL, NULL) == SQLITE_OK,
+		   "delete");
+}
+
 static const char *const paths[] = {
 	"/api/stats", "/api/lineage", NULL /* genome */, NULL /* ancestry */,
 	"/api/lineage/tree", "/api/generations", "/api/runs", "/api/biosphere",
@@ -252,7 +337,11 @@ static const char *const paths[] = {
 int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
 {
 	struct fin in = { data, size };
-	unsigned which = fin_u8(&in) % (N_PATHS + 3);
+	unsigned which = fin_u8(&in) % (N_PATHS + 4);
+	if (which == N_PATHS + 3) {
+		stored_trajectory(&in);
+		return 0;
+	}
 	unsigned idsel = fin_u8(&in);
 	char *own = NULL, *rawpath = NULL;
 	const char *id;

@@ -7,6 +7,7 @@ regression inputs added beside them (crash-*, regress-*).
     python3 tests/fuzz/mkcorpus.py [NAME...]
 """
 import json
+import math
 import os
 import struct
 import sys
@@ -186,7 +187,28 @@ def api():
         "export-bad": req(11, "table=runs&format=csv&fitness=1:2"),
         "traj-parquet": req(12, "genome=@3&format=parquet"),
         "raw": req(13, "x=1", rawpath="/api/genome/"),
+        "stored": stored(3, [[0.5] * 21, [1.0] * 21]),
+        "stored-nan": stored(0, [[0.0] * 21, [float("nan")] + [0.25] * 20,
+                                 [0.5] * 8 + [float("inf")] * 13]),
+        "stored-ts": stored(2, [[2.0] * 21], ts=float("inf"), hz=0),
     })
+
+
+def stored(nj, samples, ts=0.002, hz=60):
+    """An input of fuzz_api's stored_trajectory: joints 2 + nj, then the
+    samples' values (fso, obs[8], act[5], pose[7]): a small value is one
+    byte, anything else 0xff and its float32 bits."""
+    b = bytes([14, nj, len(samples)]) + struct.pack("<dH", ts, hz)
+    b += bytes([1 if ts != 0.002 else 0])
+    for k, vals in enumerate(samples):
+        b += struct.pack("<H", 8 * k)
+        for v in vals:
+            q = v * 16 + 128
+            if math.isfinite(q) and q == int(q) and 0 <= q < 255:
+                b += bytes([int(q)])
+            else:
+                b += b"\xff" + struct.pack("<f", v)
+    return b
 
 
 def agents():

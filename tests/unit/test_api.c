@@ -1321,6 +1321,62 @@ static void export_arguments(void **state)
 	oyk_api_free(a);
 }
 
+/* A trajectory whose reals JSON cannot hold (a NaN fitness so far, an
+ * infinite timestep: a blob another writer made, or a damaged one that
+ * still matches its row) is answered and exported as JSON, those values
+ * null (the answer was invalid JSON: found by tests/fuzz/fuzz_api.c). */
+static void trajectory_reals_json_lacks(void **state)
+{
+	(void)state;
+	struct record rec;
+	char err[400];
+	struct oyk_db *db = prepare(path("nan.db"), &rec);
+	const struct oyk_genome *g = &rec.r2[0].g;
+	int nj = oyk_genome_joints(g);
+	struct oyk_traj t = { 0 };
+	oyk_traj_init(&t, nj, 60, INFINITY);
+	double obs[OYK_IN_MAX] = { 0 }, act[OYK_JOINT_MAX] = { 0 };
+	double pose[OYK_TRAJ_POSE] = { 0, 0, 0.5, 1, 0, 0, 0 };
+	assert_int_equal(oyk_traj_add(&t, 0, 0.0, obs, act, pose), 0);
+	assert_int_equal(oyk_traj_add(&t, 8, NAN, obs, act, pose), 0);
+	assert_int_equal(oyk_traj_add(&t, 16, 0.5, obs, act, pose), 0);
+	struct oyk_traj_record tr = { 0 };
+	assert_int_equal(oyk_traj_encode(&t, &tr, err, sizeof err), 0);
+	assert_int_equal(oyk_db_begin(db, err, sizeof err), 0);
+	assert_int_equal(oyk_db_trajectory_insert(db, rec.run2, 0, g->id, &tr, err,
+						  sizeof err), 0);
+	assert_int_equal(oyk_db_commit(db, err, sizeof err), 0);
+	oyk_buf_free(&tr.blob);
+	oyk_traj_free(&t);
+	oyk_db_close(db);
+	struct oyk_api *a = oyk_api_new(path("nan.db"));
+	char q[64];
+	snprintf(q, sizeof q, "genome=%s", g->id);
+	json_t *v = get(a, "/api/dataset/trajectories", q, NULL, 200);
+	json_t *c = json_object_get(v, "columns");
+	json_t *fso = json_object_get(c, "fitness_so_far");
+	assert_int_equal(json_array_size(fso), 3);
+	assert_true(json_real_value(json_array_get(fso, 0)) == 0.0);
+	assert_true(json_is_null(json_array_get(fso, 1)));
+	assert_true(json_real_value(json_array_get(fso, 2)) == 0.5);
+	for (size_t i = 0; i < 3; i++) /* 0 × inf, then inf */
+		assert_true(json_is_null(json_array_get(json_object_get(c, "t"), i)));
+	json_decref(v);
+	size_t len;
+	char *f = export_all(a, "table=trajectories&format=jsonl&run=2",
+			     "application/jsonl", "oyk-trajectories.jsonl", &len);
+	assert_int_equal(lines_of(f), 3);
+	char *second = strchr(f, '\n') + 1;
+	json_t *row = json_loadb(second, (size_t)(strchr(second, '\n') - second),
+				 0, NULL);
+	assert_non_null(row);
+	assert_true(json_is_null(json_object_get(row, "fitness_so_far")));
+	assert_true(json_is_null(json_object_get(row, "t")));
+	json_decref(row);
+	free(f);
+	oyk_api_free(a);
+}
+
 static void unknown_endpoints(void **state)
 {
 	(void)state;
@@ -1376,6 +1432,7 @@ int main(void)
 		cmocka_unit_test(dataset_exactly_once_while_rows_come),
 		cmocka_unit_test(dataset_bounded_scan),
 		cmocka_unit_test(export_arguments),
+		cmocka_unit_test(trajectory_reals_json_lacks),
 		cmocka_unit_test(unknown_endpoints),
 	};
 	return cmocka_run_group_tests_name("api", tests, setup, teardown);

@@ -26,7 +26,8 @@ static void buf_reserve(struct oyk_buf *b, size_t extra)
 void oyk_buf_append(struct oyk_buf *b, const char *s, size_t n)
 {
 	buf_reserve(b, n);
-	memcpy(b->data + b->len, s, n);
+	if (n) /* s may be NULL then: an empty buffer's data */
+		memcpy(b->data + b->len, s, n);
 	b->len += n;
 	b->data[b->len] = '\0';
 }

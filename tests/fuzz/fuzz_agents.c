@@ -33,7 +33,9 @@
  * within OYK_EMBED_QUEUE_LINES (+1, the error saying so) when the API
  * has that bound, else under 65536 lines (a generous cap; inputs are at
  * most 16 kB); close codes are the protocol's; deadlines are not NaN;
- * and after oyk_agents_free nothing leaks (LeakSanitizer). */
+ * oyk_agents_counts and oyk_agents_sockets (where the API has them)
+ * agree with the sessions open, none with a sandbox; and after
+ * oyk_agents_free nothing leaks (LeakSanitizer). */
 #include <math.h>
 #include <sqlite3.h>
 
@@ -405,6 +407,35 @@ static void template_world(struct fin *in)
 	oyk_buf_free(&b);
 }
 
+/* What the server shows of the sessions (GET /api/server) and counts
+ * against a key (its sockets) agrees with what is open. */
+static void check_counts(void)
+{
+#ifdef OYK_EMBED_QUEUE_LINES /* the API of the bounded queues */
+	struct oyk_agents_counts c;
+	oyk_agents_counts(A, &c);
+	int open = 0;
+	for (int k = 0; k < SESSIONS; k++)
+		open += S[k].s != NULL;
+	FUZZ_CHECK(c.sessions == open, "%d sessions counted, %d open",
+		   c.sessions, open);
+	FUZZ_CHECK(c.embodied >= 0 && c.embodied <= open, "%d embodied",
+		   c.embodied);
+	FUZZ_CHECK(c.queued_lines >= 0 && c.queued_lines <= (long)open * OUT_CAP,
+		   "%ld lines queued for %d sessions", c.queued_lines, open);
+	FUZZ_CHECK(c.sandboxes == 0 && c.sandboxes_stopping == 0,
+		   "sandboxes where none was asked for");
+	for (int i = 0; i < 3; i++) {
+		int same = 0; /* keys 0 and 1 are two keys, one workspace */
+		for (int k = 0; k < SESSIONS; k++)
+			same += S[k].s && owners[S[k].owner].key_id == owners[i].key_id;
+		FUZZ_CHECK(oyk_agents_sockets(A, owners[i].key_id) == same,
+			   "key %d: %d sockets counted, %d open", i,
+			   oyk_agents_sockets(A, owners[i].key_id), same);
+	}
+#endif
+}
+
 /* ---- one input ---- */
 
 int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
@@ -495,6 +526,8 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
 			if (fin_u8(&in) == 0x5a && !down) {
 				oyk_agents_shutdown(A);
 				down = 1;
+			} else {
+				check_counts();
 			}
 			break;
 		}

@@ -77,6 +77,8 @@ struct oyk_agent {
 	const char *end_reason;  /* overrides the World's (quota, latency) */
 	double quota_checked;
 	struct sandbox *sandbox; /* this embodiment's, or NULL */
+	double tokens, tokens_at; /* its share of messages (a bucket) */
+	long paced;              /* times its reading was paused */
 	double idle_since;       /* wall: without a body since */
 	/* from the World's thread, under all->mu */
 	struct line *in_head, **in_tail;
@@ -291,6 +293,7 @@ void oyk_agents_counts(struct oyk_agents *a, struct oyk_agents_counts *out)
 		out->embodied += s->state == EMBODIED;
 		out->sandboxes += s->sandbox != NULL;
 		out->queued_lines += s->out_n;
+		out->paced += s->paced;
 	}
 	pthread_mutex_lock(&a->mu);
 	for (struct sandbox *b = a->stopping; b; b = b->next)
@@ -298,6 +301,41 @@ void oyk_agents_counts(struct oyk_agents *a, struct oyk_agents_counts *out)
 	pthread_mutex_unlock(&a->mu);
 	out->overflows = a->overflows;
 	out->idle_closed = a->idle_closed;
+}
+
+static double rate_of(const struct oyk_agent *s)
+{
+	int hz = s->req.step_hz > 0 ? s->req.step_hz : OYK_EMBED_HZ;
+	return OYK_EMBED_RATE_PER_HZ * hz + OYK_EMBED_RATE_EXTRA;
+}
+
+static void refill(struct oyk_agent *s, double now)
+{
+	double rate = rate_of(s), cap = rate * OYK_EMBED_RATE_BURST_SECS;
+	if (s->tokens_at == 0)
+		s->tokens = cap;
+	else if (now > s->tokens_at)
+		s->tokens += (now - s->tokens_at) * rate;
+	if (s->tokens > cap)
+		s->tokens = cap;
+	s->tokens_at = now;
+}
+
+int oyk_agent_may_receive(struct oyk_agent *s, double now)
+{
+	refill(s, now);
+	s->tokens -= 1; /* taken in any case: it is read already */
+	if (s->tokens < 0) {
+		s->paced++;
+		return 0;
+	}
+	return 1;
+}
+
+double oyk_agent_rx_resume_at(const struct oyk_agent *s)
+{
+	return s->tokens >= 1 ? s->tokens_at
+			      : s->tokens_at + (1 - s->tokens) / rate_of(s);
 }
 
 int oyk_agents_sockets(struct oyk_agents *a, int64_t key_id)

@@ -908,6 +908,21 @@ void oyk_agents_free(struct oyk_agents *a);
 /* A handshake's key: as oyk_key_check. */
 int oyk_agents_auth(struct oyk_agents *a, const char *key,
 		    struct oyk_key_owner *owner, char *err, size_t errsz);
+/* A session's fair share of the service thread: its client's messages
+ * are taken at OYK_EMBED_RATE_PER_HZ x its step rate + OYK_EMBED_RATE_EXTRA
+ * a second, in bursts of OYK_EMBED_RATE_BURST_SECS of that; past it the
+ * server stops reading the socket (TCP holds the rest back) until the
+ * share has refilled (oyk_agent_may_receive). */
+#define OYK_EMBED_RATE_PER_HZ 3
+#define OYK_EMBED_RATE_EXTRA 30
+#define OYK_EMBED_RATE_BURST_SECS 2.0
+/* Count one message of s's client (received at now, wall seconds)
+ * against its share: 1 while the share lasts, 0 once it is spent (in
+ * debt: messages the server had read already count too), when the
+ * caller stops reading the client until oyk_agent_rx_resume_at. */
+int oyk_agent_may_receive(struct oyk_agent *s, double now);
+/* When s's share has a message again (wall seconds). */
+double oyk_agent_rx_resume_at(const struct oyk_agent *s);
 /* How many sessions (sockets) the key has open now (service thread). */
 int oyk_agents_sockets(struct oyk_agents *a, int64_t key_id);
 /* For GET /api/server (service thread). */
@@ -915,6 +930,7 @@ struct oyk_agents_counts {
 	int sessions, embodied, sandboxes, sandboxes_stopping;
 	long queued_lines;       /* waiting for their clients, all sessions */
 	long overflows, idle_closed;
+	long paced;              /* times a client's reading was paused */
 };
 void oyk_agents_counts(struct oyk_agents *a, struct oyk_agents_counts *out);
 /* A line of the World (or a sandbox) meant for an agent (types

@@ -74,6 +74,7 @@ struct pss {
 	unsigned char *wbuf;
 	size_t wcap;
 	lws_usec_t closing_since;
+	int rx_paused;   /* embed: its share spent, its socket not read */
 	/* replay: the genome's stream, or (NULL) the refusal in out */
 	struct oyk_replay *replay;
 	int close_code;
@@ -782,13 +783,15 @@ static void server_stats(struct oyk_server *s, struct oyk_buf *out)
 	oyk_buf_printf(out, ",\"embed\":{\"sessions\":%d,\"embodied\":%d,"
 		       "\"sandboxes\":%d,\"sandboxes_stopping\":%d,"
 		       "\"queued_messages\":%ld,\"closed_overflow\":%ld,"
-		       "\"closed_idle\":%ld},\"world_control\":{"
+		       "\"closed_idle\":%ld,\"reading_paused\":%ld},"
+		       "\"world_control\":{"
 		       "\"queued_bytes\":%zu,\"refused_writes\":%ld},"
 		       "\"exports\":{\"streaming\":%d,\"max\":%d,"
 		       "\"refused\":%llu,\"cut_at_max_life\":%llu}}",
 		       ac.sessions, ac.embodied, ac.sandboxes,
 		       ac.sandboxes_stopping, ac.queued_lines, ac.overflows,
-		       ac.idle_closed, live.world_queued, live.world_refused,
+		       ac.idle_closed, ac.paced, live.world_queued,
+		       live.world_refused,
 		       s->n_exporting, exports_max(s),
 		       (unsigned long long)s->exports_refused,
 		       (unsigned long long)s->exports_expired);
@@ -1085,8 +1088,11 @@ static int ws_line(struct lws *wsi, struct pss *pss, const struct oyk_buf *b);
 
 static void embed_timer(struct lws *wsi, struct pss *pss, double now)
 {
-	/* the next step's deadline, or a second for the stall check */
+	/* the next step's deadline, or a second for the stall check, or
+	 * when its share refills (reading paused) */
 	double d = oyk_agent_deadline(pss->agent) - now;
+	if (pss->rx_paused && oyk_agent_rx_resume_at(pss->agent) - now < d)
+		d = oyk_agent_rx_resume_at(pss->agent) - now;
 	if (!(d < 1.0))
 		d = 1.0;
 	if (d < 0.0005)
@@ -1161,6 +1167,14 @@ static int embed_receive(struct lws *wsi, struct pss *pss, const void *in,
 	}
 	oyk_buf_reset(&pss->msg);
 	lws_callback_on_writable(wsi);
+	/* its fair share: past it, this socket is not read until the
+	 * share refills (a flood waits in TCP, at the flooder's cost) */
+	if (!oyk_agent_may_receive(pss->agent, oyk_clock_wall()) &&
+	    !pss->rx_paused) {
+		pss->rx_paused = 1;
+		lws_rx_flow_control(wsi, 0);
+		embed_timer(wsi, pss, oyk_clock_wall());
+	}
 	return 0;
 }
 
@@ -1177,6 +1191,11 @@ static int embed_timer_fired(struct oyk_server *s, struct lws *wsi,
 	if (now - pss->took > (lws_usec_t)idle * 1000000) {
 		lws_set_timeout(wsi, PENDING_TIMEOUT_USER_OK, LWS_TO_KILL_ASYNC);
 		return 0;
+	}
+	if (pss->rx_paused &&
+	    oyk_agent_rx_resume_at(pss->agent) <= oyk_clock_wall()) {
+		pss->rx_paused = 0;
+		lws_rx_flow_control(wsi, 1);
 	}
 	lws_callback_on_writable(wsi); /* pumps, and sets the next timer */
 	embed_timer(wsi, pss, oyk_clock_wall());

@@ -3,8 +3,8 @@ does one attack of issue 16's findings and then checks the server: its RSS
 bounded, /api/stats answering, other clients' steps and frames going on,
 quotas holding, the record intact.
 
-- a junk flood from a free key that does not read its replies: closed
-  with 1008 after one queue-overflow error; RSS grows by at most 16 MB
+- a junk flood from a free key that does not read its replies: taken at
+  the session's fair share, no faster; RSS grows by at most 16 MB
 - sandbox churn: embody in a sandbox, release, keep the socket; never
   more sandbox processes than the paid quota (4); a key's sockets capped
   (429 past them); idle sessions closed with 4008
@@ -57,36 +57,53 @@ async def close_of(ws, timeout=15):
     return seen, None, None
 
 
-async def junk_flood(keys, n=100_000):
-    before = get_json("/api/server")["rss_kb"]
+async def junk_flood(keys, seconds=4):
+    """Junk as fast as the socket takes it, no reply read meanwhile: the
+    server takes it at the session's fair share (3 x 60 + 30 a second,
+    bursts of 2 s), the rest waits in TCP at the flooder's cost. (A
+    client past the bound of what waits for it is closed with 1008:
+    tests/unit/test_agents.c.)"""
+    before = get_json("/api/server")
     ws = await websockets.connect(E.URL, subprotocols=E.subprotocols(keys["free"]),
                                   max_size=2 ** 22)
     await ws.recv()  # session_open
-    ws.transport.pause_reading()  # never reads a reply
-    sent, stats_worst = 0, 0.0
+    ws.transport.pause_reading()
+    sent, stats_worst, t0 = 0, 0.0, time.monotonic()
     try:
-        for i in range(n):
-            await ws.send("x")
+        while time.monotonic() - t0 < seconds:
+            await asyncio.wait_for(ws.send("x"), 1.0)
             sent += 1
-            if i % 10_000 == 0:
-                t0 = time.monotonic()
+            if sent % 2000 == 0:
+                t1 = time.monotonic()
                 get_json("/api/stats")
-                stats_worst = max(stats_worst, time.monotonic() - t0)
-    except websockets.exceptions.ConnectionClosed:
+                stats_worst = max(stats_worst, time.monotonic() - t1)
+    except (websockets.exceptions.ConnectionClosed, asyncio.TimeoutError):
         pass
+    took = time.monotonic() - t0
+    mid = get_json("/api/server")
     ws.transport.resume_reading()
-    seen, code, reason = await close_of(ws)
-    after = get_json("/api/server")
-    grew = (after["rss_kb"] - before) / 1024
-    print(f"  junk flood: {sent} messages sent, closed {code} {reason!r} after "
-          f"{len(seen)} messages read; RSS {before / 1024:.1f} -> {after['rss_kb'] / 1024:.1f} MB; "
+    replies, end = 0, time.monotonic() + 1.5  # (the backlog goes on at its share)
+    try:
+        while time.monotonic() < end:
+            m = json.loads(await asyncio.wait_for(ws.recv(), max(0.01, end - time.monotonic())))
+            replies += m.get("code") == "bad-message"
+    except (asyncio.TimeoutError, websockets.exceptions.ConnectionClosed):
+        pass
+    await ws.close()
+    grew = (mid["rss_kb"] - before["rss_kb"]) / 1024
+    paced = mid["embed"]["reading_paused"] - before["embed"]["reading_paused"]
+    share = 3 * 60 + 30
+    print(f"  junk flood: {sent} messages in {took:.1f} s, {replies} answered (its share: "
+          f"{share}/s, bursts of {2 * share}); its reading paused {paced} times; RSS "
+          f"{before['rss_kb'] / 1024:.1f} -> {mid['rss_kb'] / 1024:.1f} MB; "
           f"/api/stats at worst {stats_worst * 1e3:.0f} ms")
-    eq("flooder closed with 1008", (code, reason), (1008, "send queue overflow"))
-    ok("its last message says why", bool(seen) and seen[-1].get("code") == "queue-overflow",
-       seen[-1:] if seen else "nothing")
+    ok("the flood was a flood", sent > 5 * share * seconds, sent)
+    ok("it was taken at its share, no faster", replies <= share * (took + 1.5) + 2 * share,
+       (replies, took))
+    ok("and taken", replies >= share, replies)
+    ok("its reading paused", paced > 0, paced)
     ok("RSS grew by at most 16 MB", grew <= 16, f"{grew:.1f} MB")
     ok("/api/stats answered during the flood", stats_worst < 5, stats_worst)
-    eq("counted", after["embed"]["closed_overflow"] >= 1, True)
 
 
 async def sandbox_churn(db, keys):

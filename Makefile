@@ -158,6 +158,7 @@ test-cli: $(BINS) $(UNITS) $(EXAMPLES) $(B)/bench/wsload \
 	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin $(T) /usr/bin/python3 tests/cli/serve.py
 	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin $(T) sh tests/cli/deploy.sh
 	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin $(T) /usr/bin/python3 tests/cli/embed.py
+	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin $(T) /usr/bin/python3 tests/cli/hostile.py
 	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin OYK_BENCH=$(CURDIR)/$(B)/bench \
 	  $(T) /usr/bin/python3 tests/cli/streams.py
 	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin $(T) /usr/bin/python3 tests/cli/export.py

@@ -9,6 +9,7 @@
  * protocol of that name binds them, with the same callback. */
 #include <errno.h>
 #include <limits.h>
+#include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -83,6 +84,10 @@ struct pss {
 #define STALL_CHECK_US 1000000 /* how often a client is looked at */
 #define EXPORT_WRITE 65536     /* an export's bytes per writeable turn */
 #define QUERY_MAX 4096         /* a query's fragments (the headers' room) */
+#define BODY_SECS 10           /* a POST body's time to arrive whole */
+#define GUESSES 5              /* wrong admin tokens from one address ... */
+#define GUESS_WINDOW 60.0      /* ... in this many seconds: then 429 */
+#define GUESSERS 64            /* addresses remembered */
 #define EMBED_WRITE_LINES 32   /* an embed client's messages a turn, */
 #define EMBED_WRITE_BYTES 65536 /* and their bytes at most */
 
@@ -138,6 +143,13 @@ struct oyk_server {
 	struct oyk_serve_opts o;
 	struct serve_stats st;
 	/* the exports streaming now (service thread), and refusals */
+	/* wrong admin tokens by address (a ring), for the 429 */
+	struct guesser {
+		char peer[64];
+		int wrong;
+		double first;
+	} guessers[GUESSERS];
+	int next_guesser;
 	struct pss *exporting[OYK_EXPORTS_MAX_LIMIT];
 	int n_exporting;
 	uint64_t exports_refused, exports_expired;
@@ -383,6 +395,20 @@ static int token_equal(const char *given, const char *want)
 	return diff == 0;
 }
 
+/* The address's record of wrong admin tokens (made when add). */
+static struct guesser *guesser(struct oyk_server *s, const char *peer, int add)
+{
+	for (int i = 0; i < GUESSERS; i++)
+		if (s->guessers[i].peer[0] && !strcmp(s->guessers[i].peer, peer))
+			return &s->guessers[i];
+	if (!add)
+		return NULL;
+	struct guesser *g = &s->guessers[s->next_guesser++ % GUESSERS];
+	snprintf(g->peer, sizeof g->peer, "%s", peer);
+	g->wrong = 0;
+	return g;
+}
+
 static int control(struct oyk_server *s, struct lws *wsi, struct pss *pss)
 {
 	int pause = !strcmp(pss->route, "/api/run/pause");
@@ -390,17 +416,38 @@ static int control(struct oyk_server *s, struct lws *wsi, struct pss *pss)
 		return respond_error(wsi, pss, 403, "no admin token is "
 				     "configured on this server (oyk-serve "
 				     "--admin-token-file)", NULL, NULL);
+	/* guesses are limited: GUESSES wrong tokens from an address in
+	 * GUESS_WINDOW seconds, and it is refused until the window ends */
+	char peer[64] = "";
+	lws_get_peer_simple(wsi, peer, sizeof peer);
+	double now = oyk_clock_mono();
+	struct guesser *g = guesser(s, peer, 0);
+	if (g && now - g->first > GUESS_WINDOW)
+		g->wrong = 0;
+	if (g && g->wrong >= GUESSES) {
+		char after[16];
+		snprintf(after, sizeof after, "%.0f",
+			 ceil(GUESS_WINDOW - (now - g->first)));
+		return respond_error(wsi, pss, 429, "too many wrong admin "
+				     "tokens from this address: try again "
+				     "later", "retry-after:", after);
+	}
 	char auth[512] = "";
 	if (lws_hdr_total_length(wsi, WSI_TOKEN_HTTP_AUTHORIZATION) >=
 	    (int)sizeof auth ||
 	    lws_hdr_copy(wsi, auth, sizeof auth, WSI_TOKEN_HTTP_AUTHORIZATION) < 0)
 		auth[0] = '\0';
-	if (strncmp(auth, "Bearer ", 7) || !token_equal(auth + 7, s->o.admin_token))
+	if (strncmp(auth, "Bearer ", 7) || !token_equal(auth + 7, s->o.admin_token)) {
+		if (auth[0] && (g = guesser(s, peer, 1)) && g->wrong++ == 0)
+			g->first = now;
 		return respond_error(wsi, pss, 401, auth[0]
 				     ? "wrong admin token"
 				     : "an admin token is needed: "
 				       "Authorization: Bearer <token>",
 				     "www-authenticate:", "Bearer");
+	}
+	if ((g = guesser(s, peer, 0)))
+		g->wrong = 0;
 	oyk_buf_reset(&pss->body);
 	if (s->o.pause(s->o.ctx, pause)) {
 		return respond_error(wsi, pss, 500, "cannot record the paused "
@@ -824,6 +871,12 @@ static int http_request(struct oyk_server *s, struct lws *wsi, struct pss *pss,
 				return respond_error(wsi, pss, 413, "request "
 						     "body too large", NULL, NULL);
 			pss->awaiting_body = 1; /* answered once it is in */
+			/* a body that trickles in (slowloris) holds a
+			 * connection: it has BODY_SECS to arrive whole */
+			lws_set_timeout(wsi, PENDING_TIMEOUT_HTTP_CONTENT,
+					BODY_SECS);
+			/* (lws restarts that timeout at every piece) */
+			lws_set_timer_usecs(wsi, BODY_SECS * LWS_US_PER_SEC);
 			return 0;
 		}
 		return control(s, wsi, pss);
@@ -1286,6 +1339,7 @@ static int callback(struct lws *wsi, enum lws_callback_reasons reason,
 		if (!pss->awaiting_body)
 			return 0;
 		pss->awaiting_body = 0;
+		lws_set_timer_usecs(wsi, LWS_SET_TIMER_USEC_CANCEL);
 		return control(s, wsi, pss);
 	case LWS_CALLBACK_HTTP_WRITEABLE:
 		return http_writeable(s, wsi, pss);
@@ -1381,6 +1435,12 @@ static int callback(struct lws *wsi, enum lws_callback_reasons reason,
 			return embed_timer_fired(s, wsi, pss);
 		if (pss->kind == KIND_REPLAY)
 			return 0;
+		if (pss->kind == KIND_HTTP && pss->awaiting_body) {
+			/* a POST body still not whole after BODY_SECS */
+			lws_set_timeout(wsi, PENDING_TIMEOUT_USER_OK,
+					LWS_TO_KILL_ASYNC);
+			return 0;
+		}
 		if (pss->kind == KIND_HTTP) {
 			/* an export at its max life, however slowly its client
 			 * reads (a full socket is never writeable): cut */

@@ -15,6 +15,9 @@ quotas holding, the record intact.
   stream (2 a client, 8 in all), the rest refused with 429 or 503 and
   Retry-After; file descriptors bounded; a slow reader's export is cut
   at --export-max-life and its snapshot let go
+- admin token guesses: five wrong ones from an address, then 429 with
+  Retry-After (the right one too, until the minute is over); a POST body
+  that trickles in is cut after 10 s
 
 Run with Debian's python3 (python3-websockets):
     OYK_BIN=build/bin /usr/bin/python3 tests/cli/hostile.py
@@ -370,6 +373,48 @@ def slow_reader():
     eq("counted", st["cut_at_max_life"] >= 1, True)
 
 
+def http(method, path, headers=None, body=None):
+    import http.client
+    c = http.client.HTTPConnection("127.0.0.1", E.PORT, timeout=10)
+    c.request(method, path, body=body, headers=headers or {})
+    r = c.getresponse()
+    out = r.status, {k.lower(): v for k, v in r.getheaders()}, r.read()
+    c.close()
+    return out
+
+
+def admin_guesses(token):
+    codes = [http("POST", "/api/run/pause", {"Authorization": f"Bearer guess-{i:04d}"}, b"")[0]
+             for i in range(6)]
+    eq("five wrong tokens, then refused", codes, [401] * 5 + [429])
+    status, h, body = http("POST", "/api/run/resume", {"Authorization": "Bearer " + token}, b"")
+    eq("the right one too, meanwhile", (status, "retry-after" in h), (429, True))
+    ok("it says when", 0 < int(h.get("retry-after", "0")) <= 60, h.get("retry-after"))
+    eq("reads are not limited", http("GET", "/api/stats")[0], 200)
+
+
+def slow_post_body():
+    s = socket.create_connection(("127.0.0.1", E.PORT))
+    s.sendall(b"POST /api/run/pause HTTP/1.1\r\nHost: x\r\nContent-Length: 100\r\n\r\n")
+    t0, closed = time.monotonic(), None
+    s.settimeout(0.5)
+    while time.monotonic() - t0 < 25:
+        try:
+            s.sendall(b"x")
+            if s.recv(4096) == b"":
+                closed = time.monotonic() - t0
+                break
+        except socket.timeout:
+            pass
+        except (BrokenPipeError, ConnectionResetError):
+            closed = time.monotonic() - t0
+            break
+        time.sleep(0.5)
+    s.close()
+    print(f"  a POST body a byte a second: cut after {closed} s")
+    ok("a trickling body is cut after 10 s", closed is not None and 8 < closed < 16, closed)
+
+
 def main():
     db = os.path.join(E.TMP, "h.db")
     # (150 short generations: an export of 11 MB, more than the sockets'
@@ -383,7 +428,12 @@ def main():
         r = E.tool("oyk-serve", "key", "add", "--workspace", ws, "--tier", tier, "--db", db)
         eq(f"key add {name}", r.returncode, 0)
         keys[name] = r.stdout.strip()
-    server = E.start_server(db, "--embed-idle", "5", "--export-max-life", "3")
+    token = "hostile-admin-token-0123456789"
+    with open(os.path.join(E.TMP, "token"), "w") as f:
+        f.write(token + "\n")
+    os.chmod(os.path.join(E.TMP, "token"), 0o600)
+    server = E.start_server(db, "--embed-idle", "5", "--export-max-life", "3",
+                            "--admin-token-file", os.path.join(E.TMP, "token"))
     try:
         asyncio.run(junk_flood(keys))
         asyncio.run(sandbox_churn(db, keys))
@@ -393,6 +443,8 @@ def main():
         again = unread_exports(server)
         ok("fds do not grow from one round to the next", again <= after + 2, (after, again))
         slow_reader()
+        admin_guesses(token)
+        slow_post_body()
         eq("the site still answers", "morphologies_catalogued" in get_json("/api/stats"), True)
     finally:
         rc = E.stop_server(server)

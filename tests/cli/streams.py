@@ -213,7 +213,8 @@ def main():
         eq("/api/server status", status, 200)
         eq("/api/server keys", list(js), ["viewers", "viewers_total", "streams", "bytes_sent",
            "payload_bytes", "bytes_sent_per_second", "payload_bytes_per_second",
-           "frames_dropped", "cpu_seconds", "rss_kb", "uptime_seconds", "deflate"])
+           "frames_dropped", "cpu_seconds", "rss_kb", "uptime_seconds", "deflate", "embed", "world_control",
+            "exports"])
         eq("/api/server viewers", js["viewers"], {"lab": 1, "world": 0, "lab_compact": 0,
                                                   "world_compact": 1})
         eq("/api/server stream keys", list(js["streams"]["world"]),

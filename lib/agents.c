@@ -77,8 +77,8 @@ struct oyk_agent {
 	const char *end_reason;  /* overrides the World's (quota, latency) */
 	double quota_checked;
 	struct sandbox *sandbox; /* this embodiment's, or NULL */
-	double tokens, tokens_at; /* its share of messages (a bucket) */
-	long paced;              /* times its reading was paused */
+	double tokens, tokens_at; /* its share of messages (a bucket, on
+				     the monotonic clock) */
 	double idle_since;       /* wall: without a body since */
 	/* from the World's thread, under all->mu */
 	struct line *in_head, **in_tail;
@@ -103,6 +103,7 @@ struct oyk_agents {
 	struct sandbox *stopping;
 	pthread_cond_t cv;
 	long overflows, idle_closed; /* sessions closed for these */
+	long paced;                  /* pauses of a client's reading */
 };
 
 
@@ -293,13 +294,13 @@ void oyk_agents_counts(struct oyk_agents *a, struct oyk_agents_counts *out)
 		out->embodied += s->state == EMBODIED;
 		out->sandboxes += s->sandbox != NULL;
 		out->queued_lines += s->out_n;
-		out->paced += s->paced;
 	}
 	pthread_mutex_lock(&a->mu);
 	for (struct sandbox *b = a->stopping; b; b = b->next)
 		out->sandboxes_stopping++;
 	pthread_mutex_unlock(&a->mu);
 	out->overflows = a->overflows;
+	out->paced = a->paced;
 	out->idle_closed = a->idle_closed;
 }
 
@@ -326,7 +327,8 @@ int oyk_agent_may_receive(struct oyk_agent *s, double now)
 	refill(s, now);
 	s->tokens -= 1; /* taken in any case: it is read already */
 	if (s->tokens < 0) {
-		s->paced++;
+		if (s->tokens >= -1)
+			s->all->paced++; /* a pause begins */
 		return 0;
 	}
 	return 1;
@@ -536,6 +538,8 @@ static int world_write(struct oyk_agent *s, const struct oyk_buf *b)
 
 static void world_say(struct oyk_agent *s, const char *type, const double *act)
 {
+	if (!s->slot[0])
+		return; /* no body: nothing to say about it */
 	struct oyk_buf b = OYK_BUF_INIT;
 	oyk_buf_printf(&b, "{\"type\":\"%s\",\"slot\":\"%s\"", type, s->slot);
 	if (act) {
@@ -671,9 +675,9 @@ static void drop_sandbox(struct oyk_agent *s)
 	struct sandbox *b = s->sandbox;
 	if (!b)
 		return;
-	s->sandbox = NULL;
 	struct oyk_agents *a = b->all;
 	pthread_mutex_lock(&a->mu);
+	s->sandbox = NULL; /* (the World's reader looks at it, under mu) */
 	b->next = a->stopping;
 	a->stopping = b;
 	pthread_mutex_unlock(&a->mu);
@@ -690,7 +694,9 @@ static void drop_sandbox(struct oyk_agent *s)
 static void idle(struct oyk_agent *s)
 {
 	s->state = IDLE;
-	s->slot[0] = '\0';
+	pthread_mutex_lock(&s->all->mu);
+	s->slot[0] = '\0'; /* (the World's reader matches slots, under mu) */
+	pthread_mutex_unlock(&s->all->mu);
 	s->idle_since = oyk_clock_wall();
 	drop_sandbox(s);
 }
@@ -733,7 +739,11 @@ static void embody(struct oyk_agent *s, int respawn)
 	if (s->req.sandbox) {
 		/* a sandbox of its own, for this embodiment */
 		char err[300];
-		if (!(s->sandbox = sandbox_start(s, &b, err, sizeof err))) {
+		struct sandbox *box = sandbox_start(s, &b, err, sizeof err);
+		pthread_mutex_lock(&a->mu);
+		s->sandbox = box;
+		pthread_mutex_unlock(&a->mu);
+		if (!box) {
 			oyk_buf_free(&b);
 			idle(s);
 			send_error(s, "unavailable", err);
@@ -1008,6 +1018,7 @@ static void round_trips(struct oyk_agent *s, struct oyk_buf *b)
 static void end_embodiment(struct oyk_agent *s, const char *reason,
 			   double lifespan, double dist, int tell_world)
 {
+	int closing = s->state == CLOSING;
 	if (tell_world)
 		world_say(s, "release", NULL);
 	int respawn = s->req.auto_respawn && s->state == EMBODIED &&
@@ -1034,10 +1045,26 @@ static void end_embodiment(struct oyk_agent *s, const char *reason,
 		oyk_buf_puts(&b, "}");
 		send_buf(s, &b);
 		oyk_buf_free(&b);
+		if (s->state == CLOSING && !closing)
+			return; /* that overflowed: closed, ended, no respawn */
 	}
 	idle(s);
-	if (respawn)
+	if (respawn) {
+		/* a new body counts against the quota like any: the old
+		 * sandbox counts until it is gone */
+		struct oyk_embed_quota q;
+		oyk_embed_quota(s->owner.tier, &q);
+		if (live_agents(s->all, s->owner.workspace_id) >= q.concurrent) {
+			char msg[200];
+			snprintf(msg, sizeof msg, "no respawn: workspace '%s' "
+				 "already has %d live agents, the %s tier's limit",
+				 s->owner.workspace, q.concurrent,
+				 oyk_tier_name(s->owner.tier));
+			send_error(s, "concurrent-agents", msg);
+			return;
+		}
 		embody(s, 1);
+	}
 }
 
 static void from_world(struct oyk_agent *s, struct line *l, double now)
@@ -1124,6 +1151,8 @@ void oyk_agent_pump(struct oyk_agent *s, double now)
 	while (s->state == EMBODIED &&
 	       (step = oyk_embed_overdue(&s->steps, now)) >= 0) {
 		skip(s, step);
+		if (s->state != EMBODIED)
+			break; /* that overflowed: closed already */
 		if (s->steps.consecutive >= OYK_EMBED_SKIPS) {
 			char msg[160];
 			snprintf(msg, sizeof msg, "%d steps in a row had no action "

@@ -970,6 +970,12 @@ int oyk_api_export_next(struct oyk_api_export *x, struct oyk_buf *out,
 	return oyk_export_next(x->export, out, err, errsz);
 }
 
+void oyk_api_export_interrupt(struct oyk_api_export *x)
+{
+	if (x && x->db)
+		sqlite3_interrupt(oyk_db_handle(x->db));
+}
+
 void oyk_api_export_free(struct oyk_api_export *x)
 {
 	if (!x)

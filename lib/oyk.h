@@ -916,12 +916,12 @@ int oyk_agents_auth(struct oyk_agents *a, const char *key,
 #define OYK_EMBED_RATE_PER_HZ 3
 #define OYK_EMBED_RATE_EXTRA 30
 #define OYK_EMBED_RATE_BURST_SECS 2.0
-/* Count one message of s's client (received at now, wall seconds)
+/* Count one message of s's client (received at now, oyk_clock_mono)
  * against its share: 1 while the share lasts, 0 once it is spent (in
  * debt: messages the server had read already count too), when the
  * caller stops reading the client until oyk_agent_rx_resume_at. */
 int oyk_agent_may_receive(struct oyk_agent *s, double now);
-/* When s's share has a message again (wall seconds). */
+/* When s's share has a message again (oyk_clock_mono). */
 double oyk_agent_rx_resume_at(const struct oyk_agent *s);
 /* How many sessions (sockets) the key has open now (service thread). */
 int oyk_agents_sockets(struct oyk_agents *a, int64_t key_id);
@@ -1509,6 +1509,9 @@ struct oyk_api_export *oyk_api_export_new(struct oyk_api *a, const char *query,
 int oyk_api_export_next(struct oyk_api_export *x, struct oyk_buf *out,
 			char *err, size_t errsz);
 void oyk_api_export_free(struct oyk_api_export *x);
+/* Stop a step of x in progress (from any thread: sqlite3_interrupt on
+ * its connection); its next bytes are then an error. */
+void oyk_api_export_interrupt(struct oyk_api_export *x);
 /* Answer GET /api/dataset/trajectories?genome=ID[&format=json|parquet]
  * (query raw). format=parquet: the trajectories export of that genome
  * (the long format, one row per sample), checked whole before it starts,

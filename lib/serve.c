@@ -56,6 +56,7 @@ struct pss {
 	size_t xoff;           /* ... from here */
 	int xdone;             /* the export has given its last bytes */
 	lws_usec_t xstarted;   /* when its snapshot began */
+	int cut;               /* cut at its max life (counted once) */
 	char peer[64];         /* the client's address (the per-client cap) */
 	int chunked;           /* HTTP/1.1: the chunked transfer coding */
 	unsigned char *frame;  /* LWS_PRE, a chunk's framing and its bytes */
@@ -135,6 +136,7 @@ struct xjob {
 	struct oyk_buf ready; /* made, not yet taken */
 	int done;             /* 1 the end is in ready, -1 failed */
 	int cancel;
+	int starved;          /* the service thread found nothing: wake it */
 	int refs;
 };
 #define XJOB_HIGH (256 * 1024)
@@ -149,9 +151,11 @@ struct oyk_server {
 		int wrong;
 		double first;
 	} guessers[GUESSERS];
-	int next_guesser;
+	unsigned next_guesser;
 	struct pss *exporting[OYK_EXPORTS_MAX_LIMIT];
 	int n_exporting;
+	int producers;   /* producer threads alive (atomic): the cap counts
+			    them too, a cancelled one until it has ended */
 	uint64_t exports_refused, exports_expired;
 	struct lws_context *ctx;
 	struct lws_protocols protocols[3];
@@ -396,17 +400,26 @@ static int token_equal(const char *given, const char *want)
 }
 
 /* The address's record of wrong admin tokens (made when add). */
-static struct guesser *guesser(struct oyk_server *s, const char *peer, int add)
+/* The address's record of wrong admin tokens (made when add, in place
+ * of one not locked out: when all are, NULL, and the caller refuses). */
+static struct guesser *guesser(struct oyk_server *s, const char *peer, int add,
+			       double now)
 {
 	for (int i = 0; i < GUESSERS; i++)
 		if (s->guessers[i].peer[0] && !strcmp(s->guessers[i].peer, peer))
 			return &s->guessers[i];
 	if (!add)
 		return NULL;
-	struct guesser *g = &s->guessers[s->next_guesser++ % GUESSERS];
-	snprintf(g->peer, sizeof g->peer, "%s", peer);
-	g->wrong = 0;
-	return g;
+	for (int k = 0; k < GUESSERS; k++) {
+		struct guesser *g = &s->guessers[s->next_guesser++ % GUESSERS];
+		if (g->peer[0] && g->wrong >= GUESSES &&
+		    now - g->first <= GUESS_WINDOW)
+			continue; /* locked out: kept */
+		snprintf(g->peer, sizeof g->peer, "%s", peer);
+		g->wrong = 0;
+		return g;
+	}
+	return NULL;
 }
 
 static int control(struct oyk_server *s, struct lws *wsi, struct pss *pss)
@@ -418,10 +431,10 @@ static int control(struct oyk_server *s, struct lws *wsi, struct pss *pss)
 				     "--admin-token-file)", NULL, NULL);
 	/* guesses are limited: GUESSES wrong tokens from an address in
 	 * GUESS_WINDOW seconds, and it is refused until the window ends */
-	char peer[64] = "";
+	char peer[64] = "?";
 	lws_get_peer_simple(wsi, peer, sizeof peer);
 	double now = oyk_clock_mono();
-	struct guesser *g = guesser(s, peer, 0);
+	struct guesser *g = guesser(s, peer, 0, now);
 	if (g && now - g->first > GUESS_WINDOW)
 		g->wrong = 0;
 	if (g && g->wrong >= GUESSES) {
@@ -438,7 +451,11 @@ static int control(struct oyk_server *s, struct lws *wsi, struct pss *pss)
 	    lws_hdr_copy(wsi, auth, sizeof auth, WSI_TOKEN_HTTP_AUTHORIZATION) < 0)
 		auth[0] = '\0';
 	if (strncmp(auth, "Bearer ", 7) || !token_equal(auth + 7, s->o.admin_token)) {
-		if (auth[0] && (g = guesser(s, peer, 1)) && g->wrong++ == 0)
+		if (auth[0] && !(g = guesser(s, peer, 1, now)))
+			return respond_error(wsi, pss, 429, "too many wrong admin "
+					     "tokens: try again later",
+					     "retry-after:", "60");
+		if (auth[0] && g->wrong++ == 0)
 			g->first = now;
 		return respond_error(wsi, pss, 401, auth[0]
 				     ? "wrong admin token"
@@ -446,7 +463,7 @@ static int control(struct oyk_server *s, struct lws *wsi, struct pss *pss)
 				       "Authorization: Bearer <token>",
 				     "www-authenticate:", "Bearer");
 	}
-	if ((g = guesser(s, peer, 0)))
+	if ((g = guesser(s, peer, 0, now)))
 		g->wrong = 0;
 	oyk_buf_reset(&pss->body);
 	if (s->o.pause(s->o.ctx, pause)) {
@@ -495,8 +512,14 @@ static void *xjob_run(void *arg)
 		oyk_buf_append(&j->ready, piece.data, piece.len);
 		if (r <= 0)
 			j->done = r == 0 ? 1 : -1;
+		/* the service thread is woken only when it waits for this
+		 * (a wake looks at every client), and never once it has let
+		 * go: the server may be gone then */
+		if (!j->cancel && (j->starved || r <= 0)) {
+			j->starved = 0;
+			oyk_server_wake(j->s);
+		}
 		pthread_mutex_unlock(&j->mu);
-		oyk_server_wake(j->s);
 		if (r <= 0)
 			break;
 	}
@@ -507,7 +530,9 @@ static void *xjob_run(void *arg)
 	j->x = NULL;
 	pthread_mutex_unlock(&j->mu);
 	oyk_api_export_free(x);
+	struct oyk_server *s = j->s;
 	xjob_unref(j);
+	__atomic_sub_fetch(&s->producers, 1, __ATOMIC_RELEASE);
 	return NULL;
 }
 
@@ -524,6 +549,7 @@ static struct xjob *xjob_start(struct oyk_server *s, struct oyk_api_export *x)
 	j->x = x;
 	j->s = s;
 	j->refs = 2;
+	__atomic_add_fetch(&s->producers, 1, __ATOMIC_ACQ_REL);
 	pthread_attr_t at;
 	pthread_attr_init(&at);
 	pthread_attr_setdetachstate(&at, PTHREAD_CREATE_DETACHED);
@@ -531,6 +557,7 @@ static struct xjob *xjob_start(struct oyk_server *s, struct oyk_api_export *x)
 	int bad = pthread_create(&t, &at, xjob_run, j);
 	pthread_attr_destroy(&at);
 	if (bad) {
+		__atomic_sub_fetch(&s->producers, 1, __ATOMIC_RELEASE);
 		xjob_free(j);
 		return NULL;
 	}
@@ -543,6 +570,9 @@ static void xjob_release(struct xjob *j)
 {
 	pthread_mutex_lock(&j->mu);
 	j->cancel = 1;
+	/* a step in progress (one sqlite3_step may scan a whole table)
+	 * stops now, not when it is done */
+	oyk_api_export_interrupt(j->x);
 	pthread_cond_signal(&j->cv);
 	pthread_mutex_unlock(&j->mu);
 	xjob_unref(j);
@@ -553,8 +583,15 @@ static void xjob_release(struct xjob *j)
 static int xjob_take(struct xjob *j, struct oyk_buf *out)
 {
 	pthread_mutex_lock(&j->mu);
-	oyk_buf_append(out, j->ready.data, j->ready.len);
+	if (!out->len) { /* (always: what it took last is written) */
+		struct oyk_buf t = *out;
+		*out = j->ready;
+		j->ready = t;
+	} else {
+		oyk_buf_append(out, j->ready.data, j->ready.len);
+	}
 	oyk_buf_reset(&j->ready);
+	j->starved = !out->len && !j->done;
 	int done = j->done;
 	pthread_cond_signal(&j->cv);
 	pthread_mutex_unlock(&j->mu);
@@ -601,9 +638,12 @@ static int export_refused(struct oyk_server *s, struct lws *wsi,
 	int per = s->o.exports_per_client > 0 ? s->o.exports_per_client
 					      : OYK_EXPORTS_PER_CLIENT;
 	char msg[200];
-	if (s->n_exporting >= exports_max(s)) {
+	int live = __atomic_load_n(&s->producers, __ATOMIC_ACQUIRE);
+	if (live < s->n_exporting)
+		live = s->n_exporting;
+	if (live >= exports_max(s)) {
 		snprintf(msg, sizeof msg, "%d exports are streaming, the server's "
-			 "limit: try again later", s->n_exporting);
+			 "limit: try again later", live);
 		s->exports_refused++;
 		return respond_error(wsi, pss, 503, msg, "retry-after:", "10")
 			? -1 : 503;
@@ -704,7 +744,8 @@ static int export_writeable(struct oyk_server *s, struct lws *wsi,
 	lws_set_timeout(wsi, PENDING_TIMEOUT_HTTP_CONTENT, idle_secs(s));
 	if (!pss->head && !pss->xdone &&
 	    lws_now_usecs() - pss->xstarted > export_life_us(s)) {
-		s->exports_expired++;
+		s->exports_expired += !pss->cut;
+		pss->cut = 1;
 		return -1;
 	}
 	if (!pss->head && pss->xoff == pss->xbuf.len && !pss->xdone) {
@@ -714,8 +755,12 @@ static int export_writeable(struct oyk_server *s, struct lws *wsi,
 		if (r < 0)
 			return -1; /* cut short: no final chunk */
 		pss->xdone = r == 0;
-		if (!pss->xbuf.len && !pss->xdone)
-			return 0; /* woken when the producer has more */
+		if (!pss->xbuf.len && !pss->xdone) {
+			/* the producer is slow, not the client: no idle
+			 * timeout until it has more (it wakes us then) */
+			lws_set_timeout(wsi, NO_PENDING_TIMEOUT, 0);
+			return 0;
+		}
 	}
 	size_t left = pss->head ? 0 : pss->xbuf.len - pss->xoff;
 	size_t n = left < EXPORT_WRITE ? left : EXPORT_WRITE;
@@ -1144,8 +1189,9 @@ static void embed_timer(struct lws *wsi, struct pss *pss, double now)
 	/* the next step's deadline, or a second for the stall check, or
 	 * when its share refills (reading paused) */
 	double d = oyk_agent_deadline(pss->agent) - now;
-	if (pss->rx_paused && oyk_agent_rx_resume_at(pss->agent) - now < d)
-		d = oyk_agent_rx_resume_at(pss->agent) - now;
+	double refill = oyk_agent_rx_resume_at(pss->agent) - oyk_clock_mono();
+	if (pss->rx_paused && refill < d)
+		d = refill;
 	if (!(d < 1.0))
 		d = 1.0;
 	if (d < 0.0005)
@@ -1179,6 +1225,15 @@ static int embed_writeable(struct lws *wsi, struct pss *pss)
 	pss->took = lws_now_usecs();
 	const char *reason;
 	int code = oyk_agent_close_code(pss->agent, &reason);
+	if (code && pss->rx_paused) {
+		/* read again first: the client's answer to the close must
+		 * be read (else the socket ends with a reset, and the close
+		 * reaches it as 1006); the close goes on the next turn */
+		pss->rx_paused = 0;
+		lws_rx_flow_control(wsi, 1);
+		lws_callback_on_writable(wsi);
+		return 0;
+	}
 	if (code) {
 		/* Everything queued has gone; now the close, which lws sends
 		 * and then keeps the socket open until the client's close
@@ -1222,7 +1277,7 @@ static int embed_receive(struct lws *wsi, struct pss *pss, const void *in,
 	lws_callback_on_writable(wsi);
 	/* its fair share: past it, this socket is not read until the
 	 * share refills (a flood waits in TCP, at the flooder's cost) */
-	if (!oyk_agent_may_receive(pss->agent, oyk_clock_wall()) &&
+	if (!oyk_agent_may_receive(pss->agent, oyk_clock_mono()) &&
 	    !pss->rx_paused) {
 		pss->rx_paused = 1;
 		lws_rx_flow_control(wsi, 0);
@@ -1246,7 +1301,7 @@ static int embed_timer_fired(struct oyk_server *s, struct lws *wsi,
 		return 0;
 	}
 	if (pss->rx_paused &&
-	    oyk_agent_rx_resume_at(pss->agent) <= oyk_clock_wall()) {
+	    oyk_agent_rx_resume_at(pss->agent) <= oyk_clock_mono()) {
 		pss->rx_paused = 0;
 		lws_rx_flow_control(wsi, 1);
 	}
@@ -1444,8 +1499,9 @@ static int callback(struct lws *wsi, enum lws_callback_reasons reason,
 		if (pss->kind == KIND_HTTP) {
 			/* an export at its max life, however slowly its client
 			 * reads (a full socket is never writeable): cut */
-			if (pss->job && !pss->xdone) {
+			if (pss->job && !pss->xdone && !pss->cut) {
 				s->exports_expired++;
+				pss->cut = 1;
 				/* reset, not closed: the megabytes the
 				 * socket still holds for it would take
 				 * as long as it reads to drain first */
@@ -1674,7 +1730,12 @@ void oyk_server_free(struct oyk_server *s)
 {
 	if (!s)
 		return;
-	lws_context_destroy(s->ctx);
+	lws_context_destroy(s->ctx); /* every export let go: interrupted */
+	/* the producers still ending hold s: wait for them (a step that
+	 * was interrupted ends at once) */
+	for (int i = 0; i < 500 &&
+	     __atomic_load_n(&s->producers, __ATOMIC_ACQUIRE) > 0; i++)
+		usleep(10000);
 	free(s);
 }
 

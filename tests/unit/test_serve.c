@@ -594,23 +594,6 @@ static void control_with_a_token(void **state)
 	(void)state;
 	struct srv *v = server_up("s3cret-token");
 	struct resp r;
-	static const char *const wrong[] = {
-		"Content-Length: 0\r\n",
-		"Authorization: Bearer nope\r\nContent-Length: 0\r\n",
-		"Authorization: Bearer s3cret-token-x\r\nContent-Length: 0\r\n",
-		"Authorization: Bearer s3cret-toke\r\nContent-Length: 0\r\n",
-		"Authorization: Basic s3cret-token\r\nContent-Length: 0\r\n",
-		"Authorization: s3cret-token\r\nContent-Length: 0\r\n",
-	};
-	for (size_t i = 0; i < sizeof wrong / sizeof *wrong; i++) {
-		request(v, "POST", "/api/run/pause", wrong[i], NULL, &r);
-		expect(&r, 401);
-		has_header(&r, "www-authenticate", "Bearer");
-		has_header(&r, "access-control-allow-origin", "*");
-		json_error_body(&r);
-		resp_free(&r);
-	}
-	assert_int_equal(atomic_load(&v->n_pauses), 0);
 	const char *right = "Authorization: Bearer s3cret-token\r\n"
 			    "Content-Length: 0\r\n";
 	request(v, "POST", "/api/run/pause", right, NULL, &r);
@@ -644,6 +627,33 @@ static void control_with_a_token(void **state)
 	request(v, "POST", "/api/run/pause", right, NULL, &r);
 	expect(&r, 500);
 	json_error_body(&r);
+	resp_free(&r);
+	assert_int_equal(atomic_load(&v->n_pauses), 4);
+	/* wrong ones: 401, five of them (a missing header is not a guess),
+	 * then this address is refused for the minute, the right one too */
+	static const char *const wrong[] = {
+		"Content-Length: 0\r\n",
+		"Authorization: Bearer nope\r\nContent-Length: 0\r\n",
+		"Authorization: Bearer s3cret-token-x\r\nContent-Length: 0\r\n",
+		"Authorization: Bearer s3cret-toke\r\nContent-Length: 0\r\n",
+		"Authorization: Basic s3cret-token\r\nContent-Length: 0\r\n",
+		"Authorization: s3cret-token\r\nContent-Length: 0\r\n",
+	};
+	for (size_t i = 0; i < sizeof wrong / sizeof *wrong; i++) {
+		request(v, "POST", "/api/run/pause", wrong[i], NULL, &r);
+		expect(&r, 401);
+		has_header(&r, "www-authenticate", "Bearer");
+		has_header(&r, "access-control-allow-origin", "*");
+		json_error_body(&r);
+		resp_free(&r);
+	}
+	request(v, "POST", "/api/run/pause", wrong[1], NULL, &r);
+	expect(&r, 429);
+	json_error_body(&r);
+	resp_free(&r);
+	request(v, "POST", "/api/run/pause", right, NULL, &r);
+	expect(&r, 429);
+	assert_non_null(header(&r, "retry-after"));
 	resp_free(&r);
 	assert_int_equal(atomic_load(&v->n_pauses), 4);
 	server_down(v);

@@ -472,6 +472,7 @@ async def junk_flood(pid, key, tmp):
     before = get_json("/api/server")["rss_kb"]
     peak_ok = reset_peak(pid)
     closed0 = get_json("/api/server").get("embed", {}).get("closed_overflow", 0)
+    before_paused = get_json("/api/server").get("embed", {}).get("reading_paused", 0)
     sampler = Sampler(tmp, pid, "junk")
     cpu = Cpu(pid)
     try:
@@ -525,9 +526,15 @@ async def junk_flood(pid, key, tmp):
     print("  " + cpu_line)
     print(f"junk flood: time to send {t_sent - t0:.2f} s for {sent:,} messages "
           f"(no target: reported)")
-    print(f"junk flood: flooder closed with {code} {reason!r} "
-          f"(expected 1008 'send queue overflow') "
-          f"{verdict((code, reason) == (1008, 'send queue overflow'))}")
+    # the server takes a client's messages at its fair share (oyk-serve(1)
+    # EMBEDDING API, Limits): a flooder is paced, its reading paused, and
+    # closed with 1008 only when what waits for it passes the bound
+    paused = after.get("embed", {}).get("reading_paused")
+    paced = paused is not None and paused > before_paused
+    print(f"junk flood: flooder paced to its share (reading paused "
+          f"{(paused or 0) - before_paused} times), closed {code} {reason!r} "
+          f"(expected: paced, or closed 1008 'send queue overflow') "
+          f"{verdict(paced or (code, reason) == (1008, 'send queue overflow'))}")
     print(f"junk flood: RSS growth {grew_peak:+.1f} MB at peak, {grew_end:+.1f} MB at the end "
           f"(target <= 16 MB) {verdict(grew_peak <= 16)}")
     stats_line("junk flood", sampler.stats_ms(t0, t_end), sampler.failures(t0, t_end))

@@ -6,7 +6,7 @@
 # (the records evolution.sh leaves, d100-sS.db) and with --duration 60
 # (made here, p60-sS.db, resumed when partial); each run's champion (its
 # best genome) and its top 4 then measured alike: oyk-eval --duration 15
-# --sustain 60, the root's travel from 15 s to 60 s (sustained_distance).
+# --sustain=60, the root's travel from 15 s to 60 s (sustained_distance).
 # Per seed and as median and minimum, beside each run's best fitness.
 #
 # Environment: OYK_BIN; OYK_BENCH_EVO_DIR (the records; default a
@@ -55,7 +55,7 @@ for dur in 15 60; do
 		if [ $dur = 15 ]; then db=$dir/d100-s$s.db; else db=$dir/p60-s$s.db; fi
 		/usr/bin/python3 "$here/../cli/sq.py" "$db" \
 			"SELECT genome_json FROM genomes WHERE generation <= $gens ORDER BY fitness DESC LIMIT 4" |
-			"$bin/oyk-eval" -j 2 --density 100 --duration 15 --sustain 60 |
+			"$bin/oyk-eval" -j 2 --density 100 --duration 15 --sustain=60 |
 			jq -c --arg d "$dur" --arg s "$s" '{d: $d, s: $s, f15: .fitness, sus: .sustained_distance}' \
 			>>"$tmp/measured"
 		q "$db" "SELECT $dur, $s, max(fitness) FROM genomes" >>"$tmp/best"

@@ -53,7 +53,7 @@ BENCHES  := $(patsubst tests/bench/%.c,$(B)/bench/%,$(BENCH_SRC))
 
 .PHONY: all help deps test test-unit test-cli test-asan test-web test-doc \
         test-clients test-cluster bench run install uninstall clean web \
-        fuzz test-fuzz
+        fuzz test-fuzz test-tsan
 .DEFAULT_GOAL := all
 .SECONDARY:
 
@@ -73,7 +73,7 @@ $(B)/examples/embed-agent: examples/embed-agent.c
 help:
 	@echo "make            build build/lib/liboyk.a and build/bin/oyk-*"
 	@echo "make deps       install the missing Debian packages (root or sudo)"
-	@echo "make test       deps, build, unit + CLI + browser + cluster + doc tests, then unit + CLI under ASan+UBSan"
+	@echo "make test       deps, build, unit + CLI + browser + cluster + doc + fuzz tests, the threaded parts under TSan, then unit + CLI under ASan+UBSan"
 	@echo "make test-doc   run README.md's and the man pages' examples as written"
 	@echo "make fuzz       run each libFuzzer harness for FUZZ_SECS s (default 60; make test-fuzz: corpora + 10 s each)"
 	@echo "make bench      deps, build, run the benchmarks in tests/bench/"
@@ -199,14 +199,27 @@ test-asan:
 	$(Q)$(MAKE) --no-print-directory B=build/asan OPT="-O1 -g" \
 	  SAN="$(SAN_FLAGS)" test-unit test-cli
 
+# The threaded parts built with ThreadSanitizer: their unit tests, and the
+# hostile clients against a TSan oyk-serve (tests/cli/tsan.sh).
+TSAN_UNITS = test_child test_hub test_pool test_evalcmd test_agents \
+             test_serve test_peer
+test-tsan:
+	$(Q)$(MAKE) --no-print-directory B=build/tsan OPT="-O1 -g" \
+	  SAN="-fsanitize=thread" build/tsan/bin/oyk-serve \
+	  $(patsubst %,build/tsan/tests/%,$(TSAN_UNITS))
+	$(Q)TSAN_OPTIONS=halt_on_error=1:second_deadlock_stack=1 \
+	  $(T) sh tests/run-unit.sh $(patsubst %,build/tsan/tests/%,$(TSAN_UNITS))
+	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin OYK_TSAN_SERVE=build/tsan/bin/oyk-serve \
+	  $(T) sh tests/cli/tsan.sh
+
 test: deps
 	$(Q)$(MAKE) --no-print-directory all test-unit test-cli test-web \
-	  test-cluster test-doc test-fuzz
+	  test-cluster test-doc test-fuzz test-tsan
 	$(Q)ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 \
 	  LSAN_OPTIONS=suppressions=$(CURDIR)/tests/lsan.supp \
 	  UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
 	  $(MAKE) --no-print-directory test-asan
-	@echo "make test: all passed (plain and ASan+UBSan builds)"
+	@echo "make test: all passed (plain, TSan and ASan+UBSan builds)"
 
 bench: deps
 	$(Q)$(MAKE) --no-print-directory all $(BENCHES) tests/node_modules/.package-lock.json

@@ -26,7 +26,9 @@ static const char usage[] =
 	"                 [--eval-cmd CMD [--eval-timeout S]]\n"
 	"                 [--no-deflate | --deflate-compact]\n"
 	"                 [--exports N] [--exports-per-client N]\n"
-	"                 [--export-max-life S]\n"
+	"                 [--export-max-life S] [--max-connections N]\n"
+	"                 [--max-connections-per-address N]\n"
+	"                 [--trusted-proxy ADDR,...]\n"
 	"                 [--tls-cert FILE --tls-key FILE]\n"
 	"       oyk-serve key add --workspace W [--tier free|paid] [--db PATH]\n"
 	"       oyk-serve key list [--workspace W] [--db PATH]\n"
@@ -84,6 +86,15 @@ static const char usage[] =
 	"      --export-max-life S   cut an export (and its snapshot of the\n"
 	"                            record) short after S seconds, 1 to\n"
 	"                            86400 (default 600)\n"
+	"      --max-connections N   TCP connections at once, 16 to 1000000\n"
+	"                            (default 4096); past it 503\n"
+	"      --max-connections-per-address N  of them from one client\n"
+	"                            address (default 64; 0: no limit); past\n"
+	"                            it 429. Trusted proxies are spared\n"
+	"      --trusted-proxy ADDR,...  proxies whose X-Forwarded-For names\n"
+	"                            the client for the per-client limits\n"
+	"                            (default 127.0.0.1,::1; none: trust no\n"
+	"                            one)\n"
 	"      --no-deflate          do not offer permessage-deflate (every\n"
 	"                            WebSocket client gets plain messages)\n"
 	"      --deflate-compact     offer it on ?format=compact streams too\n"
@@ -116,7 +127,7 @@ static void *wait_signals(void *arg)
 	sigset_t *set = arg;
 	int sig;
 	sigwait(set, &sig);
-	stop = 1;
+	__atomic_store_n(&stop, 1, __ATOMIC_RELEASE); /* read by the server */
 	oyk_server_wake(server);
 	return NULL;
 }
@@ -360,6 +371,10 @@ int main(int argc, char **argv)
 		{ "exports", required_argument, NULL, 'Z' + 4 },
 		{ "exports-per-client", required_argument, NULL, 'Z' + 5 },
 		{ "export-max-life", required_argument, NULL, 'Z' + 6 },
+		{ "max-connections", required_argument, NULL, 'Z' + 42 },
+		{ "max-connections-per-address", required_argument, NULL,
+		  'Z' + 43 },
+		{ "trusted-proxy", required_argument, NULL, 'Z' + 44 },
 		{ "tls-cert", required_argument, NULL, 'Z' + 40 },
 		{ "tls-key", required_argument, NULL, 'Z' + 41 },
 		{ "help", no_argument, NULL, 'h' },
@@ -378,6 +393,8 @@ int main(int argc, char **argv)
 	double embed_idle = OYK_EMBED_IDLE_SECS;
 	long exports_max = OYK_EXPORTS_MAX, exports_per = OYK_EXPORTS_PER_CLIENT;
 	double export_life = OYK_EXPORT_MAX_LIFE;
+	long max_conns = OYK_SERVE_CONNECTIONS, per_address = OYK_SERVE_PER_ADDRESS;
+	const char *trusted = OYK_SERVE_TRUSTED_PROXIES;
 	const char *eval_cmd = NULL;
 	char err[600];
 	int c;
@@ -448,6 +465,22 @@ int main(int argc, char **argv)
 		case 'Z' + 6:
 			bad = oyk_parse_real(optarg, 1, 86400, &export_life,
 					     "--export-max-life", err, sizeof err);
+			break;
+		case 'Z' + 42:
+			bad = oyk_parse_long(optarg, 16, 1000000, &max_conns,
+					     "--max-connections", err, sizeof err);
+			break;
+		case 'Z' + 43:
+			bad = oyk_parse_long(optarg, 0, 1000000, &per_address,
+					     "--max-connections-per-address",
+					     err, sizeof err);
+			break;
+		case 'Z' + 44:
+			trusted = !strcmp(optarg, "none") ? "" : optarg;
+			bad = oyk_peer_list_valid(trusted, err, sizeof err);
+			if (bad)
+				snprintf(err + strlen(err), sizeof err - strlen(err),
+					 " (--trusted-proxy)");
 			break;
 		case 'Z' + 40:
 			tls_cert = optarg;
@@ -580,6 +613,9 @@ int main(int argc, char **argv)
 		.exports_max = (int)exports_max,
 		.exports_per_client = (int)exports_per,
 		.export_max_life = export_life,
+		.max_connections = (int)max_conns,
+		.max_per_address = per_address ? (int)per_address : -1,
+		.trusted_proxies = trusted,
 	};
 	/* the site is made after the server (which must have the port
 	 * first), and the server needs the site for its callbacks */

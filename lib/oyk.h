@@ -1541,6 +1541,50 @@ int oyk_api_warm(struct oyk_api *a);
 int oyk_api_known(const char *path);
 
 /* ------------------------------------------------------------------ */
+/* peer — a client's address, and connections counted by address       */
+/* ------------------------------------------------------------------ */
+
+#define OYK_PEER_ADDR_MAX 48 /* an IPv6 address, numeric, and its NUL */
+
+struct sockaddr;
+
+/* The numeric address of sa into out (an IPv4 client of a dual-stack
+ * socket as a.b.c.d, not ::ffff:a.b.c.d); -1 for another family or a
+ * buffer too small. */
+int oyk_peer_address(const struct sockaddr *sa, size_t len, char *out,
+		     size_t outsz);
+/* 1 when addr is one of list's addresses (separated by commas or
+ * spaces, compared in canonical form); 0 otherwise. */
+int oyk_peer_trusted(const char *list, const char *addr);
+/* 0 when every entry of list is a numeric address; -1 naming the first
+ * that is not. */
+int oyk_peer_list_valid(const char *list, char *err, size_t errsz);
+/* The client an X-Forwarded-For value names: its rightmost entry (the
+ * one the nearest proxy appended), canonical, into out; -1 when that
+ * entry is not an address. */
+int oyk_peer_forwarded(const char *xff, char *out, size_t outsz);
+
+/* Connections held by address, in a table of cap addresses (heap; free
+ * with oyk_peers_free). */
+struct oyk_peers;
+struct oyk_peers *oyk_peers_new(size_t cap);
+void oyk_peers_free(struct oyk_peers *p);
+/* One more connection for addr: its slot (for oyk_peers_give), -1 when
+ * addr holds limit already (0: no limit), -2 when the table is full. */
+int oyk_peers_take(struct oyk_peers *p, const char *addr, unsigned limit);
+/* The connection taken at slot has ended (a slot not held: no-op). */
+void oyk_peers_give(struct oyk_peers *p, int slot);
+/* Remember that connection key (any pointer, e.g. its wsi) holds slot;
+ * -1 for a slot not held. oyk_peers_release(key) then gives it back:
+ * 1 when key held one, 0 otherwise. */
+int oyk_peers_bind(struct oyk_peers *p, const void *key, int slot);
+int oyk_peers_release(struct oyk_peers *p, const void *key);
+/* The connections addr holds; with addr NULL, all of them. */
+unsigned oyk_peers_held(const struct oyk_peers *p, const char *addr);
+/* The addresses holding at least one connection. */
+size_t oyk_peers_addresses(const struct oyk_peers *p);
+
+/* ------------------------------------------------------------------ */
 /* serve — the live site on one port (libwebsockets)                   */
 /* ------------------------------------------------------------------ */
 
@@ -1554,6 +1598,11 @@ enum { OYK_STREAM_LAB, OYK_STREAM_WORLD, OYK_STREAM_LAB_COMPACT,
 #define OYK_EXPORTS_MAX_LIMIT 256
 #define OYK_EXPORTS_PER_CLIENT 2
 #define OYK_EXPORT_MAX_LIFE 600.0
+/* Connections at once, from one address (trusted proxies aside), and
+ * the addresses trusted to forward a client's (oyk-serve(1), LIMITS). */
+#define OYK_SERVE_CONNECTIONS 4096
+#define OYK_SERVE_PER_ADDRESS 64
+#define OYK_SERVE_TRUSTED_PROXIES "127.0.0.1,::1"
 
 struct oyk_serve_opts {
 	const char *host;        /* address to listen on; NULL: all */
@@ -1584,6 +1633,13 @@ struct oyk_serve_opts {
 				    on the port is TLS; NULL: plain HTTP */
 	const char *tls_key;     /* its PEM private key (unencrypted); set
 				    with tls_cert, or neither */
+	int max_connections;     /* TCP connections at once; 0: the default */
+	int max_per_address;     /* of them from one address; 0: the
+				    default, < 0: no limit */
+	const char *trusted_proxies; /* addresses (commas) whose
+				    X-Forwarded-For names the client, and
+				    spared the per-address cap; NULL: the
+				    default, "": none */
 };
 
 struct oyk_server;

@@ -49,6 +49,7 @@ struct pss {
 	int awaiting_body; /* a POST whose body is still coming */
 	size_t body_seen;
 	char route[64];    /* the POST route, answered after its body */
+	int close_after;   /* closed once answered (a POST of no length) */
 	/* http: an export being streamed, read by its producer thread */
 	struct oyk_api_export *x; /* until the producer starts */
 	struct xjob *job;
@@ -57,7 +58,7 @@ struct pss {
 	int xdone;             /* the export has given its last bytes */
 	lws_usec_t xstarted;   /* when its snapshot began */
 	int cut;               /* cut at its max life (counted once) */
-	char peer[64];         /* the client's address (the per-client cap) */
+	char peer[OYK_PEER_ADDR_MAX]; /* the client (the per-client cap) */
 	int chunked;           /* HTTP/1.1: the chunked transfer coding */
 	unsigned char *frame;  /* LWS_PRE, a chunk's framing and its bytes */
 	/* ws */
@@ -91,6 +92,8 @@ struct pss {
 #define GUESSERS 64            /* addresses remembered */
 #define EMBED_WRITE_LINES 32   /* an embed client's messages a turn, */
 #define EMBED_WRITE_BYTES 65536 /* and their bytes at most */
+#define FD_RESERVE 128         /* descriptors kept for the record, the
+				  children and the exports' snapshots */
 
 /* permessage-deflate (RFC 7692), libwebsockets' own, for the clients that
  * ask for it. Settings by measurement on World frames (oyk-serve(1)):
@@ -147,7 +150,7 @@ struct oyk_server {
 	/* the exports streaming now (service thread), and refusals */
 	/* wrong admin tokens by address (a ring), for the 429 */
 	struct guesser {
-		char peer[64];
+		char peer[OYK_PEER_ADDR_MAX];
 		int wrong;
 		double first;
 	} guessers[GUESSERS];
@@ -157,6 +160,13 @@ struct oyk_server {
 	int producers;   /* producer threads alive (atomic): the cap counts
 			    them too, a cancelled one until it has ended */
 	uint64_t exports_refused, exports_expired;
+	/* connections by address (the caps), the one accepted whose wsi is
+	 * not made yet, and refusals */
+	struct oyk_peers *peers;
+	int admitted;
+	unsigned max_conns, per_address;
+	const char *trusted;
+	uint64_t conns_refused, conns_refused_address;
 	struct lws_context *ctx;
 	struct lws_protocols protocols[3];
 	char web[PATH_MAX];
@@ -333,6 +343,7 @@ static int respond(struct lws *wsi, struct pss *pss, int status,
 	    add(wsi, "cache-control:", "no-store", &p, end) ||
 	    add(wsi, "access-control-allow-origin:", "*", &p, end) ||
 	    (extra_name && add(wsi, extra_name, extra_value, &p, end)) ||
+	    (pss->close_after && add(wsi, "connection:", "close", &p, end)) ||
 	    lws_finalize_write_http_header(wsi, start, &p, end))
 		return -1;
 	lws_callback_on_writable(wsi);
@@ -402,6 +413,84 @@ static int token_equal(const char *given, const char *want)
 /* The address's record of wrong admin tokens (made when add). */
 /* The address's record of wrong admin tokens (made when add, in place
  * of one not locked out: when all are, NULL, and the caller refuses). */
+/* ---- who a client is, and how many connections it holds ---- */
+
+/* The client's address for the per-client limits: the TCP peer's, or,
+ * when the peer is a trusted proxy, the one its X-Forwarded-For ends
+ * with (a proxy that sends none, or garbage, is its own client). */
+static void client_of(struct oyk_server *s, struct lws *wsi, char *out,
+		      size_t outsz)
+{
+	char peer[OYK_PEER_ADDR_MAX] = "?", xff[QUERY_MAX];
+	lws_get_peer_simple(wsi, peer, sizeof peer);
+	if (oyk_peer_forwarded(peer, out, outsz)) /* canonical: no ::ffff: */
+		snprintf(out, outsz, "%s", peer);
+	if (oyk_peer_trusted(s->trusted, out) &&
+	    lws_hdr_copy(wsi, xff, sizeof xff, WSI_TOKEN_X_FORWARDED_FOR) > 0)
+		oyk_peer_forwarded(xff, out, outsz); /* out unchanged on -1 */
+}
+
+/* A connection refused at accept, told why when the port is plain HTTP
+ * (a TLS client could not read it): the request that may already be
+ * there is read first, so that the close is a FIN, not a reset that
+ * would discard the answer. */
+static void refuse_connection(struct oyk_server *s, int fd, int status,
+			      const char *why)
+{
+	if (s->o.tls_cert)
+		return;
+	char buf[512];
+	for (int i = 0; i < 4 && recv(fd, buf, sizeof buf, MSG_DONTWAIT) > 0;
+	     i++)
+		;
+	int n = snprintf(buf, sizeof buf, "HTTP/1.1 %d %s\r\n"
+			 "Content-Type: text/plain; charset=utf-8\r\n"
+			 "Retry-After: 10\r\nConnection: close\r\n"
+			 "Content-Length: %zu\r\n\r\n%s\n", status,
+			 status == 429 ? "Too Many Requests"
+				       : "Service Unavailable",
+			 strlen(why) + 1, why);
+	if (n > 0 && (size_t)n < sizeof buf &&
+	    send(fd, buf, (size_t)n, MSG_DONTWAIT | MSG_NOSIGNAL) == n)
+		shutdown(fd, SHUT_WR);
+}
+
+/* LWS_CALLBACK_FILTER_NETWORK_CONNECTION: a new TCP connection, its wsi
+ * not made yet. The global cap counts everyone; the per-address cap
+ * spares trusted proxies (their clients are told apart by the header,
+ * and the proxy limits them itself). The slot goes to the next wsi made
+ * (LWS_CALLBACK_WSI_CREATE follows in the same accept). */
+static int admit(struct oyk_server *s, const struct lws_filter_network_conn_args *a)
+{
+	char addr[OYK_PEER_ADDR_MAX] = "?", why[160];
+	if (s->admitted >= 0) { /* accepted, but its wsi was never made */
+		oyk_peers_give(s->peers, s->admitted);
+		s->admitted = -1;
+	}
+	oyk_peer_address((const struct sockaddr *)&a->cli_addr, a->clilen, addr,
+			 sizeof addr);
+	if (oyk_peers_held(s->peers, NULL) >= s->max_conns) {
+		s->conns_refused++;
+		snprintf(why, sizeof why, "the server holds its %u connections "
+			 "at most (--max-connections): retry later", s->max_conns);
+		refuse_connection(s, a->accept_fd, 503, why);
+		return 1;
+	}
+	int slot = oyk_peers_take(s->peers, addr,
+				  oyk_peer_trusted(s->trusted, addr)
+				  ? 0 : s->per_address);
+	if (slot < 0) {
+		s->conns_refused_address++;
+		snprintf(why, sizeof why, "%s holds %u connections, the most "
+			 "one address may (--max-connections-per-address): "
+			 "close one and retry", addr, s->per_address);
+		refuse_connection(s, a->accept_fd, 429, why);
+		return 1;
+	}
+	s->admitted = slot;
+	return 0;
+}
+
 static struct guesser *guesser(struct oyk_server *s, const char *peer, int add,
 			       double now)
 {
@@ -431,8 +520,8 @@ static int control(struct oyk_server *s, struct lws *wsi, struct pss *pss)
 				     "--admin-token-file)", NULL, NULL);
 	/* guesses are limited: GUESSES wrong tokens from an address in
 	 * GUESS_WINDOW seconds, and it is refused until the window ends */
-	char peer[64] = "?";
-	lws_get_peer_simple(wsi, peer, sizeof peer);
+	char peer[OYK_PEER_ADDR_MAX];
+	client_of(s, wsi, peer, sizeof peer);
 	double now = oyk_clock_mono();
 	struct guesser *g = guesser(s, peer, 0, now);
 	if (g && now - g->first > GUESS_WINDOW)
@@ -670,7 +759,7 @@ static int export_start(struct oyk_server *s, struct lws *wsi, struct pss *pss,
 	const char *type;
 	char name[64];
 	int status;
-	lws_get_peer_simple(wsi, pss->peer, sizeof pss->peer);
+	client_of(s, wsi, pss->peer, sizeof pss->peer);
 	if (!strcmp(uri, "/api/dataset/exports") &&
 	    (status = export_refused(s, wsi, pss)))
 		return status < 0 ? -1 : 0;
@@ -879,14 +968,22 @@ static void server_stats(struct oyk_server *s, struct oyk_buf *out)
 		       "\"world_control\":{"
 		       "\"queued_bytes\":%zu,\"refused_writes\":%ld},"
 		       "\"exports\":{\"streaming\":%d,\"max\":%d,"
-		       "\"refused\":%llu,\"cut_at_max_life\":%llu}}",
+		       "\"refused\":%llu,\"cut_at_max_life\":%llu},"
+		       "\"connections\":{\"open\":%u,\"addresses\":%zu,"
+		       "\"max\":%u,\"max_per_address\":%u,"
+		       "\"refused\":%llu,\"refused_per_address\":%llu}}",
 		       ac.sessions, ac.embodied, ac.sandboxes,
 		       ac.sandboxes_stopping, ac.queued_lines, ac.overflows,
 		       ac.idle_closed, ac.paced, live.world_queued,
 		       live.world_refused,
 		       s->n_exporting, exports_max(s),
 		       (unsigned long long)s->exports_refused,
-		       (unsigned long long)s->exports_expired);
+		       (unsigned long long)s->exports_expired,
+		       oyk_peers_held(s->peers, NULL),
+		       oyk_peers_addresses(s->peers), s->max_conns,
+		       s->per_address,
+		       (unsigned long long)s->conns_refused,
+		       (unsigned long long)s->conns_refused_address);
 }
 
 static int http_request(struct oyk_server *s, struct lws *wsi, struct pss *pss,
@@ -907,6 +1004,12 @@ static int http_request(struct oyk_server *s, struct lws *wsi, struct pss *pss,
 			return respond_error(wsi, pss, 405, "use POST", "allow:",
 					     "POST, OPTIONS");
 		snprintf(pss->route, sizeof pss->route, "%s", uri);
+		/* a POST with neither a length nor chunks (curl -X POST, and
+		 * nginx passes it so) leaves lws reading the connection's
+		 * next request as its body: answered, then closed */
+		pss->close_after =
+			lws_hdr_total_length(wsi, WSI_TOKEN_HTTP_CONTENT_LENGTH) <= 0 &&
+			lws_hdr_total_length(wsi, WSI_TOKEN_HTTP_TRANSFER_ENCODING) <= 0;
 		char len[32] = "";
 		if (lws_hdr_copy(wsi, len, sizeof len,
 				 WSI_TOKEN_HTTP_CONTENT_LENGTH) > 0 &&
@@ -999,6 +1102,8 @@ static int http_writeable(struct oyk_server *s, struct lws *wsi,
 	}
 	pss->status = 0;
 	oyk_buf_free(&pss->body);
+	if (pss->close_after)
+		return -1;
 	return lws_http_transaction_completed(wsi) ? -1 : 0;
 }
 
@@ -1383,6 +1488,20 @@ static int callback(struct lws *wsi, enum lws_callback_reasons reason,
 	struct pss *pss = user;
 	char uri[256];
 	switch (reason) {
+	case LWS_CALLBACK_FILTER_NETWORK_CONNECTION:
+		return admit(s, user);
+	case LWS_CALLBACK_WSI_CREATE:
+		/* lws clears a new wsi's opaque user data after this: the
+		 * wsi is the key instead */
+		if (s->admitted >= 0) {
+			if (oyk_peers_bind(s->peers, wsi, s->admitted))
+				oyk_peers_give(s->peers, s->admitted);
+			s->admitted = -1;
+		}
+		return 0;
+	case LWS_CALLBACK_WSI_DESTROY:
+		oyk_peers_release(s->peers, wsi);
+		return 0;
 	case LWS_CALLBACK_HTTP:
 		return http_request(s, wsi, pss, (const char *)in);
 	case LWS_CALLBACK_HTTP_BODY:
@@ -1639,6 +1758,39 @@ static int tls_check(const char *cert, const char *key, char *err,
 #endif
 }
 
+/* The connection caps, within what the process may open: the soft limit
+ * on descriptors is raised to the hard one, and a cap it cannot hold
+ * (with FD_RESERVE to spare) is an error, not a surprise at load. */
+static int connection_limits(struct oyk_server *s, char *err, size_t errsz)
+{
+	const struct oyk_serve_opts *o = &s->o;
+	s->max_conns = o->max_connections > 0 ? (unsigned)o->max_connections
+					      : OYK_SERVE_CONNECTIONS;
+	s->per_address = o->max_per_address > 0 ? (unsigned)o->max_per_address
+		: o->max_per_address < 0 ? 0 : OYK_SERVE_PER_ADDRESS;
+	s->trusted = o->trusted_proxies ? o->trusted_proxies
+					: OYK_SERVE_TRUSTED_PROXIES;
+	s->admitted = -1;
+	struct rlimit rl;
+	if (!getrlimit(RLIMIT_NOFILE, &rl) && rl.rlim_cur != RLIM_INFINITY &&
+	    rl.rlim_cur < (rlim_t)s->max_conns + FD_RESERVE) {
+		rlim_t want = (rlim_t)s->max_conns + FD_RESERVE;
+		rl.rlim_cur = rl.rlim_max == RLIM_INFINITY || rl.rlim_max > want
+			? want : rl.rlim_max;
+		setrlimit(RLIMIT_NOFILE, &rl);
+		if (getrlimit(RLIMIT_NOFILE, &rl) ||
+		    rl.rlim_cur < (rlim_t)s->max_conns + FD_RESERVE)
+			return oyk_errf(err, errsz, "--max-connections %u needs "
+					"%u file descriptors; this process may "
+					"open %llu (ulimit -n)", s->max_conns,
+					s->max_conns + FD_RESERVE,
+					(unsigned long long)rl.rlim_cur);
+	}
+	if (!(s->peers = oyk_peers_new(s->max_conns)))
+		return oyk_errf(err, errsz, "out of memory");
+	return 0;
+}
+
 struct oyk_server *oyk_server_new(const struct oyk_serve_opts *o, char *err,
 				  size_t errsz)
 {
@@ -1657,6 +1809,10 @@ struct oyk_server *oyk_server_new(const struct oyk_serve_opts *o, char *err,
 	}
 	if ((o->tls_cert || o->tls_key) &&
 	    tls_check(o->tls_cert, o->tls_key, err, errsz)) {
+		free(s);
+		return NULL;
+	}
+	if (connection_limits(s, err, errsz)) {
 		free(s);
 		return NULL;
 	}
@@ -1706,6 +1862,7 @@ struct oyk_server *oyk_server_new(const struct oyk_serve_opts *o, char *err,
 		oyk_errf(err, errsz, "cannot listen on %s:%d%s (in use, or not "
 			 "an address of this machine?)", o->host ? o->host : "*",
 			 o->port, o->tls_cert ? " with TLS" : "");
+		oyk_peers_free(s->peers);
 		free(s);
 		return NULL;
 	}
@@ -1714,7 +1871,8 @@ struct oyk_server *oyk_server_new(const struct oyk_serve_opts *o, char *err,
 
 int oyk_server_run(struct oyk_server *s)
 {
-	while (!*s->o.stop)
+	/* set by a signal handler or by another thread: read atomically */
+	while (!__atomic_load_n(s->o.stop, __ATOMIC_ACQUIRE))
 		if (lws_service(s->ctx, 0) < 0)
 			return -1;
 	return 0;
@@ -1736,6 +1894,7 @@ void oyk_server_free(struct oyk_server *s)
 	for (int i = 0; i < 500 &&
 	     __atomic_load_n(&s->producers, __ATOMIC_ACQUIRE) > 0; i++)
 		usleep(10000);
+	oyk_peers_free(s->peers);
 	free(s);
 }
 

@@ -265,7 +265,9 @@ nginx -p "$ngx" -c "$ngx/nginx.conf" -e "$ngx/error.log" >"$tmp/nginx.log" 2>&1 
 nginx_pid=$!
 pids="$pids $nginx_pid"
 key=$(oyk-serve key add --workspace w --tier free --db "$db" 2>/dev/null)
-serve plain.log
+echo "deploy-test-admin-token" >"$tmp/token"
+chmod 600 "$tmp/token"
+serve plain.log --admin-token-file "$tmp/token"
 up "http://127.0.0.1:$port" "$srv" || { bad "the plain server did not come up"; done_; }
 px=https://127.0.0.1:$ntls
 up "$px" "$nginx_pid" || { bad "nginx did not come up"; done_; }
@@ -288,7 +290,18 @@ eq "/replay through nginx" "$(ws replay "$pw/replay?genome=$gid" | cut -d' ' -f1
 eq "/embed/v1 through nginx" "$(ws embed "$pw/embed/v1" "$key")" \
 	"oykos.embed.v1 session_open embody_grant 5 step_observation terminated released"
 eq "the session in the record" "$(sqlite3 "$db" 'SELECT body_source, end_reason, steps >= 5 FROM embed_sessions')" "random|released|1"
-eq "nginx saw every request" "$(grep -c '" 101 ' "$ngx/access.log")" 4
+eq "nginx saw every upgrade" "$(grep -c '" 101 ' "$ngx/access.log")" 4
+# the server knows nginx's clients apart (X-Forwarded-For from loopback,
+# its default trusted proxy): five wrong tokens from one client lock that
+# client out, not the other, although both reach it from 127.0.0.1
+guess() { # SOURCE: a wrong admin token from that address, through nginx
+	$C --interface "$1" -o /dev/null 2>>"$tmp/guess.err" -w '%{http_code}' -X POST \
+		-H "Authorization: Bearer wrong-$1" "$px/api/run/pause"
+}
+codes=""
+for i in 1 2 3 4 5 6; do codes="$codes $(guess 127.0.0.2)"; done
+eq "client 127.0.0.2: five wrong tokens, then 429" "$codes" " 401 401 401 401 401 429"
+eq "client 127.0.0.3 is another client" "$(guess 127.0.0.3)" 401
 stop "$srv"
 eq "plain server stops cleanly" $? 0
 kill -TERM "$nginx_pid"
@@ -296,4 +309,5 @@ wait "$nginx_pid"
 eq "nginx stops" $? 0
 pids=""
 eq "no nginx alarms" "$(grep -E '\[(emerg|alert|crit)\]' "$ngx/error.log")" ""
+cat "$tmp/guess.err" >&2 2>/dev/null
 done_

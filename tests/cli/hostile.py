@@ -17,7 +17,12 @@ quotas holding, the record intact.
   at --export-max-life and its snapshot let go
 - admin token guesses: five wrong ones from an address, then 429 with
   Retry-After (the right one too, until the minute is over); a POST body
-  that trickles in is cut after 10 s
+  or request headers that trickle in are cut after 10 s
+- connection caps: 64 idle sockets from one address, then the next is
+  answered 429 with its reason while another address is served; behind a
+  trusted proxy (loopback) X-Forwarded-For names the client for the
+  per-client limits, from anyone else it is ignored; a server of
+  --max-connections 16 answers the 17th with 503
 
 Run with Debian's python3 (python3-websockets):
     OYK_BIN=build/bin /usr/bin/python3 tests/cli/hostile.py
@@ -275,13 +280,16 @@ async def action_flood(keys):
 EXPORT = b"GET /api/dataset/exports?table=genomes&format=jsonl HTTP/1.1\r\nHost: x\r\n\r\n"
 
 
-def raw_export(source="127.0.0.1", rcvbuf=None):
+def raw_export(source="127.0.0.1", rcvbuf=None, forwarded=None):
     s = socket.socket()
     if rcvbuf:
         s.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, rcvbuf)
     s.bind((source, 0))
     s.connect(("127.0.0.1", E.PORT))
-    s.sendall(EXPORT)
+    req = EXPORT
+    if forwarded:
+        req = req.replace(b"\r\n\r\n", f"\r\nX-Forwarded-For: {forwarded}\r\n\r\n".encode())
+    s.sendall(req)
     return s
 
 
@@ -383,6 +391,18 @@ def http(method, path, headers=None, body=None):
     return out
 
 
+def post_without_length():
+    """curl -X POST sends no Content-Length, and nginx passes it so: the
+    answer closes the connection (lws would read the next request on it
+    as the body, and the client would wait)."""
+    s = connect_from("127.0.0.60")
+    s.sendall(b"POST /api/run/pause HTTP/1.1\r\nHost: x\r\nAuthorization: Bearer no\r\n\r\n")
+    got = read_to_close(s)
+    s.close()
+    eq("a POST of no length is answered", got.split(b"\r\n")[0], b"HTTP/1.1 401 Unauthorized")
+    ok("and its connection closed", b"connection: close" in got.lower() and not got.endswith(b"<timed out>"), got[-200:])
+
+
 def admin_guesses(token):
     codes = [http("POST", "/api/run/pause", {"Authorization": f"Bearer guess-{i:04d}"}, b"")[0]
              for i in range(6)]
@@ -393,26 +413,149 @@ def admin_guesses(token):
     eq("reads are not limited", http("GET", "/api/stats")[0], 200)
 
 
-def slow_post_body():
+def trickle(head, box):
+    """Send head, then a byte every half second: seconds until closed."""
     s = socket.create_connection(("127.0.0.1", E.PORT))
-    s.sendall(b"POST /api/run/pause HTTP/1.1\r\nHost: x\r\nContent-Length: 100\r\n\r\n")
-    t0, closed = time.monotonic(), None
+    s.sendall(head)
+    t0 = time.monotonic()
     s.settimeout(0.5)
     while time.monotonic() - t0 < 25:
         try:
             s.sendall(b"x")
             if s.recv(4096) == b"":
-                closed = time.monotonic() - t0
+                box.append(time.monotonic() - t0)
                 break
         except socket.timeout:
             pass
         except (BrokenPipeError, ConnectionResetError):
-            closed = time.monotonic() - t0
+            box.append(time.monotonic() - t0)
             break
         time.sleep(0.5)
     s.close()
-    print(f"  a POST body a byte a second: cut after {closed} s")
-    ok("a trickling body is cut after 10 s", closed is not None and 8 < closed < 16, closed)
+
+
+def slow_post_body():
+    """A POST body, and request headers, that trickle in (together)."""
+    import threading
+    body, headers = [], []
+    t = threading.Thread(target=trickle, args=(b"GET /api/stats HTTP/1.1\r\nX-Slow: ", headers))
+    t.start()
+    trickle(b"POST /api/run/pause HTTP/1.1\r\nHost: x\r\nContent-Length: 100\r\n\r\n", body)
+    t.join()
+    print(f"  a POST body a byte a second: cut after {body} s; request headers so: cut after {headers} s")
+    ok("a trickling body is cut after 10 s", body and 8 < body[0] < 16, body)
+    ok("trickling headers are cut after 10 s", headers and 8 < headers[0] < 16, headers)
+
+
+def connect_from(source):
+    s = socket.socket()
+    s.bind((source, 0))
+    s.connect(("127.0.0.1", E.PORT))
+    return s
+
+
+def read_to_close(s, secs=5):
+    """Everything s gives until it closes; "<timed out>" ends it if it
+    does not within secs."""
+    s.settimeout(secs)
+    got = b""
+    try:
+        while True:
+            b = s.recv(4096)
+            if not b:
+                return got
+            got += b
+    except ConnectionResetError:
+        return got
+    except socket.timeout:
+        return got + b"<timed out>"
+
+
+def refusal(s):
+    """What a refused connection is told (it sent nothing): status, body."""
+    got = read_to_close(s)
+    head, _, body = got.partition(b"\r\n\r\n")
+    status = int(head.split()[1]) if head.startswith(b"HTTP/1.1") else None
+    return status, head.lower(), body.decode(errors="replace")
+
+
+def served(source):
+    s = connect_from(source)
+    s.sendall(b"GET /api/stats HTTP/1.1\r\nHost: x\r\nConnection: close\r\n\r\n")
+    return status_of(s)
+
+
+def connection_caps():
+    before = get_json("/api/server")["connections"]
+    socks = [connect_from("127.0.0.40") for _ in range(64)]
+    time.sleep(0.5)
+    mid = get_json("/api/server")["connections"]
+    extra = connect_from("127.0.0.40")
+    status, head, body = refusal(extra)
+    extra.close()
+    print(f"  64 idle sockets from one address: open {before['open']} -> {mid['open']}; "
+          f"the 65th: {status} {body.strip()!r}")
+    eq("the 64 are held", mid["open"] - before["open"], 64)
+    eq("the 65th is refused 429", status, 429)
+    ok("with its reason and the flag", "--max-connections-per-address" in body and "127.0.0.40" in body, body)
+    ok("and when to retry", b"retry-after: 10" in head, head)
+    eq("another address is served meanwhile", served("127.0.0.41"), 200)
+    eq("the server counts it", get_json("/api/server")["connections"]["refused_per_address"]
+       - before["refused_per_address"], 1)
+    for s in socks:
+        s.close()
+    time.sleep(0.5)
+    after = get_json("/api/server")["connections"]
+    ok("closed sockets are given back", after["open"] <= before["open"] + 1, (before, after))
+    eq("the address may connect again", served("127.0.0.40"), 200)
+
+
+def forwarded_clients():
+    """Loopback is the default trusted proxy: its X-Forwarded-For names
+    the client; anyone else's is ignored."""
+    a = [raw_export(forwarded="198.51.100.1, 203.0.113.7") for _ in range(3)]
+    b = raw_export(forwarded="203.0.113.8")
+    codes_a = [status_of(s) for s in a]
+    code_b = status_of(b)
+    print(f"  through the proxy: client A's three exports {codes_a}, client B's {code_b}")
+    eq("client A: two, then 429 (in any order)", sorted(codes_a), [200, 200, 429])
+    eq("client B is another client", code_b, 200)
+    for s in a + [b]:
+        s.close()
+    spoof = [raw_export("127.0.0.42", forwarded=f"203.0.113.{20 + i}") for i in range(3)]
+    codes = [status_of(s) for s in spoof]
+    eq("a header from a client that is no proxy is ignored", sorted(codes), [200, 200, 429])
+    for s in spoof:
+        s.close()
+    time.sleep(1.0)
+
+
+def global_cap(db):
+    server = E.start_server(db, "--max-connections", "16")
+    try:
+        time.sleep(0.5)  # start_server's own requests are let go
+        socks, refused = [], None
+        for _ in range(20):
+            c = connect_from("127.0.0.1")
+            c.settimeout(0.3)
+            try:
+                c.recv(1, socket.MSG_PEEK)
+                refused = c
+                break
+            except socket.timeout:
+                socks.append(c)
+        status, head, body = refusal(refused) if refused else (None, b"", "")
+        print(f"  --max-connections 16: {len(socks)} held, the next gets {status} {body.strip()!r}")
+        eq("sixteen are held", len(socks), 16)
+        eq("the next is refused 503", status, 503)
+        ok("with its reason", "--max-connections" in body, body)
+        for c in socks:
+            c.close()
+        time.sleep(0.5)
+        st = get_json("/api/server")["connections"]
+        eq("counted, then let go", (st["refused"], st["open"]), (1, 1))
+    finally:
+        eq("clean stop (16)", E.stop_server(server), 0)
 
 
 def main():
@@ -444,11 +587,15 @@ def main():
         ok("fds do not grow from one round to the next", again <= after + 2, (after, again))
         slow_reader()
         admin_guesses(token)
+        post_without_length()
         slow_post_body()
+        connection_caps()
+        forwarded_clients()
         eq("the site still answers", "morphologies_catalogued" in get_json("/api/stats"), True)
     finally:
         rc = E.stop_server(server)
     eq("clean stop", rc, 0)
+    global_cap(db)
     eq("no embodiment left open", q(db, "SELECT count(*) FROM embed_sessions WHERE ended_at IS NULL"), [(0,)])
     eq("integrity", q(db, "PRAGMA integrity_check"), [("ok",)])
     print(f"hostile: {E.passed} passed, {E.failed} failed")

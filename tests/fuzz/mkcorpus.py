@@ -261,8 +261,23 @@ def agents():
     })
 
 
+def peer():
+    ops = bytes([0, 0, 0, 8, 0, 1, 1, 0, 0, 16, 1, 8, 0, 2, 0, 3, 0, 4, 0, 5,
+                 0, 6, 0, 7, 1, 1, 1, 2])
+    write("peer", {
+        "xff-one": b"\x00203.0.113.7",
+        "xff-chain": b"\x00198.51.100.1, 10.0.0.2,  203.0.113.7 ",
+        "xff-v6": b"\x00unknown, 2001:DB8::0:1",
+        "xff-mapped": b"\x00::ffff:192.0.2.1",
+        "xff-junk": b"\x00203.0.113.7, <script>",
+        "list": b"\x01127.0.0.1,::1 10.0.0.1",
+        "list-bad": b"\x01127.0.0.1,localhost",
+        "table": b"\x02" + ops,
+    })
+
+
 if __name__ == "__main__":
     todo = sys.argv[1:] or ["embed", "genome", "traj", "filter",
-                             "static", "hub", "api", "agents"]
+                             "static", "hub", "api", "agents", "peer"]
     for n in todo:
         globals()[n]()

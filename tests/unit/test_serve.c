@@ -259,7 +259,7 @@ static struct srv *server_up(const char *token)
 
 static void server_down(struct srv *v)
 {
-	v->stop = 1;
+	__atomic_store_n(&v->stop, 1, __ATOMIC_RELEASE);
 	oyk_server_wake(v->s);
 	void *rc;
 	pthread_join(v->thread, &rc);

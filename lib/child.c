@@ -23,10 +23,13 @@ struct oyk_child {
 	pthread_t thread;
 	pthread_mutex_t mu;
 	pthread_cond_t cv;
-	int stopping;    /* the supervisor must end */
+	int stopping;    /* the supervisor must end (read by the writer
+			    without the lock too: atomic) */
+	int stop_sig;    /* what oyk_child_stop sends */
 	int restart_now; /* the next start skips the back-off */
 	pid_t pid;       /* > 0 while running */
 	int in_fd;       /* its stdin, when asked for; -1 otherwise */
+	unsigned gen;    /* in_fd's child: one more at every start and end */
 	/* stdin's queue: whole writes appended under mu, written by the
 	 * writer thread; q_out bytes of them are being written now */
 	pthread_t writer;
@@ -104,12 +107,26 @@ static pid_t launch(struct oyk_child *c, char *const *argv, int *out_fd,
 }
 
 /* Hand each complete line to the caller; an unfinished last line (a
- * child killed mid-write) is dropped. */
-static void read_lines(struct oyk_child *c, int fd)
+ * child killed mid-write) is dropped. Until the pipe ends, or the child
+ * has ended and the pipe has nothing more: a process that escaped its
+ * group (setsid) may hold the pipe open, and must not keep the child
+ * unreaped. Reaps the child: its waitpid status in *st. */
+static void read_lines(struct oyk_child *c, int fd, pid_t pid, int *st)
 {
 	struct oyk_buf line = OYK_BUF_INIT;
 	char chunk[65536];
+	int reaped = 0;
 	for (;;) {
+		struct pollfd pf = { .fd = fd, .events = POLLIN };
+		int r = poll(&pf, 1, reaped ? 0 : 250);
+		if (r < 0 && errno == EINTR)
+			continue;
+		if (r == 0) {
+			if (reaped)
+				break; /* gone, and nothing more came */
+			reaped = waitpid(pid, st, WNOHANG) == pid;
+			continue;
+		}
 		ssize_t n = read(fd, chunk, sizeof chunk);
 		if (n < 0 && errno == EINTR)
 			continue;
@@ -131,6 +148,8 @@ static void read_lines(struct oyk_child *c, int fd)
 		}
 	}
 	oyk_buf_free(&line);
+	while (!reaped && waitpid(pid, st, 0) < 0 && errno == EINTR)
+		;
 }
 
 static void *supervise(void *arg)
@@ -149,29 +168,34 @@ static void *supervise(void *arg)
 		char *const *argv = c->o.args(c->o.ctx);
 		int out_fd = -1, in_fd = -1;
 		double started = oyk_clock_mono();
+		/* forked without the lock (writers and readers of the child
+		 * do not wait for a fork); a stop that came meanwhile did not
+		 * see this child, so it is told here */
+		pid_t pid = launch(c, argv, &out_fd, &in_fd);
 		pthread_mutex_lock(&c->mu);
-		pid_t pid = c->stopping ? 0 : launch(c, argv, &out_fd, &in_fd);
-		c->pid = pid;
+		c->pid = pid > 0 ? pid : 0;
 		c->in_fd = in_fd;
-		if (pid > 0)
+		c->gen++;
+		if (pid > 0) {
 			c->starts++;
+			if (c->stopping)
+				kill(-pid, c->stop_sig);
+		}
+		pthread_cond_broadcast(&c->wcv);
 		pthread_mutex_unlock(&c->mu);
-		if (pid == 0)
-			break;
 		if (pid < 0) {
 			say(c, "%s: cannot start '%s': errno %ld", argv[0], errno);
 		} else {
 			if (c->o.state)
 				c->o.state(c->o.ctx, 1, 0);
-			read_lines(c, out_fd);
-			close(out_fd);
 			int st = 0;
-			while (waitpid(pid, &st, 0) < 0 && errno == EINTR)
-				;
+			read_lines(c, out_fd, pid, &st);
+			close(out_fd);
 			pthread_mutex_lock(&c->mu);
 			if (c->in_fd >= 0)
 				close(c->in_fd);
 			c->in_fd = -1;
+			c->gen++; /* the writer lets go of what was its */
 			oyk_buf_reset(&c->q); /* for a child that is gone */
 			c->pid = 0;
 			c->last_status = st;
@@ -214,10 +238,26 @@ static void *supervise(void *arg)
 	return NULL;
 }
 
+/* 1 when what the writer holds is for nobody: the child it was for has
+ * ended (gen moved on) or the supervisor is stopping. */
+static int writer_let_go(struct oyk_child *c, unsigned gen)
+{
+	if (__atomic_load_n(&c->stopping, __ATOMIC_ACQUIRE))
+		return 1;
+	pthread_mutex_lock(&c->mu);
+	int moved = c->gen != gen;
+	pthread_mutex_unlock(&c->mu);
+	return moved;
+}
+
 /* The writer: what is queued goes to the child's stdin, on this thread
  * alone, so that a child that does not read blocks nobody else. A write
  * to a child that went away fails (EPIPE; SIGPIPE is held here) and its
- * bytes are dropped, as the supervisor drops the queue. */
+ * bytes are dropped, as the supervisor drops the queue. The pipe is
+ * written without blocking, waiting in poll a tenth of a second at a
+ * time: a process that escaped the child's group and holds its stdin
+ * without reading (setsid) keeps the pipe open after the child ended,
+ * and must not hold the writer, or a stop, for ever. */
 static void *write_queue(void *arg)
 {
 	struct oyk_child *c = arg;
@@ -234,15 +274,25 @@ static void *write_queue(void *arg)
 		struct oyk_buf chunk = c->q;
 		c->q = (struct oyk_buf)OYK_BUF_INIT;
 		c->q_out = chunk.len;
+		unsigned gen = c->gen;
 		/* close-on-exec: no other child inherits it */
 		int fd = fcntl(c->in_fd, F_DUPFD_CLOEXEC, 0);
 		pthread_mutex_unlock(&c->mu);
+		if (fd >= 0)
+			fcntl(fd, F_SETFL, fcntl(fd, F_GETFL) | O_NONBLOCK);
 		const char *p = chunk.data;
 		size_t left = fd >= 0 ? chunk.len : 0;
 		while (left > 0) {
 			ssize_t n = write(fd, p, left);
 			if (n < 0 && errno == EINTR)
 				continue;
+			if (n < 0 && errno == EAGAIN) {
+				struct pollfd pf = { .fd = fd, .events = POLLOUT };
+				if (writer_let_go(c, gen))
+					break;
+				poll(&pf, 1, 100);
+				continue;
+			}
 			if (n <= 0) {
 				if (errno == EPIPE) {
 					struct timespec zero = { 0, 0 };
@@ -290,7 +340,7 @@ struct oyk_child *oyk_child_start(const struct oyk_child_opts *o, char *err,
 		oyk_errf(err, errsz, "cannot start a thread for %s", o->name);
 		if (c->has_writer) {
 			pthread_mutex_lock(&c->mu);
-			c->stopping = 1;
+			__atomic_store_n(&c->stopping, 1, __ATOMIC_RELEASE);
 			pthread_cond_broadcast(&c->wcv);
 			pthread_mutex_unlock(&c->mu);
 			pthread_join(c->writer, NULL);
@@ -378,7 +428,8 @@ void oyk_child_stop(struct oyk_child *c, int sig, double grace)
 	if (!c)
 		return;
 	pthread_mutex_lock(&c->mu);
-	c->stopping = 1;
+	__atomic_store_n(&c->stopping, 1, __ATOMIC_RELEASE);
+	c->stop_sig = sig;
 	pid_t pid = c->pid;
 	if (pid > 0)
 		kill(-pid, sig);

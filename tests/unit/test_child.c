@@ -427,6 +427,38 @@ static void write_never_waits(void **state)
 	rec_free(r);
 }
 
+/* A process that left the child's group (setsid) and holds its stdin and
+ * stdout without reading: a stop with the pipe full still ends at the
+ * grace, and the child is reaped though its stdout never closes. */
+static void stop_does_not_wait_for_an_escaped_grandchild(void **state)
+{
+	(void)state;
+	struct rec *r = rec_new("setsid sleep 8 & echo $!; exec sleep 30");
+	struct oyk_child_opts o = opts_for(r, 10, 20);
+	o.want_stdin = 1;
+	o.queue_max = 256 * 1024;
+	struct oyk_child *c = start(&o);
+	assert_true(wait_for(r, &r->n_lines, 1, 2.0));
+	pthread_mutex_lock(&r->mu);
+	pid_t escaped = (pid_t)atol(r->lines[0]);
+	pthread_mutex_unlock(&r->mu);
+	assert_true(escaped > 0);
+	static char line[4096];
+	memset(line, 'y', sizeof line - 1);
+	line[sizeof line - 1] = '\n';
+	for (int i = 0; i < 100; i++) /* 400 kB: the pipe full, the writer in it */
+		oyk_child_write(c, line, sizeof line);
+	nap(0.2);
+	double t0 = mono();
+	oyk_child_stop(c, SIGTERM, 0.5);
+	double took = mono() - t0;
+	kill(escaped, SIGKILL);
+	if (took > 2.5)
+		fail_msg("the stop took %.2f s: it waited for the escaped "
+			 "process", took);
+	rec_free(r);
+}
+
 /* A server killed with SIGKILL takes its children with it. */
 static void child_dies_with_its_server(void **state)
 {
@@ -482,6 +514,7 @@ int main(void)
 		cmocka_unit_test(cannot_exec_is_an_exit_127),
 		cmocka_unit_test(write_never_waits),
 		cmocka_unit_test(child_dies_with_its_server),
+		cmocka_unit_test(stop_does_not_wait_for_an_escaped_grandchild),
 	};
 	return cmocka_run_group_tests_name("child", tests, NULL, NULL);
 }

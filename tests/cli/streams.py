@@ -214,7 +214,12 @@ def main():
         eq("/api/server keys", list(js), ["viewers", "viewers_total", "streams", "bytes_sent",
            "payload_bytes", "bytes_sent_per_second", "payload_bytes_per_second",
            "frames_dropped", "cpu_seconds", "rss_kb", "uptime_seconds", "deflate", "embed", "world_control",
-            "exports"])
+            "exports", "connections"])
+        c = js["connections"]
+        eq("/api/server connections keys", list(c), ["open", "addresses", "max", "max_per_address",
+                                                     "refused", "refused_per_address"])
+        ok("/api/server counts the two streams and itself", c["open"] >= 3 and c["addresses"] == 1, c)
+        eq("/api/server connection caps", (c["max"], c["max_per_address"], c["refused"]), (4096, 64, 0))
         eq("/api/server viewers", js["viewers"], {"lab": 1, "world": 0, "lab_compact": 0,
                                                   "world_compact": 1})
         eq("/api/server stream keys", list(js["streams"]["world"]),

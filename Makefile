@@ -21,6 +21,16 @@ DEB_PACKAGES = gcc make pkg-config libmujoco-dev libjansson-dev \
 
 CC      ?= cc
 PKGS     = jansson sqlite3 libwebsockets zlib libcrypto hdf5
+# liboyk's four layers (lib/LAYER/, DESIGN.md), each an archive of its
+# own that links only the libraries it needs, on top of those below it
+LAYERS   = base core record site
+LDLIBS_base   := $(shell pkg-config --libs jansson 2>/dev/null) -lm -pthread
+LDLIBS_core   := -lmujoco $(shell pkg-config --libs zlib libcrypto 2>/dev/null) \
+                $(LDLIBS_base)
+LDLIBS_record := $(shell pkg-config --libs sqlite3 hdf5 2>/dev/null) \
+                $(LDLIBS_core)
+LDLIBS_site   := $(shell pkg-config --libs libwebsockets 2>/dev/null) \
+                $(LDLIBS_record)
 # OPT and SAN are the knobs the sanitizer build turns; CFLAGS and LDFLAGS
 # stay free for the user.
 OPT     ?= -O2 -g
@@ -29,7 +39,7 @@ XCFLAGS  = $(OPT) $(SAN) -std=c11 -D_GNU_SOURCE -Wall -Wextra -Werror \
            -pthread -MMD -MP -Ilib \
            $(shell pkg-config --cflags $(PKGS) 2>/dev/null) $(CFLAGS)
 XLDFLAGS = $(SAN) $(LDFLAGS)
-LDLIBS  += $(shell pkg-config --libs $(PKGS) 2>/dev/null) -lmujoco -lm -pthread
+# (LDLIBS is the user's: it comes after a binary's own)
 
 ifeq ($(V),1)
 Q =
@@ -39,7 +49,7 @@ endif
 
 B        ?= build
 T         = sh tests/timed.sh
-LIB_SRC  := $(wildcard lib/*.c)
+LIB_SRC  := $(wildcard $(patsubst %,lib/%/*.c,$(LAYERS)))
 CMD_SRC  := $(wildcard cmd/oyk-*.c)
 UNIT_SRC := $(wildcard tests/unit/test_*.c)
 BENCH_SRC:= $(wildcard tests/bench/*.c)
@@ -47,6 +57,20 @@ TOOLS    := $(patsubst cmd/%.c,%,$(CMD_SRC))
 MAN_PAGES:= $(wildcard man/*.1 man/*.7)
 
 LIB_OBJ  := $(patsubst %.c,$(B)/obj/%.o,$(LIB_SRC))
+ARCHIVES := $(patsubst %,$(B)/lib/liboyk-%.a,$(LAYERS))
+# what a binary of a layer links: its layer's archive and those below
+LIBS_base   = $(B)/lib/liboyk-base.a
+LIBS_core   = $(B)/lib/liboyk-core.a $(LIBS_base)
+LIBS_record = $(B)/lib/liboyk-record.a $(LIBS_core)
+LIBS_site   = $(B)/lib/liboyk-site.a $(LIBS_record)
+# The tools that need no record and no network link base + core only;
+# the others link everything up to their layer.
+CORE_TOOLS   = oyk-random oyk-mutate oyk-mjcf oyk-render
+RECORD_TOOLS = oyk-eval oyk-evolve oyk-export oyk-biosphere
+tool_layer = $(if $(filter $(1),$(CORE_TOOLS)),core,$(if $(filter $(1),$(RECORD_TOOLS)),record,site))
+# A unit test links the layer of the module it tests (test_NAME, lib/*/NAME.c)
+# and those below, so that a call upward fails to link.
+unit_layer = $(or $(word 2,$(subst /, ,$(wildcard lib/*/$(patsubst test_%,%,$(1)).c))),site)
 BINS     := $(patsubst %,$(B)/bin/%,$(TOOLS))
 UNITS    := $(patsubst tests/unit/%.c,$(B)/tests/%,$(UNIT_SRC))
 BENCHES  := $(patsubst tests/bench/%.c,$(B)/bench/%,$(BENCH_SRC))
@@ -56,22 +80,23 @@ BENCHES  := $(patsubst tests/bench/%.c,$(B)/bench/%,$(BENCH_SRC))
         fuzz test-fuzz test-tsan
 .DEFAULT_GOAL := all
 .SECONDARY:
+.SECONDEXPANSION:
 
 EXAMPLES := $(B)/examples/embed-agent
 
-all: $(B)/lib/liboyk.a $(BINS) web $(EXAMPLES)
+all: $(ARCHIVES) $(BINS) web $(EXAMPLES)
 
 # the embedding API's C agent: a client of the protocol, not of liboyk
 $(B)/examples/embed-agent: examples/embed-agent.c
 	@mkdir -p $(dir $@)
 	@echo "  CC      $<"
 	$(Q)$(CC) $(OPT) $(SAN) -std=c11 -D_GNU_SOURCE -Wall -Wextra -Werror \
-	  -DOYK_VERSION='"$(shell sed -n 's/^#define OYK_VERSION "\(.*\)"/\1/p' lib/oyk.h)"' \
+	  -DOYK_VERSION='"$(shell sed -n 's/^#define OYK_VERSION "\(.*\)"/\1/p' lib/base/base.h)"' \
 	  $(shell pkg-config --cflags libwebsockets jansson) -o $@ $< \
 	  $(shell pkg-config --libs libwebsockets jansson) $(LDFLAGS)
 
 help:
-	@echo "make            build build/lib/liboyk.a and build/bin/oyk-*"
+	@echo "make            build liboyk's layers (build/lib/liboyk-{base,core,record,site}.a) and build/bin/oyk-*"
 	@echo "make deps       install the missing Debian packages (root or sudo)"
 	@echo "make test       deps, build, unit + CLI + browser + cluster + doc + fuzz tests, the threaded parts under TSan, then unit + CLI under ASan+UBSan"
 	@echo "make test-doc   run README.md's and the man pages' examples as written"
@@ -104,25 +129,29 @@ $(B)/obj/%.o: %.c
 	@$(if $(Q),echo "  CC      $<")
 	$(Q)$(CC) $(XCFLAGS) -c -o $@ $<
 
-$(B)/lib/liboyk.a: $(LIB_OBJ)
+$(foreach l,$(LAYERS),$(eval LAYER_OBJ_$(l) := \
+  $(patsubst %.c,$(B)/obj/%.o,$(wildcard lib/$(l)/*.c))))
+$(B)/lib/liboyk-%.a: $$(LAYER_OBJ_$$*)
 	@mkdir -p $(@D)
 	@$(if $(Q),echo "  AR      $@")
 	$(Q)rm -f $@ && ar rcs $@ $^
 
-$(B)/bin/%: $(B)/obj/cmd/%.o $(B)/lib/liboyk.a
+$(B)/bin/%: $(B)/obj/cmd/%.o $$(LIBS_$$(call tool_layer,$$*))
 	@mkdir -p $(@D)
 	@$(if $(Q),echo "  LD      $@")
-	$(Q)$(CC) $(XCFLAGS) $(XLDFLAGS) -o $@ $< $(B)/lib/liboyk.a $(LDLIBS)
+	$(Q)$(CC) $(XCFLAGS) $(XLDFLAGS) -o $@ $< $(LIBS_$(call tool_layer,$*)) \
+	  $(LDLIBS_$(call tool_layer,$*)) $(LDLIBS)
 
-$(B)/tests/%: $(B)/obj/tests/unit/%.o $(B)/lib/liboyk.a
+$(B)/tests/%: $(B)/obj/tests/unit/%.o $$(LIBS_$$(call unit_layer,$$*))
 	@mkdir -p $(@D)
 	@$(if $(Q),echo "  LD      $@")
-	$(Q)$(CC) $(XCFLAGS) $(XLDFLAGS) -o $@ $< $(B)/lib/liboyk.a $(LDLIBS) -lcmocka
+	$(Q)$(CC) $(XCFLAGS) $(XLDFLAGS) -o $@ $< $(LIBS_$(call unit_layer,$*)) \
+	  $(LDLIBS_$(call unit_layer,$*)) -lcmocka $(LDLIBS)
 
-$(B)/bench/%: $(B)/obj/tests/bench/%.o $(B)/lib/liboyk.a
+$(B)/bench/%: $(B)/obj/tests/bench/%.o $(LIBS_site)
 	@mkdir -p $(@D)
 	@$(if $(Q),echo "  LD      $@")
-	$(Q)$(CC) $(XCFLAGS) $(XLDFLAGS) -o $@ $< $(B)/lib/liboyk.a $(LDLIBS)
+	$(Q)$(CC) $(XCFLAGS) $(XLDFLAGS) -o $@ $< $(LIBS_site) $(LDLIBS_site) $(LDLIBS)
 
 # The site oyk-serve serves: web/ with three.js (web/package.json, pinned
 # by its lock) and /docs made from the man pages, in $(B)/web.
@@ -148,6 +177,7 @@ tests/node_modules/.package-lock.json: tests/package.json tests/package-lock.jso
 test-cli: $(BINS) $(UNITS) $(EXAMPLES) $(B)/bench/wsload \
           tests/node_modules/.package-lock.json
 	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin $(T) sh tests/cli/run.sh
+	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin $(T) sh tests/cli/layers.sh
 	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin $(T) sh tests/cli/evolve.sh
 	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin $(T) sh tests/cli/trajectories.sh
 	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin $(T) bash tests/cli/minari.sh

@@ -226,7 +226,7 @@ static int place_roster(struct oyk_biosphere *b, const char *path, int cap,
 	struct oyk_draw who;
 	json_t *obj;
 	char err[600];
-	while ((rc = oyk_lines_genome(&l, &who.g, &obj, err, sizeof err))) {
+	while ((rc = oyk_genome_next(&l, &who.g, &obj, err, sizeof err))) {
 		if (rc < 0) {
 			fprintf(stderr, "%s: cannot read '%s': %s\n", argv0,
 				path, strerror(errno));
@@ -256,7 +256,7 @@ static int place_roster(struct oyk_biosphere *b, const char *path, int cap,
 			continue;
 		}
 		who.fitness_origin = who.g.has_fitness ? who.g.fitness : 0.0;
-		who.kind = OYK_SOURCE_ROSTER;
+		who.kind = OYK_DRAW_ROSTER;
 		if (oyk_biosphere_place(b, &who, has_pose ? &pose : NULL, 0.0,
 					err, sizeof err)) {
 			fprintf(stderr, "%s: %s\n", argv0, err);
@@ -598,12 +598,14 @@ int main(int argc, char **argv)
 		}
 	}
 	struct oyk_biosphere_opts bo = {
-		.residents = (int)residents, .age_out = age_out, .source = src,
+		.residents = (int)residents, .age_out = age_out,
 		.rng = &rng, .id_rng = seeded ? &id_rng : NULL,
 		.event = on_event, .warn = on_warn, .ctx = &o,
 		.sandbox = sandbox, .stall_distance = stall_d,
-		.stall_window = stall_w > 0 ? stall_w : -1, .sustain = sus,
+		.stall_window = stall_w > 0 ? stall_w : -1,
 	};
+	struct oyk_source_world world = { .source = src, .sustain = sus };
+	oyk_source_world_opts(&world, &bo);
 	struct oyk_biosphere *b = oyk_biosphere_new(&bo, err, sizeof err);
 	if (!b) {
 		fprintf(stderr, "%s: %s\n", argv0, err);

@@ -109,7 +109,7 @@ static int eval_parallel(struct oyk_lines *lines, long jobs,
 	int rc, read_failed = 0;
 	struct oyk_genome g;
 	json_t *json;
-	while ((rc = oyk_lines_genome(lines, &g, &json, err, sizeof err))) {
+	while ((rc = oyk_genome_next(lines, &g, &json, err, sizeof err))) {
 		if (rc < 0) {
 			read_failed = 1;
 			break;
@@ -198,7 +198,7 @@ static int eval_frames(struct oyk_lines *lines, struct oyk_eval_opts opts,
 	char err[512];
 	int rc;
 	struct oyk_genome g;
-	while ((rc = oyk_lines_genome(lines, &g, NULL, err, sizeof err))) {
+	while ((rc = oyk_genome_next(lines, &g, NULL, err, sizeof err))) {
 		if (rc < 0)
 			break;
 		if (rc == 2) {

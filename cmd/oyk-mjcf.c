@@ -79,7 +79,7 @@ int main(int argc, char **argv)
 	struct oyk_lines lines;
 	struct oyk_genome tmp;
 	oyk_lines_init(&lines, in, name);
-	while ((rc = oyk_lines_genome(&lines, &tmp, NULL, err, sizeof err))) {
+	while ((rc = oyk_genome_next(&lines, &tmp, NULL, err, sizeof err))) {
 		if (rc < 0)
 			break;
 		if (rc == 2) {

@@ -78,7 +78,7 @@ int main(int argc, char **argv)
 	struct oyk_buf out = OYK_BUF_INIT;
 	struct oyk_genome parent, child;
 	oyk_lines_init(&lines, in, name);
-	while ((rc = oyk_lines_genome(&lines, &parent, NULL, err, sizeof err))) {
+	while ((rc = oyk_genome_next(&lines, &parent, NULL, err, sizeof err))) {
 		if (rc < 0)
 			break;
 		if (rc == 2) {

@@ -205,14 +205,14 @@ int main(int argc, char **argv)
 	struct oyk_lines lines;
 	oyk_lines_init(&lines, in, name);
 	struct oyk_genome g;
-	int rc = oyk_lines_genome(&lines, &g, NULL, err, sizeof err);
+	int rc = oyk_genome_next(&lines, &g, NULL, err, sizeof err);
 	int status = OYK_EXIT_OK;
 	long lineno = lines.lineno;
 	if (rc == 1) {
 		/* one genome per render: say so about a second one */
 		struct oyk_genome extra;
 		char e2[512];
-		int more = oyk_lines_genome(&lines, &extra, NULL, e2, sizeof e2);
+		int more = oyk_genome_next(&lines, &extra, NULL, e2, sizeof e2);
 		if (more != 0) {
 			fprintf(stderr, "%s: %s:%ld: one genome per render; "
 				"the rest is not read\n", argv0, name,

@@ -234,7 +234,7 @@ int main(int argc, char **argv)
 	long n = 0, cap = 0;
 	struct oyk_genome g;
 	int rc;
-	while ((rc = oyk_lines_genome(&lines, &g, NULL, err, sizeof err))) {
+	while ((rc = oyk_genome_next(&lines, &g, NULL, err, sizeof err))) {
 		if (rc != 1)
 			die("%s%s", rc < 0 ? "read error" : err, "");
 		if (n == cap) {

@@ -596,7 +596,7 @@ def main():
         ok(f"export 400 {bad}", status == 400 and h.get("content-type") == "application/json"
            and "content-disposition" not in h and "error" in json.loads(body), (status, h, body[:200]))
     eq("export wrong method", http("POST", "/api/dataset/exports?table=runs&format=csv", body=b"")[0], 405)
-    # the family tree, over HTTP, against the record (lib/tree.c's own
+    # the family tree, over HTTP, against the record (lib/record/tree.c's own
     # tests are tests/unit/test_tree.c)
     status, tree = get_json(f"/api/lineage/tree?run={run}")
     eq("tree status", status, 200)

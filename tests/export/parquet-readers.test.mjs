@@ -1,4 +1,4 @@
-// The Parquet writer's files (lib/parquet.c), read by two independent
+// The Parquet writer's files (lib/record/parquet.c), read by two independent
 // readers, DuckDB and hyparquet: both must see exactly the values, types,
 // nulls, row groups, statistics and key-value metadata that
 // tests/unit/test_parquet.c wrote (its dataset_for_readers,

@@ -45,7 +45,7 @@ $(FUZZ_B)/bin/fuzz_%: tests/fuzz/fuzz_%.c tests/fuzz/fuzz.h $(FUZZ_B)/lib/liboyk
 	@mkdir -p $(@D)
 	@$(if $(Q),echo "  FUZZLD  $@")
 	$(Q)$(FUZZ_CC) $(FUZZ_CFLAGS) -fsanitize=fuzzer -o $@ $< \
-	  $(FUZZ_B)/lib/liboyk.a $(LDLIBS)
+	  $(FUZZ_B)/lib/liboyk.a $(LDLIBS_site) $(LDLIBS)
 
 fuzz-build: $(FUZZERS)
 

@@ -1,5 +1,5 @@
-/* fuzz_agents — the embodied agents' state machine (lib/agents.c, with
- * lib/embed.c under it), driven as oyk-serve drives it: sessions opened
+/* fuzz_agents — the embodied agents' state machine (lib/site/agents.c, with
+ * lib/site/embed.c under it), driven as oyk-serve drives it: sessions opened
  * for authenticated keys, the clients' messages, the World's lines,
  * pumps at a clock the input moves, the clients taking what waits for
  * them, sockets closed, the World going away and coming back, the

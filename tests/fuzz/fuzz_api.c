@@ -1,5 +1,5 @@
-/* fuzz_api — the REST answers (lib/api.c, with lib/tree.c behind
- * /api/lineage/tree and the ancestry, lib/export.c behind the exports):
+/* fuzz_api — the REST answers (lib/site/api.c, with lib/record/tree.c behind
+ * /api/lineage/tree and the ancestry, lib/record/export.c behind the exports):
  * oyk_api_get, oyk_api_export_new / _next and oyk_api_trajectory_new, on
  * a small record made once at init with the library's own writer: two
  * runs, founders and children over three generations with their

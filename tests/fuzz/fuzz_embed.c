@@ -1,5 +1,5 @@
 /* fuzz_embed — oyk_embed_parse, the embedding protocol's parser of a
- * client's messages (lib/embed.c), and oyk_embed_error, which carries
+ * client's messages (lib/site/embed.c), and oyk_embed_error, which carries
  * its refusals back.
  *
  * Input: one byte, the body's joint count (mod 7: 0 is a session without

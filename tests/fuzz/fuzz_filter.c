@@ -1,4 +1,4 @@
-/* fuzz_filter — oyk_export_filter_set (lib/export.c), the parser of the
+/* fuzz_filter — oyk_export_filter_set (lib/record/export.c), the parser of the
  * export filters as oyk-export's options and the REST queries give them.
  *
  * Input: pairs, one after another, set on one filter: a byte choosing

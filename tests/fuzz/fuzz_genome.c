@@ -1,5 +1,5 @@
-/* fuzz_genome — oyk_genome_parse and oyk_genome_print (lib/genome.c),
- * with oyk_json_print (lib/jsonl.c) for the members a genome carries
+/* fuzz_genome — oyk_genome_parse and oyk_genome_print (lib/core/genome.c),
+ * with oyk_json_print (lib/base/jsonl.c) for the members a genome carries
  * over.
  *
  * Input: one JSON Lines record, as a pipeline reads it.

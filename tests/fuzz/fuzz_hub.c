@@ -1,5 +1,5 @@
 /* fuzz_hub — the hub's publish / set_state / join / next / release /
- * leave / waiting sequences (lib/hub.c), against a model of what
+ * leave / waiting sequences (lib/site/hub.c), against a model of what
  * oyk.h's hub section promises.
  *
  * Input: one byte for the headroom (mod 65), then operations of a few

@@ -1,4 +1,4 @@
-/* fuzz_peer — lib/peer.c: the X-Forwarded-For parser and the trusted
+/* fuzz_peer — lib/site/peer.c: the X-Forwarded-For parser and the trusted
  * list, as the server reads them from a proxy's request, and the table
  * of connections by address.
  *

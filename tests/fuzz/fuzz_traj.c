@@ -1,4 +1,4 @@
-/* fuzz_traj — oyk_traj_decode (lib/trajectory.c), the reader of the
+/* fuzz_traj — oyk_traj_decode (lib/core/trajectory.c), the reader of the
  * trajectory blobs stored in the record.
  *
  * Input: a blob, as the trajectories table holds it.

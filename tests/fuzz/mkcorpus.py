@@ -81,7 +81,7 @@ def genome():
 
 
 def traj_blob(nj, n, hz=60, ts=0.002, version=1):
-    """A blob as lib/trajectory.c encodes one."""
+    """A blob as lib/core/trajectory.c encodes one."""
     cols = [("<i", 4, 1, lambda i, c: 8 * i),
             ("<d", 8, 1, lambda i, c: 0.125 * i),
             ("<f", 4, nj + 3, lambda i, c: i - 0.5 * c),

@@ -309,7 +309,7 @@ static void flat(struct oyk_draw *who, int seed)
 	memset(who->g.w1, 0, sizeof who->g.w1);
 	memset(who->g.b1, 0, sizeof who->g.b1);
 	snprintf(who->lineage, sizeof who->lineage, "test-flat");
-	who->kind = OYK_SOURCE_ROSTER;
+	who->kind = OYK_DRAW_ROSTER;
 }
 
 /* Residents of runs with different physics share the World, each body
@@ -370,7 +370,7 @@ static void a_statue_is_stalled(void **state)
 		memset(who.g.w1, 0, sizeof who.g.w1);
 		memset(who.g.b1, 0, sizeof who.g.b1);
 		snprintf(who.lineage, sizeof who.lineage, "test-still");
-		who.kind = OYK_SOURCE_ROSTER;
+		who.kind = OYK_DRAW_ROSTER;
 		struct oyk_pose mid = { 0, 0, 0 };
 		assert_int_equal(oyk_biosphere_place(b, &who, &mid, 0, err,
 						     sizeof err), 0);

@@ -197,10 +197,71 @@ static void tournament_favours_the_top(void **state)
 	assert_near((double)bottom / n, 0.25 * 0.25 * 0.25, 0.002);
 }
 
+/* A trajectory the pool recorded, kept by the record and read back. */
+static void pool_records_and_db_keeps_it(void **state)
+{
+	(void)state;
+	char dir[64], path[128], err[400];
+	temp_dir_make(dir, "traj");
+	snprintf(path, sizeof path, "%s/t.db", dir);
+	struct oyk_genome g;
+	fixture_genome(&g);
+	struct oyk_eval_opts eo = { 1.0, 0, NULL, NULL, 0, 0 };
+	struct oyk_pool *p = oyk_pool_new(2, &eo, err, sizeof err);
+	assert_non_null(p);
+	oyk_pool_record(p, 30);
+	assert_int_equal(oyk_pool_submit(p, &g, NULL), 0);
+	oyk_pool_record(p, 0);
+	assert_int_equal(oyk_pool_submit(p, &g, NULL), 0);
+	static struct oyk_pool_item a, b;
+	assert_int_equal(oyk_pool_collect(p, &a, 1), 1);
+	assert_int_equal(oyk_pool_collect(p, &b, 1), 1);
+	assert_int_equal(a.rc, 0);
+	assert_non_null(a.traj.blob.data);
+	assert_int_equal(a.traj.n_samples, 31);
+	assert_int_equal(a.traj.hz, 30);
+	assert_null(b.traj.blob.data); /* recording was off for it */
+	assert_true(a.g.fitness == b.g.fitness);
+	/* an item recorded but never collected is freed with the pool */
+	oyk_pool_record(p, 60);
+	assert_int_equal(oyk_pool_submit(p, &g, NULL), 0);
+	oyk_pool_free(p);
+
+	struct oyk_db *db = oyk_db_open(path, 0, err, sizeof err);
+	assert_non_null(db);
+	int64_t run = oyk_db_run_create(db, 1, 1, 1.0, 0, 0, err, sizeof err);
+	assert_true(run > 0);
+	struct oyk_lineage l = { "", "0-x", 0 };
+	memcpy(l.root_id, g.id, sizeof l.root_id);
+	g.fitness = a.g.fitness;
+	assert_int_equal(oyk_db_begin(db, err, sizeof err), 0);
+	assert_int_equal(oyk_db_genome_insert(db, run, &g, &l, 0, err, sizeof err), 0);
+	assert_int_equal(oyk_db_trajectory_insert(db, run, 0, g.id, &a.traj, err,
+						  sizeof err), 0);
+	assert_int_equal(oyk_db_commit(db, err, sizeof err), 0);
+	struct oyk_traj t = { 0 };
+	struct oyk_traj_info info;
+	assert_int_equal(oyk_db_trajectory_get(db, g.id, &t, &info, err,
+					       sizeof err), 1);
+	assert_int_equal(t.n, 31);
+	assert_string_equal(info.sha256, a.traj.sha256);
+	assert_string_equal(info.content_sha256, a.traj.sha256);
+	assert_true(info.fitness == a.g.fitness);
+	assert_true(info.traj_fitness == a.g.fitness);
+	assert_int_equal(info.hz, 30);
+	assert_int_equal(oyk_db_trajectory_get(db, "fedcba9876543210fedcba9876543210",
+					       &t, &info, err, sizeof err), 0);
+	oyk_traj_free(&t);
+	oyk_buf_free(&a.traj.blob);
+	oyk_db_close(db);
+	temp_dir_remove(dir);
+}
+
 int main(void)
 {
 	const struct CMUnitTest tests[] = {
 		cmocka_unit_test(create_then_reopen),
+		cmocka_unit_test(pool_records_and_db_keeps_it),
 		cmocka_unit_test(who_may_open),
 		cmocka_unit_test(rows_round_trip),
 		cmocka_unit_test(tournament_favours_the_top),

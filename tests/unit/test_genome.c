@@ -2,6 +2,11 @@
  * message. */
 #include "helpers.h"
 
+static FILE *from(const char *s)
+{
+	return fmemopen((void *)s, strlen(s), "r");
+}
+
 static void round_trip_is_byte_identical(void **state)
 {
 	(void)state;
@@ -295,10 +300,44 @@ static void check_catches_broken_structs(void **state)
 	assert_string_equal(err, "body.segments[0].joint_axis: invalid");
 }
 
+/* Records read from JSON Lines (oyk_genome_next): blank lines skipped,
+ * rejects named with their line. */
+static void genomes_blanks_and_rejects(void **state)
+{
+	(void)state;
+	size_t n;
+	char *g4 = fixture("g4.json", &n);
+	struct oyk_buf in = OYK_BUF_INIT;
+	oyk_buf_printf(&in, "\n   \n%s\n{\"id\":1}\nnot json\n%s", g4, g4);
+	FILE *f = from(in.data);
+	struct oyk_lines l;
+	oyk_lines_init(&l, f, "stdin");
+	struct oyk_genome g;
+	json_t *obj = NULL;
+	char err[400];
+	assert_int_equal(oyk_genome_next(&l, &g, &obj, err, sizeof err), 1);
+	assert_int_equal(l.lineno, 3);
+	assert_non_null(obj);
+	json_decref(obj);
+	assert_int_equal(oyk_genome_next(&l, &g, NULL, err, sizeof err), 2);
+	assert_string_equal(err, "stdin:4: id: an integer, not a string");
+	assert_int_equal(oyk_genome_next(&l, &g, NULL, err, sizeof err), 2);
+	assert_string_equal(err, "stdin:5: invalid JSON at column 3: "
+			    "'[' or '{' expected near 'not'");
+	assert_int_equal(oyk_genome_next(&l, &g, NULL, err, sizeof err), 1);
+	assert_int_equal(l.lineno, 6);
+	assert_int_equal(oyk_genome_next(&l, &g, NULL, err, sizeof err), 0);
+	oyk_lines_free(&l);
+	fclose(f);
+	oyk_buf_free(&in);
+	free(g4);
+}
+
 int main(void)
 {
 	const struct CMUnitTest tests[] = {
 		cmocka_unit_test(round_trip_is_byte_identical),
+		cmocka_unit_test(genomes_blanks_and_rejects),
 		cmocka_unit_test(random_genomes_round_trip),
 		cmocka_unit_test(key_order_is_the_references),
 		cmocka_unit_test(extra_members_are_carried_over),

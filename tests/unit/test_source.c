@@ -81,7 +81,7 @@ static void no_db_all_fresh(void **state)
 		assert_int_equal(oyk_source_draw(NULL, &r, &r, NULL, 0, &d, note,
 						 sizeof note), 0);
 		assert_string_equal(note, "");
-		assert_int_equal(d.kind, OYK_SOURCE_FRESH);
+		assert_int_equal(d.kind, OYK_DRAW_FRESH);
 		char want[40];
 		snprintf(want, sizeof want, "fresh-%.8s", d.g.id);
 		assert_string_equal(d.lineage, want);
@@ -89,7 +89,7 @@ static void no_db_all_fresh(void **state)
 		assert_int_equal(d.g.generation, 0);
 		assert_int_equal(oyk_genome_check(&d.g, note, sizeof note), 0);
 	}
-	assert_string_equal(oyk_source_kind_name(OYK_SOURCE_TOP_QUARTILE),
+	assert_string_equal(oyk_draw_kind_name(OYK_DRAW_TOP_QUARTILE),
 			    "top_quartile");
 }
 
@@ -106,14 +106,14 @@ static void missing_db_until_it_exists(void **state)
 	for (int i = 0; i < 50; i++) {
 		assert_int_equal(oyk_source_draw(s, &r, NULL, NULL, 0, &d, err,
 						 sizeof err), 0);
-		assert_int_equal(d.kind, OYK_SOURCE_FRESH);
+		assert_int_equal(d.kind, OYK_DRAW_FRESH);
 	}
 	prepare(path("later.db"), labels);
 	int from_db = 0;
 	for (int i = 0; i < 50; i++) {
 		assert_int_equal(oyk_source_draw(s, &r, NULL, NULL, 0, &d, err,
 						 sizeof err), 0);
-		from_db += d.kind != OYK_SOURCE_FRESH;
+		from_db += d.kind != OYK_DRAW_FRESH;
 	}
 	assert_int_equal(oyk_source_connected(s), 1);
 	assert_true(from_db > 20); /* 70% of 50: P(<= 20) < 1e-9 */
@@ -138,7 +138,7 @@ static void empty_db_is_fresh_without_a_note(void **state)
 		assert_int_equal(oyk_source_draw(s, &r, NULL, NULL, 0, &d, err,
 						 sizeof err), 0);
 		assert_string_equal(err, "");
-		assert_int_equal(d.kind, OYK_SOURCE_FRESH);
+		assert_int_equal(d.kind, OYK_DRAW_FRESH);
 	}
 	oyk_source_free(s);
 }
@@ -174,14 +174,14 @@ static void the_mix_and_what_each_kind_draws(void **state)
 						 sizeof err), 0);
 		assert_string_equal(err, "");
 		kinds[d.kind]++;
-		if (d.kind == OYK_SOURCE_FRESH) {
+		if (d.kind == OYK_DRAW_FRESH) {
 			assert_true(d.fitness_origin == 0.0);
 			continue;
 		}
 		int k = (int)d.fitness_origin, j = (int)lround((d.fitness_origin - k) * 100);
 		assert_true(d.g.has_fitness && d.g.fitness == d.fitness_origin);
 		assert_string_equal(d.lineage, labels[k]);
-		if (d.kind == OYK_SOURCE_LINEAGE) {
+		if (d.kind == OYK_DRAW_LINEAGE) {
 			/* the best genome of one of the 16 best lineages */
 			assert_true(k >= LINEAGES - OYK_SOURCE_LINEAGES);
 			assert_int_equal(j, PER - 1);
@@ -227,7 +227,7 @@ static void lineages_in_the_world_are_avoided(void **state)
 		struct oyk_draw d;
 		assert_int_equal(oyk_source_draw(s, &r, NULL, present, 15, &d, err,
 						 sizeof err), 0);
-		if (d.kind != OYK_SOURCE_LINEAGE)
+		if (d.kind != OYK_DRAW_LINEAGE)
 			continue;
 		lineage_draws++;
 		assert_string_equal(d.lineage, labels[LINEAGES - 16]);
@@ -242,7 +242,7 @@ static void lineages_in_the_world_are_avoided(void **state)
 		struct oyk_draw d;
 		assert_int_equal(oyk_source_draw(s, &r, NULL, all, 16, &d, err,
 						 sizeof err), 0);
-		if (d.kind == OYK_SOURCE_LINEAGE && !seen[(int)d.fitness_origin]++)
+		if (d.kind == OYK_DRAW_LINEAGE && !seen[(int)d.fitness_origin]++)
 			distinct++;
 	}
 	assert_int_equal(distinct, 16);
@@ -293,7 +293,7 @@ static void a_corrupt_genome_falls_back_with_a_note(void **state)
 		struct oyk_draw d;
 		assert_int_equal(oyk_source_draw(s, &r, NULL, NULL, 0, &d, err,
 						 sizeof err), 0);
-		assert_int_equal(d.kind, OYK_SOURCE_FRESH);
+		assert_int_equal(d.kind, OYK_DRAW_FRESH);
 		if (err[0]) {
 			notes++;
 			assert_non_null(strstr(err, "a stored genome does not parse"));

@@ -384,7 +384,7 @@ static struct oyk_biosphere *touching_pair(struct oyk_draw who[2],
 	struct oyk_pose pa = { 0.0, 0.0, 0.0 }, pb = { len - 0.01, 0.0, 0.0 };
 	for (int i = 0; i < 2; i++) {
 		snprintf(who[i].lineage, sizeof who[i].lineage, "test-%c", 'a' + i);
-		who[i].kind = OYK_SOURCE_ROSTER;
+		who[i].kind = OYK_DRAW_ROSTER;
 		assert_int_equal(oyk_biosphere_place(b, &who[i], i ? &pb : &pa, 0.0,
 						     err, sizeof err), 0);
 	}

@@ -1,0 +1,181 @@
+/*
+ * base.h — liboyk's base layer (lib/base/): byte buffers and number
+ * formatting, the seeded generator, clocks, genome ids, JSON Lines, the
+ * tools' option values. Depends on libc and Jansson alone; every other
+ * layer builds on it.
+ *
+ * The library never prints and never exits: a function that can fail
+ * returns 0 on success and -1 on failure (or NULL), and writes a one-line,
+ * lower-case message into the caller's buffer `err` of `errsz` bytes.
+ *
+ * Ownership: whatever a function returns on the heap is the caller's, freed
+ * with the matching oyk_*_free(); every oyk_*_free(NULL) is a no-op. Structs
+ * passed by pointer are borrowed for the duration of the call only.
+ */
+#ifndef OYK_BASE_H
+#define OYK_BASE_H
+
+#include <stddef.h>
+#include <stdint.h>
+#include <stdio.h>
+
+#include <jansson.h>
+
+#define OYK_VERSION "0.1.0"
+
+/* Exit codes, the same for every tool (oyk(7)). */
+enum oyk_exit {
+	OYK_EXIT_OK = 0,       /* success */
+	OYK_EXIT_FAILURE = 1,  /* runtime or I/O failure */
+	OYK_EXIT_USAGE = 2,    /* bad options */
+	OYK_EXIT_REJECTED = 3, /* some input records were rejected; the
+				  valid ones were processed and written */
+	OYK_EXIT_MUJOCO = 4,   /* MuJoCo could not compile or simulate a
+				  model */
+};
+
+/* ------------------------------------------------------------------ */
+/* buf — growable byte buffers and number formatting                   */
+/* ------------------------------------------------------------------ */
+
+/* A growable, always NUL-terminated byte string. Zero-initialise, or use
+ * OYK_BUF_INIT; release with oyk_buf_free(). */
+struct oyk_buf {
+	char *data;
+	size_t len;
+	size_t cap;
+};
+#define OYK_BUF_INIT { NULL, 0, 0 }
+
+/* Append printf-formatted text. Aborts the process on out-of-memory, the
+ * one failure the library does not report (as jansson and MuJoCo do). */
+void oyk_buf_printf(struct oyk_buf *b, const char *fmt, ...)
+	__attribute__((format(printf, 2, 3)));
+/* Append a NUL-terminated string. */
+void oyk_buf_puts(struct oyk_buf *b, const char *s);
+/* Append n bytes. */
+void oyk_buf_append(struct oyk_buf *b, const char *s, size_t n);
+/* Append the shortest decimal form of x that parses back to exactly x
+ * (at most 17 significant digits; "1.0", never "1"). */
+void oyk_buf_real(struct oyk_buf *b, double x);
+/* Append the fewest significant digits that read back (strtof) as the
+ * float32 nearest x ("1.0", never "1"); "null" when that is not finite:
+ * the text of a trajectory's float32 values. */
+void oyk_buf_f32(struct oyk_buf *b, double x);
+/* Append x rounded to the nearest multiple of 10^-decimals (decimals in
+ * 0..9), trailing zeros dropped but one kept ("0.5", "1.0", "-0.0012";
+ * never "-0.0"): the fixed precision of frames. Values too large for it
+ * and non-finite ones are printed as oyk_buf_real does. */
+void oyk_buf_fixed(struct oyk_buf *b, double x, int decimals);
+/* Empty the buffer, keeping its storage. */
+void oyk_buf_reset(struct oyk_buf *b);
+/* Release the storage; the buffer is empty and reusable afterwards. */
+void oyk_buf_free(struct oyk_buf *b);
+/* 1 if s[0..n) is well-formed UTF-8 (no overlong forms, surrogates or
+ * code points past U+10FFFF), else 0. */
+int oyk_utf8_valid(const char *s, size_t n);
+/* Write a printf-formatted message into err (errsz bytes); returns -1,
+ * so that `return oyk_errf(...)` reports a failure. */
+int oyk_errf(char *err, size_t errsz, const char *fmt, ...)
+	__attribute__((format(printf, 3, 4)));
+/* Format x as oyk_buf_real does into out (at least 32 bytes); returns out. */
+char *oyk_fmt_real(char out[32], double x);
+
+/* ------------------------------------------------------------------ */
+/* rng — the seeded generator                                          */
+/* ------------------------------------------------------------------ */
+
+/* xoshiro256** (Blackman & Vigna, 2018), its 256-bit state seeded from a
+ * 64-bit seed by splitmix64. All randomness in oyk flows from one of these,
+ * passed explicitly; the state is plain data, so copying it checkpoints it. */
+struct oyk_rng {
+	uint64_t s[4];
+};
+
+/* Seed the generator; the same seed always yields the same sequence. */
+void oyk_rng_seed(struct oyk_rng *r, uint64_t seed);
+/* Seed stream `name` of a seed: tools that share a seed (oyk-random
+ * --seed 1 | oyk-mutate --seed 1) still draw unrelated numbers and ids. */
+void oyk_rng_seed_stream(struct oyk_rng *r, uint64_t seed, const char *name);
+/* Seed from the operating system's entropy (getrandom); -1 on failure. */
+int oyk_rng_seed_os(struct oyk_rng *r, char *err, size_t errsz);
+/* Next 64 random bits. */
+uint64_t oyk_rng_u64(struct oyk_rng *r);
+/* Uniform double in [0, 1), 53 bits of precision. */
+double oyk_rng_uniform(struct oyk_rng *r);
+/* Uniform integer in [0, n), n > 0, without modulo bias. */
+uint64_t oyk_rng_below(struct oyk_rng *r, uint64_t n);
+/* Standard normal sample (Box–Muller; one draw of two uniforms each). */
+double oyk_rng_normal(struct oyk_rng *r);
+
+/* ------------------------------------------------------------------ */
+/* clock — wall and monotonic time                                     */
+/* ------------------------------------------------------------------ */
+
+/* Unix seconds, for what the record stores. */
+double oyk_clock_wall(void);
+/* Seconds of a monotonic clock, for intervals and deadlines. */
+double oyk_clock_mono(void);
+
+/* ------------------------------------------------------------------ */
+/* id — genome ids                                                     */
+/* ------------------------------------------------------------------ */
+
+#define OYK_ID_LEN 32 /* lowercase hex digits, a UUID4 without dashes */
+
+/* Write a new UUID4 id and its NUL into out. With r NULL the 128 bits come
+ * from the operating system; otherwise from r (reproducible ids). */
+int oyk_id_new(char out[OYK_ID_LEN + 1], struct oyk_rng *r, char *err,
+	       size_t errsz);
+/* 1 if s is exactly 32 lowercase hex digits, else 0. */
+int oyk_id_valid(const char *s);
+
+/* ------------------------------------------------------------------ */
+/* jsonl — reading JSON Lines records                                  */
+/* ------------------------------------------------------------------ */
+
+/* A line reader over a FILE that counts lines for "stdin:LINE" messages.
+ * Lines may be of any length; a final line without '\n' still counts. */
+struct oyk_lines {
+	FILE *f;
+	const char *name; /* shown in messages, e.g. "stdin" */
+	long lineno;
+	char *line;
+	size_t cap;
+	size_t len;
+};
+
+/* Start reading f; name is borrowed. */
+void oyk_lines_init(struct oyk_lines *l, FILE *f, const char *name);
+/* Read the next line into l->line (without '\n'); 1 when one was read, 0 at
+ * the end, -1 on a read error. */
+int oyk_lines_next(struct oyk_lines *l);
+void oyk_lines_free(struct oyk_lines *l);
+/* 1 when the line is empty or only white space. */
+int oyk_line_blank(const char *s, size_t n);
+/* Append v as compact JSON, reals in their shortest exact form (as the
+ * genome's own numbers are), members in their order. */
+void oyk_json_print(struct oyk_buf *b, const json_t *v);
+/* Append the n bytes of UTF-8 text s as a JSON string literal. */
+void oyk_json_print_string(struct oyk_buf *b, const char *s, size_t n);
+/* Write b's bytes and a newline to f; -1 when the write failed. */
+int oyk_write_line(FILE *f, const struct oyk_buf *b);
+/* Parse one JSON Lines record into a new object: NULL with a message when
+ * it is not a JSON object. The caller json_decref()s the result. */
+json_t *oyk_json_record(const char *text, size_t n, char *err, size_t errsz);
+
+/* ------------------------------------------------------------------ */
+/* cli — option values shared by the tools                             */
+/* ------------------------------------------------------------------ */
+
+/* Parse a decimal integer in [min, max]; -1 with a message naming opt. */
+int oyk_parse_long(const char *s, long min, long max, long *out,
+		   const char *opt, char *err, size_t errsz);
+/* Parse an unsigned 64-bit seed (decimal, or 0x hex). */
+int oyk_parse_seed(const char *s, uint64_t *out, const char *opt, char *err,
+		   size_t errsz);
+/* Parse a finite real in [min, max]. */
+int oyk_parse_real(const char *s, double min, double max, double *out,
+		   const char *opt, char *err, size_t errsz);
+
+#endif /* OYK_BASE_H */

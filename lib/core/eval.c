@@ -1,0 +1,248 @@
+/* eval — one evaluation by the pinned fitness rule, with an observer for
+ * frames (and, later, trajectories). */
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include <mujoco/mujoco.h>
+
+#include "core/core.h"
+
+struct oyk_evaluator {
+	struct oyk_buf xml;
+};
+
+struct oyk_evaluator *oyk_evaluator_new(void)
+{
+	return calloc(1, sizeof(struct oyk_evaluator));
+}
+
+void oyk_evaluator_free(struct oyk_evaluator *ev)
+{
+	if (!ev)
+		return;
+	oyk_buf_free(&ev->xml);
+	free(ev);
+}
+
+struct run {
+	const struct oyk_genome *g;
+	const struct oyk_eval_opts *o;
+	const mjModel *m;
+	mjData *d;
+	long steps;
+	struct oyk_eval_result *res;
+	char *err;
+	size_t errsz;
+	long sustain_steps;
+};
+
+static int observe(struct run *r, long step, double fitness_so_far, int final)
+{
+	struct oyk_eval_sample s = { step, step * r->m->opt.timestep,
+				     fitness_so_far, final, r->m, r->d };
+	if (r->o->observe(r->o->ctx, &s)) {
+		snprintf(r->err, r->errsz, "stopped by observer");
+		return -1;
+	}
+	return 0;
+}
+
+/* The same simulation on past the evaluation: to the evaluation's end
+ * first when the fall rule stopped it early, then to sustain_steps; the
+ * distance is measured from where the root was at the evaluation's end. */
+static int sustain(struct run *r, long step)
+{
+	const mjModel *m = r->m;
+	mjData *d = r->d;
+	double x0 = 0, y0 = 0;
+	for (;;) {
+		if (step == r->steps) {
+			x0 = d->qpos[0];
+			y0 = d->qpos[1];
+		}
+		if (step >= r->sustain_steps)
+			break;
+		oyk_brain_act(r->g, d->sensordata, d->ctrl);
+		mj_step(m, d);
+		step++;
+		if (oyk_sim_unstable(d)) {
+			/* the fitness stands; the creature did not keep going */
+			r->res->has_sustained = 1;
+			r->res->sustained_distance = 0.0;
+			return 0;
+		}
+	}
+	r->res->has_sustained = 1;
+	r->res->sustained_distance = hypot(d->qpos[0] - x0, d->qpos[1] - y0);
+	return 0;
+}
+
+static int run_fn(void *ctx)
+{
+	struct run *r = ctx;
+	const mjModel *m = r->m;
+	mjData *d = r->d;
+	const struct oyk_genome *g = r->g;
+	int observing = r->o->observe != NULL;
+	long per_sec = lround(1.0 / m->opt.timestep);
+	long hz = r->o->sample_hz > 0 ? r->o->sample_hz : OYK_FRAME_HZ;
+	long k = 0, next = 0; /* sample k falls on step ceil(k·per_sec/hz) */
+
+	mj_resetData(m, d);
+	mj_forward(m, d);
+	double x0 = d->qpos[0], x = x0;
+	int fell = 0;
+	long step = 0;
+	if (observing) {
+		if (observe(r, 0, 0.0, r->steps == 0))
+			return -1;
+		k = 1;
+		next = (k * per_sec + hz - 1) / hz;
+	}
+	while (step < r->steps) {
+		oyk_brain_act(g, d->sensordata, d->ctrl);
+		mj_step(m, d);
+		step++;
+		const char *bad = oyk_sim_unstable(d);
+		if (bad) {
+			snprintf(r->err, r->errsz, "simulation unstable at "
+				 "t=%.3f s (%s)", step * m->opt.timestep, bad);
+			return -1;
+		}
+		x = d->qpos[0];
+		if (d->qpos[2] < OYK_EARLY_TERM_Z) {
+			fell = 1;
+			break;
+		}
+		if (observing && step == next && step < r->steps) {
+			double so_far = x - x0 > 0 ? x - x0 : 0.0;
+			if (observe(r, step, so_far, 0))
+				return -1;
+			k++;
+			next = (k * per_sec + hz - 1) / hz;
+		}
+	}
+	double gain = x - x0;
+	if (fell)
+		gain *= OYK_EARLY_TERM_PENALTY;
+	r->res->fitness = gain > 0 ? gain : 0.0;
+	r->res->steps = step;
+	r->res->fell = fell;
+	if (observing && step > 0 && observe(r, step, r->res->fitness, 1))
+		return -1;
+	if (r->sustain_steps > r->steps && !observing)
+		return sustain(r, step);
+	return 0;
+}
+
+int oyk_eval_run(struct oyk_evaluator *ev, const struct oyk_genome *g,
+		 const struct oyk_eval_opts *opts, struct oyk_eval_result *res,
+		 char *err, size_t errsz)
+{
+	static const struct oyk_eval_opts defaults = { 0, 0, NULL, NULL, 0, 0 };
+	const struct oyk_eval_opts *o = opts ? opts : &defaults;
+	double duration = o->duration > 0 ? o->duration : OYK_EVAL_DURATION;
+	if (errsz)
+		err[0] = '\0';
+
+	oyk_buf_reset(&ev->xml);
+	oyk_mjcf_creature(&ev->xml, g, o->density);
+	mjModel *m = oyk_sim_compile(ev->xml.data, ev->xml.len, err, errsz);
+	if (!m)
+		return -1;
+	int nj = oyk_genome_joints(g);
+	if (m->nu != nj || m->nsensordata != nj + 3) {
+		snprintf(err, errsz, "model has %d actuators and %d sensor "
+			 "values, expected %d and %d", m->nu, m->nsensordata,
+			 nj, nj + 3);
+		mj_deleteModel(m);
+		return -1;
+	}
+	mjData *d = mj_makeData(m);
+	if (!d) {
+		snprintf(err, errsz, "mujoco cannot allocate the model's data");
+		mj_deleteModel(m);
+		return -1;
+	}
+	memset(res, 0, sizeof *res);
+	struct run r = { g, o, m, d, lround(duration / m->opt.timestep), res,
+			 err, errsz,
+			 o->sustain > duration ? lround(o->sustain / m->opt.timestep)
+					       : 0 };
+	char gerr[300] = "";
+	int rc = oyk_sim_guard(run_fn, &r, gerr, sizeof gerr);
+	if (rc && errsz && !err[0])
+		snprintf(err, errsz, "%s", gerr);
+	mj_deleteData(d);
+	mj_deleteModel(m);
+	return rc;
+}
+
+/* Poses at the frames' fixed precision (oyk(7)). */
+static void vec(struct oyk_buf *b, const double *v, int n, int decimals)
+{
+	oyk_buf_append(b, "[", 1);
+	for (int i = 0; i < n; i++) {
+		if (i)
+			oyk_buf_append(b, ",", 1);
+		oyk_buf_fixed(b, v[i], decimals);
+	}
+	oyk_buf_append(b, "]", 1);
+}
+
+void oyk_frame_sizes(struct oyk_frame_sizes *z, const struct oyk_genome *g)
+{
+	z->n = g->n_segments;
+	for (int k = 0; k < g->n_segments; k++) {
+		char r[3][32];
+		for (int a = 0; a < 3; a++)
+			oyk_fmt_real(r[a], 2 * g->seg[k].size[a]);
+		snprintf(z->text[k], sizeof z->text[k], "[%s,%s,%s]", r[0], r[1],
+			 r[2]);
+	}
+}
+
+void oyk_frame_bodies(struct oyk_buf *b, const struct oyk_genome *g,
+		      const struct oyk_frame_sizes *z,
+		      const struct mjData_ *d, int body0, const char *prefix)
+{
+	struct oyk_frame_sizes own;
+	if (!z || z->n != g->n_segments) {
+		oyk_frame_sizes(&own, g);
+		z = &own;
+	}
+	size_t plen = strlen(prefix);
+	oyk_buf_append(b, "[", 1);
+	for (int k = 0; k < g->n_segments; k++) {
+		char seg[2] = { (char)('0' + k), '\0' };
+		oyk_buf_puts(b, k ? ",{\"id\":\"" : "{\"id\":\"");
+		oyk_buf_append(b, prefix, plen);
+		oyk_buf_puts(b, "seg_");
+		oyk_buf_append(b, seg, 1);
+		oyk_buf_puts(b, "\",\"pos\":");
+		vec(b, d->xpos + 3 * (body0 + k), 3, OYK_FRAME_POS_DECIMALS);
+		oyk_buf_puts(b, ",\"quat\":");
+		vec(b, d->xquat + 4 * (body0 + k), 4, OYK_FRAME_QUAT_DECIMALS);
+		oyk_buf_puts(b, ",\"size\":");
+		oyk_buf_puts(b, z->text[k]);
+		oyk_buf_append(b, "}", 1);
+	}
+	oyk_buf_append(b, "]", 1);
+}
+
+void oyk_frame_print(struct oyk_buf *b, const struct oyk_genome *g,
+		     const struct oyk_frame_sizes *z,
+		     const struct oyk_eval_sample *s)
+{
+	oyk_buf_puts(b, "{\"t\":");
+	oyk_buf_fixed(b, s->t, OYK_FRAME_TIME_DECIMALS);
+	oyk_buf_printf(b, ",\"generation\":%lld,\"creature_id\":\"%s\","
+			  "\"fitness_so_far\":", g->generation, g->id);
+	/* exact: the last one is the recorded fitness */
+	oyk_buf_real(b, s->fitness_so_far);
+	oyk_buf_puts(b, ",\"bodies\":");
+	/* body 0 is the world; the chain follows in MJCF order */
+	oyk_frame_bodies(b, g, z, s->d, 1, "");
+	oyk_buf_puts(b, "}");
+}

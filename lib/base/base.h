@@ -165,7 +165,7 @@ int oyk_write_line(FILE *f, const struct oyk_buf *b);
 json_t *oyk_json_record(const char *text, size_t n, char *err, size_t errsz);
 
 /* ------------------------------------------------------------------ */
-/* cli — option values shared by the tools                             */
+/* parse — option values shared by the tools                           */
 /* ------------------------------------------------------------------ */
 
 /* Parse a decimal integer in [min, max]; -1 with a message naming opt. */

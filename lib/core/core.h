@@ -104,9 +104,6 @@ char *oyk_lineage_label(char out[32], long long generation, const char *id);
 int oyk_genome_random(struct oyk_genome *g, struct oyk_rng *r,
 		      int n_segments, struct oyk_rng *id_rng, char *err,
 		      size_t errsz);
-/* Re-initialise g's brain for its current body (Xavier: N(0,1)/sqrt(fan_in)
- * for every weight and bias). */
-void oyk_brain_init(struct oyk_genome *g, struct oyk_rng *r);
 /* Make child from parent with every §7 operator: new id (from id_rng, NULL:
  * the OS), parent_id = parent's id, generation + 1, no fitness. */
 int oyk_genome_mutate(struct oyk_genome *child,
@@ -163,6 +160,10 @@ void oyk_mjcf_world(struct oyk_buf *b, const struct oyk_genome *g,
 /* brain — the MLP controller                                          */
 /* ------------------------------------------------------------------ */
 
+/* Re-initialise g's brain for its current body (Xavier: N(0,1)/sqrt(fan_in)
+ * for every weight and bias). */
+void oyk_brain_init(struct oyk_genome *g, struct oyk_rng *r);
+
 /* ctrl[0..joints) = tanh(w1·tanh(w0·obs + b0) + b1), obs of joints + 3. */
 void oyk_brain_act(const struct oyk_genome *g, const double *obs,
 		   double *ctrl);
@@ -190,7 +191,7 @@ int oyk_sim_guard(int (*fn)(void *ctx), void *ctx, char *err, size_t errsz);
 const char *oyk_sim_unstable(const struct mjData_ *d);
 
 /* ------------------------------------------------------------------ */
-/* eval — the fitness rule, and frames of an evaluation                */
+/* eval — the fitness rule, and an evaluation sample by sample          */
 /* ------------------------------------------------------------------ */
 
 #define OYK_EVAL_DURATION 15.0 /* seconds of sim time: 7,500 steps */
@@ -252,6 +253,39 @@ void oyk_evaluator_free(struct oyk_evaluator *ev);
 int oyk_eval_run(struct oyk_evaluator *ev, const struct oyk_genome *g,
 		 const struct oyk_eval_opts *opts, struct oyk_eval_result *res,
 		 char *err, size_t errsz);
+
+/* ------------------------------------------------------------------ */
+/* frames — an evaluation's samples as the streams' frames             */
+/* ------------------------------------------------------------------ */
+
+/* The precision of the numbers in frames (oyk(7)): positions to 0.1 mm,
+ * quaternions to 1e-5, times to 0.1 ms. Sizes and fitness_so_far stay
+ * exact (the Lab's last fitness_so_far is the recorded fitness). */
+#define OYK_FRAME_POS_DECIMALS 4
+#define OYK_FRAME_QUAT_DECIMALS 5
+#define OYK_FRAME_TIME_DECIMALS 4
+
+/* The "size" arrays of a creature's segments as frames print them: they
+ * never change, and printing exact reals was most of a frame's cost, so
+ * they are printed once per creature. */
+struct oyk_frame_sizes {
+	int n;
+	char text[OYK_SEG_MAX][100];
+};
+/* Print g's segment sizes (twice the half-extents, exact) into z. */
+void oyk_frame_sizes(struct oyk_frame_sizes *z, const struct oyk_genome *g);
+
+/* Append one §9 /stream frame (no newline) for the sample s of genome g;
+ * z: g's sizes (oyk_frame_sizes), or NULL to print them now. */
+void oyk_frame_print(struct oyk_buf *b, const struct oyk_genome *g,
+		     const struct oyk_frame_sizes *z,
+		     const struct oyk_eval_sample *s);
+/* Append the §9 "bodies" array of g, whose segments are bodies body0, ...
+ * of d, each id prefixed with prefix ("" in the Lab, "c{i}_" in a world);
+ * z as for oyk_frame_print. */
+void oyk_frame_bodies(struct oyk_buf *b, const struct oyk_genome *g,
+		      const struct oyk_frame_sizes *z,
+		      const struct mjData_ *d, int body0, const char *prefix);
 
 /* ------------------------------------------------------------------ */
 /* trajectory — an episode sample by sample, and its stored form       */
@@ -387,35 +421,6 @@ int oyk_pool_submit(struct oyk_pool *p, const struct oyk_genome *g, void *tag);
 int oyk_pool_collect(struct oyk_pool *p, struct oyk_pool_item *out, int wait);
 /* Stop the workers (items not started are dropped) and free the pool. */
 void oyk_pool_free(struct oyk_pool *p);
-
-/* The precision of the numbers in frames (oyk(7)): positions to 0.1 mm,
- * quaternions to 1e-5, times to 0.1 ms. Sizes and fitness_so_far stay
- * exact (the Lab's last fitness_so_far is the recorded fitness). */
-#define OYK_FRAME_POS_DECIMALS 4
-#define OYK_FRAME_QUAT_DECIMALS 5
-#define OYK_FRAME_TIME_DECIMALS 4
-
-/* The "size" arrays of a creature's segments as frames print them: they
- * never change, and printing exact reals was most of a frame's cost, so
- * they are printed once per creature. */
-struct oyk_frame_sizes {
-	int n;
-	char text[OYK_SEG_MAX][100];
-};
-/* Print g's segment sizes (twice the half-extents, exact) into z. */
-void oyk_frame_sizes(struct oyk_frame_sizes *z, const struct oyk_genome *g);
-
-/* Append one §9 /stream frame (no newline) for the sample s of genome g;
- * z: g's sizes (oyk_frame_sizes), or NULL to print them now. */
-void oyk_frame_print(struct oyk_buf *b, const struct oyk_genome *g,
-		     const struct oyk_frame_sizes *z,
-		     const struct oyk_eval_sample *s);
-/* Append the §9 "bodies" array of g, whose segments are bodies body0, ...
- * of d, each id prefixed with prefix ("" in the Lab, "c{i}_" in a world);
- * z as for oyk_frame_print. */
-void oyk_frame_bodies(struct oyk_buf *b, const struct oyk_genome *g,
-		      const struct oyk_frame_sizes *z,
-		      const struct mjData_ *d, int body0, const char *prefix);
 
 /* ------------------------------------------------------------------ */
 /* draw — who a resident of the World is, and by which rule it came    */

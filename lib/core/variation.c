@@ -21,26 +21,6 @@ static void random_segment(struct oyk_segment *s, struct oyk_rng *r)
 	s->axis = (int)oyk_rng_below(r, 3);
 }
 
-void oyk_brain_init(struct oyk_genome *g, struct oyk_rng *r)
-{
-	int in = oyk_genome_inputs(g), nj = oyk_genome_joints(g);
-	memset(g->w0, 0, sizeof g->w0);
-	memset(g->w1, 0, sizeof g->w1);
-	memset(g->b0, 0, sizeof g->b0);
-	memset(g->b1, 0, sizeof g->b1);
-	double s0 = 1.0 / sqrt((double)in), s1 = 1.0 / sqrt((double)OYK_HIDDEN);
-	for (int h = 0; h < OYK_HIDDEN; h++)
-		for (int i = 0; i < in; i++)
-			g->w0[h][i] = oyk_rng_normal(r) * s0;
-	for (int o = 0; o < nj; o++)
-		for (int h = 0; h < OYK_HIDDEN; h++)
-			g->w1[o][h] = oyk_rng_normal(r) * s1;
-	for (int h = 0; h < OYK_HIDDEN; h++)
-		g->b0[h] = oyk_rng_normal(r) * s0;
-	for (int o = 0; o < nj; o++)
-		g->b1[o] = oyk_rng_normal(r) * s1;
-}
-
 int oyk_genome_random(struct oyk_genome *g, struct oyk_rng *r,
 		      int n_segments, struct oyk_rng *id_rng, char *err,
 		      size_t errsz)

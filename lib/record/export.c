@@ -307,9 +307,9 @@ struct oyk_export {
 	int started; /* header or magic written */
 	int done;
 	int64_t rows;
-	struct oyk_pq_writer *pq;
+	struct oyk_parquet_writer *pq;
 	struct oyk_buf *out; /* where the Parquet sink appends, during a step */
-	struct oyk_pq_value *vals;
+	struct oyk_parquet_value *vals;
 	struct oyk_buf scratch;
 };
 
@@ -358,11 +358,11 @@ static int provenance(struct oyk_export *e, const struct oyk_export_filter *f,
 	}
 	char schema[16];
 	snprintf(schema, sizeof schema, "%d", oyk_db_schema_version());
-	int bad = oyk_pq_meta(e->pq, "oyk.dataset_schema", "1", err, errsz) ||
-		  oyk_pq_meta(e->pq, "oyk.version", OYK_VERSION, err, errsz) ||
-		  oyk_pq_meta(e->pq, "oyk.db_schema", schema, err, errsz) ||
-		  oyk_pq_meta(e->pq, "oyk.table", e->t->name, err, errsz) ||
-		  oyk_pq_meta(e->pq, "oyk.runs", b.data, err, errsz);
+	int bad = oyk_parquet_meta(e->pq, "oyk.dataset_schema", "1", err, errsz) ||
+		  oyk_parquet_meta(e->pq, "oyk.version", OYK_VERSION, err, errsz) ||
+		  oyk_parquet_meta(e->pq, "oyk.db_schema", schema, err, errsz) ||
+		  oyk_parquet_meta(e->pq, "oyk.table", e->t->name, err, errsz) ||
+		  oyk_parquet_meta(e->pq, "oyk.runs", b.data, err, errsz);
 	oyk_buf_free(&b);
 	return bad ? -1 : 0;
 }
@@ -547,24 +547,24 @@ struct oyk_export *oyk_export_new(struct oyk_db *db, enum oyk_export_table t,
 		sqlite3_bind_int(e->st, 8, filter->joints);
 
 	if (f == OYK_FORMAT_PARQUET) {
-		struct oyk_pq_column cols[MAX_COLS];
+		struct oyk_parquet_column cols[MAX_COLS];
 		for (int i = 0; i < e->ncols; i++)
-			cols[i] = (struct oyk_pq_column){
+			cols[i] = (struct oyk_parquet_column){
 				e->cols[i].name,
-				e->cols[i].type == C_INT ? OYK_PQ_INT64
-				: e->cols[i].type == C_REAL ? OYK_PQ_DOUBLE
-				: e->cols[i].type == C_F32 ? OYK_PQ_FLOAT
-							   : OYK_PQ_STRING,
+				e->cols[i].type == C_INT ? OYK_PARQUET_INT64
+				: e->cols[i].type == C_REAL ? OYK_PARQUET_DOUBLE
+				: e->cols[i].type == C_F32 ? OYK_PARQUET_FLOAT
+							   : OYK_PARQUET_STRING,
 				e->cols[i].nullable,
 			};
 		struct oyk_buf magic = OYK_BUF_INIT;
 		e->out = &magic;
-		e->pq = oyk_pq_new(cols, e->ncols, GROUP_ROWS, GROUP_BYTES,
+		e->pq = oyk_parquet_new(cols, e->ncols, GROUP_ROWS, GROUP_BYTES,
 				   pq_sink, e, err, errsz);
 		if (e->pq && provenance(e, filter, err, errsz) == 0) {
 			struct oyk_buf fb = OYK_BUF_INIT;
 			describe_filter(&fb, filter);
-			int bad = oyk_pq_meta(e->pq, "oyk.filter", fb.data, err,
+			int bad = oyk_parquet_meta(e->pq, "oyk.filter", fb.data, err,
 					      errsz);
 			oyk_buf_free(&fb);
 			if (!bad) {
@@ -594,11 +594,11 @@ fail:
 static int check_text(struct oyk_export *e, char *err, size_t errsz)
 {
 	for (int i = 0; i < e->ncols; i++) {
-		const struct oyk_pq_value *v = &e->vals[i];
+		const struct oyk_parquet_value *v = &e->vals[i];
 		if ((e->cols[i].type != C_TEXT && e->cols[i].type != C_JSON) ||
 		    v->null || oyk_utf8_valid(v->s, v->len))
 			continue;
-		const struct oyk_pq_value *key = &e->vals[0];
+		const struct oyk_parquet_value *key = &e->vals[0];
 		return oyk_errf(err, errsz, "%s: row %lld (%s %.40s): %s is not "
 				"UTF-8", e->t->name, (long long)e->rows,
 				e->cols[0].name, key->null ? "null" : key->s,
@@ -611,7 +611,7 @@ static int check_text(struct oyk_export *e, char *err, size_t errsz)
 static void sql_cells(struct oyk_export *e, size_t *bytes)
 {
 	for (int i = 0; i < e->ncols; i++) {
-		struct oyk_pq_value *v = &e->vals[i];
+		struct oyk_parquet_value *v = &e->vals[i];
 		memset(v, 0, sizeof *v);
 		if (sqlite3_column_type(e->st, i) == SQLITE_NULL) {
 			v->null = 1;
@@ -637,7 +637,7 @@ static void sql_cells(struct oyk_export *e, size_t *bytes)
 	}
 }
 
-static void f32_cell(struct oyk_pq_value *v, float x)
+static void f32_cell(struct oyk_parquet_value *v, float x)
 {
 	v->null = 0;
 	v->d = x;
@@ -678,7 +678,7 @@ static int traj_cells(struct oyk_export *e, size_t *bytes, char *err,
 	const struct oyk_traj *t = &e->traj;
 	long i = e->ti++;
 	int nj = t->n_joints, k = 0;
-	struct oyk_pq_value *v = e->vals;
+	struct oyk_parquet_value *v = e->vals;
 	memset(v, 0, (size_t)e->ncols * sizeof *v);
 	v[k].s = e->traj_id;
 	v[k++].len = strlen(e->traj_id);
@@ -712,7 +712,7 @@ static void jsonl_row(struct oyk_export *e, struct oyk_buf *out)
 	oyk_buf_puts(out, "{");
 	for (int i = 0; i < e->ncols; i++) {
 		const struct col *c = &e->cols[i];
-		const struct oyk_pq_value *v = &e->vals[i];
+		const struct oyk_parquet_value *v = &e->vals[i];
 		if (i)
 			oyk_buf_append(out, ",", 1);
 		oyk_buf_append(out, "\"", 1);
@@ -774,7 +774,7 @@ static void csv_field(struct oyk_buf *out, const char *s, size_t n)
 static void csv_row(struct oyk_export *e, struct oyk_buf *out)
 {
 	for (int i = 0; i < e->ncols; i++) {
-		const struct oyk_pq_value *v = &e->vals[i];
+		const struct oyk_parquet_value *v = &e->vals[i];
 		if (i)
 			oyk_buf_puts(out, ",");
 		if (v->null)
@@ -856,7 +856,7 @@ int oyk_export_next(struct oyk_export *e, struct oyk_buf *out, char *err,
 			jsonl_row(e, out);
 		} else if (e->format == OYK_FORMAT_CSV) {
 			csv_row(e, out);
-		} else if (oyk_pq_row(e->pq, e->vals, err, errsz)) {
+		} else if (oyk_parquet_row(e->pq, e->vals, err, errsz)) {
 			e->out = NULL;
 			return -1;
 		}
@@ -874,9 +874,9 @@ int oyk_export_next(struct oyk_export *e, struct oyk_buf *out, char *err,
 	finish_txn(e);
 	e->done = 1;
 	if (e->pq) {
-		struct oyk_pq_writer *w = e->pq;
+		struct oyk_parquet_writer *w = e->pq;
 		e->pq = NULL;
-		if (oyk_pq_close(w, err, errsz)) {
+		if (oyk_parquet_close(w, err, errsz)) {
 			e->out = NULL;
 			return -1;
 		}
@@ -895,7 +895,7 @@ void oyk_export_free(struct oyk_export *e)
 	if (!e)
 		return;
 	finish_txn(e);
-	oyk_pq_free(e->pq);
+	oyk_parquet_free(e->pq);
 	oyk_buf_free(&e->scratch);
 	oyk_traj_free(&e->traj);
 	free(e->vals);

@@ -160,7 +160,7 @@ static void tc_list(struct tc *t, int16_t id, unsigned elem, size_t n)
 
 struct pq_col {
 	char *name;
-	enum oyk_pq_type type;
+	enum oyk_parquet_type type;
 	int nullable;
 	struct oyk_buf vals;  /* PLAIN bytes of this group's non-null values */
 	struct oyk_buf defs;  /* one bit per row, LSB first (nullable only) */
@@ -170,11 +170,11 @@ struct pq_col {
 	double dmin, dmax;
 };
 
-struct oyk_pq_writer {
+struct oyk_parquet_writer {
 	int ncols;
 	struct pq_col *cols;
 	size_t max_rows, max_bytes;
-	oyk_pq_sink sink;
+	oyk_parquet_sink sink;
 	void *ctx;
 	int failed;           /* the sink refused: the file is lost */
 	uint64_t off;         /* bytes given to the sink so far */
@@ -190,7 +190,7 @@ struct oyk_pq_writer {
 
 static const char MAGIC[4] = { 'P', 'A', 'R', '1' };
 
-static int put(struct oyk_pq_writer *w, const void *p, size_t n)
+static int put(struct oyk_parquet_writer *w, const void *p, size_t n)
 {
 	if (w->failed)
 		return -1;
@@ -233,11 +233,11 @@ static void le32(unsigned char out[4], uint32_t v)
 		out[k] = (unsigned char)(v >> (8 * k));
 }
 
-static int physical_type(enum oyk_pq_type t)
+static int physical_type(enum oyk_parquet_type t)
 {
-	return t == OYK_PQ_INT64 ? PT_INT64 :
-	       t == OYK_PQ_DOUBLE ? PT_DOUBLE :
-	       t == OYK_PQ_FLOAT ? PT_FLOAT : PT_BYTE_ARRAY;
+	return t == OYK_PARQUET_INT64 ? PT_INT64 :
+	       t == OYK_PARQUET_DOUBLE ? PT_DOUBLE :
+	       t == OYK_PARQUET_FLOAT ? PT_FLOAT : PT_BYTE_ARRAY;
 }
 
 static void col_reset(struct pq_col *c)
@@ -248,7 +248,7 @@ static void col_reset(struct pq_col *c)
 	c->has_minmax = 0;
 }
 
-void oyk_pq_free(struct oyk_pq_writer *w)
+void oyk_parquet_free(struct oyk_parquet_writer *w)
 {
 	if (!w)
 		return;
@@ -266,9 +266,9 @@ void oyk_pq_free(struct oyk_pq_writer *w)
 	free(w);
 }
 
-struct oyk_pq_writer *oyk_pq_new(const struct oyk_pq_column *cols, int ncols,
+struct oyk_parquet_writer *oyk_parquet_new(const struct oyk_parquet_column *cols, int ncols,
 				 size_t max_group_rows, size_t max_group_bytes,
-				 oyk_pq_sink sink, void *ctx, char *err,
+				 oyk_parquet_sink sink, void *ctx, char *err,
 				 size_t errsz)
 {
 	if (!sink) {
@@ -295,10 +295,10 @@ struct oyk_pq_writer *oyk_pq_new(const struct oyk_pq_column *cols, int ncols,
 				 i + 1);
 			return NULL;
 		}
-		if (cols[i].type != OYK_PQ_INT64 &&
-		    cols[i].type != OYK_PQ_DOUBLE &&
-		    cols[i].type != OYK_PQ_FLOAT &&
-		    cols[i].type != OYK_PQ_STRING) {
+		if (cols[i].type != OYK_PARQUET_INT64 &&
+		    cols[i].type != OYK_PARQUET_DOUBLE &&
+		    cols[i].type != OYK_PARQUET_FLOAT &&
+		    cols[i].type != OYK_PARQUET_STRING) {
 			oyk_errf(err, errsz, "column \"%s\": unknown type %d",
 				 name, (int)cols[i].type);
 			return NULL;
@@ -311,7 +311,7 @@ struct oyk_pq_writer *oyk_pq_new(const struct oyk_pq_column *cols, int ncols,
 			}
 	}
 
-	struct oyk_pq_writer *w = calloc(1, sizeof *w);
+	struct oyk_parquet_writer *w = calloc(1, sizeof *w);
 	if (!w)
 		abort();
 	w->cols = calloc((size_t)ncols, sizeof *w->cols);
@@ -332,7 +332,7 @@ struct oyk_pq_writer *oyk_pq_new(const struct oyk_pq_column *cols, int ncols,
 	w->sink = sink;
 	w->ctx = ctx;
 	if (put(w, MAGIC, sizeof MAGIC)) {
-		oyk_pq_free(w);
+		oyk_parquet_free(w);
 		cannot_write(err, errsz);
 		return NULL;
 	}
@@ -340,7 +340,7 @@ struct oyk_pq_writer *oyk_pq_new(const struct oyk_pq_column *cols, int ncols,
 }
 
 /* A NULL value is a key without one (KeyValue.value is optional). */
-int oyk_pq_meta(struct oyk_pq_writer *w, const char *key, const char *value,
+int oyk_parquet_meta(struct oyk_parquet_writer *w, const char *key, const char *value,
 		char *err, size_t errsz)
 {
 	if (!w)
@@ -424,9 +424,9 @@ static void rle_levels(struct oyk_buf *out, const unsigned char *bits,
 /* The statistic's PLAIN bytes into out; returns their count. */
 static int stat_bytes(const struct pq_col *c, int max, unsigned char out[8])
 {
-	if (c->type == OYK_PQ_INT64) {
+	if (c->type == OYK_PARQUET_INT64) {
 		le64(out, (uint64_t)(max ? c->imax : c->imin));
-	} else if (c->type == OYK_PQ_FLOAT) {
+	} else if (c->type == OYK_PARQUET_FLOAT) {
 		float f = (float)(max ? c->dmax : c->dmin);
 		if (f == 0)
 			f = max ? 0.0f : -0.0f;
@@ -449,7 +449,7 @@ static int stat_bytes(const struct pq_col *c, int max, unsigned char out[8])
 
 /* Write column c's chunk (page header and page) and append its
  * ColumnChunk struct to w->chunks; size gets the chunk's bytes. */
-static int write_chunk(struct oyk_pq_writer *w, struct pq_col *c,
+static int write_chunk(struct oyk_parquet_writer *w, struct pq_col *c,
 		       uint64_t *size)
 {
 	uint64_t offset = w->off;
@@ -501,7 +501,7 @@ static int write_chunk(struct oyk_pq_writer *w, struct pq_col *c,
 	tc_i64(&t, 9, (int64_t)offset);
 	tc_struct(&t, 12);
 	unsigned char mn[8], mx[8];
-	int mm = c->has_minmax && c->type != OYK_PQ_STRING, sn = 8;
+	int mm = c->has_minmax && c->type != OYK_PARQUET_STRING, sn = 8;
 	if (mm) {
 		stat_bytes(c, 0, mn);
 		sn = stat_bytes(c, 1, mx);
@@ -521,7 +521,7 @@ static int write_chunk(struct oyk_pq_writer *w, struct pq_col *c,
 	return 0;
 }
 
-static int flush_group(struct oyk_pq_writer *w, char *err, size_t errsz)
+static int flush_group(struct oyk_parquet_writer *w, char *err, size_t errsz)
 {
 	if (w->failed)
 		return cannot_write(err, errsz);
@@ -555,15 +555,15 @@ static int flush_group(struct oyk_pq_writer *w, char *err, size_t errsz)
 	return 0;
 }
 
-static size_t value_size(const struct pq_col *c, const struct oyk_pq_value *v)
+static size_t value_size(const struct pq_col *c, const struct oyk_parquet_value *v)
 {
 	if (v->null)
 		return 0;
-	return c->type == OYK_PQ_STRING ? 4 + v->len
-	       : c->type == OYK_PQ_FLOAT ? 4 : 8;
+	return c->type == OYK_PARQUET_STRING ? 4 + v->len
+	       : c->type == OYK_PARQUET_FLOAT ? 4 : 8;
 }
 
-int oyk_pq_row(struct oyk_pq_writer *w, const struct oyk_pq_value *v,
+int oyk_parquet_row(struct oyk_parquet_writer *w, const struct oyk_parquet_value *v,
 	       char *err, size_t errsz)
 {
 	if (!w)
@@ -583,7 +583,7 @@ int oyk_pq_row(struct oyk_pq_writer *w, const struct oyk_pq_value *v,
 						"required column", c->name);
 			continue;
 		}
-		if (c->type == OYK_PQ_STRING) {
+		if (c->type == OYK_PARQUET_STRING) {
 			if (!v[i].s && v[i].len)
 				return oyk_errf(err, errsz,
 						"column \"%s\": no string",
@@ -623,7 +623,7 @@ int oyk_pq_row(struct oyk_pq_writer *w, const struct oyk_pq_value *v,
 		}
 		unsigned char b[8];
 		switch (c->type) {
-		case OYK_PQ_INT64:
+		case OYK_PARQUET_INT64:
 			le64(b, (uint64_t)v[i].i);
 			oyk_buf_append(&c->vals, (char *)b, 8);
 			if (!c->has_minmax || v[i].i < c->imin)
@@ -632,7 +632,7 @@ int oyk_pq_row(struct oyk_pq_writer *w, const struct oyk_pq_value *v,
 				c->imax = v[i].i;
 			c->has_minmax = 1;
 			break;
-		case OYK_PQ_DOUBLE: {
+		case OYK_PARQUET_DOUBLE: {
 			uint64_t u;
 			memcpy(&u, &v[i].d, 8);
 			le64(b, u);
@@ -647,7 +647,7 @@ int oyk_pq_row(struct oyk_pq_writer *w, const struct oyk_pq_value *v,
 			c->has_minmax = 1;
 			break;
 		}
-		case OYK_PQ_FLOAT: {
+		case OYK_PARQUET_FLOAT: {
 			float f = (float)v[i].d;
 			uint32_t u;
 			memcpy(&u, &f, 4);
@@ -662,7 +662,7 @@ int oyk_pq_row(struct oyk_pq_writer *w, const struct oyk_pq_value *v,
 			c->has_minmax = 1;
 			break;
 		}
-		case OYK_PQ_STRING:
+		case OYK_PARQUET_STRING:
 			le32(b, (uint32_t)v[i].len);
 			oyk_buf_append(&c->vals, (char *)b, 4);
 			if (v[i].len)
@@ -678,12 +678,12 @@ int oyk_pq_row(struct oyk_pq_writer *w, const struct oyk_pq_value *v,
 	return 0;
 }
 
-int oyk_pq_close(struct oyk_pq_writer *w, char *err, size_t errsz)
+int oyk_parquet_close(struct oyk_parquet_writer *w, char *err, size_t errsz)
 {
 	if (!w)
 		return oyk_errf(err, errsz, "no writer");
 	if (flush_group(w, err, errsz)) {
-		oyk_pq_free(w);
+		oyk_parquet_free(w);
 		return -1;
 	}
 	struct oyk_buf f = OYK_BUF_INIT;
@@ -701,7 +701,7 @@ int oyk_pq_close(struct oyk_pq_writer *w, char *err, size_t errsz)
 		tc_i32(&t, 1, physical_type(c->type));
 		tc_i32(&t, 3, c->nullable ? REP_OPTIONAL : REP_REQUIRED);
 		tc_str(&t, 4, c->name);
-		if (c->type == OYK_PQ_STRING) {
+		if (c->type == OYK_PARQUET_STRING) {
 			tc_i32(&t, 6, CONVERTED_UTF8);
 			tc_struct(&t, 10); /* LogicalType */
 			tc_struct(&t, 1);  /* STRING: StringType {} */
@@ -742,6 +742,6 @@ int oyk_pq_close(struct oyk_pq_writer *w, char *err, size_t errsz)
 			rc = cannot_write(err, errsz);
 	}
 	oyk_buf_free(&f);
-	oyk_pq_free(w);
+	oyk_parquet_free(w);
 	return rc;
 }

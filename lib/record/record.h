@@ -407,17 +407,17 @@ void oyk_verify_print(struct oyk_buf *b, const struct oyk_verify_result *r);
  * (null_count; min and max of INT64 and DOUBLE columns) and the key-value
  * metadata. Bytes go out through sink in order, never sought back:
  * stdout works. */
-enum oyk_pq_type { OYK_PQ_INT64, OYK_PQ_DOUBLE, OYK_PQ_STRING, OYK_PQ_FLOAT };
+enum oyk_parquet_type { OYK_PARQUET_INT64, OYK_PARQUET_DOUBLE, OYK_PARQUET_STRING, OYK_PARQUET_FLOAT };
 
-struct oyk_pq_column {
+struct oyk_parquet_column {
 	const char *name;
-	enum oyk_pq_type type;
+	enum oyk_parquet_type type;
 	int nullable;
 };
 
 /* One value of a row: null (nullable columns only), else i, d, or s with
  * len bytes (not NUL-terminated; copied). */
-struct oyk_pq_value {
+struct oyk_parquet_value {
 	int null;
 	int64_t i;
 	double d;
@@ -427,28 +427,28 @@ struct oyk_pq_value {
 
 /* Where the file's bytes go: 0, or -1 to stop the writer (its error
  * becomes "cannot write"). */
-typedef int (*oyk_pq_sink)(void *ctx, const void *data, size_t len);
+typedef int (*oyk_parquet_sink)(void *ctx, const void *data, size_t len);
 
-struct oyk_pq_writer;
+struct oyk_parquet_writer;
 
 /* A writer of ncols columns (copied, names too); the magic is written
  * at once. 0 for max_group_rows / max_group_bytes: 1,000,000 rows / 32
  * MiB. NULL with a message on a bad schema or a failed write. Free with
- * oyk_pq_close (the footer) or oyk_pq_free (abandon). */
-struct oyk_pq_writer *oyk_pq_new(const struct oyk_pq_column *cols, int ncols,
+ * oyk_parquet_close (the footer) or oyk_parquet_free (abandon). */
+struct oyk_parquet_writer *oyk_parquet_new(const struct oyk_parquet_column *cols, int ncols,
 				 size_t max_group_rows, size_t max_group_bytes,
-				 oyk_pq_sink sink, void *ctx, char *err,
+				 oyk_parquet_sink sink, void *ctx, char *err,
 				 size_t errsz);
 /* Add a key-value pair to the footer's metadata (copied); before close. */
-int oyk_pq_meta(struct oyk_pq_writer *w, const char *key, const char *value,
+int oyk_parquet_meta(struct oyk_parquet_writer *w, const char *key, const char *value,
 		char *err, size_t errsz);
 /* Append one row (ncols values in column order); may flush a row group. */
-int oyk_pq_row(struct oyk_pq_writer *w, const struct oyk_pq_value *v,
+int oyk_parquet_row(struct oyk_parquet_writer *w, const struct oyk_parquet_value *v,
 	       char *err, size_t errsz);
 /* Flush the last row group, write the footer, free w (in every case). */
-int oyk_pq_close(struct oyk_pq_writer *w, char *err, size_t errsz);
+int oyk_parquet_close(struct oyk_parquet_writer *w, char *err, size_t errsz);
 /* Free w without finishing the file. NULL is a no-op. */
-void oyk_pq_free(struct oyk_pq_writer *w);
+void oyk_parquet_free(struct oyk_parquet_writer *w);
 
 /* ------------------------------------------------------------------ */
 /* export — the record's tables as JSON Lines, CSV or Parquet           */

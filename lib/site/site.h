@@ -557,7 +557,7 @@ unsigned oyk_peers_held(const struct oyk_peers *p, const char *addr);
 size_t oyk_peers_addresses(const struct oyk_peers *p);
 
 /* ------------------------------------------------------------------ */
-/* serve — the live site on one port (libwebsockets)                   */
+/* server — the live site on one port (libwebsockets)                  */
 /* ------------------------------------------------------------------ */
 
 /* hub streams: the §9 ones, and the same in the compact encoding */

@@ -1,4 +1,4 @@
-/* fuzz_static — oyk_static_resolve (lib/site/serve.c), which maps a request's
+/* fuzz_static — oyk_static_resolve (lib/site/server.c), which maps a request's
  * path to a file of the site's folder.
  *
  * The folder, made once at init: the pages (index.html, lab.html, ...,

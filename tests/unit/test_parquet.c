@@ -329,50 +329,50 @@ static void decode_levels(const unsigned char *p, size_t len, int *out,
 
 struct pq_test {
 	struct mem m;
-	struct oyk_pq_writer *w;
+	struct oyk_parquet_writer *w;
 	char err[256];
 };
 
-static void open_writer(struct pq_test *t, const struct oyk_pq_column *cols,
+static void open_writer(struct pq_test *t, const struct oyk_parquet_column *cols,
 			int ncols, size_t rows, size_t bytes)
 {
 	memset(t, 0, sizeof *t);
-	t->w = oyk_pq_new(cols, ncols, rows, bytes, mem_sink, &t->m, t->err,
+	t->w = oyk_parquet_new(cols, ncols, rows, bytes, mem_sink, &t->m, t->err,
 			  sizeof t->err);
 	if (!t->w)
-		fail_msg("oyk_pq_new: %s", t->err);
+		fail_msg("oyk_parquet_new: %s", t->err);
 	assert_int_equal(t->m.len, 4);
 }
 
-static void row(struct pq_test *t, const struct oyk_pq_value *v)
+static void row(struct pq_test *t, const struct oyk_parquet_value *v)
 {
-	if (oyk_pq_row(t->w, v, t->err, sizeof t->err))
-		fail_msg("oyk_pq_row: %s", t->err);
+	if (oyk_parquet_row(t->w, v, t->err, sizeof t->err))
+		fail_msg("oyk_parquet_row: %s", t->err);
 }
 
 static void close_writer(struct pq_test *t)
 {
-	if (oyk_pq_close(t->w, t->err, sizeof t->err))
-		fail_msg("oyk_pq_close: %s", t->err);
+	if (oyk_parquet_close(t->w, t->err, sizeof t->err))
+		fail_msg("oyk_parquet_close: %s", t->err);
 	t->w = NULL;
 }
 
-static struct oyk_pq_value V_I(int64_t i)
+static struct oyk_parquet_value V_I(int64_t i)
 {
-	return (struct oyk_pq_value){ .i = i };
+	return (struct oyk_parquet_value){ .i = i };
 }
 
-static struct oyk_pq_value V_D(double d)
+static struct oyk_parquet_value V_D(double d)
 {
-	return (struct oyk_pq_value){ .d = d };
+	return (struct oyk_parquet_value){ .d = d };
 }
 
-static struct oyk_pq_value V_S(const char *s)
+static struct oyk_parquet_value V_S(const char *s)
 {
-	return (struct oyk_pq_value){ .s = s, .len = strlen(s) };
+	return (struct oyk_parquet_value){ .s = s, .len = strlen(s) };
 }
 
-static const struct oyk_pq_value V_NULL = { .null = 1 };
+static const struct oyk_parquet_value V_NULL = { .null = 1 };
 
 /* Save the file at $OYK_PQ_OUT followed by suffix, for the independent
  * readers' test; nothing when OYK_PQ_OUT is unset. */
@@ -435,11 +435,11 @@ static void tiny_file_bytes(void **state)
 {
 	(void)state;
 	/* one required INT64 column "a", rows 1 and -1 */
-	const struct oyk_pq_column cols[] = { { "a", OYK_PQ_INT64, 0 } };
+	const struct oyk_parquet_column cols[] = { { "a", OYK_PARQUET_INT64, 0 } };
 	struct pq_test t;
 	open_writer(&t, cols, 1, 0, 0);
-	row(&t, (struct oyk_pq_value[]){ V_I(1) });
-	row(&t, (struct oyk_pq_value[]){ V_I(-1) });
+	row(&t, (struct oyk_parquet_value[]){ V_I(1) });
+	row(&t, (struct oyk_parquet_value[]){ V_I(-1) });
 	assert_int_equal(t.m.len, 4); /* buffered until the close */
 	close_writer(&t);
 
@@ -504,7 +504,7 @@ static void tiny_file_bytes(void **state)
 static void zero_rows(void **state)
 {
 	(void)state;
-	const struct oyk_pq_column cols[] = { { "x", OYK_PQ_DOUBLE, 1 } };
+	const struct oyk_parquet_column cols[] = { { "x", OYK_PARQUET_DOUBLE, 1 } };
 	struct pq_test t;
 	open_writer(&t, cols, 1, 0, 0);
 	close_writer(&t);
@@ -538,10 +538,10 @@ static void zero_rows(void **state)
 	free(t.m.p);
 
 	/* the readers' empty file: all three types */
-	const struct oyk_pq_column three[] = {
-		{ "i", OYK_PQ_INT64, 0 },
-		{ "d", OYK_PQ_DOUBLE, 1 },
-		{ "s", OYK_PQ_STRING, 1 },
+	const struct oyk_parquet_column three[] = {
+		{ "i", OYK_PARQUET_INT64, 0 },
+		{ "d", OYK_PARQUET_DOUBLE, 1 },
+		{ "s", OYK_PARQUET_STRING, 1 },
 	};
 	open_writer(&t, three, 3, 0, 0);
 	close_writer(&t);
@@ -561,12 +561,12 @@ static void zero_rows(void **state)
 static void check_levels(const char *pattern, const unsigned char *want,
 			 size_t wlen)
 {
-	const struct oyk_pq_column cols[] = { { "n", OYK_PQ_INT64, 1 } };
+	const struct oyk_parquet_column cols[] = { { "n", OYK_PARQUET_INT64, 1 } };
 	struct pq_test t;
 	open_writer(&t, cols, 1, 0, 0);
 	size_t n = strlen(pattern), nonnull = 0;
 	for (size_t i = 0; i < n; i++) {
-		struct oyk_pq_value v = pattern[i] == '.' ? V_NULL
+		struct oyk_parquet_value v = pattern[i] == '.' ? V_NULL
 							  : V_I((int64_t)i);
 		row(&t, &v);
 		nonnull += pattern[i] != '.';
@@ -657,11 +657,11 @@ static void definition_levels_random_round_trip(void **state)
 
 	/* the stream's length is whatever the encoder chose: learn it
 	 * from a first pass, then check everything with it */
-	const struct oyk_pq_column cols[] = { { "n", OYK_PQ_INT64, 1 } };
+	const struct oyk_parquet_column cols[] = { { "n", OYK_PARQUET_INT64, 1 } };
 	struct pq_test t;
 	open_writer(&t, cols, 1, 0, 0);
 	for (size_t k = 0; k < N; k++) {
-		struct oyk_pq_value v = p[k] == '.' ? V_NULL : V_I((int64_t)k);
+		struct oyk_parquet_value v = p[k] == '.' ? V_NULL : V_I((int64_t)k);
 		row(&t, &v);
 	}
 	close_writer(&t);
@@ -686,17 +686,17 @@ static void definition_levels_random_round_trip(void **state)
 static void strings_and_schema(void **state)
 {
 	(void)state;
-	const struct oyk_pq_column cols[] = {
-		{ "s", OYK_PQ_STRING, 1 },
-		{ "t", OYK_PQ_STRING, 0 },
+	const struct oyk_parquet_column cols[] = {
+		{ "s", OYK_PARQUET_STRING, 1 },
+		{ "t", OYK_PARQUET_STRING, 0 },
 	};
 	struct pq_test t;
 	open_writer(&t, cols, 2, 0, 0);
-	row(&t, (struct oyk_pq_value[]){ V_S("ab"), V_S("é") });
-	row(&t, (struct oyk_pq_value[]){ V_NULL, V_S("") });
+	row(&t, (struct oyk_parquet_value[]){ V_S("ab"), V_S("é") });
+	row(&t, (struct oyk_parquet_value[]){ V_NULL, V_S("") });
 	/* an empty string, not a null; s NULL with len 0 is one too */
-	row(&t, (struct oyk_pq_value[]){ V_S(""),
-					 (struct oyk_pq_value){ .s = NULL } });
+	row(&t, (struct oyk_parquet_value[]){ V_S(""),
+					 (struct oyk_parquet_value){ .s = NULL } });
 	close_writer(&t);
 
 	struct tnode meta, hdr;
@@ -760,19 +760,19 @@ static const unsigned char *stat(const struct tnode *cc, int id)
 static void statistics(void **state)
 {
 	(void)state;
-	const struct oyk_pq_column cols[] = {
-		{ "i", OYK_PQ_INT64, 1 },
-		{ "d", OYK_PQ_DOUBLE, 1 },
-		{ "z", OYK_PQ_DOUBLE, 0 },
-		{ "e", OYK_PQ_INT64, 1 },
+	const struct oyk_parquet_column cols[] = {
+		{ "i", OYK_PARQUET_INT64, 1 },
+		{ "d", OYK_PARQUET_DOUBLE, 1 },
+		{ "z", OYK_PARQUET_DOUBLE, 0 },
+		{ "e", OYK_PARQUET_INT64, 1 },
 	};
 	struct pq_test t;
 	open_writer(&t, cols, 4, 0, 0);
-	row(&t, (struct oyk_pq_value[]){ V_I(5), V_D(NAN), V_D(0.0), V_NULL });
-	row(&t, (struct oyk_pq_value[]){ V_NULL, V_D(-2.5), V_D(-0.0), V_NULL });
-	row(&t, (struct oyk_pq_value[]){ V_I(INT64_MIN), V_D(INFINITY),
+	row(&t, (struct oyk_parquet_value[]){ V_I(5), V_D(NAN), V_D(0.0), V_NULL });
+	row(&t, (struct oyk_parquet_value[]){ V_NULL, V_D(-2.5), V_D(-0.0), V_NULL });
+	row(&t, (struct oyk_parquet_value[]){ V_I(INT64_MIN), V_D(INFINITY),
 					 V_D(0.0), V_NULL });
-	row(&t, (struct oyk_pq_value[]){ V_I(7), V_NULL, V_D(-0.0), V_NULL });
+	row(&t, (struct oyk_parquet_value[]){ V_I(7), V_NULL, V_D(-0.0), V_NULL });
 	close_writer(&t);
 
 	struct tnode meta;
@@ -811,7 +811,7 @@ static void statistics(void **state)
 	tfree(&meta);
 	free(t.m.p);
 	open_writer(&t, &cols[1], 1, 0, 0);
-	row(&t, (struct oyk_pq_value[]){ V_D(NAN) });
+	row(&t, (struct oyk_parquet_value[]){ V_D(NAN) });
 	close_writer(&t);
 	parse_file(&t.m, &meta);
 	rg = &tlist(&meta, 4, T_STRUCT, 1)->kids[0];
@@ -859,15 +859,15 @@ static void check_groups(const struct mem *m, const struct tnode *meta,
 static void groups_split_by_rows(void **state)
 {
 	(void)state;
-	const struct oyk_pq_column cols[] = {
-		{ "a", OYK_PQ_INT64, 0 },
-		{ "b", OYK_PQ_STRING, 1 },
+	const struct oyk_parquet_column cols[] = {
+		{ "a", OYK_PARQUET_INT64, 0 },
+		{ "b", OYK_PARQUET_STRING, 1 },
 	};
 	struct pq_test t;
 	open_writer(&t, cols, 2, 3, 0);
 	size_t flushed[7];
 	for (int i = 0; i < 7; i++) {
-		row(&t, (struct oyk_pq_value[]){ V_I(i),
+		row(&t, (struct oyk_parquet_value[]){ V_I(i),
 						 i % 2 ? V_NULL : V_S("v") });
 		flushed[i] = t.m.len;
 	}
@@ -888,7 +888,7 @@ static void groups_split_by_rows(void **state)
 	/* exactly full: no empty group at the close */
 	open_writer(&t, cols, 2, 3, 0);
 	for (int i = 0; i < 6; i++)
-		row(&t, (struct oyk_pq_value[]){ V_I(i), V_S("") });
+		row(&t, (struct oyk_parquet_value[]){ V_I(i), V_S("") });
 	close_writer(&t);
 	parse_file(&t.m, &meta);
 	check_groups(&t.m, &meta, (const int64_t[]){ 3, 3 }, 2, 2);
@@ -900,11 +900,11 @@ static void groups_split_by_bytes(void **state)
 {
 	(void)state;
 	/* 8 bytes a row: 13 rows reach 100 bytes (12 are 96) */
-	const struct oyk_pq_column one[] = { { "a", OYK_PQ_INT64, 0 } };
+	const struct oyk_parquet_column one[] = { { "a", OYK_PARQUET_INT64, 0 } };
 	struct pq_test t;
 	open_writer(&t, one, 1, 0, 100);
 	for (int i = 0; i < 30; i++)
-		row(&t, (struct oyk_pq_value[]){ V_I(i) });
+		row(&t, (struct oyk_parquet_value[]){ V_I(i) });
 	close_writer(&t);
 	struct tnode meta;
 	parse_file(&t.m, &meta);
@@ -915,7 +915,7 @@ static void groups_split_by_bytes(void **state)
 	/* reaching the limit exactly is enough: 12 rows are 96 bytes */
 	open_writer(&t, one, 1, 0, 96);
 	for (int i = 0; i < 30; i++)
-		row(&t, (struct oyk_pq_value[]){ V_I(i) });
+		row(&t, (struct oyk_parquet_value[]){ V_I(i) });
 	close_writer(&t);
 	parse_file(&t.m, &meta);
 	check_groups(&t.m, &meta, (const int64_t[]){ 12, 12, 6 }, 3, 1);
@@ -924,13 +924,13 @@ static void groups_split_by_bytes(void **state)
 
 	/* strings count their 4-byte length: 10 bytes a row, and a nullable
 	 * column one byte of levels per 8 rows: 11 bytes, then 21, reach 21 */
-	const struct oyk_pq_column two[] = {
-		{ "s", OYK_PQ_STRING, 0 },
-		{ "n", OYK_PQ_DOUBLE, 1 },
+	const struct oyk_parquet_column two[] = {
+		{ "s", OYK_PARQUET_STRING, 0 },
+		{ "n", OYK_PARQUET_DOUBLE, 1 },
 	};
 	open_writer(&t, two, 2, 1000, 21);
 	for (int i = 0; i < 9; i++)
-		row(&t, (struct oyk_pq_value[]){ V_S("abcdef"), V_NULL });
+		row(&t, (struct oyk_parquet_value[]){ V_S("abcdef"), V_NULL });
 	close_writer(&t);
 	parse_file(&t.m, &meta);
 	check_groups(&t.m, &meta, (const int64_t[]){ 2, 2, 2, 2, 1 }, 5, 2);
@@ -939,8 +939,8 @@ static void groups_split_by_bytes(void **state)
 
 	/* a row bigger than the limit is a group of its own */
 	open_writer(&t, two, 2, 0, 5);
-	row(&t, (struct oyk_pq_value[]){ V_S("a long string"), V_D(1) });
-	row(&t, (struct oyk_pq_value[]){ V_S("another"), V_NULL });
+	row(&t, (struct oyk_parquet_value[]){ V_S("a long string"), V_D(1) });
+	row(&t, (struct oyk_parquet_value[]){ V_S("another"), V_NULL });
 	close_writer(&t);
 	parse_file(&t.m, &meta);
 	check_groups(&t.m, &meta, (const int64_t[]){ 1, 1 }, 2, 2);
@@ -953,17 +953,17 @@ static void groups_split_by_bytes(void **state)
 static void key_value_metadata(void **state)
 {
 	(void)state;
-	const struct oyk_pq_column cols[] = { { "a", OYK_PQ_INT64, 0 } };
+	const struct oyk_parquet_column cols[] = { { "a", OYK_PARQUET_INT64, 0 } };
 	struct pq_test t;
 	open_writer(&t, cols, 1, 0, 0);
-	assert_int_equal(oyk_pq_meta(t.w, "k1", "v, \"1\"\n", t.err,
+	assert_int_equal(oyk_parquet_meta(t.w, "k1", "v, \"1\"\n", t.err,
 				     sizeof t.err), 0);
-	assert_int_equal(oyk_pq_meta(t.w, "k2", NULL, t.err, sizeof t.err), 0);
-	row(&t, (struct oyk_pq_value[]){ V_I(1) });
-	assert_int_equal(oyk_pq_meta(t.w, "ü", "", t.err, sizeof t.err), 0);
-	assert_int_equal(oyk_pq_meta(t.w, "", "x", t.err, sizeof t.err), -1);
+	assert_int_equal(oyk_parquet_meta(t.w, "k2", NULL, t.err, sizeof t.err), 0);
+	row(&t, (struct oyk_parquet_value[]){ V_I(1) });
+	assert_int_equal(oyk_parquet_meta(t.w, "ü", "", t.err, sizeof t.err), 0);
+	assert_int_equal(oyk_parquet_meta(t.w, "", "x", t.err, sizeof t.err), -1);
 	assert_string_equal(t.err, "metadata: empty key");
-	assert_int_equal(oyk_pq_meta(t.w, "k", "\xff", t.err, sizeof t.err),
+	assert_int_equal(oyk_parquet_meta(t.w, "k", "\xff", t.err, sizeof t.err),
 			 -1);
 	assert_string_equal(t.err, "metadata \"k\": value is not utf-8");
 	close_writer(&t);
@@ -983,12 +983,12 @@ static void key_value_metadata(void **state)
 
 /* ---- errors ---------------------------------------------------------------- */
 
-static void expect_bad_schema(const struct oyk_pq_column *cols, int ncols,
+static void expect_bad_schema(const struct oyk_parquet_column *cols, int ncols,
 			      const char *msg)
 {
 	struct mem m = { 0 };
 	char err[256] = "";
-	assert_null(oyk_pq_new(cols, ncols, 0, 0, mem_sink, &m, err,
+	assert_null(oyk_parquet_new(cols, ncols, 0, 0, mem_sink, &m, err,
 			       sizeof err));
 	assert_string_equal(err, msg);
 	assert_int_equal(m.len, 0); /* nothing written */
@@ -998,9 +998,9 @@ static void expect_bad_schema(const struct oyk_pq_column *cols, int ncols,
 static void bad_schemas(void **state)
 {
 	(void)state;
-	struct oyk_pq_column c[1001];
+	struct oyk_parquet_column c[1001];
 	for (int i = 0; i < 1001; i++)
-		c[i] = (struct oyk_pq_column){ "x", OYK_PQ_INT64, 0 };
+		c[i] = (struct oyk_parquet_column){ "x", OYK_PARQUET_INT64, 0 };
 	expect_bad_schema(c, 0, "no columns");
 	expect_bad_schema(NULL, 1, "no columns");
 	expect_bad_schema(c, 1001, "1001 columns, at most 1000");
@@ -1012,18 +1012,18 @@ static void bad_schemas(void **state)
 	c[1].name = "b\xc3";
 	expect_bad_schema(c, 2, "column 2: name is not utf-8");
 	c[1].name = "y";
-	c[1].type = (enum oyk_pq_type)7;
+	c[1].type = (enum oyk_parquet_type)7;
 	expect_bad_schema(c, 2, "column \"y\": unknown type 7");
 
 	char err[64];
-	assert_null(oyk_pq_new(c, 1, 0, 0, NULL, NULL, err, sizeof err));
+	assert_null(oyk_parquet_new(c, 1, 0, 0, NULL, NULL, err, sizeof err));
 	assert_string_equal(err, "no sink");
 
 	/* 1000 distinct names are fine */
 	static char names[1000][16];
 	for (int i = 0; i < 1000; i++) {
 		snprintf(names[i], sizeof names[i], "c%d", i);
-		c[i] = (struct oyk_pq_column){ names[i], OYK_PQ_STRING, 1 };
+		c[i] = (struct oyk_parquet_column){ names[i], OYK_PARQUET_STRING, 1 };
 	}
 	struct pq_test t;
 	open_writer(&t, c, 1000, 0, 0);
@@ -1038,39 +1038,39 @@ static void bad_schemas(void **state)
 static void null_in_required_column_refused(void **state)
 {
 	(void)state;
-	const struct oyk_pq_column cols[] = {
-		{ "a", OYK_PQ_INT64, 1 },
-		{ "b", OYK_PQ_DOUBLE, 0 },
-		{ "c", OYK_PQ_STRING, 1 },
+	const struct oyk_parquet_column cols[] = {
+		{ "a", OYK_PARQUET_INT64, 1 },
+		{ "b", OYK_PARQUET_DOUBLE, 0 },
+		{ "c", OYK_PARQUET_STRING, 1 },
 	};
 	struct pq_test t;
 	open_writer(&t, cols, 3, 0, 0);
-	row(&t, (struct oyk_pq_value[]){ V_I(1), V_D(1), V_S("one") });
-	assert_int_equal(oyk_pq_row(t.w, (struct oyk_pq_value[]){
+	row(&t, (struct oyk_parquet_value[]){ V_I(1), V_D(1), V_S("one") });
+	assert_int_equal(oyk_parquet_row(t.w, (struct oyk_parquet_value[]){
 					V_I(2), V_NULL, V_S("two") },
 				    t.err, sizeof t.err), -1);
 	assert_string_equal(t.err, "column \"b\": null in a required column");
 	/* the bad row left nothing behind, and the writer goes on */
-	assert_int_equal(oyk_pq_row(t.w, (struct oyk_pq_value[]){
+	assert_int_equal(oyk_parquet_row(t.w, (struct oyk_parquet_value[]){
 					V_I(3), V_D(3), V_S("\xe2\x82") },
 				    t.err, sizeof t.err), -1);
 	assert_string_equal(t.err, "column \"c\": string is not utf-8");
-	assert_int_equal(oyk_pq_row(t.w, (struct oyk_pq_value[]){
+	assert_int_equal(oyk_parquet_row(t.w, (struct oyk_parquet_value[]){
 					V_I(4), V_D(4),
-					(struct oyk_pq_value){ .len = 3 } },
+					(struct oyk_parquet_value){ .len = 3 } },
 				    t.err, sizeof t.err), -1);
 	assert_string_equal(t.err, "column \"c\": no string");
 	/* refused on its length alone, before a byte is read */
-	assert_int_equal(oyk_pq_row(t.w, (struct oyk_pq_value[]){
+	assert_int_equal(oyk_parquet_row(t.w, (struct oyk_parquet_value[]){
 					V_I(5), V_D(5),
-					(struct oyk_pq_value){
+					(struct oyk_parquet_value){
 						.s = "x", .len = (1 << 30) - 3 } },
 				    t.err, sizeof t.err), -1);
 	assert_string_equal(t.err, "column \"c\": a string of 1073741821 "
 			    "bytes, at most 1073741820");
-	assert_int_equal(oyk_pq_row(t.w, NULL, t.err, sizeof t.err), -1);
+	assert_int_equal(oyk_parquet_row(t.w, NULL, t.err, sizeof t.err), -1);
 	assert_string_equal(t.err, "no values");
-	row(&t, (struct oyk_pq_value[]){ V_NULL, V_D(5), V_NULL });
+	row(&t, (struct oyk_parquet_value[]){ V_NULL, V_D(5), V_NULL });
 	close_writer(&t);
 
 	struct tnode meta, hdr;
@@ -1088,42 +1088,42 @@ static void null_in_required_column_refused(void **state)
 
 	/* NULL writers */
 	char err[64];
-	assert_int_equal(oyk_pq_row(NULL, NULL, err, sizeof err), -1);
-	assert_int_equal(oyk_pq_meta(NULL, "k", "v", err, sizeof err), -1);
-	assert_int_equal(oyk_pq_close(NULL, err, sizeof err), -1);
+	assert_int_equal(oyk_parquet_row(NULL, NULL, err, sizeof err), -1);
+	assert_int_equal(oyk_parquet_meta(NULL, "k", "v", err, sizeof err), -1);
+	assert_int_equal(oyk_parquet_close(NULL, err, sizeof err), -1);
 	assert_string_equal(err, "no writer");
-	oyk_pq_free(NULL);
+	oyk_parquet_free(NULL);
 }
 
 static void sink_failure_reported(void **state)
 {
 	(void)state;
-	const struct oyk_pq_column cols[] = { { "a", OYK_PQ_INT64, 1 } };
+	const struct oyk_parquet_column cols[] = { { "a", OYK_PARQUET_INT64, 1 } };
 	char err[64] = "";
 
 	/* the magic */
 	struct mem m = { .fail_at = 1 };
-	assert_null(oyk_pq_new(cols, 1, 0, 0, mem_sink, &m, err, sizeof err));
+	assert_null(oyk_parquet_new(cols, 1, 0, 0, mem_sink, &m, err, sizeof err));
 	assert_string_equal(err, "cannot write");
 
 	/* a row group flushed by a row: that row and every later call fail */
 	m = (struct mem){ .fail_at = 3 }; /* magic, a page header, ... */
-	struct oyk_pq_writer *w = oyk_pq_new(cols, 1, 2, 0, mem_sink, &m, err,
+	struct oyk_parquet_writer *w = oyk_parquet_new(cols, 1, 2, 0, mem_sink, &m, err,
 					     sizeof err);
 	assert_non_null(w);
-	assert_int_equal(oyk_pq_row(w, (struct oyk_pq_value[]){ V_I(1) }, err,
+	assert_int_equal(oyk_parquet_row(w, (struct oyk_parquet_value[]){ V_I(1) }, err,
 				    sizeof err), 0);
 	strcpy(err, "");
-	assert_int_equal(oyk_pq_row(w, (struct oyk_pq_value[]){ V_I(2) }, err,
+	assert_int_equal(oyk_parquet_row(w, (struct oyk_parquet_value[]){ V_I(2) }, err,
 				    sizeof err), -1);
 	assert_string_equal(err, "cannot write");
 	int calls = m.calls;
 	strcpy(err, "");
-	assert_int_equal(oyk_pq_row(w, (struct oyk_pq_value[]){ V_I(3) }, err,
+	assert_int_equal(oyk_parquet_row(w, (struct oyk_parquet_value[]){ V_I(3) }, err,
 				    sizeof err), -1);
 	assert_string_equal(err, "cannot write");
 	strcpy(err, "");
-	assert_int_equal(oyk_pq_close(w, err, sizeof err), -1); /* frees w */
+	assert_int_equal(oyk_parquet_close(w, err, sizeof err), -1); /* frees w */
 	assert_string_equal(err, "cannot write");
 	assert_int_equal(m.calls, calls); /* nothing more was tried */
 	free(m.p);
@@ -1131,13 +1131,13 @@ static void sink_failure_reported(void **state)
 	/* the footer, at the close: every write from the 2nd to the end */
 	for (int at = 2; at <= 8; at++) {
 		m = (struct mem){ .fail_at = at };
-		w = oyk_pq_new(cols, 1, 0, 0, mem_sink, &m, err, sizeof err);
+		w = oyk_parquet_new(cols, 1, 0, 0, mem_sink, &m, err, sizeof err);
 		assert_non_null(w);
-		assert_int_equal(oyk_pq_row(w, (struct oyk_pq_value[]){
+		assert_int_equal(oyk_parquet_row(w, (struct oyk_parquet_value[]){
 						    V_I(1) }, err, sizeof err),
 				 0);
 		strcpy(err, "");
-		int rc = oyk_pq_close(w, err, sizeof err);
+		int rc = oyk_parquet_close(w, err, sizeof err);
 		/* magic; header, levels, values; footer, length, magic */
 		if (at <= 7) {
 			assert_int_equal(rc, -1);
@@ -1151,10 +1151,10 @@ static void sink_failure_reported(void **state)
 
 	/* abandoned: free without a footer */
 	m = (struct mem){ 0 };
-	w = oyk_pq_new(cols, 1, 0, 0, mem_sink, &m, err, sizeof err);
-	assert_int_equal(oyk_pq_row(w, (struct oyk_pq_value[]){ V_I(1) }, err,
+	w = oyk_parquet_new(cols, 1, 0, 0, mem_sink, &m, err, sizeof err);
+	assert_int_equal(oyk_parquet_row(w, (struct oyk_parquet_value[]){ V_I(1) }, err,
 				    sizeof err), 0);
-	oyk_pq_free(w);
+	oyk_parquet_free(w);
 	assert_int_equal(m.len, 4);
 	free(m.p);
 }
@@ -1190,25 +1190,25 @@ static double ds_score(int i, int *null)
 static void dataset_for_readers(void **state)
 {
 	(void)state;
-	const struct oyk_pq_column cols[] = {
-		{ "id", OYK_PQ_INT64, 0 },
-		{ "score", OYK_PQ_DOUBLE, 1 },
-		{ "name", OYK_PQ_STRING, 1 },
-		{ "count", OYK_PQ_INT64, 1 },
-		{ "label", OYK_PQ_STRING, 0 },
-		{ "ratio", OYK_PQ_DOUBLE, 0 },
+	const struct oyk_parquet_column cols[] = {
+		{ "id", OYK_PARQUET_INT64, 0 },
+		{ "score", OYK_PARQUET_DOUBLE, 1 },
+		{ "name", OYK_PARQUET_STRING, 1 },
+		{ "count", OYK_PARQUET_INT64, 1 },
+		{ "label", OYK_PARQUET_STRING, 0 },
+		{ "ratio", OYK_PARQUET_DOUBLE, 0 },
 	};
 	struct pq_test t;
 	open_writer(&t, cols, 6, 4, 0);
-	assert_int_equal(oyk_pq_meta(t.w, "oyk.table", "genomes", t.err,
+	assert_int_equal(oyk_parquet_meta(t.w, "oyk.table", "genomes", t.err,
 				     sizeof t.err), 0);
-	assert_int_equal(oyk_pq_meta(t.w, "oyk.note",
+	assert_int_equal(oyk_parquet_meta(t.w, "oyk.note",
 				     "ünïcødé, \"quoted\",\nnew line", t.err,
 				     sizeof t.err), 0);
-	assert_int_equal(oyk_pq_meta(t.w, "oyk.empty", "", t.err,
+	assert_int_equal(oyk_parquet_meta(t.w, "oyk.empty", "", t.err,
 				     sizeof t.err), 0);
 	for (int i = 0; i < DS_ROWS; i++) {
-		struct oyk_pq_value v[6] = { V_I(ds_id[i]) };
+		struct oyk_parquet_value v[6] = { V_I(ds_id[i]) };
 		int null;
 		v[1] = V_D(ds_score(i, &null));
 		v[1].null = null;
@@ -1238,12 +1238,12 @@ static void dataset_for_readers(void **state)
 static void levels_for_readers(void **state)
 {
 	(void)state;
-	const struct oyk_pq_column cols[] = {
-		{ "i", OYK_PQ_INT64, 0 },
-		{ "nulls", OYK_PQ_INT64, 0 },
-		{ "v", OYK_PQ_INT64, 1 },
-		{ "s", OYK_PQ_STRING, 1 },
-		{ "d", OYK_PQ_DOUBLE, 1 },
+	const struct oyk_parquet_column cols[] = {
+		{ "i", OYK_PARQUET_INT64, 0 },
+		{ "nulls", OYK_PARQUET_INT64, 0 },
+		{ "v", OYK_PARQUET_INT64, 1 },
+		{ "s", OYK_PARQUET_STRING, 1 },
+		{ "d", OYK_PARQUET_DOUBLE, 1 },
 	};
 	static char pat[3][LV_ROWS + 1];
 	struct oyk_rng r;
@@ -1263,7 +1263,7 @@ static void levels_for_readers(void **state)
 				mask |= 1 << c;
 				nulls[c]++;
 			}
-		struct oyk_pq_value v[5] = {
+		struct oyk_parquet_value v[5] = {
 			V_I(i), V_I(mask),
 			mask & 1 ? V_NULL : V_I(3 * (int64_t)i - 1000),
 			mask & 2 ? V_NULL : V_S(s),

@@ -1,4 +1,4 @@
-/* serve — the live site on one port, on libwebsockets: REST, the two
+/* server — the live site on one port, on libwebsockets: REST, the two
  * WebSocket streams, and the static pages. One service thread does all
  * the network work; other threads publish into the hub and wake it.
  *

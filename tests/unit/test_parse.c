@@ -1,4 +1,4 @@
-/* cli: option values and their messages. */
+/* parse: option values and their messages. */
 #include "helpers.h"
 
 static void longs(void **state)

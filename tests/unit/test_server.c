@@ -1,4 +1,4 @@
-/* serve: where a uri leads under the web root, MIME types, and a server
+/* server: where a uri leads under the web root, MIME types, and a server
  * on a local port answering raw HTTP (REST, control, pages, a stream). */
 #include <arpa/inet.h>
 #include <errno.h>

@@ -1,4 +1,4 @@
-/* cli — parsing option values, with messages that name the option. */
+/* parse — parsing option values, with messages that name the option. */
 #include <errno.h>
 #include <math.h>
 #include <stdlib.h>

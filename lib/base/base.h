@@ -18,6 +18,7 @@
 #include <stddef.h>
 #include <stdint.h>
 #include <stdio.h>
+#include <sys/types.h>
 
 #include <jansson.h>
 
@@ -116,6 +117,27 @@ double oyk_rng_normal(struct oyk_rng *r);
 double oyk_clock_wall(void);
 /* Seconds of a monotonic clock, for intervals and deadlines. */
 double oyk_clock_mono(void);
+
+/* ------------------------------------------------------------------ */
+/* spawn — a command on pipes, in a process group of its own            */
+/* ------------------------------------------------------------------ */
+
+struct oyk_spawn_opts {
+	const char *const *argv; /* argv[0] looked up in PATH; NULL-ended */
+	int want_stdin;          /* a pipe to write to; else /dev/null */
+	int die_with_parent;     /* SIGTERM when the caller dies
+				    (PR_SET_PDEATHSIG) */
+	const char *env_name, *env_value; /* one variable set for it, or
+					     NULL */
+};
+
+/* Start o's command with its stdout on a pipe (*out_fd, close-on-exec,
+ * the caller's to close) and, with want_stdin, its stdin (*in_fd); its
+ * signal mask cleared, SIGPIPE at its default, its own process group
+ * (pid = pgid). The pid, or -1 with a message; a command that cannot be
+ * executed exits 127. */
+pid_t oyk_spawn(const struct oyk_spawn_opts *o, int *out_fd, int *in_fd,
+		char *err, size_t errsz);
 
 /* ------------------------------------------------------------------ */
 /* id — genome ids                                                     */

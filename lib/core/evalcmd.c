@@ -105,43 +105,23 @@ int oyk_evalcmd_run(const char *cmd, double duration, double timeout,
 		snprintf(err, errsz, "eval-cmd: out of memory");
 		return -1;
 	}
-	int in[2], out[2];
-	if (pipe2(in, O_CLOEXEC)) {
-		snprintf(err, errsz, "eval-cmd: cannot make a pipe: %s",
-			 strerror(errno));
-		free(st), free(got);
-		return -1;
-	}
-	if (pipe2(out, O_CLOEXEC)) {
-		snprintf(err, errsz, "eval-cmd: cannot make a pipe: %s",
-			 strerror(errno));
-		close(in[0]), close(in[1]);
-		free(st), free(got);
-		return -1;
-	}
-	pid_t pid = fork();
+	/* its own process group: a ^C at the terminal is ours to handle
+	 * (finish the generation), and abandoning or a timeout can end
+	 * every process the command started */
+	const char *argv[] = { "/bin/sh", "-c", cmd, NULL };
+	char d[32], why[200];
+	struct oyk_spawn_opts so = {
+		.argv = argv, .want_stdin = 1,
+		.env_name = "OYK_EVAL_DURATION",
+		.env_value = oyk_fmt_real(d, duration),
+	};
+	int in[2] = { -1, -1 }, out[2] = { -1, -1 };
+	pid_t pid = oyk_spawn(&so, &out[0], &in[1], why, sizeof why);
 	if (pid < 0) {
-		snprintf(err, errsz, "eval-cmd: cannot fork: %s", strerror(errno));
-		close(in[0]), close(in[1]), close(out[0]), close(out[1]);
+		snprintf(err, errsz, "eval-cmd: %s", why);
 		free(st), free(got);
 		return -1;
 	}
-	if (pid == 0) {
-		/* its own process group: a ^C at the terminal is ours to
-		 * handle (finish the generation), and abandoning or a timeout
-		 * can end every process the command started */
-		setpgid(0, 0);
-		dup2(in[0], 0);
-		dup2(out[1], 1);
-		signal(SIGPIPE, SIG_DFL);
-		char d[32];
-		setenv("OYK_EVAL_DURATION", oyk_fmt_real(d, duration), 1);
-		execl("/bin/sh", "sh", "-c", cmd, (char *)NULL);
-		_exit(127);
-	}
-	setpgid(pid, pid); /* also here: whichever runs first */
-	close(in[0]);
-	close(out[1]);
 	fcntl(in[1], F_SETFL, O_NONBLOCK);
 
 	struct oyk_buf send = OYK_BUF_INIT, recv = OYK_BUF_INIT;

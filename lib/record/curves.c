@@ -21,8 +21,7 @@ void oyk_curve_free(struct oyk_curve *c)
 
 static int failed(sqlite3 *h, char *err, size_t errsz)
 {
-	return oyk_errf(err, errsz, "cannot read the record: %s",
-			sqlite3_errmsg(h));
+	return oyk_db_sql_error(h, "cannot read the record", err, errsz);
 }
 
 int oyk_curve_load(struct oyk_db *db, int64_t run, struct oyk_curve *c,

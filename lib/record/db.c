@@ -190,13 +190,21 @@ static const char *const migrations[] = {
 #define N_MIGRATIONS ((int)(sizeof migrations / sizeof *migrations))
 
 
-static int db_fail(struct oyk_db *db, char *err, size_t errsz, const char *what)
+int oyk_db_sql_error(struct sqlite3 *h, const char *what, char *err,
+		     size_t errsz)
 {
-	int code = sqlite3_errcode(db->h);
-	const char *msg = sqlite3_errmsg(db->h);
+	int code = sqlite3_errcode(h);
+	const char *msg = sqlite3_errmsg(h);
 	if (code == SQLITE_BUSY || code == SQLITE_LOCKED)
 		msg = "database is locked";
-	return oyk_errf(err, errsz, "cannot %s '%s': %s", what, db->path, msg);
+	return oyk_errf(err, errsz, "%s: %s", what, msg);
+}
+
+static int db_fail(struct oyk_db *db, char *err, size_t errsz, const char *what)
+{
+	char where[600];
+	snprintf(where, sizeof where, "cannot %s '%s'", what, db->path);
+	return oyk_db_sql_error(db->h, where, err, errsz);
 }
 
 int oyk_db_schema_version(void)

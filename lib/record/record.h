@@ -71,6 +71,10 @@ struct oyk_db *oyk_db_open(const char *path, int flags, char *err,
 void oyk_db_close(struct oyk_db *db);
 /* The SQLite connection, borrowed, for queries of other modules. */
 struct sqlite3 *oyk_db_handle(struct oyk_db *db);
+/* The one message for a failed SQLite call on h: "what: SQLite's
+ * message" into err ("database is locked" when it was busy); -1. */
+int oyk_db_sql_error(struct sqlite3 *h, const char *what, char *err,
+		     size_t errsz);
 /* Transactions: BEGIN IMMEDIATE / COMMIT (rolled back when it fails). */
 int oyk_db_begin(struct oyk_db *db, char *err, size_t errsz);
 int oyk_db_commit(struct oyk_db *db, char *err, size_t errsz);

@@ -9,6 +9,7 @@
  * genomes-by-fitness index to rank n/4 each time the table has grown by
  * a hundredth (tens of milliseconds on a million genomes, once an hour of
  * evolution at that size). */
+#include <limits.h>
 #include <sqlite3.h>
 #include <stdlib.h>
 #include <string.h>
@@ -70,14 +71,14 @@ static int sql_fail(struct oyk_source *s, sqlite3_stmt *st, char *note,
 		    size_t notesz)
 {
 	sqlite3 *h = oyk_db_handle(s->db);
-	int code = sqlite3_errcode(h);
 	/* a db that oyk-evolve has only begun to make: empty, not broken */
 	if (!strncmp(sqlite3_errmsg(h), "no such table", 13)) {
 		sqlite3_finalize(st);
 		return 0;
 	}
-	oyk_errf(note, notesz, "cannot read '%s': %s", s->path,
-		 code == SQLITE_BUSY ? "database is locked" : sqlite3_errmsg(h));
+	char where[PATH_MAX + 16];
+	snprintf(where, sizeof where, "cannot read '%s'", s->path);
+	oyk_db_sql_error(h, where, note, notesz);
 	sqlite3_finalize(st);
 	return -1;
 }

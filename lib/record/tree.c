@@ -111,8 +111,7 @@ static int fail(struct oyk_buf *out, int status, const char *msg)
 static int db_fail(struct oyk_buf *out, sqlite3 *h)
 {
 	char msg[300];
-	snprintf(msg, sizeof msg, "cannot read the record: %s",
-		 sqlite3_errmsg(h));
+	oyk_db_sql_error(h, "cannot read the record", msg, sizeof msg);
 	return fail(out, 503, msg);
 }
 

@@ -31,8 +31,7 @@ struct oyk_verify {
 
 static int sql_fail(sqlite3 *h, char *err, size_t errsz)
 {
-	return oyk_errf(err, errsz, "cannot read the record: %s",
-			sqlite3_errmsg(h));
+	return oyk_db_sql_error(h, "cannot read the record", err, errsz);
 }
 
 static int cmp_i64(const void *a, const void *b)

@@ -53,57 +53,18 @@ static void say(struct oyk_child *c, const char *fmt, const char *a, long b)
 	c->o.log(c->o.ctx, msg);
 }
 
-/* fork and exec argv with stdout (and stdin) on pipes; the child's own
- * process group, so that signals meant for the server (a terminal's ^C)
- * do not reach it and its own reach all of it. */
+/* argv with stdout (and stdin) on pipes, in a process group of its own
+ * (oyk_spawn), dying with the server. */
 static pid_t launch(struct oyk_child *c, char *const *argv, int *out_fd,
 		    int *in_fd)
 {
-	int out[2], in[2] = { -1, -1 };
-	if (pipe2(out, O_CLOEXEC))
-		return -1;
-	if (c->o.want_stdin && pipe2(in, O_CLOEXEC)) {
-		close(out[0]);
-		close(out[1]);
-		return -1;
-	}
-	pid_t parent = getpid();
-	pid_t pid = fork();
-	if (pid == 0) {
-		setpgid(0, 0);
-		/* a server killed (-9) takes its children with it; the thread
-		 * that forks (the supervisor) outlives the child */
-		prctl(PR_SET_PDEATHSIG, SIGTERM);
-		if (getppid() != parent)
-			_exit(127);
-		sigset_t none;
-		sigemptyset(&none);
-		sigprocmask(SIG_SETMASK, &none, NULL);
-		signal(SIGPIPE, SIG_DFL);
-		dup2(out[1], 1);
-		if (in[0] >= 0)
-			dup2(in[0], 0);
-		else {
-			int null = open("/dev/null", O_RDONLY);
-			if (null >= 0)
-				dup2(null, 0);
-		}
-		execvp(argv[0], argv);
-		_exit(127);
-	}
-	close(out[1]);
-	if (in[0] >= 0)
-		close(in[0]);
-	if (pid < 0) {
-		close(out[0]);
-		if (in[1] >= 0)
-			close(in[1]);
-		return -1;
-	}
-	setpgid(pid, pid); /* as the child does: whoever runs first */
-	*out_fd = out[0];
-	*in_fd = in[1];
-	return pid;
+	struct oyk_spawn_opts so = {
+		.argv = (const char *const *)argv,
+		.want_stdin = c->o.want_stdin, .die_with_parent = 1,
+	};
+	char err[200];
+	*in_fd = -1;
+	return oyk_spawn(&so, out_fd, in_fd, err, sizeof err);
 }
 
 /* Hand each complete line to the caller; an unfinished last line (a

@@ -407,7 +407,7 @@ int64_t oyk_embed_record_start(struct oyk_db *db,
 			       "creature_id, genome_id, lineage, started_at) "
 			       "VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?)", -1, &st,
 			       NULL) != SQLITE_OK)
-		return oyk_errf(err, errsz, "the record: %s", sqlite3_errmsg(h));
+		return oyk_db_sql_error(h, "the record", err, errsz);
 	sqlite3_bind_int64(st, 1, r->workspace_id);
 	sqlite3_bind_int64(st, 2, r->key_id);
 	sqlite3_bind_text(st, 3, r->name, -1, SQLITE_STATIC);
@@ -422,7 +422,7 @@ int64_t oyk_embed_record_start(struct oyk_db *db,
 	int rc = sqlite3_step(st);
 	sqlite3_finalize(st);
 	if (rc != SQLITE_DONE)
-		return oyk_errf(err, errsz, "the record: %s", sqlite3_errmsg(h));
+		return oyk_db_sql_error(h, "the record", err, errsz);
 	return sqlite3_last_insert_rowid(h);
 }
 
@@ -435,7 +435,7 @@ int oyk_embed_record_end(struct oyk_db *db, int64_t id,
 			       "end_reason = ?3, steps = ?4, skipped_steps = ?5, "
 			       "distance = ?6, lifespan_s = ?7 WHERE id = ?1",
 			       -1, &st, NULL) != SQLITE_OK)
-		return oyk_errf(err, errsz, "the record: %s", sqlite3_errmsg(h));
+		return oyk_db_sql_error(h, "the record", err, errsz);
 	sqlite3_bind_int64(st, 1, id);
 	sqlite3_bind_double(st, 2, e->ended_at);
 	sqlite3_bind_text(st, 3, e->reason, -1, SQLITE_STATIC);
@@ -446,7 +446,7 @@ int oyk_embed_record_end(struct oyk_db *db, int64_t id,
 	int rc = sqlite3_step(st);
 	sqlite3_finalize(st);
 	if (rc != SQLITE_DONE)
-		return oyk_errf(err, errsz, "the record: %s", sqlite3_errmsg(h));
+		return oyk_db_sql_error(h, "the record", err, errsz);
 	return 0;
 }
 

@@ -34,7 +34,7 @@ int oyk_tier_of(const char *name)
 
 static int fail(sqlite3 *h, char *err, size_t errsz)
 {
-	return oyk_errf(err, errsz, "the record: %s", sqlite3_errmsg(h));
+	return oyk_db_sql_error(h, "the record", err, errsz);
 }
 
 static void sha256_hex(const char *s, size_t n, char hex[65])

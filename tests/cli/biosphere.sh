@@ -10,14 +10,10 @@ export PATH
 tmp=$(mktemp -d)
 trap 'rm -rf "$tmp"' EXIT INT TERM
 
-pass=0 fail=0
-ok() { pass=$((pass + 1)); }
-bad() { fail=$((fail + 1)); echo "FAIL: $*" >&2; }
-eq() { if [ "$2" = "$3" ]; then ok; else bad "$1: got '$2', expected '$3'"; fi; }
+. "$(dirname "$0")/lib.sh"
 in_range() { # NAME VALUE MIN MAX
 	if [ "$2" -ge "$3" ] && [ "$2" -le "$4" ]; then ok; else bad "$1: $2 not in [$3, $4]"; fi
 }
-has() { grep -qF -- "$2" "$3" && ok || bad "$1: no '$2' in $(head -c 600 "$3")"; }
 events() { jq -c "select(.type == \"$1\")" "$2"; }
 count() { jq -r "select(.type == \"$1\") | .type" "$2" | wc -l | tr -d ' '; }
 frames() { jq -c 'select(has("type") | not)' "$1"; }

@@ -28,11 +28,7 @@ cleanup() {
 trap cleanup EXIT
 trap 'exit 1' INT TERM
 
-pass=0 fail=0
-ok() { pass=$((pass + 1)); }
-bad() { fail=$((fail + 1)); echo "FAIL: $*" >&2; }
-eq() { if [ "$2" = "$3" ]; then ok; else bad "$1: got '$2', expected '$3'"; fi; }
-has() { grep -qF -- "$2" "$3" && ok || bad "$1: no '$2' in $(head -c 600 "$3")"; }
+. "$(dirname "$0")/lib.sh"
 done_() {
 	echo "deploy: $pass passed, $fail failed"
 	[ "$fail" = 0 ] || { for f in "$tmp"/*.log; do echo "--- $f"; tail -c 2000 "$f"; done >&2; exit 1; }

@@ -13,10 +13,7 @@ cleanup() {
 }
 trap cleanup EXIT INT TERM
 
-pass=0 fail=0 skip=0
-ok() { pass=$((pass + 1)); }
-bad() { fail=$((fail + 1)); echo "FAIL: $*" >&2; }
-eq() { if [ "$2" = "$3" ]; then ok; else bad "$1: got '$2', expected '$3'"; fi; }
+. "$(dirname "$0")/lib.sh"
 here=$(cd "$(dirname "$0")" && pwd)
 # exact reals (see sq.py); Debian's python3, which has the sqlite3 module
 q() { /usr/bin/python3 "$here/sq.py" "$1" "$2"; }

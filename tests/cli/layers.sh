@@ -14,9 +14,7 @@
 set -u
 : "${OYK_BIN:?the built tools}"
 lib=$(cd "$OYK_BIN/../lib" && pwd)
-pass=0 fail=0
-ok() { pass=$((pass + 1)); }
-bad() { fail=$((fail + 1)); echo "FAIL: $*" >&2; }
+. "$(dirname "$0")/lib.sh"
 layers="base core record site"
 below() { # LAYER: it and the layers under it
 	case $1 in

@@ -11,11 +11,7 @@ export PATH
 tmp=$(mktemp -d)
 trap 'rm -rf "$tmp"' EXIT INT TERM
 
-pass=0 fail=0
-ok() { pass=$((pass + 1)); }
-bad() { fail=$((fail + 1)); echo "FAIL: $*" >&2; }
-eq() { if [ "$2" = "$3" ]; then ok; else bad "$1: got '$2', expected '$3'"; fi; }
-has() { if grep -qF -- "$3" "$2"; then ok; else bad "$1: no '$3' in: $(head -c 600 "$2")"; fi; }
+. "$(dirname "$0")/lib.sh"
 here=$(cd "$(dirname "$0")" && pwd)
 # Debian's python3: it has sqlite3, h5py and numpy
 py=/usr/bin/python3
@@ -27,29 +23,29 @@ empty() { [ -z "$(ls -A "$1" 2>/dev/null)" ]; }
 
 # ---- usage ----
 oyk-export --help >"$tmp/out" 2>&1; eq "--help" $? 0
-has "--help synopsis" "$tmp/out" "oyk-export --db PATH --format minari -o DIR [--dataset-id ID]"
-has "--help --joints" "$tmp/out" "--joints N"
+has "--help synopsis" "oyk-export --db PATH --format minari -o DIR [--dataset-id ID]" "$tmp/out"
+has "--help --joints" "--joints N" "$tmp/out"
 db="$tmp/r.db"
 oyk-export --db "$db" --format minari 2>"$tmp/err"; eq "minari without -o" $? 2
-has "minari without -o: message" "$tmp/err" "oyk-export: --format minari needs -o DIR"
+has "minari without -o: message" "oyk-export: --format minari needs -o DIR" "$tmp/err"
 oyk-export --db "$db" --format minari --table genomes -o "$tmp/o" 2>"$tmp/err"; eq "minari with --table" $? 2
 oyk-export --db "$db" --table genomes --dataset-id x-v0 2>"$tmp/err"; eq "--dataset-id without minari" $? 2
 oyk-export --db "$db" --table genomes --force 2>"$tmp/err"; eq "--force without minari" $? 2
 oyk-export --db "$db" --format minari -o "$tmp/o" --dataset-id ../up-v0 2>"$tmp/err"; eq "bad --dataset-id" $? 2
-has "bad --dataset-id: message" "$tmp/err" "oyk-export: --dataset id: '../up-v0' has an empty or hidden component"
+has "bad --dataset-id: message" "oyk-export: --dataset id: '../up-v0' has an empty or hidden component" "$tmp/err"
 oyk-export --db "$db" --format minari -o "$tmp/o" --dataset-id lab 2>"$tmp/err"; eq "--dataset-id without -vN" $? 2
 oyk-export --db "$db" --format minari -o "$tmp/o" --joints 9 2>"$tmp/err"; eq "--joints 9" $? 2
-has "--joints 9: message" "$tmp/err" "oyk-export: --joints: '9' is not a joint count (2 to 5)"
+has "--joints 9: message" "oyk-export: --joints: '9' is not a joint count (2 to 5)" "$tmp/err"
 oyk-export --db "$db" --format minari -o "$tmp/o" --genome xyz 2>"$tmp/err"; eq "--genome xyz" $? 2
 oyk-export --db "$db" --format mini -o "$tmp/o" 2>"$tmp/err"; eq "--format mini" $? 2
-has "--format mini: message" "$tmp/err" "(jsonl, csv, parquet, minari, newick)"
+has "--format mini: message" "(jsonl, csv, parquet, minari, newick)" "$tmp/err"
 oyk-export --db "$db" --card --joints 3 2>"$tmp/err"; eq "--card --joints" $? 2
 [ ! -e "$tmp/o" ] && ok || bad "a usage error made $tmp/o"
 
 # ---- a record without trajectories ----
 oyk-evolve --db "$tmp/plain.db" --seed 3 --generations 1 --duration 1 --quiet >/dev/null
 oyk-export --db "$tmp/plain.db" --format minari -o "$tmp/o" >"$tmp/out" 2>"$tmp/err"; eq "no trajectories: exit" $? 1
-has "no trajectories: message" "$tmp/err" "oyk-export: '$tmp/plain.db': no trajectories selected (oyk-evolve --record-trajectories records them)"
+has "no trajectories: message" "oyk-export: '$tmp/plain.db': no trajectories selected (oyk-evolve --record-trajectories records them)" "$tmp/err"
 [ ! -e "$tmp/o" ] && ok || bad "no trajectories: $tmp/o made"
 
 # ---- a recorded run ----
@@ -65,7 +61,7 @@ out="$tmp/ds"
 if [ "$n_kinds" -gt 1 ]; then
 	list=$(echo "$joints" | $py -c 'import sys; j = sys.stdin.read().split(); print(", ".join(j[:-1]) + " and " + j[-1])')
 	oyk-export --db "$db" --format minari -o "$out" 2>"$tmp/err"; eq "mixed joints: exit" $? 2
-	has "mixed joints: message" "$tmp/err" "oyk-export: trajectories of $list joints: choose one with --joints"
+	has "mixed joints: message" "oyk-export: trajectories of $list joints: choose one with --joints" "$tmp/err"
 	[ ! -e "$out" ] && ok || bad "mixed joints: $out made"
 else
 	echo "SKIP: the run has one joint count" >&2
@@ -95,12 +91,11 @@ $py -c 'import h5py, sys
 with h5py.File(sys.argv[1], "a") as f:
     r = f["episode_0/rewards"]; r[0] = r[0] + 1e-6' "$tmp/tamper/oykos/lab-j$j-v0/data/main_data.hdf5"
 check "$tmp/tamper/oykos/lab-j$j-v0" "$db" >"$tmp/chk" 2>&1; eq "checker: a changed reward" $? 1
-has "checker: a changed reward: message" "$tmp/chk" "rewards are not the fitness so far's steps"
-
+has "checker: a changed reward: message" "rewards are not the fitness so far's steps" "$tmp/chk"
 # an existing dataset is kept, unless --force
 touch "$ds/mine"
 oyk-export --db "$db" --format minari --joints "$j" -o "$out" >"$tmp/out" 2>"$tmp/err"; eq "existing: exit" $? 1
-has "existing: message" "$tmp/err" "oyk-export: '$ds' exists: --force replaces it"
+has "existing: message" "oyk-export: '$ds' exists: --force replaces it" "$tmp/err"
 [ -e "$ds/mine" ] && ok || bad "existing: it was touched"
 oyk-export --db "$db" --format minari --joints "$j" -o "$out" --force >/dev/null 2>"$tmp/err"; eq "--force: exit" $? 0
 [ ! -e "$ds/mine" ] && ok || bad "--force: the old one is still there"
@@ -137,14 +132,14 @@ if [ "$n_j" -ge 2 ]; then
 	sql "$tmp/d.db" "UPDATE trajectories SET data = (SELECT data FROM trajectories WHERE genome_id = '$last') WHERE genome_id = '$first'"
 	oyk-export --db "$tmp/d.db" --format minari --joints "$j" -o "$tmp/dam" >"$tmp/out" 2>"$tmp/err"
 	eq "damaged: exit" $? 3
-	has "damaged: warning" "$tmp/err" "oyk-export: '$tmp/d.db': trajectory of $first is damaged (its content does not match its stored sha256): left out"
-	has "damaged: summary" "$tmp/err" "1 damaged trajectory left out; $((n_j - 1)) episodes written"
+	has "damaged: warning" "oyk-export: '$tmp/d.db': trajectory of $first is damaged (its content does not match its stored sha256): left out" "$tmp/err"
+	has "damaged: summary" "1 damaged trajectory left out; $((n_j - 1)) episodes written" "$tmp/err"
 	check "$tmp/dam/oykos/lab-j$j-v0" "$tmp/d.db" >"$tmp/chk" 2>&1 && ok || bad "damaged: $(cat "$tmp/chk")"
 	eq "damaged: episodes" "$($py -c 'import h5py, sys; print(len(h5py.File(sys.argv[1])))' "$tmp/dam/oykos/lab-j$j-v0/data/main_data.hdf5")" $((n_j - 1))
 	# all of the selection damaged: nothing written
 	oyk-export --db "$tmp/d.db" --format minari --genome "$first" -o "$tmp/dam2" >"$tmp/out" 2>"$tmp/err"
 	eq "all damaged: exit" $? 3
-	has "all damaged: message" "$tmp/err" "every selected trajectory (1) is damaged: no dataset written"
+	has "all damaged: message" "every selected trajectory (1) is damaged: no dataset written" "$tmp/err"
 	empty "$tmp/dam2" && ok || bad "all damaged: $(find "$tmp/dam2")"
 	eq "all damaged: stdout" "$(cat "$tmp/out")" ""
 else
@@ -154,12 +149,11 @@ fi
 sql "$tmp/d.db" "UPDATE trajectories SET data = x'0102' WHERE genome_id = '$last'"
 oyk-export --db "$tmp/d.db" --format minari --joints "$j" -o "$tmp/dam3" >/dev/null 2>"$tmp/err"
 eq "not a blob: exit" $? 3
-has "not a blob: warning" "$tmp/err" "trajectory of $last is damaged (not a trajectory blob): left out"
-
+has "not a blob: warning" "trajectory of $last is damaged (not a trajectory blob): left out" "$tmp/err"
 # ---- a folder that cannot be written ----
 touch "$tmp/file"
 oyk-export --db "$db" --format minari --joints "$j" -o "$tmp/file" 2>"$tmp/err"; eq "-o a file: exit" $? 1
-has "-o a file: message" "$tmp/err" "oyk-export: '$tmp/file' is not a folder"
+has "-o a file: message" "oyk-export: '$tmp/file' is not a folder" "$tmp/err"
 oyk-export --db "$tmp/missing.db" --format minari -o "$tmp/o" 2>"$tmp/err"; eq "missing record: exit" $? 1
 [ ! -e "$tmp/o" ] && ok || bad "missing record: $tmp/o made"
 

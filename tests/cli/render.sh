@@ -12,10 +12,7 @@ fix="$here/../fixtures"
 tmp=$(mktemp -d)
 trap 'rm -rf "$tmp"' EXIT INT TERM
 
-pass=0
-fail=0
-ok() { pass=$((pass + 1)); }
-bad() { fail=$((fail + 1)); echo "FAIL: $*" >&2; }
+. "$(dirname "$0")/lib.sh"
 check_status() {
 	_name=$1 _want=$2
 	shift 2
@@ -30,7 +27,6 @@ err_has() {
 		bad "$1: stderr lacks '$2'"; sed 's/^/  stderr: /' "$tmp/err" | head -5 >&2
 	fi
 }
-eq() { if [ "$2" = "$3" ]; then ok; else bad "$1: got '$2', expected '$3'"; fi; }
 probe() { # FILE ENTRY: one stream entry of the first video stream
 	ffprobe -v error -select_streams v:0 -count_frames \
 		-show_entries "stream=$2" -of default=nw=1:nk=1 "$1"

@@ -10,10 +10,7 @@ fix="$here/../fixtures"
 tmp=$(mktemp -d)
 trap 'rm -rf "$tmp"' EXIT INT TERM
 
-pass=0
-fail=0
-ok() { pass=$((pass + 1)); }
-bad() { fail=$((fail + 1)); echo "FAIL: $*" >&2; }
+. "$(dirname "$0")/lib.sh"
 
 # check NAME EXPECTED_STATUS CMD... : run CMD (a shell string), check status
 check_status() {
@@ -32,9 +29,6 @@ err_has() {
 	fi
 }
 lines_of() { wc -l <"$1" | tr -d ' '; }
-eq() { # NAME GOT WANT
-	if [ "$2" = "$3" ]; then ok; else bad "$1: got '$2', expected '$3'"; fi
-}
 
 g4=$(cat "$fix/g4.json")
 

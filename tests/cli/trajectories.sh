@@ -9,13 +9,9 @@ export PATH
 tmp=$(mktemp -d)
 trap 'rm -rf "$tmp"' EXIT INT TERM
 
-pass=0 fail=0
-ok() { pass=$((pass + 1)); }
-bad() { fail=$((fail + 1)); echo "FAIL: $*" >&2; }
-eq() { if [ "$2" = "$3" ]; then ok; else bad "$1: got '$2', expected '$3'"; fi; }
+. "$(dirname "$0")/lib.sh"
 here=$(cd "$(dirname "$0")" && pwd)
 q() { /usr/bin/python3 "$here/sq.py" "$1" "$2"; }
-has() { grep -qF -- "$2" "$3" && ok || bad "$1: no '$2' in: $(head -c 400 "$3")"; }
 
 D=2
 # everything of a run that must not depend on recording: populations,

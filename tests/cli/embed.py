@@ -26,26 +26,16 @@ import urllib.request
 
 import websockets
 
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import lib  # noqa: E402  (the shared counters and checks)
+from lib import ok, eq  # noqa: E402
+
 BIN = os.environ["OYK_BIN"]
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(os.path.dirname(HERE))
 PORT = int(os.environ.get("OYK_TEST_PORT", "8767"))
 URL = f"ws://127.0.0.1:{PORT}/embed/v1"
 TMP = tempfile.mkdtemp(prefix="oyk-embed-test-")
-passed = failed = 0
-
-
-def ok(name, cond, detail=""):
-    global passed, failed
-    if cond:
-        passed += 1
-    else:
-        failed += 1
-        print(f"FAIL: {name} {detail}", file=sys.stderr)
-
-
-def eq(name, got, want):
-    ok(name, got == want, f"got {got!r}, expected {want!r}")
 
 
 def tool(*args, **kw):
@@ -691,11 +681,11 @@ def main():
     eq("no embodiment left open", q(db, "SELECT count(*) FROM embed_sessions WHERE ended_at IS NULL"), [(0,)])
     asyncio.run(crash_and_restart(db, keys))
     eq("integrity", q(db, "PRAGMA integrity_check"), [("ok",)])
-    print(f"embed: {passed} passed, {failed} failed")
-    if failed:
+    print(f"embed: {lib.passed} passed, {lib.failed} failed")
+    if lib.failed:
         print(open(os.path.join(TMP, "serve.log")).read()[-4000:], file=sys.stderr)
     shutil.rmtree(TMP, ignore_errors=True)
-    sys.exit(1 if failed else 0)
+    sys.exit(1 if lib.failed else 0)
 
 
 if __name__ == "__main__":

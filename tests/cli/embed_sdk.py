@@ -37,31 +37,14 @@ import numpy as np  # noqa: E402
 import oykos  # noqa: E402
 from oykos import GenomeRef, World  # noqa: E402
 
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import lib  # noqa: E402  (the shared counters and checks)
+from lib import ok, eq, skip  # noqa: E402
+
 URL = os.environ["OYK_EMBED_URL"]
 KEY = os.environ["OYK_EMBED_KEY"]
 PAID = os.environ.get("OYK_EMBED_PAID_KEY")
 DT = 0.002 + 1e-6   # the physics step
-passed = failed = skipped = 0
-
-
-def ok(name, cond, detail=""):
-    global passed, failed
-    if cond:
-        passed += 1
-    else:
-        failed += 1
-        print(f"FAIL: {name} {detail}", file=sys.stderr)
-    return cond
-
-
-def eq(name, got, want):
-    return ok(name, got == want, f"got {got!r}, expected {want!r}")
-
-
-def skip(name, why):
-    global skipped
-    skipped += 1
-    print(f"skip: {name}: {why}", file=sys.stderr)
 
 
 def raises(name, exc, fn, *args, **kw):
@@ -81,12 +64,10 @@ def raises(name, exc, fn, *args, **kw):
 
 def section(fn):
     """Run one group; an exception in it is one failure, not the end."""
-    global failed
     try:
         fn()
     except Exception:  # noqa: BLE001
-        failed += 1
-        print(f"FAIL: {fn.__name__} raised:", file=sys.stderr)
+        lib.fail(f"{fn.__name__} raised:")
         traceback.print_exc()
 
 
@@ -534,8 +515,8 @@ def main():
     for t in (test_session, test_bad_keys, test_top, test_random, test_record_bodies,
               test_refusals, test_paid, test_idle_and_context, test_sleeper, test_example):
         section(t)
-    print(f"embed_sdk: {passed} passed, {failed} failed" + (f", {skipped} skipped" if skipped else ""))
-    return 0 if failed == 0 else 1
+    print(f"embed_sdk: {lib.passed} passed, {lib.failed} failed" + (f", {lib.skipped} skipped" if lib.skipped else ""))
+    return 0 if lib.failed == 0 else 1
 
 
 if __name__ == "__main__":

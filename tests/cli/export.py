@@ -19,24 +19,14 @@ import subprocess
 import sys
 import tempfile
 
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import lib  # noqa: E402  (the shared counters and checks)
+from lib import ok, eq  # noqa: E402
+
 BIN = os.environ["OYK_BIN"]
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(os.path.dirname(HERE))
 TMP = tempfile.mkdtemp(prefix="oyk-export-test-")
-passed = failed = 0
-
-
-def ok(name, cond, detail=""):
-    global passed, failed
-    if cond:
-        passed += 1
-    else:
-        failed += 1
-        print(f"FAIL: {name}" + (f": {str(detail)[:600]}" if detail != "" else ""))
-
-
-def eq(name, got, want):
-    ok(name, got == want, f"got {got!r:.300}, expected {want!r:.300}")
 
 
 def tool(*args, **kw):
@@ -168,6 +158,7 @@ def check_csv(name, data, cols, rows):
 
 READ = """
 import { readDuckdb, readHyparquet, metaDuckdb, metaHyparquet } from %s;
+
 const f = process.argv[1];
 const big = (k, v) => (typeof v === 'bigint' ? v.toString() : v);
 const out = {};
@@ -603,8 +594,8 @@ def main():
     eq("plot: a foreign SVG is kept", export("--db", db, "--plot", "generations", "-o", drawn).returncode, 1)
     eq("plot: kept", open(drawn, "rb").read(), before)
 
-    print(f"export CLI: {passed} passed, {failed} failed")
-    return 0 if failed == 0 else 1
+    print(f"export CLI: {lib.passed} passed, {lib.failed} failed")
+    return 0 if lib.failed == 0 else 1
 
 
 if __name__ == "__main__":

@@ -598,11 +598,11 @@ def main():
     global_cap(db)
     eq("no embodiment left open", q(db, "SELECT count(*) FROM embed_sessions WHERE ended_at IS NULL"), [(0,)])
     eq("integrity", q(db, "PRAGMA integrity_check"), [("ok",)])
-    print(f"hostile: {E.passed} passed, {E.failed} failed")
-    if E.failed:
+    print(f"hostile: {E.lib.passed} passed, {E.lib.failed} failed")
+    if E.lib.failed:
         print(open(os.path.join(E.TMP, "serve.log")).read()[-4000:], file=sys.stderr)
     shutil.rmtree(E.TMP, ignore_errors=True)
-    sys.exit(1 if E.failed else 0)
+    sys.exit(1 if E.lib.failed else 0)
 
 
 if __name__ == "__main__":

@@ -30,12 +30,15 @@ import urllib.request
 
 import websockets
 
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import lib  # noqa: E402  (the shared counters and checks)
+from lib import ok, eq  # noqa: E402
+
 BIN = os.environ["OYK_BIN"]
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(os.path.dirname(HERE))
 PORT = int(os.environ.get("OYK_TEST_PORT", "8765"))
 TMP = tempfile.mkdtemp(prefix="oyk-serve-test-")
-passed = failed = 0
 T0 = time.time()
 
 
@@ -43,19 +46,6 @@ def mark(section):
     """A section begins: its start time on stderr (what a slow run spent
     where)."""
     print(f"serve: {time.time() - T0:6.1f} s  {section}", file=sys.stderr, flush=True)
-
-
-def ok(name, cond, detail=""):
-    global passed, failed
-    if cond:
-        passed += 1
-    else:
-        failed += 1
-        print(f"FAIL: {name} {detail}", file=sys.stderr)
-
-
-def eq(name, got, want):
-    ok(name, got == want, f"got {got!r}, expected {want!r}")
 
 
 def http(method, path, headers=None, body=None, port=PORT):
@@ -747,8 +737,8 @@ def main():
     wait_for("the new record", lambda: get_json("/api/stats")[1]["generations_observed"] >= 1, 60)
     eq("stop fresh", srv.stop(), 0)
 
-    print(f"serve CLI: {passed} passed, {failed} failed")
-    return 0 if failed == 0 else 1
+    print(f"serve CLI: {lib.passed} passed, {lib.failed} failed")
+    return 0 if lib.failed == 0 else 1
 
 
 def f32(x):

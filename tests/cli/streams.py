@@ -27,6 +27,10 @@ import urllib.request
 
 import websockets
 
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import lib  # noqa: E402  (the shared counters and checks)
+from lib import ok, eq  # noqa: E402
+
 BIN = os.environ["OYK_BIN"]
 BENCH = os.environ.get("OYK_BENCH", os.path.join(os.path.dirname(BIN), "bench"))
 HERE = os.path.dirname(os.path.abspath(__file__))
@@ -36,20 +40,6 @@ WEB = os.path.join(TMP, "web")  # the streams need no pages
 os.makedirs(WEB)
 with open(os.path.join(WEB, "index.html"), "w") as f:
     f.write("<!doctype html><title>oyk</title>")
-passed = failed = 0
-
-
-def ok(name, cond, detail=""):
-    global passed, failed
-    if cond:
-        passed += 1
-    else:
-        failed += 1
-        print(f"FAIL: {name} {detail}", file=sys.stderr)
-
-
-def eq(name, got, want):
-    ok(name, got == want, f"got {got!r}, expected {want!r}")
 
 
 def free_port():
@@ -273,5 +263,5 @@ try:
     main()
 finally:
     shutil.rmtree(TMP, ignore_errors=True)
-print(f"streams: {passed} passed, {failed} failed")
-sys.exit(1 if failed else 0)
+print(f"streams: {lib.passed} passed, {lib.failed} failed")
+sys.exit(1 if lib.failed else 0)

@@ -338,13 +338,13 @@ static void embody(struct control *c, json_t *msg)
 		return;
 	}
 	int rc = oyk_biosphere_embody(c->b, &e, c->now, err, sizeof err);
-	if (rc == -1 && !c->o->failed) {
-		if (strstr(err, "cannot build the world")) {
-			fprintf(stderr, "%s: %s\n", argv0, err);
-			c->failed = 1; /* not even the others: as a failed step */
-		} else {
-			refuse(c, slot, err); /* full, or the slot is taken */
-		}
+	if (c->o->failed) {
+		return;
+	} else if (rc == OYK_E_INPUT) {
+		refuse(c, slot, err); /* full, or the slot is taken */
+	} else if (rc == -1) {
+		fprintf(stderr, "%s: %s\n", argv0, err);
+		c->failed = 1; /* not even the others: as a failed step */
 	}
 }
 

@@ -230,13 +230,12 @@ static int export_minari(const char *db_path, const char *dir,
 	case OYK_MINARI_DAMAGED:
 		fprintf(stderr, "%s: '%s': %s\n", argv0, db_path, err);
 		return OYK_EXIT_REJECTED;
-	default:
+	case OYK_MINARI_RECORD:
 		/* the record's failures name it; the output's name their path */
-		if (!strncmp(err, "cannot read the record", 22) ||
-		    !strncmp(err, "the record", 10))
-			fprintf(stderr, "%s: '%s': %s\n", argv0, db_path, err);
-		else
-			fprintf(stderr, "%s: %s\n", argv0, err);
+		fprintf(stderr, "%s: '%s': %s\n", argv0, db_path, err);
+		return OYK_EXIT_FAILURE;
+	default:
+		fprintf(stderr, "%s: %s\n", argv0, err);
 		return OYK_EXIT_FAILURE;
 	}
 }
@@ -407,13 +406,15 @@ int main(int argc, char **argv)
 	}
 	struct oyk_export *e = NULL;
 	if (!card && !newick && !plot) {
+		/* a filter this table does not have is the user's */
+		if (oyk_export_filter_check(table, &filter, err, sizeof err) ==
+		    OYK_E_FILTER) {
+			oyk_db_close(db);
+			return tool_usage_error(argv0, err);
+		}
 		e = oyk_export_new(db, table, format, &filter, err, sizeof err);
 		if (!e) {
 			oyk_db_close(db);
-			/* a filter this table does not have is the user's */
-			if (strstr(err, " filter")) {
-				return tool_usage_error(argv0, err);
-			}
 			fprintf(stderr, "%s: '%s': %s\n", argv0, db_path, err);
 			return OYK_EXIT_FAILURE;
 		}

@@ -75,10 +75,29 @@ void oyk_buf_free(struct oyk_buf *b);
 /* 1 if s[0..n) is well-formed UTF-8 (no overlong forms, surrogates or
  * code points past U+10FFFF), else 0. */
 int oyk_utf8_valid(const char *s, size_t n);
-/* Write a printf-formatted message into err (errsz bytes); returns -1,
- * so that `return oyk_errf(...)` reports a failure. */
+/* What went wrong, for a caller that must tell failures apart (an exit
+ * status, an HTTP status): a call that can fail returns 0 on success and,
+ * on failure, -1 or one of these, with the message in err. All are
+ * negative, so `if (rc)` and `rc < 0` mean "it failed" whatever the kind;
+ * callers decide by the kind, never by the message's text. */
+enum oyk_error {
+	OYK_E_FAIL = -1,       /* a runtime or I/O failure: the default */
+	OYK_E_INPUT = -2,      /* what the caller gave is not valid */
+	OYK_E_MUJOCO = -3,     /* MuJoCo could not compile or build a model */
+	OYK_E_UNSTABLE = -4,   /* the simulation went unstable */
+	OYK_E_NOT_RECORD = -5, /* the file is no oyk record (or no SQLite) */
+	OYK_E_FILTER = -6,     /* a filter the table cannot apply */
+	OYK_E_NOT_FOUND = -7,  /* no such run, genome or trajectory */
+	OYK_E_DAMAGED = -8,    /* what the record holds does not decode */
+	OYK_E_RECORD = -9,     /* the record cannot be read (now) */
+};
+/* Write a printf-formatted message into err (errsz bytes); returns -1
+ * (OYK_E_FAIL), so that `return oyk_errf(...)` reports a failure. */
 int oyk_errf(char *err, size_t errsz, const char *fmt, ...)
 	__attribute__((format(printf, 3, 4)));
+/* As oyk_errf, returning kind. */
+int oyk_errk(char *err, size_t errsz, enum oyk_error kind, const char *fmt,
+	     ...) __attribute__((format(printf, 4, 5)));
 /* Format x as oyk_buf_real does into out (at least 32 bytes); returns out. */
 char *oyk_fmt_real(char out[32], double x);
 

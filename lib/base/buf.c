@@ -81,6 +81,16 @@ int oyk_errf(char *err, size_t errsz, const char *fmt, ...)
 	return -1;
 }
 
+int oyk_errk(char *err, size_t errsz, enum oyk_error kind, const char *fmt,
+	     ...)
+{
+	va_list ap;
+	va_start(ap, fmt);
+	vsnprintf(err, errsz, fmt, ap);
+	va_end(ap);
+	return kind;
+}
+
 char *oyk_fmt_real(char out[32], double x)
 {
 	if (!isfinite(x)) {

@@ -611,18 +611,19 @@ int oyk_biosphere_embody(struct oyk_biosphere *b, const struct oyk_embodiment *e
 			 double now, char *err, size_t errsz)
 {
 	if (b->n >= OYK_RESIDENTS_MAX)
-		return oyk_errf(err, errsz, "the World is full (%d residents)",
-				OYK_RESIDENTS_MAX);
+		return oyk_errk(err, errsz, OYK_E_INPUT, "the World is full (%d "
+				"residents)", OYK_RESIDENTS_MAX);
 	/* a slot is a name of letters, digits, '-' and '_': it reaches JSON
 	 * (the agent's lines, the creature id) as it is */
 	size_t n = strlen(e->slot);
 	if (n == 0 || n >= sizeof b->r[0].slot ||
 	    strspn(e->slot, "abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ"
 		   "0123456789-_") != n)
-		return oyk_errf(err, errsz, "slot: 1 to %zu letters, digits, '-' "
-				"or '_'", sizeof b->r[0].slot - 1);
+		return oyk_errk(err, errsz, OYK_E_INPUT, "slot: 1 to %zu letters, "
+				"digits, '-' or '_'", sizeof b->r[0].slot - 1);
 	if (oyk_biosphere_slot(b, e->slot) >= 0)
-		return oyk_errf(err, errsz, "slot '%s' is taken", e->slot);
+		return oyk_errk(err, errsz, OYK_E_INPUT, "slot '%s' is taken",
+				e->slot);
 	struct oyk_draw who;
 	memset(&who, 0, sizeof who);
 	who.g = *e->g;
@@ -645,8 +646,8 @@ int oyk_biosphere_embody(struct oyk_biosphere *b, const struct oyk_embodiment *e
 	if (at < 0) {
 		/* MuJoCo would not have it: rebuild dropped it, and its
 		 * embed_terminated (rebuild_failed) went out */
-		oyk_errf(err, errsz, "mujoco would not build the World with it");
-		return -2;
+		return oyk_errk(err, errsz, OYK_E_MUJOCO, "mujoco would not build "
+				"the World with it");
 	}
 	return at;
 }

@@ -247,9 +247,11 @@ struct oyk_evaluator;
 /* A new evaluator; NULL only when out of memory. */
 struct oyk_evaluator *oyk_evaluator_new(void);
 void oyk_evaluator_free(struct oyk_evaluator *ev);
-/* Evaluate g by the pinned rule (DESIGN.md "Fitness"). Returns 0, or -1
- * when MuJoCo could not compile or simulate the model (message in err).
- * opts may be NULL. Deterministic: same genome, same result. */
+/* Evaluate g by the pinned rule (oyk(7) PHYSICS). Returns 0, or with the
+ * message in err OYK_E_MUJOCO when MuJoCo could not compile or build the
+ * model, OYK_E_UNSTABLE when the simulation went unstable (-1 for
+ * anything else). opts may be NULL. Deterministic: same genome, same
+ * result. */
 int oyk_eval_run(struct oyk_evaluator *ev, const struct oyk_genome *g,
 		 const struct oyk_eval_opts *opts, struct oyk_eval_result *res,
 		 char *err, size_t errsz);
@@ -602,9 +604,12 @@ struct oyk_embodiment {
 	double density;              /* its geoms, kg/m³; 0: OYK_DENSITY */
 };
 /* Spawn an embodied resident (beside the drawn ones, up to
- * OYK_RESIDENTS_MAX in all; never replaced) and rebuild: its index, or -1
- * with a message (-2 when MuJoCo would not build the World with it: its
- * embed_terminated, reason rebuild_failed, has said so). Events: resident_spawned (with its name), then
+ * OYK_RESIDENTS_MAX in all; never replaced) and rebuild: its index, or
+ * with a message OYK_E_INPUT when it is refused (the World full, a slot
+ * that is no name or is taken), OYK_E_MUJOCO when MuJoCo would not build
+ * the World with it (its embed_terminated, reason rebuild_failed, has
+ * said so), -1 when the World itself cannot go on (no World MuJoCo will
+ * build, an event not written). Events: resident_spawned (with its name), then
  * embed_granted; every step_hz an observation step_observation; when it
  * goes, resident_despawned and embed_terminated. */
 int oyk_biosphere_embody(struct oyk_biosphere *b, const struct oyk_embodiment *e,

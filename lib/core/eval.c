@@ -106,9 +106,9 @@ static int run_fn(void *ctx)
 		step++;
 		const char *bad = oyk_sim_unstable(d);
 		if (bad) {
-			snprintf(r->err, r->errsz, "simulation unstable at "
-				 "t=%.3f s (%s)", step * m->opt.timestep, bad);
-			return -1;
+			return oyk_errk(r->err, r->errsz, OYK_E_UNSTABLE,
+					"simulation unstable at t=%.3f s (%s)",
+					step * m->opt.timestep, bad);
 		}
 		x = d->qpos[0];
 		if (d->qpos[2] < OYK_EARLY_TERM_Z) {
@@ -150,14 +150,14 @@ int oyk_eval_run(struct oyk_evaluator *ev, const struct oyk_genome *g,
 	oyk_mjcf_creature(&ev->xml, g, o->density);
 	mjModel *m = oyk_sim_compile(ev->xml.data, ev->xml.len, err, errsz);
 	if (!m)
-		return -1;
+		return OYK_E_MUJOCO;
 	int nj = oyk_genome_joints(g);
 	if (m->nu != nj || m->nsensordata != nj + 3) {
 		snprintf(err, errsz, "model has %d actuators and %d sensor "
 			 "values, expected %d and %d", m->nu, m->nsensordata,
 			 nj, nj + 3);
 		mj_deleteModel(m);
-		return -1;
+		return OYK_E_MUJOCO;
 	}
 	mjData *d = mj_makeData(m);
 	if (!d) {
@@ -172,8 +172,8 @@ int oyk_eval_run(struct oyk_evaluator *ev, const struct oyk_genome *g,
 					       : 0 };
 	char gerr[300] = "";
 	int rc = oyk_sim_guard(run_fn, &r, gerr, sizeof gerr);
-	if (rc && errsz && !err[0])
-		snprintf(err, errsz, "%s", gerr);
+	if (rc && gerr[0]) /* MuJoCo gave up (mju_error) */
+		rc = oyk_errk(err, errsz, OYK_E_MUJOCO, "%s", gerr);
 	mj_deleteData(d);
 	mj_deleteModel(m);
 	return rc;

@@ -1,5 +1,5 @@
 /* mjcf — the MJCF text of a creature, or of a world of creatures, exactly
- * as DESIGN.md pins it. oyk-mjcf prints these bytes and oyk-eval compiles
+ * as oyk(7) PHYSICS pins it. oyk-mjcf prints these bytes and oyk-eval compiles
  * the same bytes, so what a user inspects is what is simulated. */
 #include <math.h>
 #include <string.h>

@@ -318,10 +318,11 @@ int oyk_traj_eval(struct oyk_evaluator *ev, const struct oyk_genome *g,
 	struct oyk_traj_recorder r = { t, g, 0 };
 	struct oyk_eval_opts o = { duration, hz, oyk_traj_observe, &r,
 				   density, 0 };
-	if (oyk_eval_run(ev, g, &o, res, err, errsz)) {
+	int rc = oyk_eval_run(ev, g, &o, res, err, errsz);
+	if (rc) {
 		if (r.failed)
-			snprintf(err, errsz, "out of memory");
-		return -1;
+			return oyk_errf(err, errsz, "out of memory");
+		return rc; /* its kind: unstable, MuJoCo's */
 	}
 	return rec ? oyk_traj_encode(t, rec, err, errsz) : 0;
 }

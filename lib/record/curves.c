@@ -50,7 +50,8 @@ int oyk_curve_load(struct oyk_db *db, int64_t run, struct oyk_curve *c,
 	}
 	sqlite3_finalize(st);
 	if (rc == SQLITE_DONE)
-		return oyk_errf(err, errsz, "no run %lld", (long long)run);
+		return oyk_errk(err, errsz, OYK_E_NOT_FOUND, "no run %lld",
+				(long long)run);
 	if (rc != SQLITE_ROW)
 		return failed(h, err, errsz);
 	if (sqlite3_prepare_v2(h, "SELECT g.generation, g.best_fitness, "

@@ -249,14 +249,20 @@ static int check_identity(struct oyk_db *db, int *version, char *err,
 	    pragma_int(db, "PRAGMA user_version", version, err, errsz) ||
 	    pragma_int(db, "SELECT count(*) FROM sqlite_master", &tables, err,
 		       errsz)) {
+		int code = sqlite3_errcode(db->h);
 		sqlite3_exec(db->h, "ROLLBACK", NULL, NULL, NULL);
+		if (code == SQLITE_NOTADB)
+			return oyk_errk(err, errsz, OYK_E_NOT_RECORD, "'%s' is "
+					"not an oyk database (not SQLite)",
+					db->path);
 		return -1;
 	}
 	sqlite3_exec(db->h, "COMMIT", NULL, NULL, NULL);
 	if (app == 0 && *version == 0 && tables == 0)
 		return 0; /* empty: ours to make */
 	if (app != OYK_APPLICATION_ID)
-		return oyk_errf(err, errsz, "'%s' is not an oyk database", db->path);
+		return oyk_errk(err, errsz, OYK_E_NOT_RECORD, "'%s' is not an oyk "
+				"database", db->path);
 	if (*version > N_MIGRATIONS)
 		return oyk_errf(err, errsz, "'%s' has schema version %d; this oyk "
 			    "knows up to %d: use a newer oyk", db->path,
@@ -353,9 +359,6 @@ struct oyk_db *oyk_db_open(const char *path, int flags, char *err,
 	}
 	int version;
 	if (check_identity(db, &version, err, errsz)) {
-		if (strstr(err, "file is not a database"))
-			oyk_errf(err, errsz, "'%s' is not an oyk database (not "
-			     "SQLite)", path);
 		oyk_db_close(db);
 		return NULL;
 	}
@@ -667,8 +670,8 @@ int oyk_db_trajectory_get(struct oyk_db *db, const char *genome_id,
 	if (rc) {
 		char why[200];
 		snprintf(why, sizeof why, "%s", err);
-		return oyk_errf(err, errsz, "trajectory of %s: %s", genome_id,
-				why);
+		return oyk_errk(err, errsz, OYK_E_DAMAGED, "trajectory of %s: %s",
+				genome_id, why);
 	}
 	return 1;
 }

@@ -138,7 +138,7 @@ static int evaluate_pool(struct evolution *e, struct oyk_member *m, int n,
 		oyk_buf_free(&traj[dst - m].blob);
 		traj[dst - m] = it.traj;
 		collected++;
-		if (it.rc && !failed && strstr(it.err, "simulation unstable")) {
+		if (it.rc == OYK_E_UNSTABLE && !failed) {
 			/* a body MuJoCo cannot keep stable scores nothing:
 			 * stopping would stop the run for good, as the same
 			 * genome comes back on resume */

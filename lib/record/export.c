@@ -322,8 +322,7 @@ static int pq_sink(void *ctx, const void *data, size_t len)
 
 static int db_error(struct oyk_export *e, char *err, size_t errsz)
 {
-	return oyk_errf(err, errsz, "cannot read the record: %s",
-			sqlite3_errmsg(e->h));
+	return oyk_db_sql_error(e->h, "cannot read the record", err, errsz);
 }
 
 /* Provenance for the Parquet footer: the runs the rows come from. */
@@ -444,6 +443,25 @@ static void traj_columns(struct oyk_export *e, int joints)
 	e->traj_joints = nj;
 }
 
+int oyk_export_filter_check(enum oyk_export_table t,
+			    const struct oyk_export_filter *filter, char *err,
+			    size_t errsz)
+{
+	if ((int)t < 0 || (int)t >= N(tables))
+		return oyk_errk(err, errsz, OYK_E_INPUT, "no such table");
+	const struct table *tb = &tables[t];
+	const char *refused = filter->run && !(tb->filters & F_RUN) ? "run"
+		: filter->has_generation && !(tb->filters & F_GENERATION) ? "generation"
+		: filter->has_fitness && !(tb->filters & F_FITNESS) ? "fitness"
+		: filter->lineage && !(tb->filters & F_LINEAGE) ? "lineage"
+		: filter->genome && !(tb->filters & F_GENOME) ? "genome"
+		: filter->joints && !(tb->filters & F_JOINTS) ? "joints" : NULL;
+	if (refused)
+		return oyk_errk(err, errsz, OYK_E_FILTER, "the %s table has no %s "
+				"filter", tb->name, refused);
+	return 0;
+}
+
 struct oyk_export *oyk_export_new(struct oyk_db *db, enum oyk_export_table t,
 				  enum oyk_export_format f,
 				  const struct oyk_export_filter *filter,
@@ -458,17 +476,8 @@ struct oyk_export *oyk_export_new(struct oyk_db *db, enum oyk_export_table t,
 	const struct table *tb = &tables[t];
 	if (!filter)
 		filter = &none;
-	const char *refused = filter->run && !(tb->filters & F_RUN) ? "run"
-		: filter->has_generation && !(tb->filters & F_GENERATION) ? "generation"
-		: filter->has_fitness && !(tb->filters & F_FITNESS) ? "fitness"
-		: filter->lineage && !(tb->filters & F_LINEAGE) ? "lineage"
-		: filter->genome && !(tb->filters & F_GENOME) ? "genome"
-		: filter->joints && !(tb->filters & F_JOINTS) ? "joints" : NULL;
-	if (refused) {
-		oyk_errf(err, errsz, "the %s table has no %s filter", tb->name,
-			 refused);
+	if (oyk_export_filter_check(t, filter, err, errsz))
 		return NULL;
-	}
 	struct oyk_export *e = calloc(1, sizeof *e);
 	if (e) {
 		e->cols = tb->cols;

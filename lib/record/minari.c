@@ -150,8 +150,9 @@ static int h5_fail(struct w *w, const char *what)
 
 static int db_fail(struct w *w)
 {
-	return oyk_errf(w->err, w->errsz, "cannot read the record: %s",
-			sqlite3_errmsg(w->h));
+	w->rep->status = OYK_MINARI_RECORD;
+	return oyk_db_sql_error(w->h, "cannot read the record", w->err,
+				w->errsz);
 }
 
 /* The WHERE clause of the filters; the same parameter numbers in every
@@ -206,9 +207,11 @@ static int prepare(struct w *w, const char *sql, sqlite3_stmt **st)
 {
 	if (sqlite3_prepare_v2(w->h, sql, -1, st, NULL) == SQLITE_OK)
 		return 0;
-	if (strstr(sqlite3_errmsg(w->h), "no such table"))
+	if (strstr(sqlite3_errmsg(w->h), "no such table")) {
+		w->rep->status = OYK_MINARI_RECORD;
 		return oyk_errf(w->err, w->errsz, "the record has no "
 				"trajectories table (oyk-evolve is making it?)");
+	}
 	return db_fail(w);
 }
 

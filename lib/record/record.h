@@ -119,7 +119,8 @@ struct oyk_traj_info {
 	char content_sha256[65]; /* of what the blob holds */
 };
 /* Load genome_id's trajectory into t: 1 when found, 0 when the genome
- * has none, -1 with a message (a damaged blob among them). */
+ * has none, OYK_E_DAMAGED for a blob that does not decode, -1 with a
+ * message when the record cannot be read. */
 int oyk_db_trajectory_get(struct oyk_db *db, const char *genome_id,
 			  struct oyk_traj *t, struct oyk_traj_info *info,
 			  char *err, size_t errsz);
@@ -494,8 +495,15 @@ const char *oyk_export_format_name(enum oyk_export_format f);
 
 struct oyk_export;
 
+/* 0 when table t can apply every filter filter sets; OYK_E_FILTER naming
+ * the first it cannot (OYK_E_INPUT for no such table). */
+int oyk_export_filter_check(enum oyk_export_table t,
+			    const struct oyk_export_filter *filter, char *err,
+			    size_t errsz);
 /* An export of table in format from db (open, read-only is enough; not
- * owned). NULL with a message on a filter the table does not have. */
+ * owned). NULL with a message on a filter the table does not have
+ * (oyk_export_filter_check tells that apart), or on a record that cannot
+ * be read. */
 struct oyk_export *oyk_export_new(struct oyk_db *db, enum oyk_export_table t,
 				  enum oyk_export_format f,
 				  const struct oyk_export_filter *filter,
@@ -546,7 +554,7 @@ struct oyk_minari_opts {
 
 enum oyk_minari_status {
 	OYK_MINARI_WRITTEN,  /* the dataset is in place */
-	OYK_MINARI_FAILED,   /* the record, a write */
+	OYK_MINARI_FAILED,   /* a write (the output's) */
 	OYK_MINARI_USAGE,    /* a bad dataset id */
 	OYK_MINARI_MIXED,    /* the selection has several joint counts
 				and the filter chose none */
@@ -554,6 +562,7 @@ enum oyk_minari_status {
 	OYK_MINARI_EXISTS,   /* dir/<dataset_id> is there, no force */
 	OYK_MINARI_DAMAGED,  /* every selected trajectory was damaged */
 	OYK_MINARI_STOPPED,  /* *stop was set */
+	OYK_MINARI_RECORD,   /* the record cannot be read */
 };
 
 struct oyk_minari_report {
@@ -606,7 +615,8 @@ int oyk_tree_nodes(struct sqlite3 *h, const char *query, struct oyk_buf *out);
 int oyk_tree_ancestry(struct sqlite3 *h, const char *id, struct oyk_buf *out);
 /* Append the family tree of run (0: every run, one line each) in
  * Newick: labels the first 8 hex digits of the ids, branch lengths in
- * generations between births. 0, or -1 with a message. */
+ * generations between births. 0, OYK_E_NOT_FOUND for no such run, or -1
+ * with a message. */
 int oyk_tree_newick(struct oyk_db *db, int64_t run, struct oyk_buf *out,
 		    char *err, size_t errsz);
 

@@ -591,10 +591,9 @@ int oyk_tree_newick(struct oyk_db *db, int64_t run, struct oyk_buf *out,
 		snprintf(err, errsz, "more than 4096 runs: give one (--run)");
 		return -1;
 	}
-	if (run && !n) {
-		snprintf(err, errsz, "no run %lld", (long long)run);
-		return -1;
-	}
+	if (run && !n)
+		return oyk_errk(err, errsz, OYK_E_NOT_FOUND, "no run %lld",
+				(long long)run);
 	/* one snapshot for every run */
 	sqlite3_exec(h, "BEGIN", NULL, NULL, NULL);
 	int rc = 0;

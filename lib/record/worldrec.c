@@ -166,9 +166,10 @@ static int identity(struct oyk_worldrec *w, int *app, int *version,
 	if (int_query(w, "PRAGMA application_id", app) ||
 	    int_query(w, "PRAGMA user_version", version) ||
 	    int_query(w, "SELECT count(*) FROM sqlite_master", tables)) {
+		int code = sqlite3_errcode(w->h);
 		sql_fail(w, err, errsz, "read");
 		sqlite3_exec(w->h, "ROLLBACK", NULL, NULL, NULL);
-		return -1;
+		return code == SQLITE_NOTADB ? OYK_E_NOT_RECORD : -1;
 	}
 	sqlite3_exec(w->h, "COMMIT", NULL, NULL, NULL);
 	return 0;
@@ -203,12 +204,12 @@ static int upgrade_v1(struct oyk_worldrec *w, char *err, size_t errsz)
 static int check_identity(struct oyk_worldrec *w, char *err, size_t errsz)
 {
 	int app, version, tables;
-	if (identity(w, &app, &version, &tables, err, errsz)) {
-		if (strstr(err, "file is not a database"))
-			return oyk_errf(err, errsz, "'%s' is not a World record "
-					"(not SQLite)", w->path);
-		return -1;
-	}
+	int rc = identity(w, &app, &version, &tables, err, errsz);
+	if (rc == OYK_E_NOT_RECORD)
+		return oyk_errk(err, errsz, rc, "'%s' is not a World record "
+				"(not SQLite)", w->path);
+	if (rc)
+		return rc;
 	if (app == 0 && version == 0 && tables == 0) {
 		/* empty: ours to make, unless another process made it
 		 * between the look and the lock */

@@ -834,9 +834,10 @@ static int newick_open(struct oyk_api *a, struct oyk_api_export *x,
 		return error(out, 503, "there is no record yet (oyk-evolve "
 			     "makes it)");
 	x->db = oyk_db_open(a->path, OYK_DB_READONLY, err, sizeof err);
-	if (!x->db || oyk_db_version(x->db) == 0 ||
-	    oyk_tree_newick(x->db, f->run, &x->text, err, sizeof err)) {
-		if (x->db && !strncmp(err, "no run ", 7))
+	int rc = x->db && oyk_db_version(x->db) > 0
+		? oyk_tree_newick(x->db, f->run, &x->text, err, sizeof err) : -1;
+	if (rc) {
+		if (rc == OYK_E_NOT_FOUND)
 			return error(out, 404, err);
 		snprintf(msg, sizeof msg, "cannot read the record: %s", x->db
 			 ? err : "it is still being made");
@@ -869,14 +870,16 @@ static int export_open(struct oyk_api *a, struct oyk_api_export *x, int table,
 			 ? "it is still being made" : err);
 		return error(out, 503, msg);
 	}
+	/* a filter the table does not have is the request's fault;
+	 * anything else is the record's */
+	if (oyk_export_filter_check((enum oyk_export_table)table,
+				    &x->args.filter, err, sizeof err) ==
+	    OYK_E_FILTER)
+		return error(out, 400, err);
 	x->export = oyk_export_new(x->db, (enum oyk_export_table)table,
 				   (enum oyk_export_format)format,
 				   &x->args.filter, err, sizeof err);
 	if (!x->export) {
-		/* a filter the table does not have is the request's fault;
-		 * anything else is the record's */
-		if (strstr(err, " table has no "))
-			return error(out, 400, err);
 		char msg[700];
 		snprintf(msg, sizeof msg, "%s%s", strstr(err, "cannot read the "
 			 "record") ? "" : "cannot read the record: ", err);
@@ -1047,7 +1050,7 @@ static int traj_load(struct oyk_api *a, const char *id, struct oyk_traj *t,
 		return error(out, 404, "no such genome");
 	int r = oyk_db_trajectory_get(a->db, id, t, info, err, sizeof err);
 	if (r < 0) {
-		if (!strncmp(err, "trajectory of ", 14))
+		if (r == OYK_E_DAMAGED)
 			return error(out, 500, err);
 		snprintf(msg, sizeof msg, "cannot read the record: %s", err);
 		return error(out, 503, msg);

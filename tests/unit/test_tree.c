@@ -253,7 +253,9 @@ static void newick_lines(void **state)
 	assert_non_null(strstr(b.data, ")run_1;\n"));
 	assert_non_null(strstr(b.data, ")run_2;\n"));
 	oyk_buf_reset(&b);
-	assert_int_equal(oyk_tree_newick(db, 9, &b, err, sizeof err), -1);
+	/* a failure of its kind: not found (the REST answer is a 404) */
+	assert_int_equal(oyk_tree_newick(db, 9, &b, err, sizeof err),
+			 OYK_E_NOT_FOUND);
 	assert_string_equal(err, "no run 9");
 	oyk_buf_free(&b);
 }

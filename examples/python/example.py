@@ -1,7 +1,7 @@
-# The reference's §11 SDK example, unchanged but for where it connects
+# The SDK's example, unchanged but for where it connects
 # (OYKOS_URL, default ws://127.0.0.1:8765/embed/v1), its key (OYKOS_KEY),
-# how long it runs (OYKOS_TIMEOUT_S, default 600 as in §11), its latency
-# budget (OYKOS_LATENCY_MS, default 30 as in §11) and which
+# how long it runs (OYKOS_TIMEOUT_S, default 600), its latency
+# budget (OYKOS_LATENCY_MS, default 30) and which
 # lineage it embodies: OYKOS_LINEAGE, else the top of the site's
 # /api/lineage (the reference's "0-7886132e" names a lineage of the
 # reference's own record, which no new record has). It says which, and at

@@ -1,4 +1,4 @@
-/* biosphere — the World of §5: residents in one MuJoCo model, each brain
+/* biosphere — the World (oyk(7) THE WORLD): residents in one MuJoCo model, each brain
  * on its own sensor and actuator slice, despawned by the rules and
  * replaced, the model rebuilt so that nobody else jumps. */
 #include <math.h>

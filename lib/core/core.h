@@ -11,7 +11,7 @@
 #include "base/base.h"
 
 /* ------------------------------------------------------------------ */
-/* genome — the §6 schema: validate, parse, print                      */
+/* genome — the schema of oyk(7) GENOME: validate, parse, print       */
 /* ------------------------------------------------------------------ */
 
 #define OYK_SEG_MIN 3
@@ -82,10 +82,10 @@ void oyk_genome_print(struct oyk_buf *b, const struct oyk_genome *g,
 char *oyk_lineage_label(char out[32], long long generation, const char *id);
 
 /* ------------------------------------------------------------------ */
-/* variation — random founders and the §7 mutation operators           */
+/* variation — random founders and the mutation operators             */
 /* ------------------------------------------------------------------ */
 
-/* §7 constants, exactly. */
+/* The constants of oyk-evolve(1) Algorithm, exactly. */
 #define OYK_SIZE_MUT_PROB 0.05
 #define OYK_SIZE_MUT_SIGMA 0.20
 #define OYK_ADD_SEG_PROB 0.02
@@ -104,7 +104,7 @@ char *oyk_lineage_label(char out[32], long long generation, const char *id);
 int oyk_genome_random(struct oyk_genome *g, struct oyk_rng *r,
 		      int n_segments, struct oyk_rng *id_rng, char *err,
 		      size_t errsz);
-/* Make child from parent with every §7 operator: new id (from id_rng, NULL:
+/* Make child from parent with every operator (oyk-evolve(1)): new id (from id_rng, NULL:
  * the OS), parent_id = parent's id, generation + 1, no fitness. */
 int oyk_genome_mutate(struct oyk_genome *child,
 		      const struct oyk_genome *parent, struct oyk_rng *r,
@@ -277,12 +277,12 @@ struct oyk_frame_sizes {
 /* Print g's segment sizes (twice the half-extents, exact) into z. */
 void oyk_frame_sizes(struct oyk_frame_sizes *z, const struct oyk_genome *g);
 
-/* Append one §9 /stream frame (no newline) for the sample s of genome g;
+/* Append one /stream frame (oyk(7) FRAMES; no newline) for the sample s of genome g;
  * z: g's sizes (oyk_frame_sizes), or NULL to print them now. */
 void oyk_frame_print(struct oyk_buf *b, const struct oyk_genome *g,
 		     const struct oyk_frame_sizes *z,
 		     const struct oyk_eval_sample *s);
-/* Append the §9 "bodies" array of g, whose segments are bodies body0, ...
+/* Append the "bodies" array (oyk(7) FRAMES) of g, whose segments are bodies body0, ...
  * of d, each id prefixed with prefix ("" in the Lab, "c{i}_" in a world);
  * z as for oyk_frame_print. */
 void oyk_frame_bodies(struct oyk_buf *b, const struct oyk_genome *g,
@@ -366,7 +366,7 @@ struct oyk_traj_poser;
 struct oyk_traj_poser *oyk_traj_poser_new(const struct oyk_genome *g,
 					  char *err, size_t errsz);
 void oyk_traj_poser_free(struct oyk_traj_poser *p);
-/* Append the §9 /stream frame (no newline) of trajectory t at time at
+/* Append the /stream frame (oyk(7) FRAMES; no newline) of trajectory t at time at
  * (seconds, clamped to its span): the sample itself at a sample's time,
  * else root position, quaternion (the shorter way), joint angles and
  * fitness so far interpolated linearly between the two samples around it.
@@ -470,7 +470,7 @@ int oyk_draw_fresh(struct oyk_draw *out, struct oyk_rng *r,
 #define OYK_AGENT_NAME_MAX 32
 #define OYK_AGENT_NEIGHBOR_RADIUS 5.0
 
-/* §5 constants, exactly. */
+/* The World's constants (oyk(7) THE WORLD), exactly. */
 #define OYK_WORLD_HALF_EXTENT 15.0
 #define OYK_DESPAWN_OUT_OF_BOUNDS 14.0 /* |root x| or |root y| beyond */
 #define OYK_FALLEN_Z 0.10              /* root z below this ... */
@@ -478,7 +478,7 @@ int oyk_draw_fresh(struct oyk_draw *out, struct oyk_rng *r,
 #define OYK_AGE_OUT_SECS 300.0
 #define OYK_RESIDENTS_DEFAULT 10
 #define OYK_RESIDENTS_MAX 32
-/* Our extension of §5's despawn rules (oyk(7) THE WORLD): a resident
+/* Our extension of the despawn rules (oyk(7) THE WORLD): a resident
  * whose root stays within this many metres (horizontally) of one point
  * for this long is a statue, despawned as "stalled". */
 #define OYK_STALL_DISTANCE 0.05
@@ -627,7 +627,7 @@ double oyk_biosphere_time(const struct oyk_biosphere *b);
 /* The current model and data, borrowed until the next rebuild. */
 const struct mjModel_ *oyk_biosphere_model(const struct oyk_biosphere *b);
 const struct mjData_ *oyk_biosphere_data(const struct oyk_biosphere *b);
-/* Append the §9 /biosphere/stream frame (no newline). */
+/* Append the /biosphere/stream frame (oyk(7) FRAMES; no newline). */
 void oyk_biosphere_frame(const struct oyk_biosphere *b, struct oyk_buf *out,
 			 double now);
 /* Append a biosphere_stats line: residents, spawns and despawns (by

@@ -1,4 +1,4 @@
-/* genome — the §6 genome schema: checking, parsing and printing.
+/* genome — the genome schema (oyk(7) GENOME): checking, parsing and printing.
  *
  * Messages name the field by its JSON path, e.g.
  * "body.segments[2].size[1]: -0.2 is outside [0.10, 0.60]". */

@@ -1,4 +1,5 @@
-/* variation — random founders and the §7 mutation operators.
+/* variation — random founders and the mutation operators
+ * (oyk-evolve(1) Algorithm).
  *
  * The order of draws is part of the reproducibility contract (same seed,
  * same genomes): change it only with a note in the changelog. */

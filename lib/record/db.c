@@ -1,7 +1,8 @@
 /* db — the SQLite record: opening (one writer, many readers), numbered
  * migrations, and the rows oyk-evolve writes and reads back.
  *
- * The §12 tables (runs, generations, genomes and their two indexes) are
+ * The first tables (runs, generations, genomes and their two indexes:
+ * oyk-evolve(1) DATABASE) are
  * exactly the reference's; everything else is added beside them. */
 #include <errno.h>
 #include <fcntl.h>
@@ -30,7 +31,7 @@ struct oyk_db {
 /* Migration k takes a db from user_version k-1 to k. Append; never edit a
  * migration that has shipped. */
 static const char *const migrations[] = {
-	/* 1: the reference's §12 schema, and our additions */
+	/* 1: the first tables (oyk-evolve(1) DATABASE), and our additions */
 	"CREATE TABLE runs (\n"
 	"  id INTEGER PRIMARY KEY AUTOINCREMENT,\n"
 	"  started_at REAL NOT NULL,\n"

@@ -1,4 +1,4 @@
-/* evolve — the genetic algorithm of §7, one committed generation at a
+/* evolve — the genetic algorithm (oyk-evolve(1) Algorithm), one committed generation at a
  * time.
  *
  * Reproducibility: every random draw (founders, tournaments, mutations,

@@ -131,7 +131,7 @@ int oyk_db_population_load(struct oyk_db *db, int64_t run_id, long gen,
 			   char *err, size_t errsz);
 
 /* ------------------------------------------------------------------ */
-/* source — who comes to live in the World (§5's 40/30/30 draw)        */
+/* source — who comes to live in the World (the 40/30/30 draw)        */
 /* ------------------------------------------------------------------ */
 
 /* A lineage draw chooses among this many best lineages (by their best
@@ -149,7 +149,7 @@ struct oyk_source *oyk_source_new(const char *db_path, char *err,
 void oyk_source_free(struct oyk_source *s);
 /* 1 when the db is open. */
 int oyk_source_connected(const struct oyk_source *s);
-/* Draw one genome into out: its kind from r with the §5 odds, then a
+/* Draw one genome into out: its kind from r with the World's odds, then a
  * lineage's best (one whose label is not among the n_labels labels, when
  * there is such), a uniform top-quartile genome of all runs, or a fresh
  * random one (ids from id_rng; NULL: the OS). A record that is empty, or
@@ -284,7 +284,7 @@ int64_t oyk_worldrec_session_id(const struct oyk_worldrec *w);
 void oyk_worldrec_close(struct oyk_worldrec *w);
 
 /* ------------------------------------------------------------------ */
-/* evolve — the genetic algorithm of §7 over the SQLite record         */
+/* evolve — the genetic algorithm over the SQLite record              */
 /* ------------------------------------------------------------------ */
 
 #define OYK_POP_SIZE 20
@@ -336,7 +336,7 @@ struct oyk_evolve_opts {
 	volatile const int *stop;
 };
 
-/* §7 selection over a population of n sorted best first: three uniform
+/* The selection (oyk-evolve(1) Algorithm) over a population of n sorted best first: three uniform
  * indices (with replacement); the lowest index wins. */
 int oyk_tournament(struct oyk_rng *r, int n);
 /* Run (or resume) an evolution until its target, a stop request, or a

@@ -1,4 +1,4 @@
-/* source — who comes to live in the World: §5's draw of 40% the best of a
+/* source — who comes to live in the World: the draw (oyk(7) THE WORLD) of 40% the best of a
  * distinct lineage, 30% a top-quartile genome, 30% a fresh random one,
  * over the record that oyk-evolve is writing.
  *

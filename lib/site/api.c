@@ -1,4 +1,4 @@
-/* api — the REST answers of the live site (§10 and what the pages need),
+/* api — the REST answers of the live site (oyk-serve(1) REST, and what the pages need),
  * from the record opened read-only and the server's live state. Every
  * answer is a few indexed lookups, whatever the size of the record: the
  * counts of /api/stats are kept up to date from the rows added since the

@@ -1,5 +1,5 @@
 /* compact — the streams' compact encoding (?format=compact, oyk-serve(1)):
- * what a §9 frame says that does not change from frame to frame (ids,
+ * what a frame (oyk(7) FRAMES) says that does not change from frame to frame (ids,
  * lineages, sizes, ...) goes in a "roster" text message when it changes,
  * and each frame goes as a small binary message carrying only the poses.
  *
@@ -16,7 +16,7 @@
  *
  * A World resident's age is the frame's uptime less its "born" (an
  * uptime, in the roster), so the frame need not carry it. Made from the
- * §9 frame the child wrote, once per stream. */
+ * frame the child wrote, once per stream. */
 #include <math.h>
 #include <stdint.h>
 #include <stdlib.h>
@@ -114,7 +114,7 @@ static int vec_ok(const json_t *v, size_t n)
 }
 
 /* The bodies' poses into the frame, their ids and sizes into the roster's
- * bodies; -1 when they are not §9's. */
+ * bodies; -1 when they are not a frame's (oyk(7) FRAMES). */
 static int bodies(const json_t *bs, json_t *rbodies, struct oyk_buf *frame,
 		  int *count)
 {

@@ -371,7 +371,7 @@ double oyk_embed_minutes_today(struct oyk_db *db, int64_t workspace_id,
 			       double now, int *ok)
 {
 	/* ended embodiments as recorded (a dropped socket charged half, as
-	 * §11 has it); running ones (no end yet) until now */
+	 * oyk-serve(1) EMBEDDING API has it); running ones (no end yet) until now */
 	static const char sql[] =
 		"SELECT coalesce(sum((min(coalesce(ended_at, ?2), ?2) - "
 		"max(started_at, ?3)) * CASE end_reason WHEN 'dropped' THEN 0.5 "

@@ -98,7 +98,7 @@ struct pss {
 /* permessage-deflate (RFC 7692), libwebsockets' own, for the clients that
  * ask for it. Settings by measurement on World frames (oyk-serve(1)):
  * level 1 costs a third of level 6 for 2.3 times the bytes; a window of
- * 32 kB (15 bits) holds the previous frames, and with it a §9 World frame
+ * 32 kB (15 bits) holds the previous frames, and with it a World frame
  * of 8.7 kB goes out as 0.8 kB (14 bits: 1.1 kB, 13: 3.5 kB); a memory
  * level of 5 compresses as 8 does, in 144 kB a client instead of 256 kB.
  * The output buffer holds a whole frame, so a frame is one write. */
@@ -1118,7 +1118,7 @@ static int stream_of(const char *uri)
 	return -1;
 }
 
-/* The encoding a stream's client asked for: 0 §9 JSON (no format, or
+/* The encoding a stream's client asked for: 0 the JSON of oyk(7) FRAMES (no format, or
  * format=json), 1 compact (format=compact), -1 another format (other
  * arguments are ignored). */
 static int format_of(struct lws *wsi)

@@ -54,8 +54,8 @@ static void say(struct oyk_site *s, const char *msg)
 		s->o.log(s->o.ctx, msg);
 }
 
-/* Into the §9 stream and, encoded once here for all its viewers, the
- * compact one (a frame that does not encode goes to §9 viewers only). */
+/* Into the JSON stream and, encoded once here for all its viewers, the
+ * compact one (a frame that does not encode goes to the JSON viewers only). */
 static void publish(struct oyk_site *s, int stream, int event,
 		    const char *line, size_t len)
 {

@@ -284,9 +284,9 @@ struct oyk_compact;
  * memory. */
 struct oyk_compact *oyk_compact_new(int world);
 void oyk_compact_free(struct oyk_compact *c);
-/* Encode the §9 frame line: its binary frame into frame and, when the
+/* Encode the frame line (oyk(7) FRAMES): its binary frame into frame and, when the
  * roster changed with it, the new roster into roster (else roster is
- * left empty). -1 (both empty) when line is not a §9 frame. */
+ * left empty). -1 (both empty) when line is not a frame. */
 int oyk_compact_frame(struct oyk_compact *c, const char *line, size_t len,
 		      struct oyk_buf *roster, struct oyk_buf *frame);
 
@@ -450,7 +450,7 @@ void oyk_api_free(struct oyk_api *a);
  * yet decoded, or NULL) into out as JSON; returns the HTTP status: 200;
  * 400 on a bad argument or an empty genome id; 404 for an unknown
  * genome, run or endpoint; 503 when the record cannot be read. Paths:
- * /api/stats, /api/lineage (§10 exactly), /api/genome/ID (the stored
+ * /api/stats, /api/lineage (oyk-serve(1) REST, exactly), /api/genome/ID (the stored
  * genome_json, byte for byte), /api/generations?run=&from=&limit=,
  * /api/biosphere, /api/run, and
  * /api/dataset/genomes?limit=&cursor=&run=&generation=&fitness=&lineage=
@@ -560,7 +560,7 @@ size_t oyk_peers_addresses(const struct oyk_peers *p);
 /* server — the live site on one port (libwebsockets)                  */
 /* ------------------------------------------------------------------ */
 
-/* hub streams: the §9 ones, and the same in the compact encoding */
+/* hub streams: the JSON ones (oyk(7) FRAMES), and the same in the compact encoding */
 enum { OYK_STREAM_LAB, OYK_STREAM_WORLD, OYK_STREAM_LAB_COMPACT,
        OYK_STREAM_WORLD_COMPACT, OYK_STREAMS };
 

@@ -1,6 +1,6 @@
 // compact — decoding the streams' compact encoding (?format=compact;
-// oyk-serve(1)) back into §9 frames, so that the pages draw exactly what
-// the §9 JSON would have them draw. No DOM: Node's tests use it too.
+// oyk-serve(1)) back into JSON frames (oyk(7) FRAMES), so that the pages draw exactly what
+// the JSON would have them draw. No DOM: Node's tests use it too.
 //
 // A roster (a text message {"type": "roster", ...}) says what frames hold
 // constant; each binary message is one frame's poses, little-endian:
@@ -15,7 +15,7 @@ function i24(b, o) {
 	return ((b[o] | b[o + 1] << 8 | b[o + 2] << 16) << 8) >> 8;
 }
 
-// 4 decimals, as the §9 frame printed them (no 0.30000000000000004)
+// 4 decimals, as the JSON frame printed them (no 0.30000000000000004)
 const round4 = (x) => Math.round(x * 1e4) / 1e4;
 const round5 = (x) => Math.round(x * 1e5) / 1e5;
 
@@ -30,7 +30,7 @@ export class CompactDecoder {
 	}
 
 	/**
-	 * The §9 frame a binary message stands for, or null when it is not
+	 * The JSON frame a binary message stands for, or null when it is not
 	 * for the roster held (a frame sent before the newest roster).
 	 */
 	frame(buf) {

@@ -1,5 +1,5 @@
 // coords — the one mapping from the simulation's frame to three.js's,
-// shared by the Lab and the World (reference §8).
+// shared by the Lab and the World (oyk-serve(1) PAGES).
 //
 // MuJoCo is z-up (+x forward, +y left); three.js is y-up. A body's
 // position (x, y, z) shows at (x, z, -y), its orientation, MuJoCo's
@@ -23,7 +23,7 @@ export function scale(s) {
 	return [s[0], s[2], s[1]];
 }
 
-/** Put an Object3D where a §9 body ({pos, quat, size}) says. */
+/** Put an Object3D where a frame's body ({pos, quat, size}) says. */
 export function applyBodyPose(object, body) {
 	object.position.fromArray(position(body.pos));
 	object.quaternion.fromArray(quaternion(body.quat));

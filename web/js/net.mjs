@@ -17,7 +17,7 @@ export async function getJSON(path) {
  * A stream that reconnects by itself: onMessage(obj) for every message,
  * onState(open) whenever it opens or goes down. Retries after 0.5 s,
  * doubling to 8 s while the server stays away. It takes the compact
- * encoding (?format=compact, a fifth of the bytes) and hands on the §9
+ * encoding (?format=compact, a fifth of the bytes) and hands on the JSON
  * frames it stands for, unless compact is false.
  */
 export class Stream {

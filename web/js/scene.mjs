@@ -1,5 +1,5 @@
 // scene — what both viewers share: the renderer, the floor, the lights,
-// and creatures drawn as sets of cuboids posed from §9 bodies.
+// and creatures drawn as sets of cuboids posed from frames' bodies (oyk(7) FRAMES).
 import * as THREE from '../vendor/three.module.js';
 import { applyBodyPose } from './coords.mjs';
 
@@ -137,7 +137,7 @@ export function creatureColor(id) {
 }
 
 /**
- * One creature: a group of cuboids, one per body, posed from §9 frames.
+ * One creature: a group of cuboids, one per body, posed from frames (oyk(7) FRAMES).
  * Its opacity can be faded (the World's focus mode).
  */
 export class Creature {

@@ -34,7 +34,7 @@ const residents = new Map(); // creature_id → {creature, tag, row, info}
 const label = (r) => (r.name ? `▶ ${r.name}` : r.lineage);
 let focus = null;
 const events = [];
-// §5: the camera eases to the root + (2.5, 1.5, 3.0), in the viewer's
+// oyk(7) THE WORLD: the camera eases to the root + (2.5, 1.5, 3.0), in the viewer's
 // frame (1.5 m up), at 0.05 a frame
 const offsetThree = new THREE.Vector3(2.5, 1.5, 3.0);
 const wanted = new THREE.Vector3();

@@ -188,7 +188,7 @@ def _action_values(action, n):
 
 class Agent:
     """A body granted to this session. Attributes: ``grant`` (the
-    embody_grant message), ``genome`` (the body, the §6 genome),
+    embody_grant message), ``genome`` (the body, the genome of oyk(7) GENOME),
     ``creature_id``, ``genome_id``, ``lineage``, ``name``, ``slot``,
     ``surface``, ``n_joints``, ``step_hz``, ``latency_budget_ms``,
     ``alive``, ``terminated`` (the last terminated message), ``steps``

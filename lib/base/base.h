@@ -199,6 +199,9 @@ int oyk_line_blank(const char *s, size_t n);
 void oyk_json_print(struct oyk_buf *b, const json_t *v);
 /* Append the n bytes of UTF-8 text s as a JSON string literal. */
 void oyk_json_print_string(struct oyk_buf *b, const char *s, size_t n);
+/* Make b the JSON error answer {"error": msg} (whatever it held); returns
+ * status, so that `return oyk_json_error(out, 404, "...")` answers. */
+int oyk_json_error(struct oyk_buf *b, int status, const char *msg);
 /* Write b's bytes and a newline to f; -1 when the write failed. */
 int oyk_write_line(FILE *f, const struct oyk_buf *b);
 /* Parse one JSON Lines record into a new object: NULL with a message when

@@ -61,6 +61,15 @@ json_t *oyk_json_record(const char *text, size_t n, char *err, size_t errsz)
 	return v;
 }
 
+int oyk_json_error(struct oyk_buf *b, int status, const char *msg)
+{
+	oyk_buf_reset(b);
+	oyk_buf_puts(b, "{\"error\":");
+	oyk_json_print_string(b, msg, strlen(msg));
+	oyk_buf_puts(b, "}");
+	return status;
+}
+
 int oyk_write_line(FILE *f, const struct oyk_buf *b)
 {
 	if (b->len && fwrite(b->data, 1, b->len, f) != b->len)

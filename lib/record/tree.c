@@ -101,11 +101,7 @@ static void idset_free(struct idset *s)
 
 static int fail(struct oyk_buf *out, int status, const char *msg)
 {
-	oyk_buf_reset(out);
-	oyk_buf_puts(out, "{\"error\":");
-	oyk_json_print_string(out, msg, strlen(msg));
-	oyk_buf_puts(out, "}");
-	return status;
+	return oyk_json_error(out, status, msg);
 }
 
 static int db_fail(struct oyk_buf *out, sqlite3 *h)

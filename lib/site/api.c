@@ -92,18 +92,13 @@ static int64_t one_int(sqlite3 *h, const char *sql, int64_t arg, int *ok)
 
 static int error(struct oyk_buf *out, int status, const char *msg)
 {
-	oyk_buf_reset(out);
-	oyk_buf_puts(out, "{\"error\":");
-	oyk_json_print_string(out, msg, strlen(msg));
-	oyk_buf_puts(out, "}");
-	return status;
+	return oyk_json_error(out, status, msg);
 }
 
 static int unavailable(struct oyk_buf *out, sqlite3 *h)
 {
 	char msg[300];
-	snprintf(msg, sizeof msg, "cannot read the record: %s",
-		 sqlite3_errmsg(h));
+	oyk_db_sql_error(h, "cannot read the record", msg, sizeof msg);
 	return error(out, 503, msg);
 }
 

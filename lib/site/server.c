@@ -354,10 +354,7 @@ static int respond_error(struct lws *wsi, struct pss *pss, int status,
 			 const char *msg, const char *extra_name,
 			 const char *extra_value)
 {
-	oyk_buf_reset(&pss->body);
-	oyk_buf_puts(&pss->body, "{\"error\":");
-	oyk_json_print_string(&pss->body, msg, strlen(msg));
-	oyk_buf_puts(&pss->body, "}");
+	oyk_json_error(&pss->body, status, msg);
 	return respond(wsi, pss, status, extra_name, extra_value);
 }
 

@@ -149,22 +149,6 @@ static void sleep_until(double at)
 		;
 }
 
-/* An optional "density" member (kg/m³, the body's run's physics) into
- * *out; 0 when absent. */
-static int body_density(const json_t *obj, double *out, char *err,
-			size_t errsz)
-{
-	const json_t *v = json_object_get(obj, "density");
-	*out = 0;
-	if (!v)
-		return 0;
-	double d = json_number_value(v);
-	if (!json_is_number(v) || !(d >= OYK_DENSITY_MIN && d <= OYK_DENSITY_MAX))
-		return oyk_errf(err, errsz, "density: not a number in [10, 10000]");
-	*out = d;
-	return 0;
-}
-
 /* ---- the roster file ---- */
 
 static int roster_extras(const json_t *obj, struct oyk_draw *who,
@@ -192,7 +176,7 @@ static int roster_extras(const json_t *obj, struct oyk_draw *who,
 		}
 		*has_pose = 1;
 	}
-	if (body_density(obj, &who->density, err, errsz))
+	if (oyk_control_density(obj, &who->density, err, errsz))
 		return -1;
 	const json_t *l = json_object_get(obj, "lineage");
 	if (l) {
@@ -271,161 +255,49 @@ static int place_roster(struct oyk_biosphere *b, const char *path, int cap,
 	return bad ? -1 : 0;
 }
 
-/* ---- the control channel ---- */
+/* ---- the control channel (lib/core/control.c) ---- */
 
-struct control {
-	int open;
-	long lineno;
-	struct oyk_buf line;
-	int rejected;
-	struct oyk_biosphere *b;
-	struct out *o;
-	double now;
-	int failed;   /* MuJoCo could not build any world */
-};
-
-/* A refusal for the agent behind slot, as its answer. */
-static void refuse(struct control *c, const char *slot, const char *why)
+static void control_answer(void *ctx, const char *line)
 {
-	struct oyk_buf b = OYK_BUF_INIT;
-	oyk_buf_puts(&b, "{\"type\":\"embed_refused\",\"slot\":");
-	oyk_json_print_string(&b, slot, strlen(slot));
-	oyk_buf_puts(&b, ",\"reason\":");
-	oyk_json_print_string(&b, why, strlen(why));
-	oyk_buf_puts(&b, "}");
-	put_line(c->o, b.data);
-	oyk_buf_free(&b);
+	put_line(ctx, line);
 }
 
-/* embody {slot, name, lineage, step_hz, genome, pose?, density?}: a body for an
- * outside agent (oyk-serve's embedding API). */
-static void embody(struct control *c, json_t *msg)
+static void control_reject(void *ctx, long lineno, const char *why)
 {
-	const char *slot = json_string_value(json_object_get(msg, "slot"));
-	const char *name = json_string_value(json_object_get(msg, "name"));
-	const char *lineage = json_string_value(json_object_get(msg, "lineage"));
-	json_t *hz = json_object_get(msg, "step_hz");
-	json_t *pose = json_object_get(msg, "pose");
-	char err[400];
-	struct oyk_genome g;
-	if (!slot || !*slot) {
-		fprintf(stderr, "%s: stdin:%ld: embody: no slot\n", argv0, c->lineno);
-		c->rejected = 1;
-		return;
-	}
-	if (oyk_genome_from_json(&g, json_object_get(msg, "genome"), err,
-				 sizeof err)) {
-		char why[460];
-		snprintf(why, sizeof why, "genome: %s", err);
-		refuse(c, slot, why);
-		return;
-	}
-	struct oyk_pose p, *pp = NULL;
-	if (json_is_object(pose)) {
-		p.x = json_number_value(json_object_get(pose, "x"));
-		p.y = json_number_value(json_object_get(pose, "y"));
-		p.yaw = json_number_value(json_object_get(pose, "yaw"));
-		pp = &p;
-	}
-	struct oyk_embodiment e = {
-		slot, name ? name : "", lineage ? lineage : "", &g,
-		json_is_integer(hz) ? (int)json_integer_value(hz) : 0, pp, 0,
-	};
-	if (e.hz < 0 || e.hz > OYK_EMBED_HZ_MAX)
-		e.hz = 0;
-	if (body_density(msg, &e.density, err, sizeof err)) {
-		refuse(c, slot, err);
-		return;
-	}
-	int rc = oyk_biosphere_embody(c->b, &e, c->now, err, sizeof err);
-	if (c->o->failed) {
-		return;
-	} else if (rc == OYK_E_INPUT) {
-		refuse(c, slot, err); /* full, or the slot is taken */
-	} else if (rc == -1) {
-		fprintf(stderr, "%s: %s\n", argv0, err);
-		c->failed = 1; /* not even the others: as a failed step */
-	}
+	(void)ctx;
+	fprintf(stderr, "%s: stdin:%ld: %s\n", argv0, lineno, why);
 }
 
-static void act(struct control *c, json_t *msg, int release)
+static int control_stopped(void *ctx)
 {
-	const char *slot = json_string_value(json_object_get(msg, "slot"));
-	int i = slot ? oyk_biosphere_slot(c->b, slot) : -1;
-	if (i < 0)
-		return; /* a body already gone: nothing to drive */
-	if (release) {
-		char err[300];
-		if (oyk_biosphere_despawn(c->b, i, OYK_DESPAWN_RELEASED, c->now,
-					  err, sizeof err) && !c->o->failed) {
-			fprintf(stderr, "%s: %s\n", argv0, err);
-			c->failed = 1;
-		}
-		return;
-	}
-	json_t *a = json_object_get(msg, "action");
-	double ctrl[OYK_JOINT_MAX] = { 0 };
-	for (size_t k = 0; k < OYK_JOINT_MAX && k < json_array_size(a); k++)
-		ctrl[k] = json_number_value(json_array_get(a, k));
-	oyk_biosphere_act(c->b, i, ctrl);
-}
-
-static void control_line(struct control *c)
-{
-	c->lineno++;
-	if (oyk_line_blank(c->line.data, c->line.len))
-		return;
-	char err[300];
-	json_t *msg = oyk_json_record(c->line.data, c->line.len, err, sizeof err);
-	if (msg && !json_is_string(json_object_get(msg, "type")))
-		snprintf(err, sizeof err, "no \"type\" string");
-	if (!msg || !json_is_string(json_object_get(msg, "type"))) {
-		fprintf(stderr, "%s: stdin:%ld: %s\n", argv0, c->lineno, err);
-		c->rejected = 1;
-		json_decref(msg);
-		return;
-	}
-	const char *type = json_string_value(json_object_get(msg, "type"));
-	if (!strcmp(type, "act"))
-		act(c, msg, 0);
-	else if (!strcmp(type, "embody"))
-		embody(c, msg);
-	else if (!strcmp(type, "release"))
-		act(c, msg, 1);
-	/* other well-formed lines are ignored: later versions may add some */
-	json_decref(msg);
+	return ((struct out *)ctx)->failed;
 }
 
 /* Read what stdin has, without waiting, and at most 64 kB a frame, so
- * that a writer faster than the World cannot hold its physics back. */
-static void control_poll(struct control *c)
+ * that a writer faster than the World cannot hold its physics back: -1
+ * (said) when the World cannot go on. */
+static int control_poll(struct oyk_control *c, int *open, double now)
 {
-	for (int chunks = 0; c->open && chunks < 16 && !stopping; chunks++) {
+	char err[500];
+	for (int chunks = 0; *open && chunks < 16 && !stopping; chunks++) {
 		struct pollfd p = { 0, POLLIN, 0 };
 		if (poll(&p, 1, 0) <= 0 || !(p.revents & (POLLIN | POLLHUP)))
-			return;
+			return 0;
 		char chunk[4096];
 		ssize_t n = read(0, chunk, sizeof chunk);
 		if (n < 0 && errno == EINTR)
 			continue;
-		if (n <= 0) {
-			if (c->line.len)
-				control_line(c);
-			c->open = 0;
-			return;
-		}
-		for (ssize_t i = 0; i < n; i++) {
-			if (chunk[i] != '\n') {
-				/* a line longer than any message is cut short and
-				 * reported as it is */
-				if (c->line.len < (1 << 20))
-					oyk_buf_append(&c->line, chunk + i, 1);
-				continue;
-			}
-			control_line(c);
-			oyk_buf_reset(&c->line);
+		int rc = n > 0 ? oyk_control_feed(c, chunk, (size_t)n, now, err,
+						  sizeof err)
+			       : oyk_control_end(c, now, err, sizeof err);
+		if (n <= 0)
+			*open = 0;
+		if (rc) {
+			fprintf(stderr, "%s: %s\n", argv0, err);
+			return -1;
 		}
 	}
+	return 0;
 }
 
 int main(int argc, char **argv)
@@ -642,7 +514,20 @@ int main(int argc, char **argv)
 		oyk_source_free(src);
 		return OYK_EXIT_FAILURE;
 	}
-	struct control ctl = { 1, 0, OYK_BUF_INIT, 0, b, &o, 0.0, 0 };
+	struct oyk_control_opts co = {
+		.b = b, .answer = control_answer, .reject = control_reject,
+		.stopped = control_stopped, .ctx = &o,
+	};
+	struct oyk_control *ctl = oyk_control_new(&co);
+	int ctl_open = 1;
+	if (!ctl) {
+		fprintf(stderr, "%s: out of memory\n", argv0);
+		oyk_worldrec_close(rec);
+		oyk_biosphere_free(b);
+		oyk_sustain_free(sus);
+		oyk_source_free(src);
+		return OYK_EXIT_FAILURE;
+	}
 	struct oyk_buf line = OYK_BUF_INIT;
 	const double dt = 0.002;
 	const long per_sec = 500, hz = OYK_FRAME_HZ;
@@ -662,9 +547,7 @@ int main(int argc, char **argv)
 		long until = (frame * per_sec + hz - 1) / hz;
 		double now = fast ? stepped * dt : oyk_clock_mono() - start;
 		/* what came while the World slept drives the next steps */
-		ctl.now = now;
-		control_poll(&ctl);
-		if (ctl.failed) {
+		if (control_poll(ctl, &ctl_open, now)) {
 			failed = OYK_EXIT_MUJOCO;
 			break;
 		}
@@ -734,7 +617,8 @@ int main(int argc, char **argv)
 	}
 	oyk_worldrec_close(rec);
 	oyk_buf_free(&line);
-	oyk_buf_free(&ctl.line);
+	int rejected = oyk_control_rejected(ctl);
+	oyk_control_free(ctl);
 	oyk_biosphere_free(b);
 	oyk_sustain_free(sus);
 	oyk_source_free(src);
@@ -746,7 +630,7 @@ int main(int argc, char **argv)
 		return failed;
 	if (rec_failed)
 		return OYK_EXIT_FAILURE;
-	if (ctl.rejected)
+	if (rejected)
 		status = OYK_EXIT_REJECTED;
 	return status;
 }

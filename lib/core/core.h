@@ -467,6 +467,7 @@ int oyk_draw_fresh(struct oyk_draw *out, struct oyk_rng *r,
  * must be to be its neighbours (the embedding API's OYK_EMBED_HZ,
  * OYK_EMBED_NAME_MAX and OYK_EMBED_NEIGHBOR_RADIUS are these). */
 #define OYK_AGENT_HZ 60
+#define OYK_AGENT_HZ_MAX 100
 #define OYK_AGENT_NAME_MAX 32
 #define OYK_AGENT_NEIGHBOR_RADIUS 5.0
 
@@ -755,5 +756,45 @@ long oyk_biosphere_life(const struct oyk_biosphere *b, int i);
 /* Physics steps since the World began (carried over rebuilds; back by up
  * to 50 when an unstable simulation was undone). */
 long oyk_biosphere_steps(const struct oyk_biosphere *b);
+
+/* ------------------------------------------------------------------ */
+/* control — the World's control channel (embody, act, release)        */
+/* ------------------------------------------------------------------ */
+
+struct oyk_control_opts {
+	struct oyk_biosphere *b; /* borrowed: the World the lines drive */
+	/* optional: an answer for an agent (an embed_refused line, no
+	 * newline), to go where the World's events go */
+	void (*answer)(void *ctx, const char *line);
+	/* optional: line lineno of the channel is no message (why) */
+	void (*reject)(void *ctx, long lineno, const char *why);
+	/* optional: 1 once the World's output has failed (nothing more is
+	 * answered or reported) */
+	int (*stopped)(void *ctx);
+	void *ctx;
+};
+
+struct oyk_control;
+
+/* A channel over o (copied); NULL when out of memory. */
+struct oyk_control *oyk_control_new(const struct oyk_control_opts *o);
+void oyk_control_free(struct oyk_control *c);
+/* The n bytes the channel gave next, split anywhere: each whole line is
+ * carried out at World time now (oyk-biosphere(1) CONTROL CHANNEL): an
+ * embody is granted or answered embed_refused, an act sets the
+ * resident's motors, a release despawns it. 0, or -1 with the reason
+ * when the World cannot go on (MuJoCo would build no World, a despawn
+ * not written); the bytes after that line are not read. */
+int oyk_control_feed(struct oyk_control *c, const char *data, size_t n,
+		     double now, char *err, size_t errsz);
+/* The channel ended: a last line without its newline is carried out. */
+int oyk_control_end(struct oyk_control *c, double now, char *err,
+		    size_t errsz);
+/* 1 once a line was rejected (not a JSON object with a "type"). */
+int oyk_control_rejected(const struct oyk_control *c);
+/* An optional "density" member of obj (kg/m³, a body's run's physics)
+ * into *out, 0 when absent; OYK_E_INPUT out of [10, 10000]. */
+int oyk_control_density(const json_t *obj, double *out, char *err,
+			size_t errsz);
 
 #endif /* OYK_CORE_H */

@@ -68,7 +68,7 @@ int oyk_key_check(struct oyk_db *db, const char *key,
 /* ------------------------------------------------------------------ */
 
 #define OYK_EMBED_HZ OYK_AGENT_HZ   /* observations per sim second */
-#define OYK_EMBED_HZ_MAX 100
+#define OYK_EMBED_HZ_MAX OYK_AGENT_HZ_MAX
 #define OYK_EMBED_BUDGET_MS 30      /* an action's latency budget */
 #define OYK_EMBED_BUDGET_MAX_MS 100
 #define OYK_EMBED_SKIPS 3           /* in a row: the session is closed */

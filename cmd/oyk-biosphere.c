@@ -300,7 +300,20 @@ static int control_poll(struct oyk_control *c, int *open, double now)
 	return 0;
 }
 
-int main(int argc, char **argv)
+/* What the options say. */
+struct args {
+	const char *db, *roster, *record;
+	long residents, record_hz;
+	uint64_t seed;
+	int seeded, fast, frames, sandbox;
+	double duration, age_out, stats_every;
+	double sustain_min, stall_d, stall_w;
+	int sustain_filter;
+};
+
+/* Parse the options into a: -1 to go on, else the exit status (usage
+ * said, or --help and --version done). */
+static int parse_args(int argc, char **argv, struct args *a)
 {
 	static const struct option opts[] = {
 		{ "db", required_argument, NULL, 'd' },
@@ -323,80 +336,77 @@ int main(int argc, char **argv)
 		{ "version", no_argument, NULL, 'V' },
 		{ NULL, 0, NULL, 0 },
 	};
-	const char *db = getenv("OYK_DB");
-	const char *roster = NULL, *record = NULL;
-	long residents = OYK_RESIDENTS_DEFAULT, record_hz = 0;
-	uint64_t seed = 0;
-	int seeded = 0, fast = 0, frames = 1, sandbox = 0;
-	double duration = 0, age_out = OYK_AGE_OUT_SECS, stats_every = 10;
-	double sustain_min = OYK_SUSTAIN_MIN, stall_d = OYK_STALL_DISTANCE;
-	double stall_w = OYK_STALL_SECS;
-	int sustain_filter = 1;
+	*a = (struct args){
+		.db = getenv("OYK_DB"), .residents = OYK_RESIDENTS_DEFAULT,
+		.frames = 1, .age_out = OYK_AGE_OUT_SECS, .stats_every = 10,
+		.sustain_min = OYK_SUSTAIN_MIN, .stall_d = OYK_STALL_DISTANCE,
+		.stall_w = OYK_STALL_SECS, .sustain_filter = 1,
+	};
 	char err[600];
 	int c;
 	while ((c = getopt_long(argc, argv, "d:n:s:ft:hV", opts, NULL)) != -1) {
 		int bad = 0;
 		switch (c) {
 		case 'd':
-			db = optarg;
+			a->db = optarg;
 			break;
 		case 'n':
 			bad = oyk_parse_long(optarg, 1, OYK_RESIDENTS_MAX,
-					     &residents, "--residents", err,
+					     &a->residents, "--residents", err,
 					     sizeof err);
 			break;
 		case 's':
-			bad = oyk_parse_seed(optarg, &seed, "--seed", err,
+			bad = oyk_parse_seed(optarg, &a->seed, "--seed", err,
 					     sizeof err);
-			seeded = 1;
+			a->seeded = 1;
 			break;
 		case 'f':
-			fast = 1;
+			a->fast = 1;
 			break;
 		case 't':
-			bad = oyk_parse_real(optarg, 1e-3, 1e9, &duration,
+			bad = oyk_parse_real(optarg, 1e-3, 1e9, &a->duration,
 					     "--duration", err, sizeof err);
 			break;
 		case 'A':
-			bad = oyk_parse_real(optarg, 1e-3, 1e9, &age_out,
+			bad = oyk_parse_real(optarg, 1e-3, 1e9, &a->age_out,
 					     "--age-out", err, sizeof err);
 			break;
 		case 'R':
-			roster = optarg;
+			a->roster = optarg;
 			break;
 		case 'N':
-			frames = 0;
+			a->frames = 0;
 			break;
 		case 'X':
-			sandbox = 1;
-			frames = 0;
-			stats_every = 1e9;
+			a->sandbox = 1;
+			a->frames = 0;
+			a->stats_every = 1e9;
 			break;
 		case 'U':
-			sustain_filter = 0;
+			a->sustain_filter = 0;
 			break;
 		case 'M':
-			bad = oyk_parse_real(optarg, 1e-6, 1e6, &sustain_min,
+			bad = oyk_parse_real(optarg, 1e-6, 1e6, &a->sustain_min,
 					     "--sustain-min", err, sizeof err);
 			break;
 		case 'L':
-			bad = oyk_parse_real(optarg, 1e-6, 100, &stall_d,
+			bad = oyk_parse_real(optarg, 1e-6, 100, &a->stall_d,
 					     "--stall-distance", err, sizeof err);
 			break;
 		case 'W':
-			bad = oyk_parse_real(optarg, 0, 1e9, &stall_w,
+			bad = oyk_parse_real(optarg, 0, 1e9, &a->stall_w,
 					     "--stall-window", err, sizeof err);
 			break;
 		case 'S':
-			bad = oyk_parse_real(optarg, 1e-3, 1e9, &stats_every,
+			bad = oyk_parse_real(optarg, 1e-3, 1e9, &a->stats_every,
 					     "--stats-every", err, sizeof err);
 			break;
 		case 'r':
-			record = optarg;
+			a->record = optarg;
 			break;
 		case 'H':
 			bad = oyk_parse_long(optarg, 1, OYK_TRAJ_MAX_HZ,
-					     &record_hz, "--record-hz", err,
+					     &a->record_hz, "--record-hz", err,
 					     sizeof err);
 			break;
 		default:
@@ -409,15 +419,34 @@ int main(int argc, char **argv)
 		snprintf(err, sizeof err, "unexpected argument '%s'", argv[optind]);
 		return tool_usage_error(argv0, err);
 	}
-	if (record_hz && !record)
+	if (a->record_hz && !a->record)
 		return tool_usage_error(argv0, "--record-hz needs --record");
-	if (record && !*record)
+	if (a->record && !*a->record)
 		return tool_usage_error(argv0, "--record: an empty path");
-	if (!db || !*db)
-		db = "data/oykos.db";
-	if (record && !strcmp(record, db))
+	if (!a->db || !*a->db)
+		a->db = "data/oykos.db";
+	if (a->record && !strcmp(a->record, a->db))
 		return tool_usage_error(argv0, "--record: the World's record "
 					"cannot be the database it draws from");
+	return -1;
+}
+
+int main(int argc, char **argv)
+{
+	struct args A;
+	int done = parse_args(argc, argv, &A);
+	if (done >= 0)
+		return done;
+	const char *db = A.db, *roster = A.roster, *record = A.record;
+	long residents = A.residents, record_hz = A.record_hz;
+	uint64_t seed = A.seed;
+	int seeded = A.seeded, fast = A.fast, frames = A.frames;
+	int sandbox = A.sandbox;
+	double duration = A.duration, age_out = A.age_out;
+	double stats_every = A.stats_every, sustain_min = A.sustain_min;
+	double stall_d = A.stall_d, stall_w = A.stall_w;
+	int sustain_filter = A.sustain_filter;
+	char err[600];
 
 	/* A world is rebuilt on every despawn: let its few large blocks
 	 * come back from the heap instead of fresh pages from mmap, which

@@ -431,6 +431,95 @@ static int parse_args(int argc, char **argv, struct args *a)
 	return -1;
 }
 
+/* The World in real time (or --fast): the control channel read before
+ * each frame's steps, the frame and the stats written, the record
+ * checked, until the duration, a signal or a failure. 0, or the exit
+ * status of the failure. */
+static int run_world(const struct args *A, struct oyk_biosphere *b,
+		     struct oyk_control *ctl, struct oyk_worldrec *rec,
+		     struct out *o, int *rec_failed)
+{
+	char err[600];
+	int ctl_open = 1;
+	struct oyk_buf line = OYK_BUF_INIT;
+	const double dt = 0.002;
+	const long per_sec = 500, hz = OYK_FRAME_HZ;
+	double start = oyk_clock_mono(), pace = start; /* wall time of frame 0 */
+	long stepped = 0, frame = 0;
+	double next_stats = 0.0;
+	int failed = 0;
+	/* a failed write of an event fails the World's call too: the write
+	 * has said why (or the reader went away: nothing to say) */
+	if (oyk_biosphere_fill(b, 0.0, err, sizeof err)) {
+		if (!o->failed)
+			fprintf(stderr, "%s: %s\n", argv0, err);
+		failed = OYK_EXIT_MUJOCO;
+	}
+	while (!failed && !stopping && !o->failed) {
+		/* frame k falls on step ceil(k·500/60) of the World */
+		long until = (frame * per_sec + hz - 1) / hz;
+		double now = A->fast ? stepped * dt : oyk_clock_mono() - start;
+		/* what came while the World slept drives the next steps */
+		if (control_poll(ctl, &ctl_open, now)) {
+			failed = OYK_EXIT_MUJOCO;
+			break;
+		}
+		while (stepped < until) {
+			/* the rules apply to the state after the step */
+			if (A->fast)
+				now = (stepped + 1) * dt;
+			if (oyk_biosphere_step(b, now, err, sizeof err)) {
+				if (!o->failed)
+					fprintf(stderr, "%s: %s\n", argv0, err);
+				failed = OYK_EXIT_MUJOCO;
+				break;
+			}
+			stepped++;
+		}
+		if (failed || o->failed)
+			break;
+		if (A->frames) {
+			oyk_buf_reset(&line);
+			oyk_biosphere_frame(b, &line, now);
+			if (put_line(o, line.data))
+				break;
+		}
+		if (now >= next_stats) {
+			oyk_buf_reset(&line);
+			oyk_biosphere_stats(b, &line, now);
+			if (put_line(o, line.data))
+				break;
+			next_stats += A->stats_every;
+			if (next_stats <= now)
+				next_stats = now + A->stats_every;
+		}
+		if (rec && oyk_worldrec_check(rec, err, sizeof err)) {
+			fprintf(stderr, "%s: %s: recording stopped, the World "
+				"goes on\n", argv0, err);
+			*rec_failed = 1;
+		}
+		if (A->duration > 0 && now >= A->duration - 1e-9)
+			break;
+		frame++;
+		if (!A->fast) {
+			if (fflush(stdout) == EOF) {
+				write_failed(o);
+				break;
+			}
+			double wake = pace + (double)frame / hz;
+			double late = oyk_clock_mono() - wake;
+			/* more than a quarter second behind (a busy machine):
+			 * the World slows down rather than rushing to catch up */
+			if (late > 0.25)
+				pace += late;
+			else
+				sleep_until(wake);
+		}
+	}
+	oyk_buf_free(&line);
+	return failed;
+}
+
 int main(int argc, char **argv)
 {
 	struct args A;
@@ -440,10 +529,8 @@ int main(int argc, char **argv)
 	const char *db = A.db, *roster = A.roster, *record = A.record;
 	long residents = A.residents, record_hz = A.record_hz;
 	uint64_t seed = A.seed;
-	int seeded = A.seeded, fast = A.fast, frames = A.frames;
-	int sandbox = A.sandbox;
-	double duration = A.duration, age_out = A.age_out;
-	double stats_every = A.stats_every, sustain_min = A.sustain_min;
+	int seeded = A.seeded, fast = A.fast, sandbox = A.sandbox;
+	double age_out = A.age_out, sustain_min = A.sustain_min;
 	double stall_d = A.stall_d, stall_w = A.stall_w;
 	int sustain_filter = A.sustain_filter;
 	char err[600];
@@ -548,7 +635,6 @@ int main(int argc, char **argv)
 		.stopped = control_stopped, .ctx = &o,
 	};
 	struct oyk_control *ctl = oyk_control_new(&co);
-	int ctl_open = 1;
 	if (!ctl) {
 		fprintf(stderr, "%s: out of memory\n", argv0);
 		oyk_worldrec_close(rec);
@@ -557,81 +643,7 @@ int main(int argc, char **argv)
 		oyk_source_free(src);
 		return OYK_EXIT_FAILURE;
 	}
-	struct oyk_buf line = OYK_BUF_INIT;
-	const double dt = 0.002;
-	const long per_sec = 500, hz = OYK_FRAME_HZ;
-	double start = oyk_clock_mono(), pace = start; /* wall time of frame 0 */
-	long stepped = 0, frame = 0;
-	double next_stats = 0.0;
-	int failed = 0;
-	/* a failed write of an event fails the World's call too: the write
-	 * has said why (or the reader went away: nothing to say) */
-	if (oyk_biosphere_fill(b, 0.0, err, sizeof err)) {
-		if (!o.failed)
-			fprintf(stderr, "%s: %s\n", argv0, err);
-		failed = OYK_EXIT_MUJOCO;
-	}
-	while (!failed && !stopping && !o.failed) {
-		/* frame k falls on step ceil(k·500/60) of the World */
-		long until = (frame * per_sec + hz - 1) / hz;
-		double now = fast ? stepped * dt : oyk_clock_mono() - start;
-		/* what came while the World slept drives the next steps */
-		if (control_poll(ctl, &ctl_open, now)) {
-			failed = OYK_EXIT_MUJOCO;
-			break;
-		}
-		while (stepped < until) {
-			/* the rules apply to the state after the step */
-			if (fast)
-				now = (stepped + 1) * dt;
-			if (oyk_biosphere_step(b, now, err, sizeof err)) {
-				if (!o.failed)
-					fprintf(stderr, "%s: %s\n", argv0, err);
-				failed = OYK_EXIT_MUJOCO;
-				break;
-			}
-			stepped++;
-		}
-		if (failed || o.failed)
-			break;
-		if (frames) {
-			oyk_buf_reset(&line);
-			oyk_biosphere_frame(b, &line, now);
-			if (put_line(&o, line.data))
-				break;
-		}
-		if (now >= next_stats) {
-			oyk_buf_reset(&line);
-			oyk_biosphere_stats(b, &line, now);
-			if (put_line(&o, line.data))
-				break;
-			next_stats += stats_every;
-			if (next_stats <= now)
-				next_stats = now + stats_every;
-		}
-		if (rec && oyk_worldrec_check(rec, err, sizeof err)) {
-			fprintf(stderr, "%s: %s: recording stopped, the World "
-				"goes on\n", argv0, err);
-			rec_failed = 1;
-		}
-		if (duration > 0 && now >= duration - 1e-9)
-			break;
-		frame++;
-		if (!fast) {
-			if (fflush(stdout) == EOF) {
-				write_failed(&o);
-				break;
-			}
-			double wake = pace + (double)frame / hz;
-			double late = oyk_clock_mono() - wake;
-			/* more than a quarter second behind (a busy machine):
-			 * the World slows down rather than rushing to catch up */
-			if (late > 0.25)
-				pace += late;
-			else
-				sleep_until(wake);
-		}
-	}
+	int failed = run_world(&A, b, ctl, rec, &o, &rec_failed);
 	/* stopped by a signal: the last lines get a second to be taken, not
 	 * for ever (a reader that stopped reading would hold the World) */
 	if (stopping)
@@ -645,7 +657,6 @@ int main(int argc, char **argv)
 		rec_failed = 1;
 	}
 	oyk_worldrec_close(rec);
-	oyk_buf_free(&line);
 	int rejected = oyk_control_rejected(ctl);
 	oyk_control_free(ctl);
 	oyk_biosphere_free(b);

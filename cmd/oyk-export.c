@@ -240,7 +240,18 @@ static int export_minari(const char *db_path, const char *dir,
 	}
 }
 
-int main(int argc, char **argv)
+/* What the options say. */
+struct args {
+	const char *db_path, *output, *dataset_id;
+	int table, format, card, formatted;
+	int minari, newick, force, plot, n_runs;
+	int64_t runs[OYK_CURVES_MAX];
+	struct oyk_export_filter filter;
+};
+
+/* Parse the options into a: -1 to go on, else the exit status (usage
+ * said, or --help and --version done). */
+static int parse_args(int argc, char **argv, struct args *a)
 {
 	static const struct option opts[] = {
 		{ "db", required_argument, NULL, 'd' },
@@ -261,22 +272,19 @@ int main(int argc, char **argv)
 		{ "version", no_argument, NULL, 'V' },
 		{ NULL, 0, NULL, 0 },
 	};
-	const char *db_path = getenv("OYK_DB"), *output = NULL;
-	const char *dataset_id = NULL;
-	int table = -1, format = OYK_FORMAT_JSONL, card = 0, formatted = 0, c;
-	int minari = 0, newick = 0, force = 0, plot = 0, n_runs = 0;
-	int64_t runs[OYK_CURVES_MAX];
-	struct oyk_export_filter filter = { 0 };
+	*a = (struct args){ .db_path = getenv("OYK_DB"), .table = -1,
+			    .format = OYK_FORMAT_JSONL };
 	char err[600];
+	int c;
 	while ((c = getopt_long(argc, argv, "d:t:f:o:r:g:F:l:cp:hV", opts,
 				NULL)) != -1) {
 		const char *key = NULL;
 		switch (c) {
 		case 'd':
-			db_path = optarg;
+			a->db_path = optarg;
 			break;
 		case 't':
-			if ((table = oyk_export_table_of(optarg)) < 0) {
+			if ((a->table = oyk_export_table_of(optarg)) < 0) {
 				char names[200];
 				table_names(names, sizeof names);
 				snprintf(err, sizeof err, "--table: no table '%s' "
@@ -285,12 +293,12 @@ int main(int argc, char **argv)
 			}
 			break;
 		case 'f':
-			formatted = 1;
-			minari = !strcmp(optarg, "minari");
-			newick = !strcmp(optarg, "newick");
-			if (minari || newick) {
-				format = OYK_FORMAT_JSONL;
-			} else if ((format = oyk_export_format_of(optarg)) < 0) {
+			a->formatted = 1;
+			a->minari = !strcmp(optarg, "minari");
+			a->newick = !strcmp(optarg, "newick");
+			if (a->minari || a->newick) {
+				a->format = OYK_FORMAT_JSONL;
+			} else if ((a->format = oyk_export_format_of(optarg)) < 0) {
 				snprintf(err, sizeof err, "--format: no format "
 					 "'%s' (jsonl, csv, parquet, minari, newick)",
 					 optarg);
@@ -298,14 +306,14 @@ int main(int argc, char **argv)
 			}
 			break;
 		case 'o':
-			output = optarg;
+			a->output = optarg;
 			break;
 		case 'r':
 			key = "run";
-			if (n_runs == OYK_CURVES_MAX)
+			if (a->n_runs == OYK_CURVES_MAX)
 				return tool_usage_error(argv0, "--run: at most 4 "
 							"runs in one figure");
-			runs[n_runs++] = strtoll(optarg, NULL, 10);
+			a->runs[a->n_runs++] = strtoll(optarg, NULL, 10);
 			break;
 		case 'p':
 			if (strcmp(optarg, "generations")) {
@@ -313,7 +321,7 @@ int main(int argc, char **argv)
 					 "(generations)", optarg);
 				return tool_usage_error(argv0, err);
 			}
-			plot = 1;
+			a->plot = 1;
 			break;
 		case 'g':
 			key = "generation";
@@ -331,18 +339,18 @@ int main(int argc, char **argv)
 			key = "joints";
 			break;
 		case OPT_DATASET_ID:
-			dataset_id = optarg;
+			a->dataset_id = optarg;
 			break;
 		case OPT_FORCE:
-			force = 1;
+			a->force = 1;
 			break;
 		case 'c':
-			card = 1;
+			a->card = 1;
 			break;
 		default:
 			return tool_common_option(c, argv0, usage);
 		}
-		if (key && oyk_export_filter_set(&filter, key, optarg, err,
+		if (key && oyk_export_filter_set(&a->filter, key, optarg, err,
 						 sizeof err)) {
 			char msg[700];
 			snprintf(msg, sizeof msg, "--%s", err);
@@ -353,52 +361,80 @@ int main(int argc, char **argv)
 		snprintf(err, sizeof err, "unexpected argument '%s'", argv[optind]);
 		return tool_usage_error(argv0, err);
 	}
-	if (!db_path || !*db_path)
+	return -1;
+}
+
+/* The options that do not go together: -1 when they do, else the usage
+ * error's status (said). */
+static int check_args(const struct args *a)
+{
+	char err[600];
+	if (!a->db_path || !*a->db_path)
 		return tool_usage_error(argv0, "no record: give --db PATH (or "
 					"set OYK_DB)");
-	if (card && (table >= 0 || formatted || filter.run ||
-		     filter.has_generation || filter.has_fitness ||
-		     filter.lineage || filter.genome || filter.joints))
+	if (a->card && (a->table >= 0 || a->formatted || a->filter.run ||
+		     a->filter.has_generation || a->filter.has_fitness ||
+		     a->filter.lineage || a->filter.genome || a->filter.joints))
 		return tool_usage_error(argv0, "--card takes no table, format "
 					"or filter");
-	if (n_runs > 1 && !plot)
+	if (a->n_runs > 1 && !a->plot)
 		return tool_usage_error(argv0, "--run is given once (several "
 					"only with --plot generations)");
-	if (plot && (card || table >= 0 || formatted || filter.has_generation ||
-		     filter.has_fitness || filter.lineage || filter.genome ||
-		     filter.joints))
+	if (a->plot && (a->card || a->table >= 0 || a->formatted || a->filter.has_generation ||
+		     a->filter.has_fitness || a->filter.lineage || a->filter.genome ||
+		     a->filter.joints))
 		return tool_usage_error(argv0, "--plot generations takes no "
 					"table, format or filter but --run");
-	if (!minari && dataset_id)
+	if (!a->minari && a->dataset_id)
 		return tool_usage_error(argv0, "--dataset-id is for --format "
 					"minari");
-	if (!minari && force && (!output || !*output))
+	if (!a->minari && a->force && (!a->output || !*a->output))
 		return tool_usage_error(argv0, "--force is for -o FILE");
-	if (minari) {
-		if (table >= 0)
+	if (a->minari) {
+		if (a->table >= 0)
 			return tool_usage_error(argv0, "--format minari writes "
 						"the trajectories: it takes no "
 						"--table");
-		if (!output || !*output)
+		if (!a->output || !*a->output)
 			return tool_usage_error(argv0, "--format minari needs -o "
 						"DIR, the folder the dataset "
 						"goes in");
-		if (dataset_id && oyk_minari_id_check(dataset_id, err, sizeof err)) {
+		if (a->dataset_id && oyk_minari_id_check(a->dataset_id, err, sizeof err)) {
 			char msg[700];
 			snprintf(msg, sizeof msg, "--%s", err);
 			return tool_usage_error(argv0, msg);
 		}
-		return export_minari(db_path, output, dataset_id, force, &filter);
+		return -1; /* the rest is for the tables */
 	}
-	if (newick && (table != OYK_TABLE_LINEAGE || filter.has_generation ||
-		       filter.has_fitness || filter.lineage || filter.genome ||
-		       filter.joints))
+	if (a->newick && (a->table != OYK_TABLE_LINEAGE || a->filter.has_generation ||
+		       a->filter.has_fitness || a->filter.lineage || a->filter.genome ||
+		       a->filter.joints))
 		return tool_usage_error(argv0, "--format newick writes --table "
 					"lineage, and only --run filters it");
-	if (!card && !plot && table < 0)
+	if (!a->card && !a->plot && a->table < 0)
 		return tool_usage_error(argv0, "no table: give --table TABLE "
 					"(or --card, or --format minari)");
 
+	return -1;
+}
+
+int main(int argc, char **argv)
+{
+	struct args A;
+	int done = parse_args(argc, argv, &A);
+	if (done < 0)
+		done = check_args(&A);
+	if (done >= 0)
+		return done;
+	const char *db_path = A.db_path, *output = A.output;
+	int table = A.table, format = A.format, card = A.card;
+	int newick = A.newick, force = A.force, plot = A.plot;
+	int n_runs = A.n_runs;
+	const int64_t *runs = A.runs;
+	struct oyk_export_filter filter = A.filter;
+	char err[600];
+	if (A.minari)
+		return export_minari(db_path, output, A.dataset_id, force, &filter);
 	struct oyk_db *db = oyk_db_open(db_path, OYK_DB_READONLY, err, sizeof err);
 	if (!db) {
 		fprintf(stderr, "%s: %s\n", argv0, err);

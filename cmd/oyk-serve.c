@@ -343,10 +343,145 @@ static int key_main(int argc, char **argv)
 	return status;
 }
 
-int main(int argc, char **argv)
+/* What the options say. */
+struct args {
+	const char *db, *host, *web, *token_file, *tls_cert, *tls_key;
+	const char *trusted, *eval_cmd;
+	long port, residents, idle, jobs, record_hz, replays_max;
+	long exports_max, exports_per, max_conns, per_address;
+	double duration, density, age_out, eval_timeout, stall_window;
+	double embed_idle, export_life;
+	int record, no_deflate, deflate_compact;
+};
+
+/* One option c (getopt_long's) with its optarg into a: 0, 1 with the
+ * usage error in err, 2 for an option not the server's own. */
+static int one_option(int c, struct args *a, char *err, size_t errsz)
 {
-	if (argc > 1 && !strcmp(argv[1], "key"))
-		return key_main(argc - 1, argv + 1);
+	int bad = 0;
+	switch (c) {
+	case 'd':
+		a->db = optarg;
+		break;
+	case 'p':
+		bad = oyk_parse_long(optarg, 1, 65535, &a->port, "--port",
+				     err, errsz);
+		break;
+	case 'H':
+		a->host = optarg;
+		break;
+	case 'w':
+		a->web = optarg;
+		break;
+	case 'j':
+		bad = oyk_parse_long(optarg, 1, 1024, &a->jobs, "--jobs", err,
+				     errsz);
+		break;
+	case 'a':
+		a->token_file = optarg;
+		break;
+	case 'D':
+		bad = oyk_parse_real(optarg, 0.002, 3600, &a->duration,
+				     "--duration", err, errsz);
+		break;
+	case 'P':
+		bad = oyk_parse_real(optarg, OYK_DENSITY_MIN,
+				     OYK_DENSITY_MAX, &a->density,
+				     "--density", err, errsz);
+		break;
+	case 'n':
+		bad = oyk_parse_long(optarg, 1, OYK_RESIDENTS_MAX,
+				     &a->residents, "--residents", err,
+				     errsz);
+		break;
+	case 'I':
+		bad = oyk_parse_long(optarg, 2, 3600, &a->idle,
+				     "--idle-timeout", err, errsz);
+		break;
+	case 'T':
+		a->record = 1;
+		break;
+	case 'Z' + 1:
+		a->no_deflate = 1;
+		break;
+	case 'Z' + 2:
+		a->deflate_compact = 1;
+		break;
+	case 'Z' + 3:
+		bad = oyk_parse_real(optarg, 1, 3600, &a->embed_idle,
+				     "--embed-idle", err, errsz);
+		break;
+	case 'Z' + 4:
+		bad = oyk_parse_long(optarg, 1, OYK_EXPORTS_MAX_LIMIT,
+				     &a->exports_max, "--exports", err,
+				     errsz);
+		break;
+	case 'Z' + 5:
+		bad = oyk_parse_long(optarg, 1, OYK_EXPORTS_MAX_LIMIT,
+				     &a->exports_per, "--exports-per-client",
+				     err, errsz);
+		break;
+	case 'Z' + 6:
+		bad = oyk_parse_real(optarg, 1, 86400, &a->export_life,
+				     "--export-max-life", err, errsz);
+		break;
+	case 'Z' + 42:
+		bad = oyk_parse_long(optarg, 16, 1000000, &a->max_conns,
+				     "--max-connections", err, errsz);
+		break;
+	case 'Z' + 43:
+		bad = oyk_parse_long(optarg, 0, 1000000, &a->per_address,
+				     "--max-connections-per-address",
+				     err, errsz);
+		break;
+	case 'Z' + 44:
+		a->trusted = !strcmp(optarg, "none") ? "" : optarg;
+		bad = oyk_peer_list_valid(a->trusted, err, errsz);
+		if (bad)
+			snprintf(err + strlen(err), errsz - strlen(err),
+				 " (--trusted-proxy)");
+		break;
+	case 'Z' + 40:
+		a->tls_cert = optarg;
+		break;
+	case 'Z' + 41:
+		a->tls_key = optarg;
+		break;
+	case 'A':
+		bad = oyk_parse_real(optarg, 0.1, 86400, &a->age_out,
+				     "--age-out", err, errsz);
+		break;
+	case 'W':
+		bad = oyk_parse_real(optarg, 0, 1e9, &a->stall_window,
+				     "--stall-window", err, errsz);
+		break;
+	case 'Y':
+		bad = oyk_parse_long(optarg, 1, OYK_REPLAY_MAX,
+				     &a->replays_max, "--replays", err,
+				     errsz);
+		break;
+	case 'E':
+		a->eval_cmd = optarg;
+		break;
+	case 'X':
+		bad = oyk_parse_real(optarg, 0, 1e7, &a->eval_timeout,
+				     "--eval-timeout", err, errsz);
+		break;
+	case 'Z':
+		bad = oyk_parse_long(optarg, 1, OYK_TRAJ_MAX_HZ,
+				     &a->record_hz, "--trajectory-hz", err,
+				     errsz);
+		break;
+	default:
+		return 2;
+	}
+	return bad ? 1 : 0;
+}
+
+/* Parse the options into a: -1 to go on, else the exit status (usage
+ * said, or --help and --version done). */
+static int parse_args(int argc, char **argv, struct args *a)
+{
 	static const struct option opts[] = {
 		{ "db", required_argument, NULL, 'd' },
 		{ "port", required_argument, NULL, 'p' },
@@ -381,166 +516,77 @@ int main(int argc, char **argv)
 		{ "version", no_argument, NULL, 'V' },
 		{ NULL, 0, NULL, 0 },
 	};
-	const char *db = getenv("OYK_DB"), *host = "127.0.0.1", *web = NULL;
-	const char *token_file = NULL, *tls_cert = NULL, *tls_key = NULL;
-	long port = 8765, residents = OYK_RESIDENTS_DEFAULT, idle = 30;
 	long cpus = sysconf(_SC_NPROCESSORS_ONLN);
-	long jobs = cpus > 1 ? cpus - 1 : 1;
-	double duration = OYK_EVAL_DURATION, density = OYK_DENSITY;
-	long record_hz = 0, replays_max = OYK_REPLAY_DEFAULT;
-	int record = 0, no_deflate = 0, deflate_compact = 0;
-	double age_out = 0, eval_timeout = -1, stall_window = -1;
-	double embed_idle = OYK_EMBED_IDLE_SECS;
-	long exports_max = OYK_EXPORTS_MAX, exports_per = OYK_EXPORTS_PER_CLIENT;
-	double export_life = OYK_EXPORT_MAX_LIFE;
-	long max_conns = OYK_SERVE_CONNECTIONS, per_address = OYK_SERVE_PER_ADDRESS;
-	const char *trusted = OYK_SERVE_TRUSTED_PROXIES;
-	const char *eval_cmd = NULL;
+	*a = (struct args){
+		.db = getenv("OYK_DB"), .host = "127.0.0.1", .port = 8765,
+		.residents = OYK_RESIDENTS_DEFAULT, .idle = 30,
+		.jobs = cpus > 1 ? cpus - 1 : 1, .duration = OYK_EVAL_DURATION,
+		.density = OYK_DENSITY, .replays_max = OYK_REPLAY_DEFAULT,
+		.eval_timeout = -1, .stall_window = -1,
+		.embed_idle = OYK_EMBED_IDLE_SECS, .exports_max = OYK_EXPORTS_MAX,
+		.exports_per = OYK_EXPORTS_PER_CLIENT,
+		.export_life = OYK_EXPORT_MAX_LIFE,
+		.max_conns = OYK_SERVE_CONNECTIONS,
+		.per_address = OYK_SERVE_PER_ADDRESS,
+		.trusted = OYK_SERVE_TRUSTED_PROXIES,
+	};
 	char err[600];
 	int c;
 	while ((c = getopt_long(argc, argv, "d:p:H:w:j:a:hV", opts, NULL)) != -1) {
-		int bad = 0;
-		switch (c) {
-		case 'd':
-			db = optarg;
-			break;
-		case 'p':
-			bad = oyk_parse_long(optarg, 1, 65535, &port, "--port",
-					     err, sizeof err);
-			break;
-		case 'H':
-			host = optarg;
-			break;
-		case 'w':
-			web = optarg;
-			break;
-		case 'j':
-			bad = oyk_parse_long(optarg, 1, 1024, &jobs, "--jobs", err,
-					     sizeof err);
-			break;
-		case 'a':
-			token_file = optarg;
-			break;
-		case 'D':
-			bad = oyk_parse_real(optarg, 0.002, 3600, &duration,
-					     "--duration", err, sizeof err);
-			break;
-		case 'P':
-			bad = oyk_parse_real(optarg, OYK_DENSITY_MIN,
-					     OYK_DENSITY_MAX, &density,
-					     "--density", err, sizeof err);
-			break;
-		case 'n':
-			bad = oyk_parse_long(optarg, 1, OYK_RESIDENTS_MAX,
-					     &residents, "--residents", err,
-					     sizeof err);
-			break;
-		case 'I':
-			bad = oyk_parse_long(optarg, 2, 3600, &idle,
-					     "--idle-timeout", err, sizeof err);
-			break;
-		case 'T':
-			record = 1;
-			break;
-		case 'Z' + 1:
-			no_deflate = 1;
-			break;
-		case 'Z' + 2:
-			deflate_compact = 1;
-			break;
-		case 'Z' + 3:
-			bad = oyk_parse_real(optarg, 1, 3600, &embed_idle,
-					     "--embed-idle", err, sizeof err);
-			break;
-		case 'Z' + 4:
-			bad = oyk_parse_long(optarg, 1, OYK_EXPORTS_MAX_LIMIT,
-					     &exports_max, "--exports", err,
-					     sizeof err);
-			break;
-		case 'Z' + 5:
-			bad = oyk_parse_long(optarg, 1, OYK_EXPORTS_MAX_LIMIT,
-					     &exports_per, "--exports-per-client",
-					     err, sizeof err);
-			break;
-		case 'Z' + 6:
-			bad = oyk_parse_real(optarg, 1, 86400, &export_life,
-					     "--export-max-life", err, sizeof err);
-			break;
-		case 'Z' + 42:
-			bad = oyk_parse_long(optarg, 16, 1000000, &max_conns,
-					     "--max-connections", err, sizeof err);
-			break;
-		case 'Z' + 43:
-			bad = oyk_parse_long(optarg, 0, 1000000, &per_address,
-					     "--max-connections-per-address",
-					     err, sizeof err);
-			break;
-		case 'Z' + 44:
-			trusted = !strcmp(optarg, "none") ? "" : optarg;
-			bad = oyk_peer_list_valid(trusted, err, sizeof err);
-			if (bad)
-				snprintf(err + strlen(err), sizeof err - strlen(err),
-					 " (--trusted-proxy)");
-			break;
-		case 'Z' + 40:
-			tls_cert = optarg;
-			break;
-		case 'Z' + 41:
-			tls_key = optarg;
-			break;
-		case 'A':
-			bad = oyk_parse_real(optarg, 0.1, 86400, &age_out,
-					     "--age-out", err, sizeof err);
-			break;
-		case 'W':
-			bad = oyk_parse_real(optarg, 0, 1e9, &stall_window,
-					     "--stall-window", err, sizeof err);
-			break;
-		case 'Y':
-			bad = oyk_parse_long(optarg, 1, OYK_REPLAY_MAX,
-					     &replays_max, "--replays", err,
-					     sizeof err);
-			break;
-		case 'E':
-			eval_cmd = optarg;
-			break;
-		case 'X':
-			bad = oyk_parse_real(optarg, 0, 1e7, &eval_timeout,
-					     "--eval-timeout", err, sizeof err);
-			break;
-		case 'Z':
-			bad = oyk_parse_long(optarg, 1, OYK_TRAJ_MAX_HZ,
-					     &record_hz, "--trajectory-hz", err,
-					     sizeof err);
-			break;
-		default:
+		int r = one_option(c, a, err, sizeof err);
+		if (r == 2)
 			return tool_common_option(c, argv0, usage);
-		}
-		if (bad)
+		if (r)
 			return tool_usage_error(argv0, err);
 	}
-	if (record_hz && !record)
+	if (a->record_hz && !a->record)
 		return tool_usage_error(argv0, "--trajectory-hz without "
 					"--record-trajectories");
-	if (record && !record_hz)
-		record_hz = OYK_TRAJ_HZ;
-	if (eval_timeout >= 0 && !eval_cmd)
+	if (a->record && !a->record_hz)
+		a->record_hz = OYK_TRAJ_HZ;
+	if (a->eval_timeout >= 0 && !a->eval_cmd)
 		return tool_usage_error(argv0, "--eval-timeout without "
 					"--eval-cmd");
-	if (record && eval_cmd)
+	if (a->record && a->eval_cmd)
 		return tool_usage_error(argv0, "--record-trajectories and "
 					"--eval-cmd: trajectories are recorded "
 					"by the built-in evaluation");
-	if (!tls_cert != !tls_key)
-		return tool_usage_error(argv0, tls_cert ? "--tls-cert without "
+	if (!a->tls_cert != !a->tls_key)
+		return tool_usage_error(argv0, a->tls_cert ? "--tls-cert without "
 					"--tls-key" : "--tls-key without "
 					"--tls-cert");
 	if (optind < argc) {
 		snprintf(err, sizeof err, "unexpected argument '%s'", argv[optind]);
 		return tool_usage_error(argv0, err);
 	}
-	if (!db || !*db)
-		db = "data/oykos.db";
+	if (!a->db || !*a->db)
+		a->db = "data/oykos.db";
+	return -1;
+}
+
+int main(int argc, char **argv)
+{
+	if (argc > 1 && !strcmp(argv[1], "key"))
+		return key_main(argc - 1, argv + 1);
+	struct args A;
+	int done = parse_args(argc, argv, &A);
+	if (done >= 0)
+		return done;
+	const char *db = A.db, *host = A.host, *web = A.web;
+	const char *token_file = A.token_file, *tls_cert = A.tls_cert;
+	const char *tls_key = A.tls_key, *trusted = A.trusted;
+	const char *eval_cmd = A.eval_cmd;
+	long port = A.port, residents = A.residents, idle = A.idle;
+	long jobs = A.jobs, record_hz = A.record_hz;
+	long replays_max = A.replays_max, exports_max = A.exports_max;
+	long exports_per = A.exports_per, max_conns = A.max_conns;
+	long per_address = A.per_address;
+	double duration = A.duration, density = A.density, age_out = A.age_out;
+	double eval_timeout = A.eval_timeout, stall_window = A.stall_window;
+	double embed_idle = A.embed_idle, export_life = A.export_life;
+	int no_deflate = A.no_deflate;
+	int deflate_compact = A.deflate_compact;
+	char err[600];
 	char token[1024], dir[PATH_MAX], web_dir[PATH_MAX + 32];
 	if (token_file) {
 		int rc = read_token(token_file, token, sizeof token);

@@ -142,7 +142,9 @@ double oyk_clock_mono(void);
 /* ------------------------------------------------------------------ */
 
 struct oyk_spawn_opts {
-	const char *const *argv; /* argv[0] looked up in PATH; NULL-ended */
+	const char *const *argv; /* NULL-ended; argv[0] is its $0 */
+	const char *file;        /* what to execute; NULL: argv[0], looked
+				    up in PATH */
 	int want_stdin;          /* a pipe to write to; else /dev/null */
 	int die_with_parent;     /* SIGTERM when the caller dies
 				    (PR_SET_PDEATHSIG) */

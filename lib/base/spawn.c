@@ -48,13 +48,13 @@ pid_t oyk_spawn(const struct oyk_spawn_opts *o, int *out_fd, int *in_fd,
 		if (in[0] >= 0) {
 			dup2(in[0], 0);
 		} else {
-			int null = open("/dev/null", O_RDONLY);
+			int null = open("/dev/null", O_RDONLY | O_CLOEXEC);
 			if (null >= 0)
-				dup2(null, 0);
+				dup2(null, 0); /* (fd 0 without close-on-exec) */
 		}
 		if (o->env_name)
 			setenv(o->env_name, o->env_value, 1);
-		execvp(o->argv[0], (char *const *)o->argv);
+		execvp(o->file ? o->file : o->argv[0], (char *const *)o->argv);
 		_exit(127);
 	}
 	int e = errno;

@@ -124,8 +124,9 @@ static int embody(struct oyk_control *c, json_t *msg, double now, char *err,
 		return 0;
 	if (rc == OYK_E_INPUT)
 		refuse(c, slot, why); /* full, or the slot is taken */
-	else if (rc == -1) /* not even the others: as a failed step */
-		return oyk_errf(err, errsz, "%s", why);
+	else if (rc < 0 && rc != OYK_E_MUJOCO) /* (MuJoCo refused it: its
+						  embed_terminated said so) */
+		return oyk_errf(err, errsz, "%s", why); /* as a failed step */
 	return 0;
 }
 

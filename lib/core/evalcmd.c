@@ -108,10 +108,10 @@ int oyk_evalcmd_run(const char *cmd, double duration, double timeout,
 	/* its own process group: a ^C at the terminal is ours to handle
 	 * (finish the generation), and abandoning or a timeout can end
 	 * every process the command started */
-	const char *argv[] = { "/bin/sh", "-c", cmd, NULL };
+	const char *argv[] = { "sh", "-c", cmd, NULL };
 	char d[32], why[200];
 	struct oyk_spawn_opts so = {
-		.argv = argv, .want_stdin = 1,
+		.argv = argv, .file = "/bin/sh", .want_stdin = 1,
 		.env_name = "OYK_EVAL_DURATION",
 		.env_value = oyk_fmt_real(d, duration),
 	};

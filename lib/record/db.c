@@ -196,7 +196,7 @@ int oyk_db_sql_error(struct sqlite3 *h, const char *what, char *err,
 {
 	int code = sqlite3_errcode(h);
 	const char *msg = sqlite3_errmsg(h);
-	if (code == SQLITE_BUSY || code == SQLITE_LOCKED)
+	if (code == SQLITE_BUSY)
 		msg = "database is locked";
 	return oyk_errf(err, errsz, "%s: %s", what, msg);
 }

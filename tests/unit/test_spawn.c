@@ -72,6 +72,23 @@ static void stdin_is_dev_null_and_signals_are_open(void **state)
 	close(out);
 }
 
+/* what runs (file) and what it calls itself ($0) are apart: the
+ * evaluators' /bin/sh is "sh" in its own messages */
+static void file_and_its_name(void **state)
+{
+	(void)state;
+	const char *argv[] = { "sh", "-c", "echo $0", NULL };
+	struct oyk_spawn_opts o = { .argv = argv, .file = "/bin/sh" };
+	int out = -1;
+	char err[200], buf[64];
+	pid_t pid = oyk_spawn(&o, &out, NULL, err, sizeof err);
+	assert_true(pid > 0);
+	read_all(out, buf, sizeof buf);
+	close(out);
+	assert_string_equal(buf, "sh\n");
+	assert_int_equal(status_of(pid), 0);
+}
+
 static void a_missing_command_exits_127(void **state)
 {
 	(void)state;
@@ -91,6 +108,7 @@ int main(void)
 	const struct CMUnitTest tests[] = {
 		cmocka_unit_test(stdin_stdout_group_and_env),
 		cmocka_unit_test(stdin_is_dev_null_and_signals_are_open),
+		cmocka_unit_test(file_and_its_name),
 		cmocka_unit_test(a_missing_command_exits_127),
 	};
 	return cmocka_run_group_tests(tests, NULL, NULL);

@@ -336,8 +336,9 @@ struct oyk_evolve_opts {
 	volatile const int *stop;
 };
 
-/* The selection (oyk-evolve(1) Algorithm) over a population of n sorted best first: three uniform
- * indices (with replacement); the lowest index wins. */
+/* The selection (oyk-evolve(1) Algorithm) over a population of n sorted
+ * best first: three uniform indices (with replacement); the lowest index
+ * wins. */
 int oyk_tournament(struct oyk_rng *r, int n);
 /* Run (or resume) an evolution until its target, a stop request, or a
  * failure. 0 when it ended cleanly (the db holds every committed

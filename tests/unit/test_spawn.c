@@ -27,7 +27,7 @@ static void stdin_stdout_group_and_env(void **state)
 {
 	(void)state;
 	const char *argv[] = { "sh", "-c",
-			       "read x; echo \"$x $OYK_T $(ps -o pgid= $$)\"",
+			       "read x; echo \"$x $OYK_T $(ps -o pgid= $$ | tr -d ' ')\"",
 			       NULL };
 	struct oyk_spawn_opts o = { .argv = argv, .want_stdin = 1,
 				    .env_name = "OYK_T", .env_value = "v1" };

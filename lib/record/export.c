@@ -31,19 +31,14 @@ struct col {
 	int nullable;
 };
 
-/* Which filters a table takes. */
-enum { F_RUN = 1, F_GENERATION = 2, F_FITNESS = 4, F_LINEAGE = 8,
-       F_GENOME = 16, F_JOINTS = 32 };
-
 struct table {
 	const char *name;
 	const struct col *cols;
 	int ncols;
-	int filters;
-	/* the SELECT up to its WHERE, the filters' column expressions, and
-	 * its ORDER BY */
-	const char *select, *run_col, *generation_col, *fitness_col,
-		*lineage_col, *order, *genome_col, *joints_col;
+	/* the SELECT up to its WHERE, and its ORDER BY */
+	const char *select, *order;
+	/* the filters' column expressions: NULL for one it does not take */
+	struct oyk_export_cols where;
 };
 
 static const struct col genomes_cols[] = {
@@ -81,60 +76,56 @@ static const struct col runs_cols[] = {
 static const struct table tables[] = {
 	[OYK_TABLE_GENOMES] = {
 		"genomes", genomes_cols, N(genomes_cols),
-		F_RUN | F_GENERATION | F_FITNESS | F_LINEAGE | F_GENOME |
-			F_JOINTS,
 		"SELECT g.id, g.run_id, g.parent_id, g.generation, g.fitness, "
 		"g.n_segments, g.n_joints, g.created_at, l.label, g.genome_json "
 		"FROM genomes g JOIN lineage l ON l.genome_id = g.id",
+		"g.rowid",
 		/* "+": no index for the filters, so that the rows come in
 		 * rowid order as they are read, never sorted first */
-		"+g.run_id", "+g.generation", "+g.fitness", "+l.label",
-		"g.rowid", "g.id", "+g.n_joints",
+		{ "+g.run_id", "+g.generation", "+g.fitness", "+l.label",
+		  "g.id", "+g.n_joints" },
 	},
 	[OYK_TABLE_GENERATIONS] = {
 		"generations", generations_cols, N(generations_cols),
-		F_RUN | F_GENERATION,
 		"SELECT run_id, generation, best_fitness, mean_fitness, "
 		"finished_at FROM generations",
-		"run_id", "generation", NULL, NULL, "run_id, generation",
-		NULL, NULL,
+		"run_id, generation",
+		{ "run_id", "generation", NULL, NULL, NULL, NULL },
 	},
 	[OYK_TABLE_POPULATIONS] = {
 		"populations", populations_cols, N(populations_cols),
-		F_RUN | F_GENERATION | F_FITNESS,
 		"SELECT run_id, generation, slot, genome_id, fitness, origin "
 		"FROM populations",
-		"run_id", "generation", "fitness", NULL,
-		"run_id, generation, slot", NULL, NULL,
+		"run_id, generation, slot",
+		{ "run_id", "generation", "fitness", NULL, NULL, NULL },
 	},
 	[OYK_TABLE_LINEAGE] = {
 		"lineage", lineage_cols, N(lineage_cols),
-		F_RUN | F_GENERATION | F_LINEAGE,
 		"SELECT l.genome_id, g.parent_id, l.root_id, l.label, "
 		"g.generation, l.run_id, l.born_generation FROM genomes g "
 		"JOIN lineage l ON l.genome_id = g.id",
-		"+l.run_id", "+g.generation", NULL, "+l.label", "g.rowid",
-		NULL, NULL,
+		"g.rowid",
+		{ "+l.run_id", "+g.generation", NULL, "+l.label", NULL, NULL },
 	},
 	[OYK_TABLE_RUNS] = {
-		"runs", runs_cols, N(runs_cols), F_RUN,
+		"runs", runs_cols, N(runs_cols),
 		"SELECT r.id, r.started_at, r.seed, s.generations_target, "
 		"s.eval_duration, s.oyk_version, (SELECT count(*) FROM "
 		"generations x WHERE x.run_id = r.id), (SELECT count(*) FROM "
 		"genomes y WHERE y.run_id = r.id) FROM runs r LEFT JOIN "
 		"run_settings s ON s.run_id = r.id",
-		"r.id", NULL, NULL, NULL, "r.id", NULL, NULL,
+		"r.id",
+		{ "r.id", NULL, NULL, NULL, NULL, NULL },
 	},
 	[OYK_TABLE_TRAJECTORIES] = {
 		/* the columns depend on the joints filter: see traj_columns */
 		"trajectories", NULL, 0,
-		F_RUN | F_GENERATION | F_FITNESS | F_LINEAGE | F_GENOME |
-			F_JOINTS,
 		"SELECT t.genome_id, t.run_id, t.generation, t.sha256, t.data "
 		"FROM trajectories t JOIN genomes g ON g.id = t.genome_id "
 		"JOIN lineage l ON l.genome_id = t.genome_id",
-		"+t.run_id", "+t.generation", "+g.fitness", "+l.label",
-		"t.rowid", "t.genome_id", "+t.n_joints",
+		"t.rowid",
+		{ "+t.run_id", "+t.generation", "+g.fitness", "+l.label",
+		  "t.genome_id", "+t.n_joints" },
 	},
 };
 
@@ -450,16 +441,72 @@ int oyk_export_filter_check(enum oyk_export_table t,
 	if ((int)t < 0 || (int)t >= N(tables))
 		return oyk_errk(err, errsz, OYK_E_INPUT, "no such table");
 	const struct table *tb = &tables[t];
-	const char *refused = filter->run && !(tb->filters & F_RUN) ? "run"
-		: filter->has_generation && !(tb->filters & F_GENERATION) ? "generation"
-		: filter->has_fitness && !(tb->filters & F_FITNESS) ? "fitness"
-		: filter->lineage && !(tb->filters & F_LINEAGE) ? "lineage"
-		: filter->genome && !(tb->filters & F_GENOME) ? "genome"
-		: filter->joints && !(tb->filters & F_JOINTS) ? "joints" : NULL;
+	const struct oyk_export_cols *c = &tb->where;
+	const char *refused = filter->run && !c->run ? "run"
+		: filter->has_generation && !c->generation ? "generation"
+		: filter->has_fitness && !c->fitness ? "fitness"
+		: filter->lineage && !c->lineage ? "lineage"
+		: filter->genome && !c->genome ? "genome"
+		: filter->joints && !c->joints ? "joints" : NULL;
 	if (refused)
 		return oyk_errk(err, errsz, OYK_E_FILTER, "the %s table has no %s "
 				"filter", tb->name, refused);
 	return 0;
+}
+
+/* One term: lead before the first, " AND " before the others. */
+static void term(struct oyk_buf *sql, int *n, const char *lead,
+		 const char *fmt, const char *col, int p)
+{
+	oyk_buf_puts(sql, (*n)++ ? " AND " : lead);
+	oyk_buf_printf(sql, fmt, col, p, p + 1);
+}
+
+int oyk_export_filter_sql(struct oyk_buf *sql,
+			  const struct oyk_export_filter *f,
+			  const struct oyk_export_cols *c, const char *lead,
+			  int base)
+{
+	int n = 0;
+	if (f->run && c->run)
+		term(sql, &n, lead, "%s = ?%d", c->run, base);
+	if (f->has_generation && c->generation)
+		term(sql, &n, lead, "%s BETWEEN ?%d AND ?%d", c->generation,
+		     base + 1);
+	if (f->has_fitness && c->fitness)
+		term(sql, &n, lead, "%s BETWEEN ?%d AND ?%d", c->fitness,
+		     base + 3);
+	if (f->lineage && c->lineage)
+		term(sql, &n, lead, "%s = ?%d", c->lineage, base + 5);
+	if (f->genome && c->genome)
+		term(sql, &n, lead, "%s = ?%d", c->genome, base + 6);
+	if (f->joints && c->joints)
+		term(sql, &n, lead, "%s = ?%d", c->joints, base + 7);
+	return n;
+}
+
+void oyk_export_filter_bind(struct sqlite3_stmt *st,
+			    const struct oyk_export_filter *f,
+			    const struct oyk_export_cols *c, int base)
+{
+	if (f->run && c->run)
+		sqlite3_bind_int64(st, base, f->run);
+	if (f->has_generation && c->generation) {
+		sqlite3_bind_int64(st, base + 1, f->generation_min);
+		sqlite3_bind_int64(st, base + 2, f->generation_max);
+	}
+	if (f->has_fitness && c->fitness) {
+		sqlite3_bind_double(st, base + 3, f->fitness_min);
+		sqlite3_bind_double(st, base + 4, f->fitness_max);
+	}
+	if (f->lineage && c->lineage)
+		sqlite3_bind_text(st, base + 5, f->lineage, -1,
+				  SQLITE_TRANSIENT);
+	if (f->genome && c->genome)
+		sqlite3_bind_text(st, base + 6, f->genome, -1,
+				  SQLITE_TRANSIENT);
+	if (f->joints && c->joints)
+		sqlite3_bind_int(st, base + 7, f->joints);
 }
 
 struct oyk_export *oyk_export_new(struct oyk_db *db, enum oyk_export_table t,
@@ -497,31 +544,7 @@ struct oyk_export *oyk_export_new(struct oyk_db *db, enum oyk_export_table t,
 
 	struct oyk_buf sql = OYK_BUF_INIT;
 	oyk_buf_puts(&sql, tb->select);
-	const char *and = " WHERE ";
-	if (filter->run) {
-		oyk_buf_printf(&sql, "%s%s = ?1", and, tb->run_col);
-		and = " AND ";
-	}
-	if (filter->has_generation) {
-		oyk_buf_printf(&sql, "%s%s BETWEEN ?2 AND ?3", and,
-			       tb->generation_col);
-		and = " AND ";
-	}
-	if (filter->has_fitness) {
-		oyk_buf_printf(&sql, "%s%s BETWEEN ?4 AND ?5", and,
-			       tb->fitness_col);
-		and = " AND ";
-	}
-	if (filter->lineage) {
-		oyk_buf_printf(&sql, "%s%s = ?6", and, tb->lineage_col);
-		and = " AND ";
-	}
-	if (filter->genome) {
-		oyk_buf_printf(&sql, "%s%s = ?7", and, tb->genome_col);
-		and = " AND ";
-	}
-	if (filter->joints)
-		oyk_buf_printf(&sql, "%s%s = ?8", and, tb->joints_col);
+	oyk_export_filter_sql(&sql, filter, &tb->where, " WHERE ", 1);
 	oyk_buf_printf(&sql, " ORDER BY %s", tb->order);
 
 	/* one snapshot for the whole file */
@@ -538,22 +561,7 @@ struct oyk_export *oyk_export_new(struct oyk_db *db, enum oyk_export_table t,
 			db_error(e, err, errsz);
 		goto fail;
 	}
-	if (filter->run)
-		sqlite3_bind_int64(e->st, 1, filter->run);
-	if (filter->has_generation) {
-		sqlite3_bind_int64(e->st, 2, filter->generation_min);
-		sqlite3_bind_int64(e->st, 3, filter->generation_max);
-	}
-	if (filter->has_fitness) {
-		sqlite3_bind_double(e->st, 4, filter->fitness_min);
-		sqlite3_bind_double(e->st, 5, filter->fitness_max);
-	}
-	if (filter->lineage)
-		sqlite3_bind_text(e->st, 6, filter->lineage, -1, SQLITE_TRANSIENT);
-	if (filter->genome)
-		sqlite3_bind_text(e->st, 7, filter->genome, -1, SQLITE_TRANSIENT);
-	if (filter->joints)
-		sqlite3_bind_int(e->st, 8, filter->joints);
+	oyk_export_filter_bind(e->st, filter, &tb->where, 1);
 
 	if (f == OYK_FORMAT_PARQUET) {
 		struct oyk_parquet_column cols[MAX_COLS];

@@ -155,49 +155,17 @@ static int db_fail(struct w *w)
 				w->errsz);
 }
 
-/* The WHERE clause of the filters; the same parameter numbers in every
- * query, and "+" so that the scan goes in rowid order, never sorted. */
-static void where(struct oyk_buf *sql, const struct oyk_export_filter *f,
-		  int with_joints)
-{
-	const char *and = " WHERE ";
-#define COND(...) do { oyk_buf_puts(sql, and); \
-		oyk_buf_printf(sql, __VA_ARGS__); and = " AND "; } while (0)
-	if (f->run)
-		COND("+t.run_id = ?1");
-	if (f->has_generation)
-		COND("+t.generation BETWEEN ?2 AND ?3");
-	if (f->has_fitness)
-		COND("+g.fitness BETWEEN ?4 AND ?5");
-	if (f->lineage)
-		COND("+l.label = ?6");
-	if (f->genome)
-		COND("t.genome_id = ?7");
-	if (with_joints && f->joints)
-		COND("+t.n_joints = ?8");
-#undef COND
-}
-
-static void bind(sqlite3_stmt *st, const struct oyk_export_filter *f,
-		 int with_joints)
-{
-	if (f->run)
-		sqlite3_bind_int64(st, 1, f->run);
-	if (f->has_generation) {
-		sqlite3_bind_int64(st, 2, f->generation_min);
-		sqlite3_bind_int64(st, 3, f->generation_max);
-	}
-	if (f->has_fitness) {
-		sqlite3_bind_double(st, 4, f->fitness_min);
-		sqlite3_bind_double(st, 5, f->fitness_max);
-	}
-	if (f->lineage)
-		sqlite3_bind_text(st, 6, f->lineage, -1, SQLITE_STATIC);
-	if (f->genome)
-		sqlite3_bind_text(st, 7, f->genome, -1, SQLITE_STATIC);
-	if (with_joints && f->joints)
-		sqlite3_bind_int(st, 8, f->joints);
-}
+/* The filters' columns, and "+" so that the scan goes in rowid order,
+ * never sorted; the joints filter apart (joints_where), as the counts by
+ * joints take every joint count. */
+static const struct oyk_export_cols where_cols = {
+	"+t.run_id", "+t.generation", "+g.fitness", "+l.label",
+	"t.genome_id", NULL,
+};
+static const struct oyk_export_cols joints_where = {
+	"+t.run_id", "+t.generation", "+g.fitness", "+l.label",
+	"t.genome_id", "+t.n_joints",
+};
 
 #define FROM " FROM trajectories t JOIN genomes g ON g.id = t.genome_id " \
 	"JOIN runs r ON r.id = t.run_id JOIN lineage l ON l.genome_id = " \
@@ -221,14 +189,14 @@ static int count_joints(struct w *w, const struct oyk_export_filter *f)
 {
 	struct oyk_buf sql = OYK_BUF_INIT;
 	oyk_buf_puts(&sql, "SELECT t.n_joints, count(*)" FROM);
-	where(&sql, f, 0);
+	oyk_export_filter_sql(&sql, f, &where_cols, " WHERE ", 1);
 	oyk_buf_puts(&sql, " GROUP BY t.n_joints");
 	sqlite3_stmt *st;
 	int rc = prepare(w, sql.data, &st);
 	oyk_buf_free(&sql);
 	if (rc)
 		return -1;
-	bind(st, f, 0);
+	oyk_export_filter_bind(st, f, &where_cols, 1);
 	while ((rc = sqlite3_step(st)) == SQLITE_ROW) {
 		int nj = sqlite3_column_int(st, 0);
 		if (nj >= 0 && nj <= OYK_JOINT_MAX)
@@ -593,14 +561,14 @@ static int episodes(struct w *w, const struct oyk_export_filter *f, int nj)
 		     "s.run_id = t.run_id)" FROM);
 	struct oyk_export_filter fj = *f;
 	fj.joints = nj;
-	where(&sql, &fj, 1);
+	oyk_export_filter_sql(&sql, &fj, &joints_where, " WHERE ", 1);
 	oyk_buf_puts(&sql, " ORDER BY t.rowid");
 	sqlite3_stmt *st;
 	int rc = prepare(w, sql.data, &st);
 	oyk_buf_free(&sql);
 	if (rc)
 		return -1;
-	bind(st, &fj, 1);
+	oyk_export_filter_bind(st, &fj, &joints_where, 1);
 	int64_t i = 0;
 	char why[300], msg[600], hex[65];
 	while ((rc = sqlite3_step(st)) == SQLITE_ROW) {

@@ -26,6 +26,7 @@
 
 struct oyk_db;
 struct sqlite3;
+struct sqlite3_stmt;
 
 /* Where a genome sits in its family tree. label is the founder-rooted
  * "<born_generation of the root>-<root id's first 8 hex digits>"; the
@@ -496,6 +497,25 @@ const char *oyk_export_format_name(enum oyk_export_format f);
 
 struct oyk_export;
 
+/* The column expressions a query applies the filters to; NULL for a
+ * filter the query does not take (strings borrowed). */
+struct oyk_export_cols {
+	const char *run, *generation, *fitness, *lineage, *genome, *joints;
+};
+/* The one filter-to-SQL builder (the export, the Minari writer and the
+ * REST dataset pages): append to sql each filter f sets that c takes, as
+ * a term joined by " AND ", lead before the first; the number of terms.
+ * The parameters are numbered from base: run ?base, generation ?base+1
+ * and +2, fitness +3 and +4, lineage +5, genome +6, joints +7, whatever
+ * the filters set, so that oyk_export_filter_bind binds them. */
+int oyk_export_filter_sql(struct oyk_buf *sql,
+			  const struct oyk_export_filter *f,
+			  const struct oyk_export_cols *c, const char *lead,
+			  int base);
+/* Bind to st the parameters oyk_export_filter_sql numbered (copied). */
+void oyk_export_filter_bind(struct sqlite3_stmt *st,
+			    const struct oyk_export_filter *f,
+			    const struct oyk_export_cols *c, int base);
 /* 0 when table t can apply every filter filter sets; OYK_E_FILTER naming
  * the first it cannot (OYK_E_INPUT for no such table). */
 int oyk_export_filter_check(enum oyk_export_table t,

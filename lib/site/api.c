@@ -616,39 +616,11 @@ static int parse_cursor(const char *s, int64_t *out)
 #define DATASET_SCAN 4096
 #define DATASET_LIMIT_MAX 500
 
-/* The WHERE terms of the filters, the parameters from ?3 on. */
-static void filter_sql(struct oyk_buf *sql, const struct oyk_export_filter *f)
-{
-	int n = 0;
-	if (f->run)
-		oyk_buf_printf(sql, "%sg.run_id = ?3", n++ ? " AND " : "");
-	if (f->has_generation)
-		oyk_buf_printf(sql, "%sg.generation BETWEEN ?4 AND ?5",
-			       n++ ? " AND " : "");
-	if (f->has_fitness)
-		oyk_buf_printf(sql, "%sg.fitness BETWEEN ?6 AND ?7",
-			       n++ ? " AND " : "");
-	if (f->lineage)
-		oyk_buf_printf(sql, "%sl.label = ?8", n++ ? " AND " : "");
-	if (!n)
-		oyk_buf_puts(sql, "1");
-}
-
-static void filter_bind(sqlite3_stmt *st, const struct oyk_export_filter *f)
-{
-	if (f->run)
-		sqlite3_bind_int64(st, 3, f->run);
-	if (f->has_generation) {
-		sqlite3_bind_int64(st, 4, f->generation_min);
-		sqlite3_bind_int64(st, 5, f->generation_max);
-	}
-	if (f->has_fitness) {
-		sqlite3_bind_double(st, 6, f->fitness_min);
-		sqlite3_bind_double(st, 7, f->fitness_max);
-	}
-	if (f->lineage)
-		sqlite3_bind_text(st, 8, f->lineage, -1, SQLITE_STATIC);
-}
+/* The filters' columns in a dataset page's scan, the parameters from ?3
+ * on (?1 the cursor, ?2 the limit). */
+static const struct oyk_export_cols dataset_cols = {
+	"g.run_id", "g.generation", "g.fitness", "l.label", NULL, NULL,
+};
 
 static int dataset_end(sqlite3 *h, struct oyk_buf *out, int status)
 {
@@ -714,7 +686,8 @@ static int dataset_genomes(struct oyk_api *a, const char *q,
 	}
 	struct oyk_buf sql = OYK_BUF_INIT;
 	oyk_buf_printf(&sql, "SELECT g.rowid, ");
-	filter_sql(&sql, &d.filter);
+	if (!oyk_export_filter_sql(&sql, &d.filter, &dataset_cols, "", 3))
+		oyk_buf_puts(&sql, "1");
 	oyk_buf_printf(&sql, " FROM genomes g%s WHERE g.rowid > ?1 ORDER BY "
 		       "g.rowid LIMIT ?2", d.filter.lineage
 		       ? " LEFT JOIN lineage l ON l.genome_id = g.id" : "");
@@ -737,7 +710,7 @@ static int dataset_genomes(struct oyk_api *a, const char *q,
 	sqlite3_bind_int64(scan, 1, cursor);
 	sqlite3_bind_int64(scan, 2, DATASET_SCAN > limit ? DATASET_SCAN
 							  : limit + 1);
-	filter_bind(scan, &d.filter);
+	oyk_export_filter_bind(scan, &d.filter, &dataset_cols, 3);
 	int64_t ids[DATASET_LIMIT_MAX], last = cursor, next = 0;
 	long n = 0, looked = 0;
 	while ((r = sqlite3_step(scan)) == SQLITE_ROW) {

@@ -201,6 +201,11 @@ int oyk_db_sql_error(struct sqlite3 *h, const char *what, char *err,
 	return oyk_errf(err, errsz, "%s: %s", what, msg);
 }
 
+int oyk_db_no_tables(struct sqlite3 *h)
+{
+	return !strncmp(sqlite3_errmsg(h), "no such table", 13);
+}
+
 static int db_fail(struct oyk_db *db, char *err, size_t errsz, const char *what)
 {
 	char where[600];
@@ -300,6 +305,16 @@ static int migrate(struct oyk_db *db, int from, char *err, size_t errsz)
 struct oyk_db *oyk_db_open(const char *path, int flags, char *err,
 			   size_t errsz)
 {
+	return oyk_db_open_kind(path, flags, NULL, err, errsz);
+}
+
+struct oyk_db *oyk_db_open_kind(const char *path, int flags, int *kind,
+				char *err, size_t errsz)
+{
+	int k_;
+	if (!kind)
+		kind = &k_;
+	*kind = OYK_E_FAIL;
 	struct oyk_db *db = calloc(1, sizeof *db);
 	if (!db) {
 		oyk_errf(err, errsz, "out of memory");
@@ -359,7 +374,7 @@ struct oyk_db *oyk_db_open(const char *path, int flags, char *err,
 		}
 	}
 	int version;
-	if (check_identity(db, &version, err, errsz)) {
+	if ((*kind = check_identity(db, &version, err, errsz))) {
 		oyk_db_close(db);
 		return NULL;
 	}
@@ -372,8 +387,10 @@ struct oyk_db *oyk_db_open(const char *path, int flags, char *err,
 			oyk_db_close(db);
 			return NULL;
 		}
+		*kind = 0;
 		return db;
 	}
+	*kind = OYK_E_FAIL;
 	if (shared && db->unlocked && version < N_MIGRATIONS) {
 		if (version == 0)
 			oyk_errf(err, errsz, "'%s' is being made by oyk-evolve: "
@@ -398,6 +415,7 @@ struct oyk_db *oyk_db_open(const char *path, int flags, char *err,
 		flock(db->lock_fd, LOCK_UN);
 		db->unlocked = 1;
 	}
+	*kind = 0;
 	return db;
 }
 

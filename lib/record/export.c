@@ -554,7 +554,7 @@ struct oyk_export *oyk_export_new(struct oyk_db *db, enum oyk_export_table t,
 	}
 	e->in_txn = 1;
 	if (sqlite3_prepare_v2(e->h, sql.data, -1, &e->st, NULL) != SQLITE_OK) {
-		if (strstr(sqlite3_errmsg(e->h), "no such table"))
+		if (oyk_db_no_tables(e->h))
 			oyk_errf(err, errsz, "the record has no tables yet "
 				 "(oyk-evolve is making it?)");
 		else
@@ -1021,7 +1021,7 @@ int oyk_export_card(struct oyk_db *db, struct oyk_buf *out, char *err,
 	if (!ok) {
 		/* (the message first: ROLLBACK clears it) */
 		oyk_errf(err, errsz, "cannot read the record: %s",
-			 strstr(sqlite3_errmsg(h), "no such table")
+			 oyk_db_no_tables(h)
 			 ? "it has no tables yet" : sqlite3_errmsg(h));
 		sqlite3_exec(h, "ROLLBACK", NULL, NULL, NULL);
 		return -1;

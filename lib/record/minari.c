@@ -175,7 +175,7 @@ static int prepare(struct w *w, const char *sql, sqlite3_stmt **st)
 {
 	if (sqlite3_prepare_v2(w->h, sql, -1, st, NULL) == SQLITE_OK)
 		return 0;
-	if (strstr(sqlite3_errmsg(w->h), "no such table")) {
+	if (oyk_db_no_tables(w->h)) {
 		w->rep->status = OYK_MINARI_RECORD;
 		return oyk_errf(w->err, w->errsz, "the record has no "
 				"trajectories table (oyk-evolve is making it?)");

@@ -69,6 +69,11 @@ int oyk_db_version(const struct oyk_db *db);
  * held by another writer. Free with oyk_db_close. */
 struct oyk_db *oyk_db_open(const char *path, int flags, char *err,
 			   size_t errsz);
+/* As oyk_db_open, and *kind (when not NULL) is 0 on success, else the
+ * failure's kind: OYK_E_NOT_RECORD for a file that is not SQLite or not
+ * ours, OYK_E_FAIL for the rest. */
+struct oyk_db *oyk_db_open_kind(const char *path, int flags, int *kind,
+				char *err, size_t errsz);
 void oyk_db_close(struct oyk_db *db);
 /* The SQLite connection, borrowed, for queries of other modules. */
 struct sqlite3 *oyk_db_handle(struct oyk_db *db);
@@ -76,6 +81,10 @@ struct sqlite3 *oyk_db_handle(struct oyk_db *db);
  * message" into err ("database is locked" when it was busy); -1. */
 int oyk_db_sql_error(struct sqlite3 *h, const char *what, char *err,
 		     size_t errsz);
+/* 1 when the last failed call on h met a table that is not there: a
+ * record oyk-evolve has only begun to make (empty, not broken); else 0.
+ * The one place that reads SQLite's words for it (it has no code). */
+int oyk_db_no_tables(struct sqlite3 *h);
 /* Transactions: BEGIN IMMEDIATE / COMMIT (rolled back when it fails). */
 int oyk_db_begin(struct oyk_db *db, char *err, size_t errsz);
 int oyk_db_commit(struct oyk_db *db, char *err, size_t errsz);

@@ -72,7 +72,7 @@ static int sql_fail(struct oyk_source *s, sqlite3_stmt *st, char *note,
 {
 	sqlite3 *h = oyk_db_handle(s->db);
 	/* a db that oyk-evolve has only begun to make: empty, not broken */
-	if (!strncmp(sqlite3_errmsg(h), "no such table", 13)) {
+	if (oyk_db_no_tables(h)) {
 		sqlite3_finalize(st);
 		return 0;
 	}

@@ -480,7 +480,7 @@ static int find_body(struct oyk_agent *s)
 	if (sqlite3_prepare_v2(h, sql[r->source], -1, &st, NULL) != SQLITE_OK) {
 		snprintf(err, sizeof err, "the record cannot be read: %s",
 			 sqlite3_errmsg(h));
-		send_error(s, strstr(err, "no such table") ? "no-genomes"
+		send_error(s, oyk_db_no_tables(h) ? "no-genomes"
 			   : "unavailable", err);
 		return -1;
 	}

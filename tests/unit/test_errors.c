@@ -1,6 +1,8 @@
 /* errors: the kinds callers decide by (base.h, enum oyk_error): a refused
  * embodiment, a filter a table cannot apply, a run that is not there, and
  * that every kind still reads as a failure. */
+#include <sqlite3.h>
+
 #include "helpers.h"
 
 static void kinds_are_failures(void **state)
@@ -69,12 +71,66 @@ static void record_kinds(void **state)
 	temp_dir_remove(dir);
 }
 
+/* what a file is decides the kind an open fails with, and a record that
+ * has no tables yet is told apart from a broken one */
+static void open_kinds(void **state)
+{
+	(void)state;
+	char dir[64], path[128], err[300];
+	int kind = 1;
+	temp_dir_make(dir, "open");
+	snprintf(path, sizeof path, "%s/missing.db", dir);
+	assert_null(oyk_db_open_kind(path, OYK_DB_READONLY, &kind, err,
+				     sizeof err));
+	assert_int_equal(kind, OYK_E_FAIL);
+
+	snprintf(path, sizeof path, "%s/text.db", dir);
+	FILE *fp = fopen(path, "w");
+	assert_non_null(fp);
+	for (int i = 0; i < 64; i++)
+		fputs("this is no database at all, only text\n", fp);
+	fclose(fp);
+	assert_null(oyk_db_open_kind(path, OYK_DB_READONLY, &kind, err,
+				     sizeof err));
+	assert_int_equal(kind, OYK_E_NOT_RECORD);
+	assert_non_null(strstr(err, "is not an oyk database (not SQLite)"));
+
+	snprintf(path, sizeof path, "%s/other.db", dir);
+	sqlite3 *h;
+	assert_int_equal(sqlite3_open(path, &h), SQLITE_OK);
+	assert_int_equal(sqlite3_exec(h, "CREATE TABLE t(x)", NULL, NULL,
+				      NULL), SQLITE_OK);
+	sqlite3_close(h);
+	assert_null(oyk_db_open_kind(path, 0, &kind, err, sizeof err));
+	assert_int_equal(kind, OYK_E_NOT_RECORD);
+
+	/* an empty file opened read-only: ours to be made, no tables yet */
+	snprintf(path, sizeof path, "%s/empty.db", dir);
+	fp = fopen(path, "w");
+	fclose(fp);
+	struct oyk_db *db = oyk_db_open_kind(path, OYK_DB_READONLY, &kind, err,
+					     sizeof err);
+	assert_non_null(db);
+	assert_int_equal(kind, 0);
+	h = oyk_db_handle(db);
+	sqlite3_stmt *st;
+	assert_int_not_equal(sqlite3_prepare_v2(h, "SELECT * FROM genomes",
+						-1, &st, NULL), SQLITE_OK);
+	assert_int_equal(oyk_db_no_tables(h), 1);
+	assert_int_not_equal(sqlite3_prepare_v2(h, "SELEC 1", -1, &st, NULL),
+			     SQLITE_OK);
+	assert_int_equal(oyk_db_no_tables(h), 0);
+	oyk_db_close(db);
+	temp_dir_remove(dir);
+}
+
 int main(void)
 {
 	const struct CMUnitTest tests[] = {
 		cmocka_unit_test(kinds_are_failures),
 		cmocka_unit_test(a_refused_embodiment_is_input),
 		cmocka_unit_test(record_kinds),
+		cmocka_unit_test(open_kinds),
 	};
 	return cmocka_run_group_tests(tests, NULL, NULL);
 }

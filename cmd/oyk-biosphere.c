@@ -59,7 +59,7 @@ static const char usage[] =
 	"                       World record PATH (SQLite; made when missing)\n"
 	"      --record-hz N    samples per sim second of an episode, 1 to\n"
 	"                       500 (default 60)\n"
-	"      --no-sustain-filter  the reference's plain draw: no candidate is\n"
+	"      --no-sustain-filter  oykos's plain draw: no candidate is\n"
 	"                       drawn again for stopping after 15 s\n"
 	"      --sustain-min M  the sustained distance (m, from 15 s to 60 s)\n"
 	"                       under which a candidate is drawn again\n"

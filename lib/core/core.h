@@ -70,7 +70,7 @@ int oyk_genome_parse(struct oyk_genome *g, const char *text, size_t n,
  * with "NAME:LINE: what" in err; -1 on a read error. */
 int oyk_genome_next(struct oyk_lines *l, struct oyk_genome *g, json_t **obj,
 		    char *err, size_t errsz);
-/* Append g as one compact JSON object (no newline) in the reference's key
+/* Append g as one compact JSON object (no newline) in the pinned key
  * order, reals in their shortest exact form. With extra non-NULL, its
  * top-level members that the schema does not define are carried over after
  * the genome's own (so a pipeline's own annotations survive), then
@@ -555,7 +555,7 @@ struct oyk_biosphere_opts {
 		    size_t notesz);
 	/* optional: 0 when a candidate should be drawn again by the same
 	 * rule (a statue: the sustain filter), at most redraws times; NULL:
-	 * the reference's plain draw */
+	 * oykos's plain draw */
 	int (*keep)(void *ctx, const struct oyk_draw *d);
 	int redraws;
 	void *draw_ctx; /* for draw and keep */

@@ -3,7 +3,7 @@
  *
  * The first tables (runs, generations, genomes and their two indexes:
  * oyk-evolve(1) DATABASE) are
- * exactly the reference's; everything else is added beside them. */
+ * exactly oykos's (oyk(7)); everything else is added beside them. */
 #include <errno.h>
 #include <fcntl.h>
 #include <inttypes.h>

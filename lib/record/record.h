@@ -179,7 +179,7 @@ int oyk_source_draw_kind(struct oyk_source *s, enum oyk_draw_kind kind,
 			 struct oyk_draw *out, char *note, size_t notesz);
 
 /* The World's draw over a source, and the sustain filter (NULL: the
- * reference's plain draw): sets o's draw, keep, redraws and draw_ctx to
+ * plain draw oykos pins): sets o's draw, keep, redraws and draw_ctx to
  * w's, which must outlive the World. */
 struct oyk_source_world {
 	struct oyk_source *source;

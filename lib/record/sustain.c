@@ -317,7 +317,7 @@ int oyk_sustain_check(struct oyk_sustain *s, const struct oyk_draw *d,
 	}
 	/* a fresh genome is taken as drawn: it is never drawn again, so a
 	 * measure (a second of CPU) would help no later draw, and the
-	 * reference's share of novelty stays what it is */
+	 * pinned share of novelty stays what it is */
 	*distance = v;
 	return v < 0 || v >= s->o.threshold;
 }

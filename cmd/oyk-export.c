@@ -80,12 +80,12 @@ static const char usage[] =
 	"were written).\n";
 
 /* The temporary FILE while it is being written: a signal removes it. */
-static char tmp[PATH_MAX];
+static struct oyk_replace tmp;
 
 static void on_signal(int sig)
 {
-	if (tmp[0])
-		unlink(tmp);
+	if (tmp.tmp[0])
+		unlink(tmp.tmp);
 	signal(sig, SIG_DFL);
 	raise(sig);
 }
@@ -498,15 +498,8 @@ int main(int argc, char **argv)
 			oyk_db_close(db);
 			return OYK_EXIT_FAILURE;
 		}
-		tmp[0] = '\0';
+		tmp.tmp[0] = '\0';
 	} else if (output) {
-		if ((size_t)snprintf(tmp, sizeof tmp, "%s.tmp-XXXXXX", output) >=
-		    sizeof tmp) {
-			fprintf(stderr, "%s: '%s': name too long\n", argv0, output);
-			oyk_export_free(e);
-			oyk_db_close(db);
-			return OYK_EXIT_FAILURE;
-		}
 		sigset_t block, was;
 		sigemptyset(&block);
 		sigaddset(&block, SIGINT);
@@ -514,28 +507,25 @@ int main(int argc, char **argv)
 		sigaddset(&block, SIGHUP);
 		sigaddset(&block, SIGXFSZ);
 		sigprocmask(SIG_BLOCK, &block, &was);
-		int fd = mkstemp(tmp);
+		int fd = oyk_replace_open(&tmp, output, 0, exists ?
+					  (int)(st.st_mode & 07777) : -1, err,
+					  sizeof err);
 		if (fd >= 0) {
-			/* the mode a new file would have had (mkstemp makes it
-			 * 0600), or the replaced one's */
-			mode_t mask = umask(0);
-			umask(mask);
-			fchmod(fd, exists ? st.st_mode & 07777 : 0666 & ~mask);
 			signal(SIGINT, on_signal);
 			signal(SIGTERM, on_signal);
 			signal(SIGHUP, on_signal);
 			signal(SIGXFSZ, on_signal);
-		} else {
-			tmp[0] = '\0';
 		}
 		sigprocmask(SIG_SETMASK, &was, NULL);
-		if (fd < 0 || !(out = fdopen(fd, "w"))) {
-			fprintf(stderr, "%s: cannot create '%s': %s\n", argv0,
-				output, strerror(errno));
-			if (fd >= 0) {
-				close(fd);
-				unlink(tmp);
-			}
+		if (fd >= 0 && !(out = fdopen(fd, "w"))) {
+			snprintf(err, sizeof err, "cannot create '%.512s': %s",
+				 output, strerror(errno));
+			close(fd);
+			oyk_replace_abort(&tmp);
+			fd = -1;
+		}
+		if (fd < 0) {
+			fprintf(stderr, "%s: %s\n", argv0, err);
 			oyk_export_free(e);
 			oyk_db_close(db);
 			return OYK_EXIT_FAILURE;
@@ -581,20 +571,20 @@ int main(int argc, char **argv)
 			status = OYK_EXIT_FAILURE;
 			werr = errno;
 		}
-		if (status == OYK_EXIT_OK && tmp[0] && rename(tmp, output)) {
+		if (status == OYK_EXIT_OK && tmp.tmp[0] &&
+		    oyk_replace_place(&tmp, 1, err, sizeof err)) {
+			fprintf(stderr, "%s: %s\n", argv0, err);
 			status = OYK_EXIT_FAILURE;
-			werr = errno;
 		}
 		if (status == OYK_EXIT_OK)
-			tmp[0] = '\0'; /* in place: a signal now leaves it */
-		if (status != OYK_EXIT_OK && werr == EPIPE && !tmp[0]) {
+			tmp.tmp[0] = '\0'; /* in place: a signal now leaves it */
+		if (status != OYK_EXIT_OK && werr == EPIPE && !tmp.tmp[0]) {
 			closed = 1; /* a FIFO's reader had what it wanted */
 		} else if (status != OYK_EXIT_OK) {
 			if (werr)
 				fprintf(stderr, "%s: cannot write '%s': %s\n",
 					argv0, output, strerror(werr));
-			if (tmp[0])
-				unlink(tmp);
+			oyk_replace_abort(&tmp);
 		}
 	} else if (status != OYK_EXIT_OK && werr) {
 		if (werr == EPIPE)

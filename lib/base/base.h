@@ -138,6 +138,40 @@ double oyk_clock_wall(void);
 double oyk_clock_mono(void);
 
 /* ------------------------------------------------------------------ */
+/* replace — an output made beside its place, renamed into it           */
+/* ------------------------------------------------------------------ */
+
+#define OYK_PATH_MAX 4096
+
+/* A file or folder being made beside path, hidden as "DIR/.NAME.tmp-*",
+ * so that path holds the whole output or what it held before. */
+struct oyk_replace {
+	char path[OYK_PATH_MAX]; /* where it goes */
+	char tmp[OYK_PATH_MAX];  /* the temporary: "" once placed or removed */
+	int dir;
+};
+/* Make the temporary beside path: a file (its fd, close-on-exec, the
+ * caller's to close) or, with dir, a folder (0). Its mode is mode, or
+ * with mode -1 what a new one would have under the umask. -1 with a
+ * message (OYK_E_INPUT for a name too long). */
+int oyk_replace_open(struct oyk_replace *r, const char *path, int dir,
+		     int mode, char *err, size_t errsz);
+/* Rename the temporary (written and closed) to its path and sync the
+ * folder: a file replaces what is there; a folder is refused
+ * (OYK_E_INPUT, "'PATH' exists") where something is, unless force, which
+ * swaps it in and removes the old one. 0; 1 when placed but the old
+ * folder could not be removed (the message says where it is); -1 with a
+ * message, the temporary kept for oyk_replace_abort. */
+int oyk_replace_place(struct oyk_replace *r, int force, char *err,
+		      size_t errsz);
+/* Remove the temporary, if any (a folder with what it holds). */
+void oyk_replace_abort(struct oyk_replace *r);
+/* rm -rf path, not following links; -1 with errno. */
+int oyk_replace_remove_tree(const char *path);
+/* fsync path (a folder with dir); -1 with errno. */
+int oyk_replace_sync(const char *path, int dir);
+
+/* ------------------------------------------------------------------ */
 /* spawn — a command on pipes, in a process group of its own            */
 /* ------------------------------------------------------------------ */
 

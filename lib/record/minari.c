@@ -15,7 +15,6 @@
  * into it at the end, so it is there whole or not at all. */
 #include <errno.h>
 #include <fcntl.h>
-#include <ftw.h>
 #include <inttypes.h>
 #include <limits.h>
 #include <math.h>
@@ -117,11 +116,10 @@ struct w {
 	unsigned char hz_seen[OYK_TRAJ_MAX_HZ + 1];
 	struct run_seed *runs;
 	int nruns, runcap;
-	char tmp[PATHSZ];   /* the hidden folder being made, or "" */
+	struct oyk_replace out; /* the hidden folder being made */
 	size_t made[MAX_MADE]; /* prefixes of final that were made */
 	int nmade;
 	char final[PATHSZ];
-	char old[PATHSZ];   /* what --force moved aside, or "" */
 };
 
 /* The most specific message of HDF5's error stack (it prints none: its
@@ -275,31 +273,6 @@ static void unmake_parents(struct w *w)
 		rmdir(p);
 	}
 	w->nmade = 0;
-}
-
-static int rm_entry(const char *path, const struct stat *st, int flag,
-		    struct FTW *ftw)
-{
-	(void)st;
-	(void)flag;
-	(void)ftw;
-	return remove(path) ? -1 : 0;
-}
-
-/* rm -rf, not following links. */
-static int remove_tree(const char *path)
-{
-	return nftw(path, rm_entry, 16, FTW_DEPTH | FTW_PHYS);
-}
-
-static int fsync_path(const char *path, int dir)
-{
-	int fd = open(path, (dir ? O_RDONLY | O_DIRECTORY : O_RDONLY) | O_CLOEXEC);
-	if (fd < 0)
-		return -1;
-	int rc = fsync(fd);
-	close(fd);
-	return rc;
 }
 
 /* ---- HDF5 pieces ---- */
@@ -814,79 +787,17 @@ static int write_file(struct w *w, const char *path, const struct oyk_buf *b)
 
 /* ---- putting it in place ---- */
 
-/* Move the hidden folder to its place: refused when something is there,
- * unless force, which first moves that into a hidden folder beside it
- * (so that the swap is renames within one folder) and removes it after. */
+/* Move the hidden folder to its place (see oyk_replace_place). */
 static int place(struct w *w)
 {
-	int e;
-	if (renameat2(AT_FDCWD, w->tmp, AT_FDCWD, w->final,
-		      RENAME_NOREPLACE) == 0)
-		goto placed;
-	e = errno;
-	if (e == EINVAL || e == ENOSYS) {
-		/* a file system without RENAME_NOREPLACE: look, then move */
-		struct stat st;
-		if (lstat(w->final, &st) == 0)
-			e = EEXIST;
-		else if (rename(w->tmp, w->final) == 0)
-			goto placed;
-		else
-			e = errno;
-	}
-	if (e != EEXIST && e != ENOTEMPTY)
-		return oyk_errf(w->err, w->errsz, "cannot move '%s' to '%s': %s",
-				w->tmp, w->final, strerror(e));
-	if (!w->o->force) {
+	int rc = oyk_replace_place(&w->out, w->o->force, w->err, w->errsz);
+	if (rc == OYK_E_INPUT && w->out.tmp[0])
 		w->rep->status = OYK_MINARI_EXISTS;
-		return oyk_errf(w->err, w->errsz, "'%s' exists", w->final);
-	}
-	const char *slash = strrchr(w->final, '/');
-	char inner[PATHSZ];
-	int n = snprintf(w->old, sizeof w->old, "%.*s.%s.old-XXXXXX",
-			 (int)(slash - w->final + 1), w->final, slash + 1);
-	if (n < 0 || (size_t)n >= sizeof w->old || path_join(inner, w->old, "x")) {
-		w->old[0] = '\0';
-		return oyk_errf(w->err, w->errsz, "'%s': name too long", w->final);
-	}
-	if (!mkdtemp(w->old)) {
-		e = errno;
-		w->old[0] = '\0';
-		return oyk_errf(w->err, w->errsz, "cannot move '%s' aside: %s",
-				w->final, strerror(e));
-	}
-	path_join(inner, w->old, "x");
-	if (rename(w->final, inner)) {
-		e = errno;
-		rmdir(w->old);
-		w->old[0] = '\0';
-		return oyk_errf(w->err, w->errsz, "cannot move '%s' aside: %s",
-				w->final, strerror(e));
-	}
-	if (rename(w->tmp, w->final)) {
-		e = errno;
-		if (rename(inner, w->final) == 0) /* put it back */
-			rmdir(w->old);
-		w->old[0] = '\0';
-		return oyk_errf(w->err, w->errsz, "cannot move '%s' to '%s': %s",
-				w->tmp, w->final, strerror(e));
-	}
-placed:
-	w->tmp[0] = '\0';
+	if (rc < 0)
+		return -1;
 	w->nmade = 0; /* the folders made hold the dataset now */
-	char parent[PATHSZ];
-	snprintf(parent, sizeof parent, "%.*s",
-		 (int)(strrchr(w->final, '/') - w->final), w->final);
-	fsync_path(parent[0] ? parent : "/", 1);
-	if (w->old[0]) {
-		if (remove_tree(w->old) && w->o->warn) {
-			char msg[PATHSZ + 80];
-			snprintf(msg, sizeof msg, "cannot remove the replaced "
-				 "dataset in '%s': %s", w->old, strerror(errno));
-			w->o->warn(w->o->ctx, msg);
-		}
-		w->old[0] = '\0';
-	}
+	if (rc > 0 && w->o->warn)
+		w->o->warn(w->o->ctx, w->err);
 	return 0;
 }
 
@@ -895,9 +806,7 @@ static void cleanup(struct w *w)
 	if (w->file >= 0)
 		H5Fclose(w->file);
 	w->file = -1;
-	if (w->tmp[0])
-		remove_tree(w->tmp);
-	w->tmp[0] = '\0';
+	oyk_replace_abort(&w->out);
 	unmake_parents(w);
 }
 
@@ -992,25 +901,10 @@ int oyk_minari_write(struct oyk_db *db, const struct oyk_export_filter *f,
 
 	if (make_parents(&w))
 		goto out;
-	char *slash = strrchr(w.final, '/');
-	int n = snprintf(w.tmp, sizeof w.tmp, "%.*s.%s.tmp-XXXXXX",
-			 (int)(slash - w.final + 1), w.final, slash + 1);
-	if (n < 0 || (size_t)n >= sizeof w.tmp) {
-		w.tmp[0] = '\0';
-		oyk_errf(err, errsz, "'%s': name too long", w.final);
+	if (oyk_replace_open(&w.out, w.final, 1, -1, err, errsz) < 0)
 		goto out;
-	}
-	if (!mkdtemp(w.tmp)) {
-		oyk_errf(err, errsz, "cannot make '%s': %s", w.tmp,
-			 strerror(errno));
-		w.tmp[0] = '\0';
-		goto out;
-	}
-	mode_t mask = umask(0);
-	umask(mask);
-	chmod(w.tmp, 0777 & ~mask); /* mkdtemp's is 0700 */
 	char data[PATHSZ], h5[PATHSZ], meta[PATHSZ];
-	if (path_join(data, w.tmp, "data") ||
+	if (path_join(data, w.out.tmp, "data") ||
 	    path_join(h5, data, "main_data.hdf5") ||
 	    path_join(meta, data, "metadata.json")) {
 		oyk_errf(err, errsz, "'%s': name too long", w.final);
@@ -1078,7 +972,7 @@ int oyk_minari_write(struct oyk_db *db, const struct oyk_export_filter *f,
 		h5_fail(&w, "write main_data.hdf5");
 		goto out;
 	}
-	if (fsync_path(h5, 0)) {
+	if (oyk_replace_sync(h5, 0)) {
 		oyk_errf(err, errsz, "cannot write '%s': %s", h5, strerror(errno));
 		goto out;
 	}
@@ -1096,7 +990,7 @@ int oyk_minari_write(struct oyk_db *db, const struct oyk_export_filter *f,
 	metadata(&w, &b, f, mb);
 	int wrc = write_file(&w, meta, &b);
 	oyk_buf_free(&b);
-	if (wrc || fsync_path(data, 1) || fsync_path(w.tmp, 1)) {
+	if (wrc || oyk_replace_sync(data, 1) || oyk_replace_sync(w.out.tmp, 1)) {
 		if (!wrc)
 			oyk_errf(err, errsz, "cannot write '%s': %s", data,
 				 strerror(errno));

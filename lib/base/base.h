@@ -59,6 +59,8 @@ void oyk_buf_append(struct oyk_buf *b, const char *s, size_t n);
 /* Append the shortest decimal form of x that parses back to exactly x
  * (at most 17 significant digits; "1.0", never "1"). */
 void oyk_buf_real(struct oyk_buf *b, double x);
+/* As oyk_buf_real, and "null" for a NaN or an infinity (JSON has none). */
+void oyk_buf_real_or_null(struct oyk_buf *b, double x);
 /* Append the fewest significant digits that read back (strtof) as the
  * float32 nearest x ("1.0", never "1"); "null" when that is not finite:
  * the text of a trajectory's float32 values. */

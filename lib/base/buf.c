@@ -131,6 +131,14 @@ void oyk_buf_real(struct oyk_buf *b, double x)
 	oyk_buf_append(b, tmp, strlen(tmp));
 }
 
+void oyk_buf_real_or_null(struct oyk_buf *b, double x)
+{
+	if (!isfinite(x))
+		oyk_buf_puts(b, "null");
+	else
+		oyk_buf_real(b, x);
+}
+
 void oyk_buf_f32(struct oyk_buf *b, double d)
 {
 	float x = (float)d;

@@ -7,7 +7,7 @@
 
 #include <mujoco/mujoco.h>
 
-#include "core/core.h"
+#include "core/coreint.h"
 
 /* Clock values are sums of 2 ms steps: 1.5 s may come out a hair short,
  * and must still count as 1.5 s. */

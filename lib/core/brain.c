@@ -2,7 +2,7 @@
 #include <math.h>
 #include <string.h>
 
-#include "core/core.h"
+#include "core/coreint.h"
 
 void oyk_brain_act(const struct oyk_genome *g, const double *obs,
 		   double *ctrl)

@@ -7,7 +7,7 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "core/core.h"
+#include "core/coreint.h"
 
 /* the longest line kept: one longer than any message is cut short and
  * rejected as it is */

@@ -160,9 +160,6 @@ void oyk_mjcf_world(struct oyk_buf *b, const struct oyk_genome *g,
 /* brain — the MLP controller                                          */
 /* ------------------------------------------------------------------ */
 
-/* Re-initialise g's brain for its current body (Xavier: N(0,1)/sqrt(fan_in)
- * for every weight and bias). */
-void oyk_brain_init(struct oyk_genome *g, struct oyk_rng *r);
 
 /* ctrl[0..joints) = tanh(w1·tanh(w0·obs + b0) + b1), obs of joints + 3. */
 void oyk_brain_act(const struct oyk_genome *g, const double *obs,
@@ -282,12 +279,6 @@ void oyk_frame_sizes(struct oyk_frame_sizes *z, const struct oyk_genome *g);
 void oyk_frame_print(struct oyk_buf *b, const struct oyk_genome *g,
 		     const struct oyk_frame_sizes *z,
 		     const struct oyk_eval_sample *s);
-/* Append the "bodies" array (oyk(7) FRAMES) of g, whose segments are bodies body0, ...
- * of d, each id prefixed with prefix ("" in the Lab, "c{i}_" in a world);
- * z as for oyk_frame_print. */
-void oyk_frame_bodies(struct oyk_buf *b, const struct oyk_genome *g,
-		      const struct oyk_frame_sizes *z,
-		      const struct mjData_ *d, int body0, const char *prefix);
 
 /* ------------------------------------------------------------------ */
 /* trajectory — an episode sample by sample, and its stored form       */
@@ -351,7 +342,6 @@ struct oyk_traj_recorder {
 	const struct oyk_genome *g;
 	int failed; /* out of memory */
 };
-int oyk_traj_observe(void *ctx, const struct oyk_eval_sample *s);
 /* Evaluate g recording at hz into t (re-initialised) and encode it into
  * rec when rec is non-NULL; as oyk_eval_run otherwise. */
 int oyk_traj_eval(struct oyk_evaluator *ev, const struct oyk_genome *g,
@@ -617,8 +607,6 @@ int oyk_biosphere_embody(struct oyk_biosphere *b, const struct oyk_embodiment *e
 			 double now, char *err, size_t errsz);
 /* The index of the resident embodied as slot, or -1. */
 int oyk_biosphere_slot(const struct oyk_biosphere *b, const char *slot);
-/* Set embodied resident i's controls (n_joints values, clipped). */
-void oyk_biosphere_act(struct oyk_biosphere *b, int i, const double *ctrl);
 int oyk_biosphere_count(const struct oyk_biosphere *b);
 /* Resident i (borrowed until the next call that changes the roster). */
 const struct oyk_resident *oyk_biosphere_resident(const struct oyk_biosphere *b,

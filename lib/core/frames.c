@@ -7,7 +7,7 @@
 
 #include <mujoco/mujoco.h>
 
-#include "core/core.h"
+#include "core/coreint.h"
 
 /* Poses at the frames' fixed precision (oyk(7)). */
 static void vec(struct oyk_buf *b, const double *v, int n, int decimals)

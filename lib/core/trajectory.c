@@ -16,7 +16,7 @@
 #include <openssl/evp.h>
 #include <zlib.h>
 
-#include "core/core.h"
+#include "core/coreint.h"
 
 #if !defined(__BYTE_ORDER__) || __BYTE_ORDER__ != __ORDER_LITTLE_ENDIAN__
 #error "the trajectory codec assumes a little-endian machine"

@@ -6,7 +6,7 @@
 #include <math.h>
 #include <string.h>
 
-#include "core/core.h"
+#include "core/coreint.h"
 
 static double founder_size(struct oyk_rng *r)
 {

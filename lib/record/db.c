@@ -16,7 +16,7 @@
 
 #include <sqlite3.h>
 
-#include "record/record.h"
+#include "record/recordint.h"
 
 #define OYK_APPLICATION_ID 0x6f796b31 /* "oyk1" */
 

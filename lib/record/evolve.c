@@ -12,7 +12,7 @@
 #include <string.h>
 #include <time.h>
 
-#include "record/record.h"
+#include "record/recordint.h"
 
 struct evolution {
 	const struct oyk_evolve_opts *o;

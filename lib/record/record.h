@@ -97,8 +97,6 @@ int64_t oyk_db_run_create(struct oyk_db *db, uint64_t seed, long target,
 /* Facts of run run_id, or of the latest run when run_id is 0. */
 int oyk_db_run_find(struct oyk_db *db, int64_t run_id,
 		    struct oyk_run_info *ri, char *err, size_t errsz);
-int oyk_db_set_target(struct oyk_db *db, int64_t run_id, long target,
-		      char *err, size_t errsz);
 /* Rows of one generation, written inside one transaction. */
 int oyk_db_genome_insert(struct oyk_db *db, int64_t run_id,
 			 const struct oyk_genome *g, const struct oyk_lineage *l,
@@ -170,13 +168,6 @@ int oyk_source_draw(struct oyk_source *s, struct oyk_rng *r,
 		    struct oyk_rng *id_rng, const char *const *labels,
 		    int n_labels, struct oyk_draw *out, char *note,
 		    size_t notesz);
-/* The second half of oyk_source_draw: a genome of the kind oyk_draw_pick
- * chose (a fresh one when the record has none of it), so that a
- * candidate can be drawn again by the same rule. */
-int oyk_source_draw_kind(struct oyk_source *s, enum oyk_draw_kind kind,
-			 struct oyk_rng *r, struct oyk_rng *id_rng,
-			 const char *const *labels, int n_labels,
-			 struct oyk_draw *out, char *note, size_t notesz);
 
 /* The World's draw over a source, and the sustain filter (NULL: the
  * plain draw oykos pins): sets o's draw, keep, redraws and draw_ctx to
@@ -224,16 +215,6 @@ struct oyk_sustain;
 struct oyk_sustain *oyk_sustain_new(const struct oyk_sustain_opts *o,
 				    char *err, size_t errsz);
 void oyk_sustain_free(struct oyk_sustain *s);
-/* 1 when candidate d may be taken (it keeps moving, or, in the
- * background mode, is not measured yet, or it is a fresh genome, which
- * is never measured), 0 when it is a known statue;
- * *distance is its sustained distance, or -1 when unknown. */
-int oyk_sustain_check(struct oyk_sustain *s, const struct oyk_draw *d,
-		      double *distance);
-/* The redraws allowed per draw. */
-int oyk_sustain_redraws(const struct oyk_sustain *s);
-/* Measures taken (computed here, not found in the record) and found. */
-void oyk_sustain_counts(struct oyk_sustain *s, long *measured, long *known);
 
 /* ------------------------------------------------------------------ */
 /* worldrec — the World's record: residents' lives and their contacts  */

@@ -15,7 +15,7 @@
 #include <string.h>
 #include <unistd.h>
 
-#include "record/record.h"
+#include "record/recordint.h"
 
 struct oyk_source {
 	char *path;           /* NULL: no db, every draw is fresh */

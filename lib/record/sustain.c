@@ -11,7 +11,7 @@
 
 #include <sqlite3.h>
 
-#include "record/record.h"
+#include "record/recordint.h"
 
 #define CACHE 4096 /* genomes remembered in memory (a ring) */
 #define QUEUE 64   /* candidates waiting for the worker */

@@ -23,7 +23,7 @@
 #include <string.h>
 #include <time.h>
 
-#include "site/site.h"
+#include "site/siteint.h"
 
 enum state { IDLE, REQUESTED, EMBODIED, RELEASING, CLOSING };
 

@@ -9,7 +9,7 @@
 #include <string.h>
 #include <time.h>
 
-#include "site/site.h"
+#include "site/siteint.h"
 
 static int bad(struct oyk_embed_msg *m, const char *code, const char *fmt, ...)
 	__attribute__((format(printf, 3, 4)));

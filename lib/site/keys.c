@@ -14,7 +14,7 @@
 
 #include <openssl/evp.h>
 
-#include "site/site.h"
+#include "site/siteint.h"
 
 static const char *const tier_names[] = { "free", "paid" };
 

@@ -19,7 +19,7 @@
 #include <time.h>
 #include <unistd.h>
 
-#include "site/site.h"
+#include "site/siteint.h"
 
 extern char **environ;
 

@@ -23,7 +23,7 @@
 
 #include <libwebsockets.h>
 
-#include "site/site.h"
+#include "site/siteint.h"
 
 #define BODY_MAX 4096  /* request bodies (pause, resume need none) */
 #define WS_RX_MAX 4096 /* messages clients may send (they need send none) */

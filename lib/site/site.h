@@ -26,8 +26,6 @@ const char *oyk_tier_name(enum oyk_tier t);
 int oyk_tier_of(const char *name);
 /* 1 when s is a workspace name: 1 to 64 of [A-Za-z0-9._-]. */
 int oyk_workspace_name_valid(const char *s);
-/* 1 when key has the shape of a key (not whether it is known). */
-int oyk_key_shape_valid(const char *key);
 
 /* A key just made: the only time it exists in clear. */
 struct oyk_key_new {
@@ -88,7 +86,6 @@ enum oyk_embed_source { OYK_EMBED_LINEAGE, OYK_EMBED_GENOME, OYK_EMBED_TOP,
 enum oyk_embed_type { OYK_EMBED_EMBODY = 1, OYK_EMBED_ACTION,
 		      OYK_EMBED_RELEASE };
 
-const char *oyk_embed_source_name(enum oyk_embed_source s);
 
 /* An embody_request, defaults filled in. */
 struct oyk_embed_request {
@@ -132,8 +129,6 @@ void oyk_embed_sent(struct oyk_embed_steps *s, long step, double now);
 /* The action for step came: 1 when it was waiting (in time: the count of
  * skips in a row restarts), 0 when it was already skipped or never sent. */
 int oyk_embed_answered(struct oyk_embed_steps *s, long step);
-/* When step went out, while it waits; NAN otherwise. */
-double oyk_embed_sent_at(const struct oyk_embed_steps *s, long step);
 /* A refused action for step counts as a skip. */
 void oyk_embed_miss(struct oyk_embed_steps *s, long step);
 /* The oldest step past its deadline at now, taken as skipped; -1 when
@@ -481,9 +476,6 @@ struct oyk_api_export *oyk_api_export_new(struct oyk_api *a, const char *query,
 int oyk_api_export_next(struct oyk_api_export *x, struct oyk_buf *out,
 			char *err, size_t errsz);
 void oyk_api_export_free(struct oyk_api_export *x);
-/* Stop a step of x in progress (from any thread: sqlite3_interrupt on
- * its connection); its next bytes are then an error. */
-void oyk_api_export_interrupt(struct oyk_api_export *x);
 /* Answer GET /api/dataset/trajectories?genome=ID[&format=json|parquet]
  * (query raw). format=parquet: the trajectories export of that genome
  * (the long format, one row per sample), checked whole before it starts,
@@ -716,26 +708,5 @@ struct oyk_replay;
 struct oyk_replays *oyk_replays_new(const struct oyk_replay_opts *o);
 /* Kill every replay's child and free rs. */
 void oyk_replays_free(struct oyk_replays *rs);
-/* Start replaying genome id on a thread of its own, which reads the
- * record (no SQL on the caller's thread): from its recorded trajectory
- * when there is one, else by `oyk-eval --frames --realtime` with its
- * run's duration and density, a child bounded to that duration plus
- * 30 s. NULL with a JSON refusal ({"type":"replay_refused","reason",
- * "retry_after"}) in refusal when id is malformed or the cap is reached
- * (*busy 1 then); a well-formed id not in the record is refused by the
- * replay itself (oyk_replay_refused). */
-struct oyk_replay *oyk_replay_start(struct oyk_replays *rs, const char *id,
-				    struct oyk_buf *refusal, int *busy);
-/* The next line for the client into out: 1, 0 when none yet, -1 when the
- * replay is over and every line was taken. */
-int oyk_replay_next(struct oyk_replay *r, struct oyk_buf *out);
-/* 1 when the genome was not in the record (or the record could not be
- * read): the replay's one line is its replay_refused, and it is closed
- * as refused. Known once oyk_replay_next has returned -1. */
-int oyk_replay_refused(const struct oyk_replay *r);
-/* The client left (or was given everything): r is not used again. */
-void oyk_replay_stop(struct oyk_replay *r);
-/* Replays running now. */
-int oyk_replays_running(struct oyk_replays *rs);
 
 #endif /* OYK_SITE_H */

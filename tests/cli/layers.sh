@@ -1,8 +1,10 @@
 #!/bin/sh
 # layers.sh — liboyk's house (README, Development): base ← core ← record ←
 # site ← cmd, with no arrow upward. Checked three ways:
-#   includes   a module includes its own layer's header and no other
-#              oyk header; a layer header includes only the one below;
+#   includes   a module includes its own layer's header, or its layer's
+#              private one (LAYERint.h, which includes the public one), and
+#              no other oyk header; a private header is included by no one
+#              outside its layer; a layer header includes only the one below;
 #              SQLite, HDF5 and libwebsockets headers only where they
 #              are that layer's
 #   symbols    every oyk_ symbol a layer's objects use is defined in that
@@ -36,8 +38,17 @@ for l in $layers; do
 	prev=$l
 	for f in lib/$l/*.c; do
 		inc=$(sed -n 's/^#include "\(.*\)"/\1/p' "$f" | tr '\n' ' ')
-		[ "$inc" = "$l/$l.h " ] && ok || bad "$f includes '$inc', expected '$l/$l.h'"
+		[ "$inc" = "$l/$l.h " ] || [ "$inc" = "$l/${l}int.h " ] && ok ||
+			bad "$f includes '$inc', expected '$l/$l.h' or '$l/${l}int.h'"
 	done
+	p=lib/$l/${l}int.h
+	if [ -f "$p" ]; then
+		got=$(sed -n 's/^#include "\(.*\)"/\1/p' "$p" | tr '\n' ' ')
+		[ "$got" = "$l/$l.h " ] && ok || bad "$p includes '$got', expected '$l/$l.h'"
+		hits=$(grep -l "#include \"$l/${l}int.h\"" cmd/*.c lib/*/*.h lib/*/*.c |
+			grep -v "^lib/$l/" | tr '\n' ' ')
+		[ -z "$hits" ] && ok || bad "$p included outside its layer: $hits"
+	fi
 done
 for pair in "sqlite3.h:record site" "hdf5.h:record" "libwebsockets.h:site"; do
 	h=${pair%%:*} allowed=${pair#*:}

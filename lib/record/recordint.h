@@ -28,5 +28,13 @@ int oyk_sustain_check(struct oyk_sustain *s, const struct oyk_draw *d,
 void oyk_sustain_counts(struct oyk_sustain *s, long *measured, long *known);
 /* The redraws allowed per draw. */
 int oyk_sustain_redraws(const struct oyk_sustain *s);
+/* Column i of table t as the files have it (the trajectories' without a
+ * joints filter): its name, its Parquet type ("INT64", "DOUBLE",
+ * "FLOAT", "STRING") and whether it may be null; 0, or -1 past the last
+ * (strings static). */
+int oyk_export_column(enum oyk_export_table t, int i, const char **name,
+		      const char **type, int *nullable);
+/* The SELECT of table t up to its WHERE (static), or NULL. */
+const char *oyk_export_select(enum oyk_export_table t);
 
 #endif

@@ -136,10 +136,12 @@ $(B)/lib/liboyk-%.a: $$(LAYER_OBJ_$$*)
 	@$(if $(Q),echo "  AR      $@")
 	$(Q)rm -f $@ && ar rcs $@ $^
 
-$(B)/bin/%: $(B)/obj/cmd/%.o $$(LIBS_$$(call tool_layer,$$*))
+# A tool whose main has parts in files of their own (cmd/serve-key.c).
+PARTS_oyk-serve := $(B)/obj/cmd/serve-key.o
+$(B)/bin/%: $(B)/obj/cmd/%.o $$(PARTS_$$*) $$(LIBS_$$(call tool_layer,$$*))
 	@mkdir -p $(@D)
 	@$(if $(Q),echo "  LD      $@")
-	$(Q)$(CC) $(XCFLAGS) $(XLDFLAGS) -o $@ $< $(LIBS_$(call tool_layer,$*)) \
+	$(Q)$(CC) $(XCFLAGS) $(XLDFLAGS) -o $@ $< $(PARTS_$*) $(LIBS_$(call tool_layer,$*)) \
 	  $(LDLIBS_$(call tool_layer,$*)) $(LDLIBS)
 
 $(B)/tests/%: $(B)/obj/tests/unit/%.o $$(LIBS_$$(call unit_layer,$$*))

@@ -74,7 +74,16 @@ static int summary(const struct oyk_genome *g, const struct oyk_render_result *r
 	return rc;
 }
 
-int main(int argc, char **argv)
+/* What the options say. */
+struct args {
+	const char *path;
+	long width, height;
+	double duration;
+	struct oyk_render_opts ro;
+};
+
+/* The options into a: -1 to go on, else the exit status (usage errors). */
+static int parse_args(int argc, char **argv, struct args *a)
 {
 	static const struct option opts[] = {
 		{ "output", required_argument, NULL, 'o' },
@@ -196,18 +205,28 @@ int main(int argc, char **argv)
 	ro.duration = duration;
 	ro.still = fmt == OYK_RENDER_PNG;
 	ro.at = at;
+	*a = (struct args){ path, width, height, duration, ro };
+	return -1;
+bad:
+	return tool_usage_error(argv0, err);
+}
 
-	const char *name;
+/* The one genome of the input into g: -1 to go on (*status OK, or
+ * REJECTED when more followed it), else the exit status. */
+static int read_genome(int argc, char **argv, struct oyk_genome *g,
+		       const char **name, long *lineno, int *status)
+{
+	char err[512];
+
 	FILE *in;
-	int bad_input = tool_input(argc, argv, optind, argv0, &in, &name);
+	int bad_input = tool_input(argc, argv, optind, argv0, &in, name);
 	if (bad_input >= 0)
 		return bad_input;
 	struct oyk_lines lines;
-	oyk_lines_init(&lines, in, name);
-	struct oyk_genome g;
-	int rc = oyk_genome_next(&lines, &g, NULL, err, sizeof err);
-	int status = OYK_EXIT_OK;
-	long lineno = lines.lineno;
+	oyk_lines_init(&lines, in, *name);
+	int rc = oyk_genome_next(&lines, g, NULL, err, sizeof err);
+	*status = OYK_EXIT_OK;
+	*lineno = lines.lineno;
 	if (rc == 1) {
 		/* one genome per render: say so about a second one */
 		struct oyk_genome extra;
@@ -215,27 +234,44 @@ int main(int argc, char **argv)
 		int more = oyk_genome_next(&lines, &extra, NULL, e2, sizeof e2);
 		if (more != 0) {
 			fprintf(stderr, "%s: %s:%ld: one genome per render; "
-				"the rest is not read\n", argv0, name,
+				"the rest is not read\n", argv0, *name,
 				lines.lineno);
-			status = OYK_EXIT_REJECTED;
+			*status = OYK_EXIT_REJECTED;
 		}
 	}
 	oyk_lines_free(&lines);
 	if (in != stdin)
 		fclose(in);
 	if (rc < 0) {
-		fprintf(stderr, "%s: %s: read error: %m\n", argv0, name);
+		fprintf(stderr, "%s: %s: read error: %m\n", argv0, *name);
 		return OYK_EXIT_FAILURE;
 	}
 	if (rc == 0) {
-		fprintf(stderr, "%s: %s: no genome\n", argv0, name);
+		fprintf(stderr, "%s: %s: no genome\n", argv0, *name);
 		return OYK_EXIT_FAILURE;
 	}
 	if (rc == 2) {
 		fprintf(stderr, "%s: %s\n", argv0, err);
 		return OYK_EXIT_REJECTED;
 	}
+	return -1;
+}
 
+int main(int argc, char **argv)
+{
+	struct args a;
+	int rc = parse_args(argc, argv, &a);
+	if (rc >= 0)
+		return rc;
+	const char *path = a.path, *name;
+	long width = a.width, height = a.height, lineno;
+	double duration = a.duration;
+	struct oyk_render_opts ro = a.ro;
+	struct oyk_genome g;
+	int status;
+	if ((rc = read_genome(argc, argv, &g, &name, &lineno, &status)) >= 0)
+		return rc;
+	char err[512];
 	struct oyk_renderer *r = oyk_render_new((int)width, (int)height, err,
 						sizeof err);
 	if (!r) {
@@ -279,6 +315,4 @@ int main(int argc, char **argv)
 		return OYK_EXIT_FAILURE;
 	}
 	return status;
-bad:
-	return tool_usage_error(argv0, err);
 }

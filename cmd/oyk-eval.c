@@ -296,7 +296,17 @@ static int verify(const char *db_path, const struct oyk_verify_opts *vo)
 	return status;
 }
 
-int main(int argc, char **argv)
+/* What the options say. */
+struct args {
+	long jobs;
+	int frames, realtime, verifying, verify_opts, seeded, density_set;
+	struct oyk_verify_opts vo;
+	const char *db_path;
+	struct oyk_eval_opts eo;
+};
+
+/* The options into a: -1 to go on, else the exit status. */
+static int parse_args(int argc, char **argv, struct args *a)
 {
 	static const struct option opts[] = {
 		{ "jobs", required_argument, NULL, 'j' },
@@ -409,53 +419,81 @@ int main(int argc, char **argv)
 			return tool_common_option(c, argv0, usage);
 		}
 	}
+	*a = (struct args){ jobs, frames, realtime, verifying, verify_opts,
+			    seeded, density_set, vo, db_path, eo };
+	return -1;
+bad:
+	return tool_usage_error(argv0, err);
+}
+
+/* The options that do not go together: 0, or -1 with the message. */
+static int check_args(const struct args *a, int argc, char **argv,
+		      char *err, size_t errsz)
+{
+	const struct oyk_eval_opts eo = a->eo;
+	const struct oyk_verify_opts vo = a->vo;
+	int frames = a->frames, verifying = a->verifying;
 	if (eo.sustain > 0 && eo.sustain <= eo.duration) {
-		char a[32], b[32];
-		snprintf(err, sizeof err, "--sustain %s is not past the "
-			 "evaluation's %s s", oyk_fmt_real(a, eo.sustain),
-			 oyk_fmt_real(b, eo.duration));
-		goto bad;
+		char sus[32], dur[32];
+		snprintf(err, errsz, "--sustain %s is not past the "
+			 "evaluation's %s s", oyk_fmt_real(sus, eo.sustain),
+			 oyk_fmt_real(dur, eo.duration));
+		return -1;
 	}
 	if (eo.sustain > 0 && (frames || verifying)) {
-		snprintf(err, sizeof err, "--sustain goes with evaluation, not "
+		snprintf(err, errsz, "--sustain goes with evaluation, not "
 			 "--frames or --verify");
-		goto bad;
+		return -1;
 	}
-	if (realtime && !frames) {
-		snprintf(err, sizeof err, "--realtime needs --frames");
-		goto bad;
+	if (a->realtime && !frames) {
+		snprintf(err, errsz, "--realtime needs --frames");
+		return -1;
 	}
-	if ((verify_opts || seeded) && !verifying) {
-		snprintf(err, sizeof err, "--db, --run, --genome, --sample and "
+	if ((a->verify_opts || a->seeded) && !verifying) {
+		snprintf(err, errsz, "--db, --run, --genome, --sample and "
 			 "--seed go with --verify");
-		goto bad;
+		return -1;
 	}
-	if (seeded && !vo.sample) {
-		snprintf(err, sizeof err, "--seed goes with --sample");
-		goto bad;
+	if (a->seeded && !vo.sample) {
+		snprintf(err, errsz, "--seed goes with --sample");
+		return -1;
 	}
 	if (verifying) {
 		if (frames) {
-			snprintf(err, sizeof err, "--verify and --frames");
-			goto bad;
+			snprintf(err, errsz, "--verify and --frames");
+			return -1;
 		}
-		if (density_set) {
-			snprintf(err, sizeof err, "--verify uses each run's own "
+		if (a->density_set) {
+			snprintf(err, errsz, "--verify uses each run's own "
 				 "density, not --density");
-			goto bad;
+			return -1;
 		}
 		if (vo.run && vo.genome) {
-			snprintf(err, sizeof err, "--run and --genome: choose one");
-			goto bad;
+			snprintf(err, errsz, "--run and --genome: choose one");
+			return -1;
 		}
 		if (optind < argc) {
-			snprintf(err, sizeof err, "--verify reads the database, "
+			snprintf(err, errsz, "--verify reads the database, "
 				 "not '%s'", argv[optind]);
-			goto bad;
+			return -1;
 		}
-		vo.jobs = (int)jobs;
-		return verify(db_path && *db_path ? db_path : "data/oykos.db",
-			      &vo);
+	}
+	return 0;
+}
+
+int main(int argc, char **argv)
+{
+	struct args a;
+	char err[512];
+	int rc = parse_args(argc, argv, &a);
+	if (rc >= 0)
+		return rc;
+	if (check_args(&a, argc, argv, err, sizeof err))
+		return tool_usage_error(argv0, err);
+	if (a.verifying) {
+		a.vo.jobs = (int)a.jobs;
+		return verify(a.db_path && *a.db_path ? a.db_path
+			      : "data/oykos.db", &a.vo);
 	}
 	const char *name;
 	FILE *in;
@@ -466,8 +504,8 @@ int main(int argc, char **argv)
 	struct oyk_lines lines;
 	struct out o = { .name = name, .status = OYK_EXIT_OK };
 	oyk_lines_init(&lines, in, name);
-	int rc = frames ? eval_frames(&lines, eo, realtime, &o)
-			: eval_parallel(&lines, jobs, &eo, &o);
+	rc = a.frames ? eval_frames(&lines, a.eo, a.realtime, &o)
+		      : eval_parallel(&lines, a.jobs, &a.eo, &o);
 	oyk_lines_free(&lines);
 	oyk_buf_free(&o.buf);
 	if (in != stdin)
@@ -477,6 +515,4 @@ int main(int argc, char **argv)
 		return OYK_EXIT_FAILURE;
 	}
 	return rc ? OYK_EXIT_FAILURE : o.status;
-bad:
-	return tool_usage_error(argv0, err);
 }

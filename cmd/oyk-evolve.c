@@ -131,7 +131,16 @@ static void on_progress(void *ctx, const struct oyk_progress *p)
 	fflush(stderr);
 }
 
-int main(int argc, char **argv)
+/* What the options say, before they are checked together. */
+struct args {
+	long jobs, gens, run, hz, retries;
+	double timeout;
+	int record, progress;
+	struct oyk_evolve_opts o;
+};
+
+/* The options into a: -1 to go on, else the exit status. */
+static int parse_args(int argc, char **argv, struct args *a)
 {
 	static const struct option opts[] = {
 		{ "db", required_argument, NULL, 'd' },
@@ -157,7 +166,6 @@ int main(int argc, char **argv)
 	double timeout = -1;
 	int record = 0;
 	struct oyk_evolve_opts o = { 0 };
-	struct ui u = { isatty(2) ? 1 : 0, 0, 0 };
 	int progress = -1, c;
 	char err[1024];
 
@@ -235,54 +243,86 @@ int main(int argc, char **argv)
 			return tool_common_option(c, argv0, usage);
 		}
 	}
+	*a = (struct args){ jobs, gens, run, hz, retries, timeout, record,
+			    progress, o };
+	return -1;
+bad:
+	return tool_usage_error(argv0, err);
+}
+
+/* The options checked together and made the library's options, into o
+ * and u: 0, or -1 with the usage error in err. */
+static int finish_args(struct args *a, int argc, char **argv,
+		       struct oyk_evolve_opts *op, struct ui *u, char *err,
+		       size_t errsz)
+{
+	struct oyk_evolve_opts o = a->o;
+	long run = a->run, hz = a->hz, retries = a->retries;
+	double timeout = a->timeout;
+	int record = a->record, progress = a->progress;
 	/* "--resume 3" as well as "--resume=3" */
 	if (o.resume && !run && optind < argc) {
 		if (oyk_parse_long(argv[optind], 1, LONG_MAX, &run, "--resume",
-				   err, sizeof err))
-			goto bad;
+				   err, errsz))
+			return -1;
 		optind++;
 	}
 	if (optind < argc) {
-		snprintf(err, sizeof err, "unexpected argument '%s'",
+		snprintf(err, errsz, "unexpected argument '%s'",
 			 argv[optind]);
-		goto bad;
+		return -1;
 	}
 	if (o.resume && o.seeded) {
-		snprintf(err, sizeof err, "--seed and --resume: a resumed run "
+		snprintf(err, errsz, "--seed and --resume: a resumed run "
 			 "keeps its own seed");
-		goto bad;
+		return -1;
 	}
 	if (hz && !record) {
-		snprintf(err, sizeof err, "--trajectory-hz without "
+		snprintf(err, errsz, "--trajectory-hz without "
 			 "--record-trajectories");
-		goto bad;
+		return -1;
 	}
 	if (record && o.eval_cmd) {
-		snprintf(err, sizeof err, "--record-trajectories and --eval-cmd: "
+		snprintf(err, errsz, "--record-trajectories and --eval-cmd: "
 			 "trajectories are recorded by the built-in evaluation");
-		goto bad;
+		return -1;
 	}
 	if ((timeout >= 0 || retries >= 0) && !o.eval_cmd) {
-		snprintf(err, sizeof err, "%s without --eval-cmd",
+		snprintf(err, errsz, "%s without --eval-cmd",
 			 timeout >= 0 ? "--eval-timeout" : "--eval-retries");
-		goto bad;
+		return -1;
 	}
 	/* the library's 0 is its default, < 0 none */
 	o.eval_timeout = timeout < 0 ? 0 : timeout == 0 ? -1 : timeout;
 	o.eval_retries = retries < 0 ? 0 : retries == 0 ? -1 : (int)retries;
 	o.record_hz = record ? (int)(hz ? hz : OYK_TRAJ_HZ) : 0;
 	if (progress == 2)
-		u.progress = isatty(2) ? 1 : 2;
+		u->progress = isatty(2) ? 1 : 2;
 	else if (progress == 0)
-		u.progress = 0;
-	o.generations = gens;
-	o.jobs = (int)jobs;
+		u->progress = 0;
+	o.generations = a->gens;
+	o.jobs = (int)a->jobs;
 	o.resume_run = run;
 	o.event = on_event;
 	o.warn = on_warn;
 	o.progress = on_progress;
-	o.ctx = &u;
+	o.ctx = u;
 	o.stop = (volatile const int *)&stop_requests;
+	*op = o;
+	return 0;
+}
+
+int main(int argc, char **argv)
+{
+	struct args a;
+	struct oyk_evolve_opts o;
+	struct ui u = { isatty(2) ? 1 : 0, 0, 0 };
+	char err[1024];
+	int rc = parse_args(argc, argv, &a);
+	if (rc >= 0)
+		return rc;
+	if (finish_args(&a, argc, argv, &o, &u, err, sizeof err))
+		return tool_usage_error(argv0, err);
 
 	struct sigaction sa = { 0 };
 	sa.sa_handler = on_signal;
@@ -291,7 +331,7 @@ int main(int argc, char **argv)
 	sigaction(SIGTERM, &sa, NULL);
 	signal(SIGPIPE, SIG_IGN); /* a closed pipe is an error we report */
 
-	int rc = oyk_evolve(&o, err, sizeof err);
+	rc = oyk_evolve(&o, err, sizeof err);
 	clear_progress(&u);
 	if (u.progress == 1 && u.shown)
 		fputc('\n', stderr);
@@ -304,6 +344,4 @@ int main(int argc, char **argv)
 		return OYK_EXIT_FAILURE;
 	}
 	return OYK_EXIT_OK;
-bad:
-	return tool_usage_error(argv0, err);
 }

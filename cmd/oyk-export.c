@@ -418,6 +418,84 @@ static int check_args(const struct args *a)
 	return -1;
 }
 
+/* Where the export goes: stdout without -o; FILE made beside itself
+ * (tmp) and renamed into place at the end, so that it is the whole export
+ * or not there at all; a device or a FIFO written as it is. *outp becomes
+ * the file a link names (real, PATH_MAX bytes). NULL with the message
+ * printed when it cannot be written. */
+static FILE *open_output(const char **outp, int force, char *real)
+{
+	FILE *out = stdout;
+	const char *output = *outp;
+	char err[600];
+	struct stat st;
+	int exists = 0, in_place = 0;
+	const char *named = output; /* as given, for the messages */
+	if (output && realpath(output, real) && stat(real, &st) == 0) {
+		exists = 1;
+		if (S_ISREG(st.st_mode))
+			output = real; /* (through a link: the file it names) */
+		else
+			in_place = 1; /* a device, a FIFO */
+	}
+	if (exists && !in_place && !force) {
+		/* a file oyk-export did not write (README.md, say) is kept */
+		int own = oyk_export_is_own(output, err, sizeof err);
+		if (own <= 0) {
+			if (own < 0)
+				fprintf(stderr, "%s: '%s': %s\n", argv0, named, err);
+			else
+				fprintf(stderr, "%s: '%s': exists and is not an "
+					"oyk-export output (--force replaces "
+					"it)\n", argv0, named);
+			return NULL;
+		}
+	} else if (output && lstat(output, &st) == 0) {
+		in_place = 1; /* a link to nothing yet */
+	}
+	if (in_place) {
+		/* written as it is, never replaced */
+		if (!(out = fopen(output, "w"))) {
+			fprintf(stderr, "%s: cannot open '%s': %s\n", argv0,
+				output, strerror(errno));
+			return NULL;
+		}
+		tmp.tmp[0] = '\0';
+	} else if (output) {
+		sigset_t block, was;
+		sigemptyset(&block);
+		sigaddset(&block, SIGINT);
+		sigaddset(&block, SIGTERM);
+		sigaddset(&block, SIGHUP);
+		sigaddset(&block, SIGXFSZ);
+		sigprocmask(SIG_BLOCK, &block, &was);
+		int fd = oyk_replace_open(&tmp, output, 0, exists ?
+					  (int)(st.st_mode & 07777) : -1, err,
+					  sizeof err);
+		if (fd >= 0) {
+			signal(SIGINT, on_signal);
+			signal(SIGTERM, on_signal);
+			signal(SIGHUP, on_signal);
+			signal(SIGXFSZ, on_signal);
+		}
+		sigprocmask(SIG_SETMASK, &was, NULL);
+		if (fd >= 0 && !(out = fdopen(fd, "w"))) {
+			snprintf(err, sizeof err, "cannot create '%.512s': %s",
+				 output, strerror(errno));
+			close(fd);
+			oyk_replace_abort(&tmp);
+			fd = -1;
+		}
+		if (fd < 0) {
+			fprintf(stderr, "%s: %s\n", argv0, err);
+			return NULL;
+		}
+	}
+
+	*outp = output;
+	return out;
+}
+
 int main(int argc, char **argv)
 {
 	struct args A;
@@ -456,80 +534,14 @@ int main(int argc, char **argv)
 		}
 	}
 
-	/* FILE is made beside itself and renamed into place at the end, so
-	 * it is the whole export or not there at all */
-	FILE *out = stdout;
-	char real[PATH_MAX];
-	struct stat st;
 	/* (no SIGPIPE: a reader that went away is an EPIPE, handled below) */
 	signal(SIGPIPE, SIG_IGN);
-	int exists = 0, in_place = 0;
-	const char *named = output; /* as given, for the messages */
-	if (output && realpath(output, real) && stat(real, &st) == 0) {
-		exists = 1;
-		if (S_ISREG(st.st_mode))
-			output = real; /* (through a link: the file it names) */
-		else
-			in_place = 1; /* a device, a FIFO */
-	}
-	if (exists && !in_place && !force) {
-		/* a file oyk-export did not write (README.md, say) is kept */
-		int own = oyk_export_is_own(output, err, sizeof err);
-		if (own <= 0) {
-			if (own < 0)
-				fprintf(stderr, "%s: '%s': %s\n", argv0, named, err);
-			else
-				fprintf(stderr, "%s: '%s': exists and is not an "
-					"oyk-export output (--force replaces "
-					"it)\n", argv0, named);
-			oyk_export_free(e);
-			oyk_db_close(db);
-			return OYK_EXIT_FAILURE;
-		}
-	} else if (output && lstat(output, &st) == 0) {
-		in_place = 1; /* a link to nothing yet */
-	}
-	if (in_place) {
-		/* written as it is, never replaced */
-		if (!(out = fopen(output, "w"))) {
-			fprintf(stderr, "%s: cannot open '%s': %s\n", argv0,
-				output, strerror(errno));
-			oyk_export_free(e);
-			oyk_db_close(db);
-			return OYK_EXIT_FAILURE;
-		}
-		tmp.tmp[0] = '\0';
-	} else if (output) {
-		sigset_t block, was;
-		sigemptyset(&block);
-		sigaddset(&block, SIGINT);
-		sigaddset(&block, SIGTERM);
-		sigaddset(&block, SIGHUP);
-		sigaddset(&block, SIGXFSZ);
-		sigprocmask(SIG_BLOCK, &block, &was);
-		int fd = oyk_replace_open(&tmp, output, 0, exists ?
-					  (int)(st.st_mode & 07777) : -1, err,
-					  sizeof err);
-		if (fd >= 0) {
-			signal(SIGINT, on_signal);
-			signal(SIGTERM, on_signal);
-			signal(SIGHUP, on_signal);
-			signal(SIGXFSZ, on_signal);
-		}
-		sigprocmask(SIG_SETMASK, &was, NULL);
-		if (fd >= 0 && !(out = fdopen(fd, "w"))) {
-			snprintf(err, sizeof err, "cannot create '%.512s': %s",
-				 output, strerror(errno));
-			close(fd);
-			oyk_replace_abort(&tmp);
-			fd = -1;
-		}
-		if (fd < 0) {
-			fprintf(stderr, "%s: %s\n", argv0, err);
-			oyk_export_free(e);
-			oyk_db_close(db);
-			return OYK_EXIT_FAILURE;
-		}
+	char real[PATH_MAX];
+	FILE *out = open_output(&output, force, real);
+	if (!out) {
+		oyk_export_free(e);
+		oyk_db_close(db);
+		return OYK_EXIT_FAILURE;
 	}
 
 	struct oyk_buf b = OYK_BUF_INIT;

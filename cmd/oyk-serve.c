@@ -450,6 +450,52 @@ static int parse_args(int argc, char **argv, struct args *a)
 	return -1;
 }
 
+/* The server's options from the command line's. */
+static struct oyk_serve_opts serve_opts(const struct args *A, const char *web,
+				       const char *token, struct oyk_hub *hub,
+				       struct oyk_api *api,
+				       struct oyk_replays *replays)
+{
+	struct oyk_serve_opts so = {
+		.agents = agents, .replays = replays,
+		.host = A->host, .port = (int)A->port, .web_dir = web,
+		.admin_token = token,
+		.idle_timeout = (int)A->idle, .hub = hub, .api = api,
+		.live = live, .pause = pause_run, .stop = &stop,
+		.no_deflate = A->no_deflate, .deflate_compact = A->deflate_compact,
+		.tls_cert = A->tls_cert, .tls_key = A->tls_key,
+		.exports_max = (int)A->exports_max,
+		.exports_per_client = (int)A->exports_per,
+		.export_max_life = A->export_life,
+		.max_connections = (int)A->max_conns,
+		.max_per_address = A->per_address ? (int)A->per_address : -1,
+		.trusted_proxies = A->trusted,
+	};
+	return so;
+}
+
+/* The children's options (oyk_site) from the command line's. */
+static struct oyk_site_opts site_opts(const struct args *A, const char *dir,
+				      struct oyk_hub *hub)
+{
+	const char *db = A->db;
+	struct oyk_site_opts to = {
+		.db_path = db, .bin_dir = dir[0] ? dir : NULL, .jobs = (int)A->jobs,
+		.duration = A->duration, .density = A->density,
+		.residents = (int)A->residents,
+		.record_hz = (int)A->record_hz, .age_out = A->age_out,
+		.stall_window = A->stall_window < 0 ? 0 : A->stall_window == 0
+				? -1 : A->stall_window,
+		.hub = hub,
+		.eval_cmd = A->eval_cmd,
+		.eval_timeout = A->eval_timeout < 0 ? 0 : A->eval_timeout == 0
+				? -1 : A->eval_timeout,
+		.wake = wake, .log = log_line, .agent_line = agent_line,
+		.world_gone = world_gone, .ctx = server,
+	};
+	return to;
+}
+
 int main(int argc, char **argv)
 {
 	if (argc > 1 && !strcmp(argv[1], "key"))
@@ -458,20 +504,7 @@ int main(int argc, char **argv)
 	int done = parse_args(argc, argv, &A);
 	if (done >= 0)
 		return done;
-	const char *db = A.db, *host = A.host, *web = A.web;
-	const char *token_file = A.token_file, *tls_cert = A.tls_cert;
-	const char *tls_key = A.tls_key, *trusted = A.trusted;
-	const char *eval_cmd = A.eval_cmd;
-	long port = A.port, residents = A.residents, idle = A.idle;
-	long jobs = A.jobs, record_hz = A.record_hz;
-	long replays_max = A.replays_max, exports_max = A.exports_max;
-	long exports_per = A.exports_per, max_conns = A.max_conns;
-	long per_address = A.per_address;
-	double duration = A.duration, density = A.density, age_out = A.age_out;
-	double eval_timeout = A.eval_timeout, stall_window = A.stall_window;
-	double embed_idle = A.embed_idle, export_life = A.export_life;
-	int no_deflate = A.no_deflate;
-	int deflate_compact = A.deflate_compact;
+	const char *db = A.db, *web = A.web, *token_file = A.token_file;
 	char err[600];
 	char token[1024], dir[PATH_MAX], web_dir[PATH_MAX + 32];
 	if (token_file) {
@@ -514,7 +547,7 @@ int main(int argc, char **argv)
 	struct oyk_agents_opts ao = {
 		.db_path = db, .biosphere_bin = biosphere_bin,
 		.world_write = agents_world_write, .wake = agents_wake,
-		.log = log_line, .idle_secs = embed_idle,
+		.log = log_line, .idle_secs = A.embed_idle,
 	};
 	agents = oyk_agents_new(&ao, err, sizeof err);
 	if (!agents) {
@@ -526,7 +559,7 @@ int main(int argc, char **argv)
 	if (!dir[0] || access(eval_bin, X_OK))
 		snprintf(eval_bin, sizeof eval_bin, "oyk-eval");
 	struct oyk_replay_opts ro = { .db_path = db, .eval_bin = eval_bin,
-				      .max = (int)replays_max,
+				      .max = (int)A.replays_max,
 				      .wake = agents_wake };
 	struct oyk_replays *replays = oyk_replays_new(&ro);
 	if (!replays) {
@@ -534,21 +567,8 @@ int main(int argc, char **argv)
 		oyk_agents_free(agents);
 		return OYK_EXIT_FAILURE;
 	}
-	struct oyk_serve_opts so = {
-		.agents = agents, .replays = replays,
-		.host = host, .port = (int)port, .web_dir = web,
-		.admin_token = token_file ? token : NULL,
-		.idle_timeout = (int)idle, .hub = hub, .api = api,
-		.live = live, .pause = pause_run, .stop = &stop,
-		.no_deflate = no_deflate, .deflate_compact = deflate_compact,
-		.tls_cert = tls_cert, .tls_key = tls_key,
-		.exports_max = (int)exports_max,
-		.exports_per_client = (int)exports_per,
-		.export_max_life = export_life,
-		.max_connections = (int)max_conns,
-		.max_per_address = per_address ? (int)per_address : -1,
-		.trusted_proxies = trusted,
-	};
+	struct oyk_serve_opts so = serve_opts(&A, web, token_file ? token : NULL,
+					      hub, api, replays);
 	/* the site is made after the server (which must have the port
 	 * first), and the server needs the site for its callbacks */
 	so.ctx = NULL;
@@ -564,20 +584,7 @@ int main(int argc, char **argv)
 	/* the first count of a big record is done before anyone waits on
 	 * it (a record that cannot be read yet is tried again later) */
 	oyk_api_warm(api);
-	struct oyk_site_opts to = {
-		.db_path = db, .bin_dir = dir[0] ? dir : NULL, .jobs = (int)jobs,
-		.duration = duration, .density = density,
-		.residents = (int)residents,
-		.record_hz = (int)record_hz, .age_out = age_out,
-		.stall_window = stall_window < 0 ? 0 : stall_window == 0
-				? -1 : stall_window,
-		.hub = hub,
-		.eval_cmd = eval_cmd,
-		.eval_timeout = eval_timeout < 0 ? 0 : eval_timeout == 0
-				? -1 : eval_timeout,
-		.wake = wake, .log = log_line, .agent_line = agent_line,
-		.world_gone = world_gone, .ctx = server,
-	};
+	struct oyk_site_opts to = site_opts(&A, dir, hub);
 	site = oyk_site_start(&to, err, sizeof err);
 	if (!site) {
 		fprintf(stderr, "%s: %s\n", argv0, err);
@@ -592,7 +599,7 @@ int main(int argc, char **argv)
 	pthread_t sig_thread;
 	pthread_create(&sig_thread, NULL, wait_signals, &set);
 	fprintf(stderr, "%s: serving http%s://%s:%ld/ (db '%s', pages '%s')\n",
-		argv0, tls_cert ? "s" : "", host, port, db, web);
+		argv0, A.tls_cert ? "s" : "", A.host, A.port, db, web);
 	int rc = oyk_server_run(server);
 	if (rc)
 		fprintf(stderr, "%s: the event loop failed\n", argv0);

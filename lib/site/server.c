@@ -1478,12 +1478,177 @@ static int replay_writeable(struct lws *wsi, struct pss *pss)
 	return 0;
 }
 
+/* May this handshake go on? 0 yes, 1 refused: a stream and encoding
+ * that exist, an embed key that is known, replays when served. */
+static int ws_filter(struct oyk_server *s, struct lws *wsi)
+{
+	char uri[256];
+	if (lws_hdr_copy(wsi, uri, sizeof uri, WSI_TOKEN_GET_URI) <= 0)
+		return 1;
+	int embed = !strcmp(uri, EMBED_PATH);
+	if (embed != is_embed(wsi))
+		return 1; /* a stream with the embed protocol, or
+			     the reverse */
+	if (embed) {
+		struct oyk_key_owner owner;
+		return embed_auth(s, wsi, &owner) ? 0 : 1;
+	}
+	if (!strcmp(uri, REPLAY_PATH))
+		return s->o.replays ? 0 : 1;
+	if (stream_of(uri) < 0 || format_of(wsi) < 0)
+		return 1; /* no such stream or encoding: refused */
+	return 0;
+}
+
+/* A WebSocket is open: an agent, a replay or a stream viewer. */
+static int ws_established(struct oyk_server *s, struct lws *wsi,
+			  struct pss *pss)
+{
+	char uri[256];
+	memset(pss, 0, sizeof *pss);
+	if (is_embed(wsi)) {
+		struct oyk_key_owner owner;
+		char key[160], err[300];
+		pss->kind = KIND_EMBED;
+		/* the key again (checked at the handshake; revoked
+		 * since is refused here) */
+		if (embed_key(wsi, key, sizeof key) ||
+		    oyk_agents_auth(s->o.agents, key, &owner, err,
+				    sizeof err) != 1)
+			return -1;
+		memset(key, 0, sizeof key);
+		pss->agent = oyk_agent_open(s->o.agents, &owner, wsi);
+		if (!pss->agent)
+			return -1;
+		pss->took = lws_now_usecs();
+		lws_callback_on_writable(wsi);
+		return 0;
+	}
+	if (lws_hdr_copy(wsi, uri, sizeof uri, WSI_TOKEN_GET_URI) > 0 &&
+	    !strcmp(uri, REPLAY_PATH))
+		return replay_open(s, wsi, pss);
+	pss->kind = KIND_WS;
+	if (lws_hdr_copy(wsi, uri, sizeof uri, WSI_TOKEN_GET_URI) <= 0 ||
+	    (pss->stream = stream_of(uri)) < 0)
+		return -1;
+	if (format_of(wsi) == 1)
+		pss->stream = pss->stream == OYK_STREAM_LAB
+			? OYK_STREAM_LAB_COMPACT : OYK_STREAM_WORLD_COMPACT;
+	deflate_settings(wsi);
+	oyk_hub_join(s->o.hub, pss->stream, &pss->cur);
+	count_wire(s, wsi, pss, 0); /* not the handshake's bytes */
+	s->st.viewers[pss->stream]++;
+	pss->took = lws_now_usecs();
+	lws_set_timer_usecs(wsi, STALL_CHECK_US);
+	lws_callback_on_writable(wsi);
+	return 0;
+}
+
+/* A connection's timer: an agent's budget, a POST body or an export at
+ * its max life, a close that did not take, a stream's stall check. */
+static int timer_fired(struct oyk_server *s, struct lws *wsi, struct pss *pss)
+{
+	if (pss->kind == KIND_EMBED)
+		return embed_timer_fired(s, wsi, pss);
+	if (pss->kind == KIND_REPLAY)
+		return 0;
+	if (pss->kind == KIND_HTTP && pss->awaiting_body) {
+		/* a POST body still not whole after BODY_SECS */
+		lws_set_timeout(wsi, PENDING_TIMEOUT_USER_OK,
+				LWS_TO_KILL_ASYNC);
+		return 0;
+	}
+	if (pss->kind == KIND_HTTP) {
+		/* an export at its max life, however slowly its client
+		 * reads (a full socket is never writeable): cut */
+		if (pss->job && !pss->xdone && !pss->cut) {
+			s->exports_expired++;
+			pss->cut = 1;
+			/* reset, not closed: the megabytes the
+			 * socket still holds for it would take
+			 * as long as it reads to drain first */
+			struct linger now = { 1, 0 };
+			int fd = lws_get_socket_fd(wsi);
+			if (fd >= 0)
+				setsockopt(fd, SOL_SOCKET, SO_LINGER,
+					   &now, sizeof now);
+			lws_set_timeout(wsi, PENDING_TIMEOUT_USER_OK,
+					LWS_TO_KILL_ASYNC);
+		}
+		return 0;
+	}
+	if (pss->too_big == 2)
+		return -1; /* the close did not take: ended */
+	return ws_check_stall(s, wsi, pss);
+}
+
+/* A WebSocket closed: what it held is let go, counted once. */
+static int ws_closed(struct oyk_server *s, struct lws *wsi, struct pss *pss)
+{
+	if (pss && pss->kind == KIND_REPLAY) {
+		oyk_replay_stop(pss->replay);
+		pss->replay = NULL;
+		oyk_buf_free(&pss->out);
+		free(pss->wbuf);
+		pss->wbuf = NULL;
+	}
+	if (pss && pss->kind == KIND_WS) {
+		count_wire(s, wsi, pss, 1);
+		s->st.viewers[pss->stream]--;
+		oyk_hub_leave(s->o.hub, pss->stream);
+		pss->kind = KIND_HTTP; /* counted once */
+	}
+	if (pss && pss->kind == KIND_EMBED) {
+		if (pss->agent)
+			oyk_agent_close(pss->agent, 1);
+		pss->agent = NULL;
+		oyk_buf_free(&pss->msg);
+		oyk_buf_free(&pss->out);
+		free(pss->wbuf);
+		pss->wbuf = NULL;
+	}
+	return 0;
+}
+
+/* What a WebSocket client sent: an agent's message, or a viewer's
+ * (viewers have nothing to say; a flood is cut off). */
+static int ws_receive(struct lws *wsi, struct pss *pss, void *in, size_t len)
+{
+	if (pss->kind == KIND_EMBED)
+		return embed_receive(wsi, pss, in, len);
+	/* clients have nothing to say yet; a flood is cut off: the
+	 * close (1009 and its reason) starts from the writeable
+	 * callback, and until lws has the client's close ack (or its
+	 * 5 s are up) the rest of the message is read and dropped.
+	 * A -1 here would not do: while permessage-deflate inflates a
+	 * message lws ignores it (a 100 kB message of one letter, a
+	 * few hundred bytes on the wire, went through whole and the
+	 * client stayed), and once the close has begun it kills the
+	 * socket with the rest of the message unread, so the kernel
+	 * answers with a reset that can destroy the close frame
+	 * before the client reads it (1006 instead of 1009, one try
+	 * in 150 on two loaded cores). */
+	if (pss->too_big)
+		return 0;
+	pss->rx += len;
+	if (pss->rx > WS_RX_MAX) {
+		static const char why[] = "message too large";
+		lws_close_reason(wsi, LWS_CLOSE_STATUS_MESSAGE_TOO_LARGE,
+				 (unsigned char *)why, sizeof why - 1);
+		pss->too_big = 1;
+		lws_callback_on_writable(wsi);
+		return 0;
+	}
+	if (lws_is_final_fragment(wsi))
+		pss->rx = 0;
+	return 0;
+}
+
 static int callback(struct lws *wsi, enum lws_callback_reasons reason,
 		    void *user, void *in, size_t len)
 {
 	struct oyk_server *s = lws_context_user(lws_get_context(wsi));
 	struct pss *pss = user;
-	char uri[256];
 	switch (reason) {
 	case LWS_CALLBACK_FILTER_NETWORK_CONNECTION:
 		return admit(s, user);
@@ -1523,23 +1688,8 @@ static int callback(struct lws *wsi, enum lws_callback_reasons reason,
 			http_release(pss);
 		}
 		return 0;
-	case LWS_CALLBACK_FILTER_PROTOCOL_CONNECTION: {
-		if (lws_hdr_copy(wsi, uri, sizeof uri, WSI_TOKEN_GET_URI) <= 0)
-			return 1;
-		int embed = !strcmp(uri, EMBED_PATH);
-		if (embed != is_embed(wsi))
-			return 1; /* a stream with the embed protocol, or
-				     the reverse */
-		if (embed) {
-			struct oyk_key_owner owner;
-			return embed_auth(s, wsi, &owner) ? 0 : 1;
-		}
-		if (!strcmp(uri, REPLAY_PATH))
-			return s->o.replays ? 0 : 1;
-		if (stream_of(uri) < 0 || format_of(wsi) < 0)
-			return 1; /* no such stream or encoding: refused */
-		return 0;
-	}
+	case LWS_CALLBACK_FILTER_PROTOCOL_CONNECTION:
+		return ws_filter(s, wsi);
 	case LWS_CALLBACK_CONFIRM_EXTENSION_OKAY:
 		/* compact frames are not compressed unless the server was
 		 * told to (per-client compression of 1,000 viewers' frames
@@ -1550,43 +1700,7 @@ static int callback(struct lws *wsi, enum lws_callback_reasons reason,
 			return 1;
 		return !s->o.deflate_compact && format_of(wsi) == 1;
 	case LWS_CALLBACK_ESTABLISHED:
-		memset(pss, 0, sizeof *pss);
-		if (is_embed(wsi)) {
-			struct oyk_key_owner owner;
-			char key[160], err[300];
-			pss->kind = KIND_EMBED;
-			/* the key again (checked at the handshake; revoked
-			 * since is refused here) */
-			if (embed_key(wsi, key, sizeof key) ||
-			    oyk_agents_auth(s->o.agents, key, &owner, err,
-					    sizeof err) != 1)
-				return -1;
-			memset(key, 0, sizeof key);
-			pss->agent = oyk_agent_open(s->o.agents, &owner, wsi);
-			if (!pss->agent)
-				return -1;
-			pss->took = lws_now_usecs();
-			lws_callback_on_writable(wsi);
-			return 0;
-		}
-		if (lws_hdr_copy(wsi, uri, sizeof uri, WSI_TOKEN_GET_URI) > 0 &&
-		    !strcmp(uri, REPLAY_PATH))
-			return replay_open(s, wsi, pss);
-		pss->kind = KIND_WS;
-		if (lws_hdr_copy(wsi, uri, sizeof uri, WSI_TOKEN_GET_URI) <= 0 ||
-		    (pss->stream = stream_of(uri)) < 0)
-			return -1;
-		if (format_of(wsi) == 1)
-			pss->stream = pss->stream == OYK_STREAM_LAB
-				? OYK_STREAM_LAB_COMPACT : OYK_STREAM_WORLD_COMPACT;
-		deflate_settings(wsi);
-		oyk_hub_join(s->o.hub, pss->stream, &pss->cur);
-		count_wire(s, wsi, pss, 0); /* not the handshake's bytes */
-		s->st.viewers[pss->stream]++;
-		pss->took = lws_now_usecs();
-		lws_set_timer_usecs(wsi, STALL_CHECK_US);
-		lws_callback_on_writable(wsi);
-		return 0;
+		return ws_established(s, wsi, pss);
 	case LWS_CALLBACK_SERVER_WRITEABLE:
 		if (pss->kind == KIND_EMBED)
 			return embed_writeable(wsi, pss);
@@ -1602,91 +1716,11 @@ static int callback(struct lws *wsi, enum lws_callback_reasons reason,
 		pss->took = lws_now_usecs();
 		return ws_writeable(s, wsi, pss);
 	case LWS_CALLBACK_TIMER:
-		if (pss->kind == KIND_EMBED)
-			return embed_timer_fired(s, wsi, pss);
-		if (pss->kind == KIND_REPLAY)
-			return 0;
-		if (pss->kind == KIND_HTTP && pss->awaiting_body) {
-			/* a POST body still not whole after BODY_SECS */
-			lws_set_timeout(wsi, PENDING_TIMEOUT_USER_OK,
-					LWS_TO_KILL_ASYNC);
-			return 0;
-		}
-		if (pss->kind == KIND_HTTP) {
-			/* an export at its max life, however slowly its client
-			 * reads (a full socket is never writeable): cut */
-			if (pss->job && !pss->xdone && !pss->cut) {
-				s->exports_expired++;
-				pss->cut = 1;
-				/* reset, not closed: the megabytes the
-				 * socket still holds for it would take
-				 * as long as it reads to drain first */
-				struct linger now = { 1, 0 };
-				int fd = lws_get_socket_fd(wsi);
-				if (fd >= 0)
-					setsockopt(fd, SOL_SOCKET, SO_LINGER,
-						   &now, sizeof now);
-				lws_set_timeout(wsi, PENDING_TIMEOUT_USER_OK,
-						LWS_TO_KILL_ASYNC);
-			}
-			return 0;
-		}
-		if (pss->too_big == 2)
-			return -1; /* the close did not take: ended */
-		return ws_check_stall(s, wsi, pss);
+		return timer_fired(s, wsi, pss);
 	case LWS_CALLBACK_CLOSED:
-		if (pss && pss->kind == KIND_REPLAY) {
-			oyk_replay_stop(pss->replay);
-			pss->replay = NULL;
-			oyk_buf_free(&pss->out);
-			free(pss->wbuf);
-			pss->wbuf = NULL;
-		}
-		if (pss && pss->kind == KIND_WS) {
-			count_wire(s, wsi, pss, 1);
-			s->st.viewers[pss->stream]--;
-			oyk_hub_leave(s->o.hub, pss->stream);
-			pss->kind = KIND_HTTP; /* counted once */
-		}
-		if (pss && pss->kind == KIND_EMBED) {
-			if (pss->agent)
-				oyk_agent_close(pss->agent, 1);
-			pss->agent = NULL;
-			oyk_buf_free(&pss->msg);
-			oyk_buf_free(&pss->out);
-			free(pss->wbuf);
-			pss->wbuf = NULL;
-		}
-		return 0;
+		return ws_closed(s, wsi, pss);
 	case LWS_CALLBACK_RECEIVE:
-		if (pss->kind == KIND_EMBED)
-			return embed_receive(wsi, pss, in, len);
-		/* clients have nothing to say yet; a flood is cut off: the
-		 * close (1009 and its reason) starts from the writeable
-		 * callback, and until lws has the client's close ack (or its
-		 * 5 s are up) the rest of the message is read and dropped.
-		 * A -1 here would not do: while permessage-deflate inflates a
-		 * message lws ignores it (a 100 kB message of one letter, a
-		 * few hundred bytes on the wire, went through whole and the
-		 * client stayed), and once the close has begun it kills the
-		 * socket with the rest of the message unread, so the kernel
-		 * answers with a reset that can destroy the close frame
-		 * before the client reads it (1006 instead of 1009, one try
-		 * in 150 on two loaded cores). */
-		if (pss->too_big)
-			return 0;
-		pss->rx += len;
-		if (pss->rx > WS_RX_MAX) {
-			static const char why[] = "message too large";
-			lws_close_reason(wsi, LWS_CLOSE_STATUS_MESSAGE_TOO_LARGE,
-					 (unsigned char *)why, sizeof why - 1);
-			pss->too_big = 1;
-			lws_callback_on_writable(wsi);
-			return 0;
-		}
-		if (lws_is_final_fragment(wsi))
-			pss->rx = 0;
-		return 0;
+		return ws_receive(wsi, pss, in, len);
 	case LWS_CALLBACK_EVENT_WAIT_CANCELLED:
 		/* the hub has news: every stream client gets a look */
 		lws_callback_on_writable_all_protocol(lws_get_context(wsi),

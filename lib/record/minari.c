@@ -810,6 +810,143 @@ static void cleanup(struct w *w)
 	unmake_parents(w);
 }
 
+/* The joint count of the dataset (the one the filter names, or the one
+ * every selected trajectory has) and its id, into w->rep. */
+static int choose_joints(struct w *w, const struct oyk_export_filter *f)
+{
+	struct oyk_minari_report *rep = w->rep;
+	char *err = w->err;
+	size_t errsz = w->errsz;
+	if (count_joints(w, f))
+		return -1;
+	int64_t total = 0;
+	int kinds = 0, only = 0;
+	for (int j = 0; j <= OYK_JOINT_MAX; j++)
+		if (rep->by_joints[j]) {
+			total += rep->by_joints[j];
+			kinds++;
+			only = j;
+		}
+	char list[64];
+	joint_list(rep, list, sizeof list);
+	if (f->joints) {
+		rep->joints = f->joints;
+		if (!rep->by_joints[f->joints]) {
+			rep->status = OYK_MINARI_EMPTY;
+			if (total)
+				oyk_errf(err, errsz, "no trajectories of %d "
+					 "joints selected (there are of %s)",
+					 f->joints, list);
+			else
+				oyk_errf(err, errsz, "no trajectories selected");
+			return -1;
+		}
+	} else if (kinds == 0) {
+		rep->status = OYK_MINARI_EMPTY;
+		oyk_errf(err, errsz, "no trajectories selected");
+		return -1;
+	} else if (kinds > 1) {
+		rep->status = OYK_MINARI_MIXED;
+		oyk_errf(err, errsz, "trajectories of %s joints", list);
+		return -1;
+	} else {
+		rep->joints = only;
+	}
+	if (w->o->dataset_id)
+		snprintf(rep->dataset_id, sizeof rep->dataset_id, "%s",
+			 w->o->dataset_id);
+	else
+		snprintf(rep->dataset_id, sizeof rep->dataset_id,
+			 NS_DEFAULT "/lab-j%d-v0", rep->joints);
+	return 0;
+}
+
+/* Create main_data.hdf5 at path and the types its attributes use (HDF5's
+ * own error printing off meanwhile). */
+static int h5_open(struct w *w, const char *h5)
+{
+	H5Eget_auto2(H5E_DEFAULT, &w->old_func, &w->old_data);
+	H5Eset_auto2(H5E_DEFAULT, NULL, NULL);
+	/* the root's links in creation order, as Minari's writer makes its
+	 * file (h5py's track_order) */
+	hid_t fcpl = H5Pcreate(H5P_FILE_CREATE);
+	if (fcpl >= 0)
+		H5Pset_link_creation_order(fcpl, H5P_CRT_ORDER_TRACKED |
+					   H5P_CRT_ORDER_INDEXED);
+	/* HDF5 1.10's file format (every h5py since 3.0 reads it): its
+	 * chunk indexes and object headers halve the file of short
+	 * episodes against the 1.8 format's B-trees */
+	hid_t fapl = H5Pcreate(H5P_FILE_ACCESS);
+	if (fapl >= 0)
+		H5Pset_libver_bounds(fapl, H5F_LIBVER_V110, H5F_LIBVER_V110);
+	w->file = H5Fcreate(h5, H5F_ACC_EXCL, fcpl >= 0 ? fcpl : H5P_DEFAULT,
+			   fapl >= 0 ? fapl : H5P_DEFAULT);
+	if (fcpl >= 0)
+		H5Pclose(fcpl);
+	if (fapl >= 0)
+		H5Pclose(fapl);
+	if (w->file < 0) {
+		h5_fail(w, "create main_data.hdf5");
+		return -1;
+	}
+	int8_t v = 0;
+	w->booltype = H5Tenum_create(H5T_NATIVE_INT8);
+	if (w->booltype < 0 || H5Tenum_insert(w->booltype, "FALSE", &v) < 0 ||
+	    (v = 1, H5Tenum_insert(w->booltype, "TRUE", &v) < 0)) {
+		h5_fail(w, "make the bool type");
+		return -1;
+	}
+	w->strtype = H5Tcopy(H5T_C_S1);
+	if (w->strtype < 0 || H5Tset_size(w->strtype, H5T_VARIABLE) < 0 ||
+	    H5Tset_cset(w->strtype, H5T_CSET_UTF8) < 0) {
+		h5_fail(w, "make the string type");
+		return -1;
+	}
+	return 0;
+}
+
+/* Close main_data.hdf5 with its totals, end the snapshot, and write
+ * metadata.json beside it, every file synced. */
+static int finish_files(struct w *w, const struct oyk_export_filter *f,
+			const char *h5, const char *data, const char *meta)
+{
+	/* Minari before 0.5 kept these on the file; 0.5 reads metadata.json */
+	if (attr_i64(w, w->file, "total_episodes", w->rep->episodes) ||
+	    attr_i64(w, w->file, "total_steps", w->rep->steps))
+		return -1;
+	herr_t cl = H5Fclose(w->file);
+	w->file = -1;
+	if (cl < 0) {
+		h5_fail(w, "write main_data.hdf5");
+		return -1;
+	}
+	if (oyk_replace_sync(h5, 0)) {
+		oyk_errf(w->err, w->errsz, "cannot write '%s': %s", h5, strerror(errno));
+		return -1;
+	}
+	sqlite3_exec(w->h, "COMMIT", NULL, NULL, NULL);
+	w->in_txn = 0;
+
+	/* dataset_size as Minari computes it: the data folder in MB, to one
+	 * decimal */
+	struct stat hs;
+	double bytes = stat(h5, &hs) == 0 ? (double)hs.st_size : 0;
+	struct oyk_buf b = OYK_BUF_INIT;
+	metadata(w, &b, f, 0.0);
+	double mb = round((bytes + (double)b.len) / 1e5) / 10.0;
+	oyk_buf_reset(&b);
+	metadata(w, &b, f, mb);
+	int wrc = write_file(w, meta, &b);
+	oyk_buf_free(&b);
+	if (wrc || oyk_replace_sync(data, 1) || oyk_replace_sync(w->out.tmp, 1)) {
+		if (!wrc)
+			oyk_errf(w->err, w->errsz, "cannot write '%s': %s", data,
+				 strerror(errno));
+		return -1;
+	}
+	return 0;
+}
+
 int oyk_minari_write(struct oyk_db *db, const struct oyk_export_filter *f,
 		     const struct oyk_minari_opts *o,
 		     struct oyk_minari_report *rep, char *err, size_t errsz)
@@ -846,47 +983,8 @@ int oyk_minari_write(struct oyk_db *db, const struct oyk_export_filter *f,
 		goto out;
 	}
 	w.in_txn = 1;
-	if (count_joints(&w, f))
+	if (choose_joints(&w, f))
 		goto out;
-	int64_t total = 0;
-	int kinds = 0, only = 0;
-	for (int j = 0; j <= OYK_JOINT_MAX; j++)
-		if (rep->by_joints[j]) {
-			total += rep->by_joints[j];
-			kinds++;
-			only = j;
-		}
-	char list[64];
-	joint_list(rep, list, sizeof list);
-	if (f->joints) {
-		rep->joints = f->joints;
-		if (!rep->by_joints[f->joints]) {
-			rep->status = OYK_MINARI_EMPTY;
-			if (total)
-				oyk_errf(err, errsz, "no trajectories of %d "
-					 "joints selected (there are of %s)",
-					 f->joints, list);
-			else
-				oyk_errf(err, errsz, "no trajectories selected");
-			goto out;
-		}
-	} else if (kinds == 0) {
-		rep->status = OYK_MINARI_EMPTY;
-		oyk_errf(err, errsz, "no trajectories selected");
-		goto out;
-	} else if (kinds > 1) {
-		rep->status = OYK_MINARI_MIXED;
-		oyk_errf(err, errsz, "trajectories of %s joints", list);
-		goto out;
-	} else {
-		rep->joints = only;
-	}
-	if (o->dataset_id)
-		snprintf(rep->dataset_id, sizeof rep->dataset_id, "%s",
-			 o->dataset_id);
-	else
-		snprintf(rep->dataset_id, sizeof rep->dataset_id,
-			 NS_DEFAULT "/lab-j%d-v0", rep->joints);
 	if (path_join(w.final, o->dir, rep->dataset_id)) {
 		oyk_errf(err, errsz, "'%s': name too long", o->dir);
 		goto out;
@@ -916,43 +1014,8 @@ int oyk_minari_write(struct oyk_db *db, const struct oyk_export_filter *f,
 		goto out;
 	}
 
-	H5Eget_auto2(H5E_DEFAULT, &w.old_func, &w.old_data);
-	H5Eset_auto2(H5E_DEFAULT, NULL, NULL);
-	/* the root's links in creation order, as Minari's writer makes its
-	 * file (h5py's track_order) */
-	hid_t fcpl = H5Pcreate(H5P_FILE_CREATE);
-	if (fcpl >= 0)
-		H5Pset_link_creation_order(fcpl, H5P_CRT_ORDER_TRACKED |
-					   H5P_CRT_ORDER_INDEXED);
-	/* HDF5 1.10's file format (every h5py since 3.0 reads it): its
-	 * chunk indexes and object headers halve the file of short
-	 * episodes against the 1.8 format's B-trees */
-	hid_t fapl = H5Pcreate(H5P_FILE_ACCESS);
-	if (fapl >= 0)
-		H5Pset_libver_bounds(fapl, H5F_LIBVER_V110, H5F_LIBVER_V110);
-	w.file = H5Fcreate(h5, H5F_ACC_EXCL, fcpl >= 0 ? fcpl : H5P_DEFAULT,
-			   fapl >= 0 ? fapl : H5P_DEFAULT);
-	if (fcpl >= 0)
-		H5Pclose(fcpl);
-	if (fapl >= 0)
-		H5Pclose(fapl);
-	if (w.file < 0) {
-		h5_fail(&w, "create main_data.hdf5");
+	if (h5_open(&w, h5))
 		goto out;
-	}
-	int8_t v = 0;
-	w.booltype = H5Tenum_create(H5T_NATIVE_INT8);
-	if (w.booltype < 0 || H5Tenum_insert(w.booltype, "FALSE", &v) < 0 ||
-	    (v = 1, H5Tenum_insert(w.booltype, "TRUE", &v) < 0)) {
-		h5_fail(&w, "make the bool type");
-		goto out;
-	}
-	w.strtype = H5Tcopy(H5T_C_S1);
-	if (w.strtype < 0 || H5Tset_size(w.strtype, H5T_VARIABLE) < 0 ||
-	    H5Tset_cset(w.strtype, H5T_CSET_UTF8) < 0) {
-		h5_fail(&w, "make the string type");
-		goto out;
-	}
 
 	if (episodes(&w, f, rep->joints))
 		goto out;
@@ -962,40 +1025,8 @@ int oyk_minari_write(struct oyk_db *db, const struct oyk_export_filter *f,
 			 "is damaged: no dataset written", rep->skipped);
 		goto out;
 	}
-	/* Minari before 0.5 kept these on the file; 0.5 reads metadata.json */
-	if (attr_i64(&w, w.file, "total_episodes", rep->episodes) ||
-	    attr_i64(&w, w.file, "total_steps", rep->steps))
+	if (finish_files(&w, f, h5, data, meta))
 		goto out;
-	herr_t cl = H5Fclose(w.file);
-	w.file = -1;
-	if (cl < 0) {
-		h5_fail(&w, "write main_data.hdf5");
-		goto out;
-	}
-	if (oyk_replace_sync(h5, 0)) {
-		oyk_errf(err, errsz, "cannot write '%s': %s", h5, strerror(errno));
-		goto out;
-	}
-	sqlite3_exec(w.h, "COMMIT", NULL, NULL, NULL);
-	w.in_txn = 0;
-
-	/* dataset_size as Minari computes it: the data folder in MB, to one
-	 * decimal */
-	struct stat hs;
-	double bytes = stat(h5, &hs) == 0 ? (double)hs.st_size : 0;
-	struct oyk_buf b = OYK_BUF_INIT;
-	metadata(&w, &b, f, 0.0);
-	double mb = round((bytes + (double)b.len) / 1e5) / 10.0;
-	oyk_buf_reset(&b);
-	metadata(&w, &b, f, mb);
-	int wrc = write_file(&w, meta, &b);
-	oyk_buf_free(&b);
-	if (wrc || oyk_replace_sync(data, 1) || oyk_replace_sync(w.out.tmp, 1)) {
-		if (!wrc)
-			oyk_errf(err, errsz, "cannot write '%s': %s", data,
-				 strerror(errno));
-		goto out;
-	}
 	if (o->stop && *o->stop) {
 		rep->status = OYK_MINARI_STOPPED;
 		oyk_errf(err, errsz, "stopped");

@@ -92,6 +92,87 @@ static int waiting(const int *st, int n)
 	return 0;
 }
 
+/* Where one evaluator's run stands: when it must end, and how far its
+ * ending has gone (SIGTERM to its group, then SIGKILL). */
+struct ending {
+	pid_t pid;
+	double deadline, linger; /* linger: when the done command must go */
+	double killed_at;        /* when SIGTERM went to the group, or -1 */
+	int hard, timed_out;
+};
+
+/* SIGTERM (and SIGCONT, for a stopped one) to the group at time t. */
+static void end_group(struct ending *e, double t)
+{
+	e->killed_at = t;
+	kill(-e->pid, SIGTERM);
+	kill(-e->pid, SIGCONT);
+}
+
+/* The evaluator's answers so far, split at newlines; the last line
+ * without one too once the pipe is closed (at_end). */
+static void take_lines(struct oyk_buf *recv, int at_end, struct oyk_genome *g,
+		       int n, int *st, double *got, long *lineno,
+		       struct oyk_buf *notes)
+{
+	char *start = recv->data, *nl;
+	while (recv->len && (nl = memchr(start, '\n',
+		recv->len - (size_t)(start - recv->data)))) {
+		answer(start, (size_t)(nl - start), g, n, st, got, ++*lineno,
+		       notes);
+		start = nl + 1;
+	}
+	size_t rest = recv->len - (size_t)(start - recv->data);
+	if (at_end && rest) {
+		answer(start, rest, g, n, st, got, ++*lineno, notes);
+		rest = 0;
+	}
+	if (rest)
+		memmove(recv->data, start, rest);
+	recv->len = rest;
+}
+
+/* The shell may outlive its output: wait for it within the same bounds,
+ * then end it; its status, and a note on how it ended. */
+static void reap(struct ending *e, const char *cmd, double timeout,
+		 volatile const int *stop, struct oyk_buf *notes)
+{
+	int status = 0;
+	for (;;) {
+		pid_t w = waitpid(e->pid, &status, WNOHANG);
+		if (w == e->pid || (w < 0 && errno != EINTR))
+			break;
+		double t = oyk_clock_mono();
+		if (e->killed_at < 0 && (t >= e->deadline || t >= e->linger ||
+					 (stop && *stop >= 2))) {
+			e->timed_out = t >= e->deadline;
+			end_group(e, t);
+		} else if (e->killed_at >= 0 && !e->hard &&
+			   t >= e->killed_at + GRACE) {
+			kill(-e->pid, SIGKILL);
+			e->hard = 1;
+		}
+		struct timespec ts = { 0, 20 * 1000 * 1000 };
+		nanosleep(&ts, NULL);
+	}
+	if (e->killed_at >= 0 && !e->hard)
+		kill(-e->pid, SIGKILL); /* what is left of the group */
+	if (e->timed_out && notes) {
+		char s[32];
+		oyk_buf_printf(notes, "eval-cmd '%s' timed out after %s s: "
+			       "killed\n", cmd, oyk_fmt_real(s, timeout));
+	} else if (e->timed_out) {
+		;
+	} else if (e->killed_at < 0 && WIFEXITED(status) &&
+		   WEXITSTATUS(status) != 0) {
+		note(notes, "eval-cmd '%s' exited with status %ld", cmd,
+		     WEXITSTATUS(status));
+	} else if (e->killed_at < 0 && WIFSIGNALED(status)) {
+		note(notes, "eval-cmd '%s' was killed by signal %ld", cmd,
+		     WTERMSIG(status));
+	}
+}
+
 int oyk_evalcmd_run(const char *cmd, double duration, double timeout,
 		    struct oyk_genome *g, int n, int *answered,
 		    struct oyk_buf *notes, volatile const int *stop, char *err,
@@ -135,10 +216,8 @@ int oyk_evalcmd_run(const char *cmd, double duration, double timeout,
 		oyk_buf_puts(&send, "\n");
 	}
 	double t0 = oyk_clock_mono();
-	double deadline = timeout > 0 ? t0 + timeout : INFINITY;
-	double linger = INFINITY; /* when the done command must be gone */
-	double killed_at = -1;    /* when SIGTERM went to the group */
-	int hard = 0, timed_out = 0;
+	struct ending e = { pid, timeout > 0 ? t0 + timeout : INFINITY,
+			    INFINITY, -1, 0, 0 };
 	size_t sent = 0;
 	long lineno = 0;
 	int wfd = in[1], rfd = out[0];
@@ -150,27 +229,20 @@ int oyk_evalcmd_run(const char *cmd, double duration, double timeout,
 	 * read everything, and both pipes are bounded. */
 	while (rfd >= 0) {
 		double t = oyk_clock_mono();
-		if (killed_at < 0) {
-			if (stop && *stop >= 2) {
-				killed_at = t;
-			} else if (t >= deadline) {
-				killed_at = t;
-				timed_out = 1;
-			} else if (t >= linger) {
-				killed_at = t; /* done: no note */
-			}
-			if (killed_at >= 0) {
-				kill(-pid, SIGTERM);
-				kill(-pid, SIGCONT); /* a stopped one too */
-			}
-		} else if (!hard && t >= killed_at + GRACE) {
+		if (e.killed_at < 0) {
+			/* stopped, timed out, or done (the linger: no note) */
+			e.timed_out = !(stop && *stop >= 2) && t >= e.deadline;
+			if ((stop && *stop >= 2) || t >= e.deadline ||
+			    t >= e.linger)
+				end_group(&e, t);
+		} else if (!e.hard && t >= e.killed_at + GRACE) {
 			kill(-pid, SIGKILL);
-			hard = 1;
-		} else if (hard && t >= killed_at + 2 * GRACE) {
+			e.hard = 1;
+		} else if (e.hard && t >= e.killed_at + 2 * GRACE) {
 			break; /* held open by a process outside the group */
 		}
-		double until = killed_at >= 0 ? killed_at + 2 * GRACE
-					      : fmin(deadline, linger);
+		double until = e.killed_at >= 0 ? e.killed_at + 2 * GRACE
+						: fmin(e.deadline, e.linger);
 		int ms = 200;
 		if (until - t < 0.2)
 			ms = until > t ? (int)((until - t) * 1000) + 1 : 0;
@@ -199,68 +271,17 @@ int oyk_evalcmd_run(const char *cmd, double duration, double timeout,
 			} else {
 				oyk_buf_append(&recv, chunk, (size_t)r);
 			}
-			/* take the complete lines */
-			char *start = recv.data, *nl;
-			while (recv.len && (nl = memchr(start, '\n',
-				recv.len - (size_t)(start - recv.data)))) {
-				answer(start, (size_t)(nl - start), g, n, st,
-				       got, ++lineno, notes);
-				start = nl + 1;
-			}
-			size_t rest = recv.len - (size_t)(start - recv.data);
-			if (rfd < 0 && rest) { /* a last line without newline */
-				answer(start, rest, g, n, st, got, ++lineno,
-				       notes);
-				rest = 0;
-			}
-			if (rest)
-				memmove(recv.data, start, rest);
-			recv.len = rest;
+			take_lines(&recv, rfd < 0, g, n, st, got, &lineno,
+				   notes);
 		}
-		if (wfd < 0 && linger == INFINITY && !waiting(st, n))
-			linger = oyk_clock_mono() + LINGER;
+		if (wfd < 0 && e.linger == INFINITY && !waiting(st, n))
+			e.linger = oyk_clock_mono() + LINGER;
 	}
 	if (rfd >= 0)
 		close(rfd);
 	if (wfd >= 0)
 		close(wfd);
-	/* The shell may outlive its output: wait for it within the same
-	 * bounds, then end it. */
-	int status = 0;
-	for (;;) {
-		pid_t w = waitpid(pid, &status, WNOHANG);
-		if (w == pid || (w < 0 && errno != EINTR))
-			break;
-		double t = oyk_clock_mono();
-		if (killed_at < 0 && (t >= deadline || t >= linger ||
-				      (stop && *stop >= 2))) {
-			timed_out = t >= deadline;
-			killed_at = t;
-			kill(-pid, SIGTERM);
-			kill(-pid, SIGCONT);
-		} else if (killed_at >= 0 && !hard && t >= killed_at + GRACE) {
-			kill(-pid, SIGKILL);
-			hard = 1;
-		}
-		struct timespec ts = { 0, 20 * 1000 * 1000 };
-		nanosleep(&ts, NULL);
-	}
-	if (killed_at >= 0 && !hard)
-		kill(-pid, SIGKILL); /* what is left of the group */
-	if (timed_out && notes) {
-		char s[32];
-		oyk_buf_printf(notes, "eval-cmd '%s' timed out after %s s: "
-			       "killed\n", cmd, oyk_fmt_real(s, timeout));
-	} else if (timed_out) {
-		;
-	} else if (killed_at < 0 && WIFEXITED(status) &&
-		   WEXITSTATUS(status) != 0) {
-		note(notes, "eval-cmd '%s' exited with status %ld", cmd,
-		     WEXITSTATUS(status));
-	} else if (killed_at < 0 && WIFSIGNALED(status)) {
-		note(notes, "eval-cmd '%s' was killed by signal %ld", cmd,
-		     WTERMSIG(status));
-	}
+	reap(&e, cmd, timeout, stop, notes);
 	int count = 0;
 	for (int i = 0; i < n; i++) {
 		if (st[i] == GOT) {

@@ -177,42 +177,120 @@ static void node(struct oyk_buf *out, int comma, const char *id,
 	oyk_buf_puts(out, "}");
 }
 
-int oyk_tree_nodes(sqlite3 *h, const char *query, struct oyk_buf *out)
+/* What a /api/lineage/tree request asks. */
+struct tree_query {
+	long run, depth, limit, after_born;
+	char root[OYK_ID_LEN + 1], after_id[OYK_ID_LEN + 1];
+};
+
+/* The query string into q: 0, or the HTTP status with the error in out. */
+static int tree_query(const char *query, struct tree_query *q,
+		      struct oyk_buf *out)
 {
-	char v[80], root[OYK_ID_LEN + 1] = "", err[200];
-	long run = 0, depth = -1, limit = OYK_TREE_LIMIT, after_born = -1;
-	char after_id[OYK_ID_LEN + 1] = "";
+	char v[80], err[200];
 	int r;
+	*q = (struct tree_query){ 0, -1, OYK_TREE_LIMIT, -1, "", "" };
 	if ((r = arg(query, "run", v, sizeof v)) &&
-	    (r < 0 || oyk_parse_long(v, 1, 1L << 62, &run, "run", err,
+	    (r < 0 || oyk_parse_long(v, 1, 1L << 62, &q->run, "run", err,
 				     sizeof err)))
 		return fail(out, 400, r < 0 ? "run: malformed" : err);
 	if ((r = arg(query, "depth", v, sizeof v)) &&
-	    (r < 0 || oyk_parse_long(v, 0, 1L << 40, &depth, "depth", err,
+	    (r < 0 || oyk_parse_long(v, 0, 1L << 40, &q->depth, "depth", err,
 				     sizeof err)))
 		return fail(out, 400, r < 0 ? "depth: malformed" : err);
 	if ((r = arg(query, "limit", v, sizeof v)) &&
-	    (r < 0 || oyk_parse_long(v, 1, OYK_TREE_MAX_LIMIT, &limit,
+	    (r < 0 || oyk_parse_long(v, 1, OYK_TREE_MAX_LIMIT, &q->limit,
 				     "limit", err, sizeof err)))
 		return fail(out, 400, r < 0 ? "limit: malformed" : err);
 	if ((r = arg(query, "root", v, sizeof v))) {
 		if (r < 0 || !oyk_id_valid(v))
 			return fail(out, 400, "root: not a genome id (32 "
 				    "lower-case hex digits)");
-		memcpy(root, v, sizeof root);
+		memcpy(q->root, v, sizeof q->root);
 	}
 	if ((r = arg(query, "after", v, sizeof v))) {
 		/* the cursor: "BORN:ID" of the last node of the page before */
 		char *colon = r > 0 ? strchr(v, ':') : NULL;
 		if (colon)
 			*colon = '\0';
-		if (!colon || oyk_parse_long(v, 0, 1L << 62, &after_born,
+		if (!colon || oyk_parse_long(v, 0, 1L << 62, &q->after_born,
 					     "after", err, sizeof err) ||
 		    !oyk_id_valid(colon + 1))
 			return fail(out, 400, "after: not a cursor (the "
 				    "\"next\" of the page before)");
-		memcpy(after_id, colon + 1, sizeof after_id);
+		memcpy(q->after_id, colon + 1, sizeof q->after_id);
 	}
+	return 0;
+}
+
+/* The root's lineage label and the generation it was born in; its run
+ * into *run (which must agree when given): 0, or the HTTP status with the
+ * error in out. */
+static int tree_root(sqlite3 *h, const char *root, long *run, char *label,
+		     size_t labelsz, long long *root_born, struct oyk_buf *out)
+{
+	sqlite3_stmt *st = NULL;
+	int r;
+	if (sqlite3_prepare_v2(h, "SELECT run_id, label, born_generation "
+			       "FROM lineage WHERE genome_id = ?", -1, &st,
+			       NULL) != SQLITE_OK)
+		return db_fail(out, h);
+	sqlite3_bind_text(st, 1, root, -1, SQLITE_STATIC);
+	r = sqlite3_step(st);
+	if (r == SQLITE_ROW) {
+		long rr = (long)sqlite3_column_int64(st, 0);
+		snprintf(label, labelsz, "%s",
+			 (const char *)sqlite3_column_text(st, 1));
+		*root_born = sqlite3_column_int64(st, 2);
+		if (*run && rr != *run) {
+			sqlite3_finalize(st);
+			return fail(out, 400, "root: not a genome of that "
+				    "run");
+		}
+		*run = rr;
+	}
+	sqlite3_finalize(st);
+	if (r != SQLITE_ROW)
+		return r == SQLITE_DONE ? fail(out, 404, "root: no such "
+					       "genome")
+					: db_fail(out, h);
+	return 0;
+}
+
+/* How often each genome of run was kept as an elite, into elite: 0, or
+ * the HTTP status with the error in out. */
+static int tree_elites(sqlite3 *h, long run, struct idset *elite,
+		       struct oyk_buf *out)
+{
+	sqlite3_stmt *st;
+	int r;
+	if (sqlite3_prepare_v2(h, "SELECT genome_id, count(*) FROM populations "
+			       "WHERE run_id = ? AND origin = 'elite' GROUP BY "
+			       "genome_id", -1, &st, NULL) != SQLITE_OK)
+		return db_fail(out, h);
+	sqlite3_bind_int64(st, 1, run);
+	while ((r = sqlite3_step(st)) == SQLITE_ROW)
+		if (idset_put(elite, (const char *)sqlite3_column_text(st, 0),
+			      sqlite3_column_int(st, 1)))
+			break;
+	sqlite3_finalize(st);
+	if (r != SQLITE_DONE) {
+		idset_free(elite);
+		return r == SQLITE_ROW ? fail(out, 500, "out of memory")
+				       : db_fail(out, h);
+	}
+	return 0;
+}
+
+int oyk_tree_nodes(sqlite3 *h, const char *query, struct oyk_buf *out)
+{
+	int r;
+	struct tree_query q;
+	if ((r = tree_query(query, &q, out)))
+		return r;
+	long run = q.run, depth = q.depth, limit = q.limit;
+	long after_born = q.after_born;
+	const char *root = q.root, *after_id = q.after_id;
 	if (!h) {
 		oyk_buf_puts(out, "{\"run_id\":null,\"nodes\":[],\"next\":null}");
 		return 200;
@@ -220,31 +298,9 @@ int oyk_tree_nodes(sqlite3 *h, const char *query, struct oyk_buf *out)
 	sqlite3_stmt *st = NULL;
 	char label[64] = "";
 	long long root_born = 0;
-	if (root[0]) {
-		if (sqlite3_prepare_v2(h, "SELECT run_id, label, born_generation "
-				       "FROM lineage WHERE genome_id = ?", -1, &st,
-				       NULL) != SQLITE_OK)
-			return db_fail(out, h);
-		sqlite3_bind_text(st, 1, root, -1, SQLITE_STATIC);
-		r = sqlite3_step(st);
-		if (r == SQLITE_ROW) {
-			long rr = (long)sqlite3_column_int64(st, 0);
-			snprintf(label, sizeof label, "%s",
-				 (const char *)sqlite3_column_text(st, 1));
-			root_born = sqlite3_column_int64(st, 2);
-			if (run && rr != run) {
-				sqlite3_finalize(st);
-				return fail(out, 400, "root: not a genome of that "
-					    "run");
-			}
-			run = rr;
-		}
-		sqlite3_finalize(st);
-		if (r != SQLITE_ROW)
-			return r == SQLITE_DONE ? fail(out, 404, "root: no such "
-						       "genome")
-						: db_fail(out, h);
-	}
+	if (root[0] && (r = tree_root(h, root, &run, label, sizeof label,
+				      &root_born, out)))
+		return r;
 	if (!run) {
 		if (sqlite3_prepare_v2(h, "SELECT max(id) FROM runs", -1, &st,
 				       NULL) != SQLITE_OK)
@@ -261,21 +317,8 @@ int oyk_tree_nodes(sqlite3 *h, const char *query, struct oyk_buf *out)
 	/* how often each genome was kept as an elite */
 	struct idset elite = { 0 }, sub = { 0 };
 	int status = 0;
-	if (sqlite3_prepare_v2(h, "SELECT genome_id, count(*) FROM populations "
-			       "WHERE run_id = ? AND origin = 'elite' GROUP BY "
-			       "genome_id", -1, &st, NULL) != SQLITE_OK)
-		return db_fail(out, h);
-	sqlite3_bind_int64(st, 1, run);
-	while ((r = sqlite3_step(st)) == SQLITE_ROW)
-		if (idset_put(&elite, (const char *)sqlite3_column_text(st, 0),
-			      sqlite3_column_int(st, 1)))
-			break;
-	sqlite3_finalize(st);
-	if (r != SQLITE_DONE) {
-		idset_free(&elite);
-		return r == SQLITE_ROW ? fail(out, 500, "out of memory")
-				       : db_fail(out, h);
-	}
+	if ((r = tree_elites(h, run, &elite, out)))
+		return r;
 	const char *sql = root[0]
 		? "SELECT g.id, g.parent_id, g.generation, g.fitness, l.label, "
 		  "l.born_generation FROM lineage l JOIN genomes g ON g.id = "

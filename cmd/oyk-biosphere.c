@@ -520,21 +520,10 @@ static int run_world(const struct args *A, struct oyk_biosphere *b,
 	return failed;
 }
 
-int main(int argc, char **argv)
+/* The process's settings for a World: the heap, and the signals that
+ * stop it. */
+static void take_signals(void)
 {
-	struct args A;
-	int done = parse_args(argc, argv, &A);
-	if (done >= 0)
-		return done;
-	const char *db = A.db, *roster = A.roster, *record = A.record;
-	long residents = A.residents, record_hz = A.record_hz;
-	uint64_t seed = A.seed;
-	int seeded = A.seeded, fast = A.fast, sandbox = A.sandbox;
-	double age_out = A.age_out, sustain_min = A.sustain_min;
-	double stall_d = A.stall_d, stall_w = A.stall_w;
-	int sustain_filter = A.sustain_filter;
-	char err[600];
-
 	/* A world is rebuilt on every despawn: let its few large blocks
 	 * come back from the heap instead of fresh pages from mmap, which
 	 * MuJoCo would then fault in, megabyte by megabyte, every time. */
@@ -549,6 +538,22 @@ int main(int argc, char **argv)
 	sigaction(SIGINT, &sa, NULL);
 	sigaction(SIGTERM, &sa, NULL);
 	sigaction(SIGALRM, &sa, NULL);
+}
+
+int main(int argc, char **argv)
+{
+	struct args A;
+	int done = parse_args(argc, argv, &A);
+	if (done >= 0)
+		return done;
+	const char *db = A.db, *roster = A.roster, *record = A.record;
+	long residents = A.residents, record_hz = A.record_hz;
+	uint64_t seed = A.seed;
+	int seeded = A.seeded, fast = A.fast, sandbox = A.sandbox;
+	double age_out = A.age_out;
+	char err[600];
+
+	take_signals();
 
 	struct oyk_rng rng, id_rng;
 	if (seeded) {
@@ -573,9 +578,9 @@ int main(int argc, char **argv)
 	 * loop, in a thread; a batch run waits for it, and stays
 	 * reproducible */
 	struct oyk_sustain *sus = NULL;
-	if (sustain_filter && !sandbox) {
+	if (A.sustain_filter && !sandbox) {
 		struct oyk_sustain_opts so = {
-			.db_path = db, .threshold = sustain_min,
+			.db_path = db, .threshold = A.sustain_min,
 			.background = !fast, .warn = on_warn, .ctx = &o,
 		};
 		if (!(sus = oyk_sustain_new(&so, err, sizeof err))) {
@@ -589,8 +594,8 @@ int main(int argc, char **argv)
 		.residents = (int)residents, .age_out = age_out,
 		.rng = &rng, .id_rng = seeded ? &id_rng : NULL,
 		.event = on_event, .warn = on_warn, .ctx = &o,
-		.sandbox = sandbox, .stall_distance = stall_d,
-		.stall_window = stall_w > 0 ? stall_w : -1,
+		.sandbox = sandbox, .stall_distance = A.stall_d,
+		.stall_window = A.stall_w > 0 ? A.stall_w : -1,
 	};
 	struct oyk_source_world world = { .source = src, .sustain = sus };
 	oyk_source_world_opts(&world, &bo);

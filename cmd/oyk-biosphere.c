@@ -111,8 +111,7 @@ static int write_failed(struct out *o)
 	if (errno == EPIPE || (errno == EINTR && stopping))
 		o->closed = 1;
 	else
-		fprintf(stderr, "%s: cannot write to stdout: %s\n", argv0,
-			strerror(errno));
+		tool_stdout_failed(argv0, errno);
 	o->failed = 1;
 	return -1;
 }

@@ -279,7 +279,7 @@ static int verify(const char *db_path, const struct oyk_verify_opts *vo)
 	oyk_buf_free(&b);
 	int status = OYK_EXIT_OK;
 	if (write_failed || fflush(stdout)) {
-		fprintf(stderr, "%s: stdout: write error\n", argv0);
+		tool_stdout_failed(argv0, 0);
 		status = OYK_EXIT_FAILURE;
 	} else if (rc < 0) {
 		fprintf(stderr, "%s: %s: %s\n", argv0, db_path, err);
@@ -511,7 +511,7 @@ int main(int argc, char **argv)
 	if (in != stdin)
 		fclose(in);
 	if (o.write_failed || fflush(stdout) || ferror(stdout)) {
-		fprintf(stderr, "%s: stdout: write error\n", argv0);
+		tool_stdout_failed(argv0, 0);
 		return OYK_EXIT_FAILURE;
 	}
 	return rc ? OYK_EXIT_FAILURE : o.status;

@@ -340,7 +340,7 @@ int main(int argc, char **argv)
 		return OYK_EXIT_FAILURE;
 	}
 	if (u.write_failed) {
-		fprintf(stderr, "%s: stdout: write error\n", argv0);
+		tool_stdout_failed(argv0, 0);
 		return OYK_EXIT_FAILURE;
 	}
 	return OYK_EXIT_OK;

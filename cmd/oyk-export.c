@@ -195,7 +195,7 @@ static int export_minari(const char *db_path, const char *dir,
 	if (rc == 0) {
 		printf("%s\n", rep.path);
 		if (fflush(stdout)) {
-			fprintf(stderr, "%s: stdout: write error\n", argv0);
+			tool_stdout_failed(argv0, 0);
 			return OYK_EXIT_FAILURE;
 		}
 		if (rep.skipped) {
@@ -602,8 +602,7 @@ int main(int argc, char **argv)
 		if (werr == EPIPE)
 			closed = 1; /* the reader has what it wanted */
 		else
-			fprintf(stderr, "%s: cannot write to stdout: %s\n", argv0,
-				strerror(werr));
+			tool_stdout_failed(argv0, werr);
 	}
 	oyk_buf_free(&b);
 	oyk_export_free(e);

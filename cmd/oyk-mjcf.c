@@ -132,7 +132,7 @@ int main(int argc, char **argv)
 	int werr = fwrite(out.data, 1, out.len, stdout) != out.len;
 	oyk_buf_free(&out);
 	if (werr || fflush(stdout) || ferror(stdout)) {
-		fprintf(stderr, "%s: stdout: write error\n", argv0);
+		tool_stdout_failed(argv0, 0);
 		return OYK_EXIT_FAILURE;
 	}
 	return status;

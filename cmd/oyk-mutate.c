@@ -109,12 +109,12 @@ int main(int argc, char **argv)
 	if (in != stdin)
 		fclose(in);
 	if (fflush(stdout) || ferror(stdout)) {
-		fprintf(stderr, "%s: stdout: write error\n", argv0);
+		tool_stdout_failed(argv0, 0);
 		return OYK_EXIT_FAILURE;
 	}
 	return status;
 write_error:
-	fprintf(stderr, "%s: stdout: write error\n", argv0);
+	tool_stdout_failed(argv0, 0);
 	oyk_lines_free(&lines);
 	oyk_buf_free(&out);
 	return OYK_EXIT_FAILURE;

@@ -96,7 +96,7 @@ int main(int argc, char **argv)
 	}
 	oyk_buf_free(&out);
 	if (fflush(stdout) || ferror(stdout)) {
-		fprintf(stderr, "%s: stdout: write error\n", argv0);
+		tool_stdout_failed(argv0, 0);
 		return OYK_EXIT_FAILURE;
 	}
 	return OYK_EXIT_OK;

@@ -311,7 +311,7 @@ int main(int argc, char **argv)
 	}
 	if (summary(&g, &res, path, (int)width, (int)height, ro.fps, duration,
 		    ro.density > 0 ? ro.density : OYK_DENSITY)) {
-		fprintf(stderr, "%s: stdout: write error\n", argv0);
+		tool_stdout_failed(argv0, 0);
 		return OYK_EXIT_FAILURE;
 	}
 	return status;

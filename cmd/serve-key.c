@@ -144,7 +144,7 @@ int serve_key_main(int argc, char **argv, const char *argv0,
 	}
 	oyk_db_close(db);
 	if (fflush(stdout) || ferror(stdout)) {
-		fprintf(stderr, "%s: stdout: write error\n", argv0);
+		tool_stdout_failed(argv0, 0);
 		return OYK_EXIT_FAILURE;
 	}
 	return status;

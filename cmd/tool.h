@@ -27,6 +27,15 @@ static inline int tool_common_option(int c, const char *argv0,
 	return OYK_EXIT_USAGE;
 }
 
+/* The one message for a failed write to standard output (errnum: its
+ * errno, 0 when not known); the failure exit code. */
+static inline int tool_stdout_failed(const char *argv0, int errnum)
+{
+	fprintf(stderr, "%s: stdout: write error%s%s\n", argv0,
+		errnum ? ": " : "", errnum ? strerror(errnum) : "");
+	return OYK_EXIT_FAILURE;
+}
+
 /* Say what is wrong with the command line; the usage exit code. */
 static inline int tool_usage_error(const char *argv0, const char *err)
 {

@@ -99,16 +99,11 @@ static void idset_free(struct idset *s)
 
 /* ---- answers ---- */
 
-static int fail(struct oyk_buf *out, int status, const char *msg)
-{
-	return oyk_json_error(out, status, msg);
-}
-
 static int db_fail(struct oyk_buf *out, sqlite3 *h)
 {
 	char msg[300];
 	oyk_db_sql_error(h, "cannot read the record", msg, sizeof msg);
-	return fail(out, 503, msg);
+	return oyk_json_error(out, 503, msg);
 }
 
 static int hexval(int c)
@@ -193,18 +188,18 @@ static int tree_query(const char *query, struct tree_query *q,
 	if ((r = arg(query, "run", v, sizeof v)) &&
 	    (r < 0 || oyk_parse_long(v, 1, 1L << 62, &q->run, "run", err,
 				     sizeof err)))
-		return fail(out, 400, r < 0 ? "run: malformed" : err);
+		return oyk_json_error(out, 400, r < 0 ? "run: malformed" : err);
 	if ((r = arg(query, "depth", v, sizeof v)) &&
 	    (r < 0 || oyk_parse_long(v, 0, 1L << 40, &q->depth, "depth", err,
 				     sizeof err)))
-		return fail(out, 400, r < 0 ? "depth: malformed" : err);
+		return oyk_json_error(out, 400, r < 0 ? "depth: malformed" : err);
 	if ((r = arg(query, "limit", v, sizeof v)) &&
 	    (r < 0 || oyk_parse_long(v, 1, OYK_TREE_MAX_LIMIT, &q->limit,
 				     "limit", err, sizeof err)))
-		return fail(out, 400, r < 0 ? "limit: malformed" : err);
+		return oyk_json_error(out, 400, r < 0 ? "limit: malformed" : err);
 	if ((r = arg(query, "root", v, sizeof v))) {
 		if (r < 0 || !oyk_id_valid(v))
-			return fail(out, 400, "root: not a genome id (32 "
+			return oyk_json_error(out, 400, "root: not a genome id (32 "
 				    "lower-case hex digits)");
 		memcpy(q->root, v, sizeof q->root);
 	}
@@ -216,7 +211,7 @@ static int tree_query(const char *query, struct tree_query *q,
 		if (!colon || oyk_parse_long(v, 0, 1L << 62, &q->after_born,
 					     "after", err, sizeof err) ||
 		    !oyk_id_valid(colon + 1))
-			return fail(out, 400, "after: not a cursor (the "
+			return oyk_json_error(out, 400, "after: not a cursor (the "
 				    "\"next\" of the page before)");
 		memcpy(q->after_id, colon + 1, sizeof q->after_id);
 	}
@@ -244,14 +239,14 @@ static int tree_root(sqlite3 *h, const char *root, long *run, char *label,
 		*root_born = sqlite3_column_int64(st, 2);
 		if (*run && rr != *run) {
 			sqlite3_finalize(st);
-			return fail(out, 400, "root: not a genome of that "
+			return oyk_json_error(out, 400, "root: not a genome of that "
 				    "run");
 		}
 		*run = rr;
 	}
 	sqlite3_finalize(st);
 	if (r != SQLITE_ROW)
-		return r == SQLITE_DONE ? fail(out, 404, "root: no such "
+		return r == SQLITE_DONE ? oyk_json_error(out, 404, "root: no such "
 					       "genome")
 					: db_fail(out, h);
 	return 0;
@@ -276,7 +271,7 @@ static int tree_elites(sqlite3 *h, long run, struct idset *elite,
 	sqlite3_finalize(st);
 	if (r != SQLITE_DONE) {
 		idset_free(elite);
-		return r == SQLITE_ROW ? fail(out, 500, "out of memory")
+		return r == SQLITE_ROW ? oyk_json_error(out, 500, "out of memory")
 				       : db_fail(out, h);
 	}
 	return 0;
@@ -364,7 +359,7 @@ int oyk_tree_nodes(sqlite3 *h, const char *query, struct oyk_buf *out)
 			if (strcmp(id, root) && idset_find(&sub, parent) < 0)
 				continue;
 			if (idset_put(&sub, id, 1)) {
-				status = fail(out, 500, "out of memory");
+				status = oyk_json_error(out, 500, "out of memory");
 				break;
 			}
 		}
@@ -402,10 +397,10 @@ int oyk_tree_nodes(sqlite3 *h, const char *query, struct oyk_buf *out)
 int oyk_tree_ancestry(sqlite3 *h, const char *id, struct oyk_buf *out)
 {
 	if (!oyk_id_valid(id))
-		return fail(out, 400, "not a genome id (32 lower-case hex "
+		return oyk_json_error(out, 400, "not a genome id (32 lower-case hex "
 			    "digits)");
 	if (!h)
-		return fail(out, 404, "no such genome");
+		return oyk_json_error(out, 404, "no such genome");
 	sqlite3_stmt *st;
 	if (sqlite3_prepare_v2(h, "SELECT g.id, g.parent_id, g.generation, "
 			       "g.fitness, l.label, l.born_generation, g.run_id "
@@ -443,7 +438,7 @@ int oyk_tree_ancestry(sqlite3 *h, const char *id, struct oyk_buf *out)
 	if (r != SQLITE_ROW && r != SQLITE_DONE)
 		return db_fail(out, h);
 	if (!n)
-		return fail(out, 404, "no such genome");
+		return oyk_json_error(out, 404, "no such genome");
 	/* a parent missing from the record ends the path early */
 	oyk_buf_printf(out, "],\"count\":%ld,\"complete\":%s}", n,
 		       r == SQLITE_ROW ? "true" : "false");

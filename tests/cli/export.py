@@ -373,7 +373,7 @@ def main():
         ok("-o a device writes it, never replaces it", stat.S_ISCHR(os.stat("/dev/full").st_mode))
         r = subprocess.run(f"'{BIN}/oyk-export' --db '{db}' --table genomes >/dev/full", shell=True,
                            capture_output=True)
-        eq("stdout full", (r.returncode, b"cannot write to stdout" in r.stderr), (1, True))
+        eq("stdout full", (r.returncode, b"oyk-export: stdout: write error: No space left on device" in r.stderr), (1, True))
 
     # -o: the mode a new file gets, or the replaced one's; a link's file replaced
     out = os.path.join(TMP, "mode.csv")

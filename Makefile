@@ -166,7 +166,8 @@ $(B)/web/index.html: $(WEB_SRC) $(MAN_PAGES) web/node_modules/.package-lock.json
 	$(Q)sh web/build.sh $(B)/web
 
 # Unit tests run from the repository root so fixtures are found.
-test-unit: $(UNITS)
+# (test_site runs the tools built beside it, in $(B)/bin)
+test-unit: $(UNITS) $(BINS)
 	$(Q)$(T) sh tests/run-unit.sh $(UNITS)
 
 # The test clients' npm packages (tests/package.json, pinned by its lock);

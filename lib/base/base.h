@@ -237,6 +237,12 @@ int oyk_line_blank(const char *s, size_t n);
 void oyk_json_print(struct oyk_buf *b, const json_t *v);
 /* Append the n bytes of UTF-8 text s as a JSON string literal. */
 void oyk_json_print_string(struct oyk_buf *b, const char *s, size_t n);
+/* Append fmt as oyk_buf_printf does, where %j is a C string printed as
+ * a JSON string through the one escaper (quotes included; NULL is null):
+ * every string of a JSON text goes through it, none by "\"%s\"". Takes
+ * %s %c %d %i %u %x with l, ll or z, %f %g %e, their flags, width and
+ * precision, and %%. */
+void oyk_json_printf(struct oyk_buf *b, const char *fmt, ...);
 /* Make b the JSON error answer {"error": msg} (whatever it held); returns
  * status, so that `return oyk_json_error(out, 404, "...")` answers. */
 int oyk_json_error(struct oyk_buf *b, int status, const char *msg);

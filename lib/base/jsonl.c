@@ -1,4 +1,5 @@
 /* jsonl — reading JSON Lines: lines of any length, records as objects. */
+#include <stdarg.h>
 #include <errno.h>
 #include <stdlib.h>
 #include <string.h>
@@ -85,6 +86,83 @@ static size_t utf8_len(unsigned char c)
 {
 	return c < 0x80 ? 1 : c >= 0xc2 && c <= 0xdf ? 2
 	       : c >= 0xe0 && c <= 0xef ? 3 : c >= 0xf0 && c <= 0xf4 ? 4 : 0;
+}
+
+/* One conversion of oyk_json_printf other than %j and %%, by printf. */
+static void one(struct oyk_buf *b, const char *spec, char conv, int l, int z,
+		va_list *ap)
+{
+	int u = conv == 'u' || conv == 'x';
+	switch (conv) {
+	case 's':
+		oyk_buf_printf(b, spec, va_arg(*ap, const char *));
+		break;
+	case 'c':
+		oyk_buf_printf(b, spec, va_arg(*ap, int));
+		break;
+	case 'f': case 'g': case 'e':
+		oyk_buf_printf(b, spec, va_arg(*ap, double));
+		break;
+	case 'd': case 'i': case 'u': case 'x':
+		if (z)
+			oyk_buf_printf(b, spec, va_arg(*ap, size_t));
+		else if (l == 2 && u)
+			oyk_buf_printf(b, spec, va_arg(*ap, unsigned long long));
+		else if (l == 2)
+			oyk_buf_printf(b, spec, va_arg(*ap, long long));
+		else if (l == 1 && u)
+			oyk_buf_printf(b, spec, va_arg(*ap, unsigned long));
+		else if (l == 1)
+			oyk_buf_printf(b, spec, va_arg(*ap, long));
+		else if (u)
+			oyk_buf_printf(b, spec, va_arg(*ap, unsigned));
+		else
+			oyk_buf_printf(b, spec, va_arg(*ap, int));
+		break;
+	default:
+		oyk_buf_puts(b, spec); /* not ours: shown, so a test sees it */
+	}
+}
+
+void oyk_json_printf(struct oyk_buf *b, const char *fmt, ...)
+{
+	va_list ap;
+	va_start(ap, fmt);
+	const char *p = fmt;
+	while (*p) {
+		const char *pct = strchr(p, '%');
+		if (!pct) {
+			oyk_buf_puts(b, p);
+			break;
+		}
+		oyk_buf_append(b, p, (size_t)(pct - p));
+		const char *q = pct + 1;
+		char spec[24] = "%";
+		size_t k = 1;
+		int l = 0, z = 0;
+		while (*q && strchr("-+ #0123456789.", *q) && k < 16)
+			spec[k++] = *q++;
+		while (*q == 'l' && l < 2)
+			spec[k++] = *q++, l++;
+		if (*q == 'z')
+			spec[k++] = *q++, z = 1;
+		char conv = *q ? *q++ : '\0';
+		spec[k++] = conv;
+		spec[k] = '\0';
+		if (conv == 'j') {
+			const char *s = va_arg(ap, const char *);
+			if (s)
+				oyk_json_print_string(b, s, strlen(s));
+			else
+				oyk_buf_puts(b, "null");
+		} else if (conv == '%') {
+			oyk_buf_puts(b, "%");
+		} else {
+			one(b, spec, conv, l, z, &ap);
+		}
+		p = q;
+	}
+	va_end(ap);
 }
 
 void oyk_json_print_string(struct oyk_buf *b, const char *s, size_t n)

@@ -144,8 +144,8 @@ static void event_head(struct oyk_biosphere *b, const char *type,
 		       const struct oyk_resident *r, int slot, double now)
 {
 	oyk_buf_reset(&b->ev);
-	oyk_buf_printf(&b->ev, "{\"type\":\"%s\",\"creature_id\":\"%s\","
-			       "\"lineage\":", type, creature_id(r));
+	oyk_json_printf(&b->ev, "{\"type\":%j,\"creature_id\":%j,"
+			        "\"lineage\":", type, creature_id(r));
 	oyk_json_print_string(&b->ev, r->who.lineage, strlen(r->who.lineage));
 	oyk_buf_printf(&b->ev, ",\"slot\":%d,\"t\":", slot);
 	oyk_buf_real(&b->ev, oyk_biosphere_time(b));
@@ -161,8 +161,8 @@ static int spawned(struct oyk_biosphere *b, int i, double now)
 	event_head(b, "resident_spawned", r, i, now);
 	oyk_buf_puts(&b->ev, ",\"fitness_origin\":");
 	oyk_buf_real(&b->ev, r->who.fitness_origin);
-	oyk_buf_printf(&b->ev, ",\"source\":\"%s\",\"pose\":{\"x\":",
-		       oyk_draw_kind_name(r->who.kind));
+	oyk_json_printf(&b->ev, ",\"source\":%j,\"pose\":{\"x\":",
+		        oyk_draw_kind_name(r->who.kind));
 	oyk_buf_real(&b->ev, r->pose.x);
 	oyk_buf_puts(&b->ev, ",\"y\":");
 	oyk_buf_real(&b->ev, r->pose.y);
@@ -182,8 +182,8 @@ static int spawned(struct oyk_biosphere *b, int i, double now)
 		return 0;
 	/* for the agent only (oyk-serve keeps it off the public stream) */
 	oyk_buf_reset(&b->ev);
-	oyk_buf_printf(&b->ev, "{\"type\":\"embed_granted\",\"slot\":\"%s\","
-		       "\"creature_id\":\"%s\",\"name\":", r->slot, creature_id(r));
+	oyk_json_printf(&b->ev, "{\"type\":\"embed_granted\",\"slot\":%j,"
+		        "\"creature_id\":%j,\"name\":", r->slot, creature_id(r));
 	oyk_json_print_string(&b->ev, r->name, strlen(r->name));
 	oyk_buf_puts(&b->ev, ",\"lineage\":");
 	oyk_json_print_string(&b->ev, r->who.lineage, strlen(r->who.lineage));
@@ -200,8 +200,8 @@ static int despawned(struct oyk_biosphere *b, int i, enum oyk_despawn why,
 	double age = r->in_model ? now - r->born : 0.0;
 	tell(b, OYK_WATCH_LEAVING, i, why);
 	event_head(b, "resident_despawned", r, i, now);
-	oyk_buf_printf(&b->ev, ",\"reason\":\"%s\",\"age_seconds\":",
-		       despawn_names[why]);
+	oyk_json_printf(&b->ev, ",\"reason\":%j,\"age_seconds\":",
+		        despawn_names[why]);
 	clock_real(&b->ev, age);
 	oyk_buf_puts(&b->ev, "}");
 	remember(b, now, why, age);
@@ -215,9 +215,9 @@ static int despawned(struct oyk_biosphere *b, int i, enum oyk_despawn why,
 		dist = hypot(q[0] - r->spawn_xy[0], q[1] - r->spawn_xy[1]);
 	}
 	oyk_buf_reset(&b->ev);
-	oyk_buf_printf(&b->ev, "{\"type\":\"embed_terminated\",\"slot\":\"%s\","
-		       "\"creature_id\":\"%s\",\"reason\":\"%s\",\"lifespan_s\":",
-		       r->slot, creature_id(r), despawn_names[why]);
+	oyk_json_printf(&b->ev, "{\"type\":\"embed_terminated\",\"slot\":%j,"
+		        "\"creature_id\":%j,\"reason\":%j,\"lifespan_s\":",
+		        r->slot, creature_id(r), despawn_names[why]);
 	clock_real(&b->ev, r->in_model ? life : 0.0);
 	oyk_buf_puts(&b->ev, ",\"distance\":");
 	clock_real(&b->ev, dist);
@@ -708,8 +708,8 @@ static int observe(struct oyk_biosphere *b, int i)
 	const double *sd = b->d->sensordata + r->sensor;
 	const double *q = b->d->qpos + r->qpos;
 	oyk_buf_reset(&b->ev);
-	oyk_buf_printf(&b->ev, "{\"type\":\"step_observation\",\"slot\":\"%s\","
-		       "\"step\":%ld,\"t\":", r->slot, r->obs_k);
+	oyk_json_printf(&b->ev, "{\"type\":\"step_observation\",\"slot\":%j,"
+		        "\"step\":%ld,\"t\":", r->slot, r->obs_k);
 	oyk_buf_real(&b->ev, round(since * 0.002 * 1e6) / 1e6);
 	oyk_buf_puts(&b->ev, ",\"joint_angles\":");
 	f32s(&b->ev, sd, nj);
@@ -736,8 +736,8 @@ static int observe(struct oyk_biosphere *b, int i)
 	qsort(nb, (size_t)n, sizeof *nb, by_distance);
 	for (int k = 0; k < n; k++) {
 		const struct oyk_resident *o = &b->r[nb[k].j];
-		oyk_buf_printf(&b->ev, "%s{\"creature_id\":\"%s\",\"lineage\":",
-			       k ? "," : "", creature_id(o));
+		oyk_json_printf(&b->ev, "%s{\"creature_id\":%j,\"lineage\":",
+			        k ? "," : "", creature_id(o));
 		oyk_json_print_string(&b->ev, o->who.lineage, strlen(o->who.lineage));
 		oyk_buf_puts(&b->ev, ",\"relative_position\":");
 		f32s(&b->ev, nb[k].rel, 3);
@@ -953,9 +953,9 @@ void oyk_biosphere_stats(const struct oyk_biosphere *b, struct oyk_buf *out,
 			    "\"despawns_last_hour\":%ld,\"despawns_by_reason\":{",
 		       b->n, spawns, despawns);
 	for (int k = 0; k < N_WORLD_REASONS; k++)
-		oyk_buf_printf(out, "%s\"%s\":%ld", k ? "," : "",
-			       despawn_names[world_reasons[k]],
-			       by[world_reasons[k]]);
+		oyk_json_printf(out, "%s%j:%ld", k ? "," : "",
+			        despawn_names[world_reasons[k]],
+			        by[world_reasons[k]]);
 	oyk_buf_puts(out, "},\"mean_resident_age\":");
 	clock_real(out, b->n ? ages / b->n : 0.0);
 	oyk_buf_puts(out, ",\"mean_lifespan\":");

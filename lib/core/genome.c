@@ -417,9 +417,9 @@ void oyk_genome_print(struct oyk_buf *b, const struct oyk_genome *g,
 		      const json_t *extra)
 {
 	int nj = oyk_genome_joints(g), in = oyk_genome_inputs(g);
-	oyk_buf_printf(b, "{\"id\":\"%s\",\"parent_id\":", g->id);
+	oyk_json_printf(b, "{\"id\":%j,\"parent_id\":", g->id);
 	if (g->parent_id[0])
-		oyk_buf_printf(b, "\"%s\"", g->parent_id);
+		oyk_json_printf(b, "%j", g->parent_id);
 	else
 		oyk_buf_puts(b, "null");
 	oyk_buf_printf(b, ",\"generation\":%lld,\"body\":{\"segments\":[",

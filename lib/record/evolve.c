@@ -326,18 +326,18 @@ static void announce(struct evolution *e, int fresh, double best, double mean)
 	oyk_buf_real(&b, best);
 	oyk_buf_puts(&b, ",\"mean_fitness\":");
 	oyk_buf_real(&b, mean);
-	oyk_buf_printf(&b, ",\"population_size\":%d,\"run_id\":%lld,"
-		       "\"best_id\":\"%s\",\"best_new_id\":\"%s\"}",
-		       OYK_POP_SIZE, (long long)e->run_id, e->pop[0].g.id,
-		       newest->g.id);
+	oyk_json_printf(&b, ",\"population_size\":%d,\"run_id\":%lld,"
+		        "\"best_id\":%j,\"best_new_id\":%j}",
+		        OYK_POP_SIZE, (long long)e->run_id, e->pop[0].g.id,
+		        newest->g.id);
 	emit(e, &b);
 	if (!e->has_best || best > e->best) {
 		oyk_buf_reset(&b);
-		oyk_buf_printf(&b, "{\"type\":\"new_best\",\"creature_id\":\"%s\","
-			       "\"fitness\":", e->pop[0].g.id);
+		oyk_json_printf(&b, "{\"type\":\"new_best\",\"creature_id\":%j,"
+			        "\"fitness\":", e->pop[0].g.id);
 		oyk_buf_real(&b, best);
-		oyk_buf_printf(&b, ",\"lineage\":\"%s\",\"generation\":%ld}",
-			       e->pop[0].lineage.label, e->next);
+		oyk_json_printf(&b, ",\"lineage\":%j,\"generation\":%ld}",
+			        e->pop[0].lineage.label, e->next);
 		emit(e, &b);
 		e->has_best = 1;
 		e->best = best;

@@ -634,7 +634,7 @@ static double bound_above(float x, double step, double least)
 
 static void str_member(struct oyk_buf *b, const char *key, const char *v)
 {
-	oyk_buf_printf(b, ", \"%s\": ", key);
+	oyk_json_printf(b, ", %j: ", key);
 	oyk_json_print_string(b, v, strlen(v));
 }
 

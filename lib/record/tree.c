@@ -157,8 +157,8 @@ static void node(struct oyk_buf *out, int comma, const char *id,
 	char own[32];
 	if (!label)
 		label = oyk_lineage_label(own, gen, id);
-	oyk_buf_printf(out, "%s{\"id\":\"%s\",\"parent\":", comma ? "," : "",
-		       id);
+	oyk_json_printf(out, "%s{\"id\":%j,\"parent\":", comma ? "," : "",
+		        id);
 	if (parent)
 		oyk_json_print_string(out, parent, strlen(parent));
 	else
@@ -166,8 +166,8 @@ static void node(struct oyk_buf *out, int comma, const char *id,
 	oyk_buf_printf(out, ",\"generation\":%lld,\"born\":%lld,\"fitness\":",
 		       gen, born);
 	oyk_buf_real(out, fitness);
-	oyk_buf_printf(out, ",\"origin\":\"%s\",\"elite\":%d,\"lineage\":",
-		       origin_of(parent, born), elite);
+	oyk_json_printf(out, ",\"origin\":%j,\"elite\":%d,\"lineage\":",
+		        origin_of(parent, born), elite);
 	oyk_json_print_string(out, label, strlen(label));
 	oyk_buf_puts(out, "}");
 }
@@ -337,7 +337,7 @@ int oyk_tree_nodes(sqlite3 *h, const char *query, struct oyk_buf *out)
 				     : (root[0] ? root_born : 0) + depth);
 	oyk_buf_printf(out, "{\"run_id\":%ld,\"root\":", run);
 	if (root[0])
-		oyk_buf_printf(out, "\"%s\"", root);
+		oyk_json_printf(out, "%j", root);
 	else
 		oyk_buf_puts(out, "null");
 	oyk_buf_puts(out, ",\"depth\":");
@@ -420,9 +420,9 @@ int oyk_tree_ancestry(sqlite3 *h, const char *id, struct oyk_buf *out)
 		const char *parent = (const char *)sqlite3_column_text(st, 1);
 		long long gen = sqlite3_column_int64(st, 2);
 		if (!n)
-			oyk_buf_printf(out, "{\"id\":\"%s\",\"run_id\":%lld,"
-					    "\"ancestry\":[", id,
-				       (long long)sqlite3_column_int64(st, 6));
+			oyk_json_printf(out, "{\"id\":%j,\"run_id\":%lld,"
+					     "\"ancestry\":[", id,
+				        (long long)sqlite3_column_int64(st, 6));
 		node(out, n++ > 0, cur, parent, gen,
 		     sqlite3_column_type(st, 5) == SQLITE_NULL
 			     ? gen : sqlite3_column_int64(st, 5),

@@ -257,9 +257,9 @@ void oyk_verify_free(struct oyk_verify *v)
 
 void oyk_verify_print(struct oyk_buf *b, const struct oyk_verify_result *r)
 {
-	oyk_buf_printf(b, "{\"id\":\"%s\",\"run_id\":%lld,\"generation\":%ld,"
-		       "\"ok\":%s,\"fitness\":", r->id, (long long)r->run_id,
-		       r->generation, r->ok ? "true" : "false");
+	oyk_json_printf(b, "{\"id\":%j,\"run_id\":%lld,\"generation\":%ld,"
+		        "\"ok\":%s,\"fitness\":", r->id, (long long)r->run_id,
+		        r->generation, r->ok ? "true" : "false");
 	oyk_buf_real(b, r->fitness);
 	oyk_buf_puts(b, ",\"replayed_fitness\":");
 	if (isfinite(r->replayed_fitness) && !r->error[0])
@@ -269,14 +269,14 @@ void oyk_verify_print(struct oyk_buf *b, const struct oyk_verify_result *r)
 	oyk_buf_printf(b, ",\"fitness_ok\":%s,\"trajectory\":",
 		       r->fitness_ok ? "true" : "false");
 	if (r->has_traj)
-		oyk_buf_printf(b, "{\"hz\":%d,\"samples\":%ld,\"sha256\":\"%s\","
-			       "\"stored_ok\":%s,\"replayed_sha256\":%s%s%s,"
-			       "\"replayed_ok\":%s}", r->hz, r->samples,
-			       r->sha256, r->stored_ok ? "true" : "false",
-			       r->replayed_sha256[0] ? "\"" : "",
-			       r->replayed_sha256[0] ? r->replayed_sha256 : "null",
-			       r->replayed_sha256[0] ? "\"" : "",
-			       r->replayed_ok ? "true" : "false");
+		oyk_json_printf(b, "{\"hz\":%d,\"samples\":%ld,\"sha256\":%j,"
+			        "\"stored_ok\":%s,\"replayed_sha256\":%s%s%s,"
+			        "\"replayed_ok\":%s}", r->hz, r->samples,
+			        r->sha256, r->stored_ok ? "true" : "false",
+			        r->replayed_sha256[0] ? "\"" : "",
+			        r->replayed_sha256[0] ? r->replayed_sha256 : "null",
+			        r->replayed_sha256[0] ? "\"" : "",
+			        r->replayed_ok ? "true" : "false");
 	else
 		oyk_buf_puts(b, "null");
 	if (r->error[0]) {

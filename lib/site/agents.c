@@ -397,10 +397,10 @@ static void session_open(struct oyk_agent *s)
 	oyk_buf_printf(&b, "{\"type\":\"session_open\",\"session\":%lld,"
 		       "\"workspace\":", (long long)s->session);
 	oyk_json_print_string(&b, s->owner.workspace, strlen(s->owner.workspace));
-	oyk_buf_printf(&b, ",\"tier\":\"%s\",\"quota\":{\"concurrent_agents\":%d,"
-		       "\"agents_live\":%d,\"minutes_per_day\":",
-		       oyk_tier_name(s->owner.tier), q.concurrent,
-		       live_agents(s->all, s->owner.workspace_id));
+	oyk_json_printf(&b, ",\"tier\":%j,\"quota\":{\"concurrent_agents\":%d,"
+		        "\"agents_live\":%d,\"minutes_per_day\":",
+		        oyk_tier_name(s->owner.tier), q.concurrent,
+		        live_agents(s->all, s->owner.workspace_id));
 	if (q.minutes_per_day)
 		oyk_buf_printf(&b, "%d", q.minutes_per_day);
 	else
@@ -541,7 +541,7 @@ static void world_say(struct oyk_agent *s, const char *type, const double *act)
 	if (!s->slot[0])
 		return; /* no body: nothing to say about it */
 	struct oyk_buf b = OYK_BUF_INIT;
-	oyk_buf_printf(&b, "{\"type\":\"%s\",\"slot\":\"%s\"", type, s->slot);
+	oyk_json_printf(&b, "{\"type\":%j,\"slot\":%j", type, s->slot);
 	if (act) {
 		oyk_buf_puts(&b, ",\"action\":[");
 		for (int i = 0; i < s->n_joints; i++) {
@@ -600,10 +600,11 @@ static void sandbox_state(void *ctx, int running, int status)
 		return;
 	}
 	/* it ended: whatever it held is gone */
-	char line[128];
-	int n = snprintf(line, sizeof line, "{\"type\":\"embed_terminated\","
-			 "\"slot\":\"%s\",\"reason\":\"stopped\"}", b->slot);
-	oyk_agents_world_line(a, line, (size_t)n);
+	struct oyk_buf line = OYK_BUF_INIT;
+	oyk_json_printf(&line, "{\"type\":\"embed_terminated\",\"slot\":%j,"
+			"\"reason\":\"stopped\"}", b->slot);
+	oyk_agents_world_line(a, line.data, line.len);
+	oyk_buf_free(&line);
 }
 
 static void sandbox_log(void *ctx, const char *msg)
@@ -720,8 +721,8 @@ static void embody(struct oyk_agent *s, int respawn)
 	else
 		snprintf(name, sizeof name, "agent-%.8s", s->body.id);
 	struct oyk_buf b = OYK_BUF_INIT;
-	oyk_buf_printf(&b, "{\"type\":\"embody\",\"slot\":\"%s\",\"name\":",
-		       s->slot);
+	oyk_json_printf(&b, "{\"type\":\"embody\",\"slot\":%j,\"name\":",
+		        s->slot);
 	oyk_json_print_string(&b, name, strlen(name));
 	oyk_buf_printf(&b, ",\"step_hz\":%d,\"lineage\":", s->req.step_hz);
 	oyk_json_print_string(&b, s->lineage, strlen(s->lineage));
@@ -898,10 +899,11 @@ void oyk_agents_world_gone(struct oyk_agents *a)
 	for (struct oyk_agent *s = a->list; s; s = s->next) {
 		if (s->sandbox || !s->slot[0])
 			continue;
-		char text[128];
-		int n = snprintf(text, sizeof text, "{\"type\":\"embed_terminated\","
-				 "\"slot\":\"%s\",\"reason\":\"stopped\"}", s->slot);
-		struct line *l = line_new(text, (size_t)n);
+		struct oyk_buf text = OYK_BUF_INIT;
+		oyk_json_printf(&text, "{\"type\":\"embed_terminated\","
+				"\"slot\":%j,\"reason\":\"stopped\"}", s->slot);
+		struct line *l = line_new(text.data, text.len);
+		oyk_buf_free(&text);
 		*s->in_tail = l;
 		s->in_tail = &l->next;
 	}
@@ -940,20 +942,20 @@ static void grant(struct oyk_agent *s, json_t *ev)
 		return;
 	}
 	struct oyk_buf b = OYK_BUF_INIT;
-	oyk_buf_printf(&b, "{\"type\":\"embody_grant\",\"slot\":\"%s\","
-		       "\"creature_id\":", s->slot);
+	oyk_json_printf(&b, "{\"type\":\"embody_grant\",\"slot\":%j,"
+		        "\"creature_id\":", s->slot);
 	oyk_json_print_string(&b, s->creature_id, strlen(s->creature_id));
-	oyk_buf_printf(&b, ",\"genome_id\":\"%s\",\"lineage\":", s->body.id);
+	oyk_json_printf(&b, ",\"genome_id\":%j,\"lineage\":", s->body.id);
 	oyk_json_print_string(&b, s->lineage, strlen(s->lineage));
 	oyk_buf_puts(&b, ",\"name\":");
 	oyk_json_print_string(&b, name ? name : "", name ? strlen(name) : 0);
-	oyk_buf_printf(&b, ",\"surface\":\"%s\",\"n_joints\":%d,\"step_hz\":%d,"
-		       "\"latency_budget_ms\":%d,\"auto_respawn\":%s,"
-		       "\"body_source\":\"%s\",\"body\":",
-		       s->req.sandbox ? "sandbox" : "biosphere", s->n_joints,
-		       s->req.step_hz, s->req.budget_ms,
-		       s->req.auto_respawn ? "true" : "false",
-		       oyk_embed_source_name(s->req.source));
+	oyk_json_printf(&b, ",\"surface\":%j,\"n_joints\":%d,\"step_hz\":%d,"
+		        "\"latency_budget_ms\":%d,\"auto_respawn\":%s,"
+		        "\"body_source\":%j,\"body\":",
+		        s->req.sandbox ? "sandbox" : "biosphere", s->n_joints,
+		        s->req.step_hz, s->req.budget_ms,
+		        s->req.auto_respawn ? "true" : "false",
+		        oyk_embed_source_name(s->req.source));
 	oyk_genome_print(&b, &s->body, NULL);
 	oyk_buf_puts(&b, "}");
 	send_buf(s, &b);
@@ -1033,8 +1035,8 @@ static void end_embodiment(struct oyk_agent *s, const char *reason,
 	s->record_id = 0;
 	if (s->state != CLOSING) {
 		struct oyk_buf b = OYK_BUF_INIT;
-		oyk_buf_printf(&b, "{\"type\":\"terminated\",\"slot\":\"%s\","
-			       "\"reason\":\"%s\",\"lifespan_s\":", s->slot, reason);
+		oyk_json_printf(&b, "{\"type\":\"terminated\",\"slot\":%j,"
+			        "\"reason\":%j,\"lifespan_s\":", s->slot, reason);
 		oyk_buf_real(&b, round(lifespan * 1000) / 1000);
 		oyk_buf_puts(&b, ",\"distance_traveled\":");
 		oyk_buf_real(&b, round(dist * 1e6) / 1e6);

@@ -248,9 +248,9 @@ static int lineage(struct oyk_api *a, struct oyk_buf *out)
 		char own[32];
 		if (!label)
 			label = oyk_lineage_label(own, gen, id);
-		oyk_buf_printf(out, "%s{\"id\":\"%s\",\"id_short\":\"%.8s\","
-				    "\"generation\":%lld,\"fitness\":", n++ ? "," : "",
-			       id, id, gen);
+		oyk_json_printf(out, "%s{\"id\":%j,\"id_short\":\"%.8s\","
+				     "\"generation\":%lld,\"fitness\":", n++ ? "," : "",
+			        id, id, gen);
 		oyk_buf_real_or_null(out, sqlite3_column_double(st, 2));
 		oyk_buf_printf(out, ",\"n_segments\":%d,\"n_joints\":%d,"
 				    "\"lineage\":", sqlite3_column_int(st, 3),
@@ -258,7 +258,7 @@ static int lineage(struct oyk_api *a, struct oyk_buf *out)
 		oyk_json_print_string(out, label, strlen(label));
 		oyk_buf_puts(out, ",\"parent_id\":");
 		if (parent)
-			oyk_buf_printf(out, "\"%s\"", parent);
+			oyk_json_printf(out, "%j", parent);
 		else
 			oyk_buf_puts(out, "null");
 		oyk_buf_puts(out, "}");
@@ -430,8 +430,8 @@ static int biosphere(const struct oyk_live *live, struct oyk_buf *out)
 		       live->residents_count);
 	for (int i = 0; i < live->residents_count; i++) {
 		const struct oyk_live_resident *r = &live->residents[i];
-		oyk_buf_printf(out, "%s{\"creature_id\":\"%s\",\"lineage\":",
-			       i ? "," : "", r->id);
+		oyk_json_printf(out, "%s{\"creature_id\":%j,\"lineage\":",
+			        i ? "," : "", r->id);
 		oyk_json_print_string(out, r->lineage, strlen(r->lineage));
 		oyk_buf_puts(out, ",\"fitness_origin\":");
 		oyk_buf_real_or_null(out, r->fitness_origin);

@@ -147,11 +147,11 @@ int oyk_api_dataset_genomes(struct oyk_api *a, const char *q,
 		char own[32];
 		if (!label)
 			label = oyk_lineage_label(own, gen, id);
-		oyk_buf_printf(out, "%s{\"id\":\"%s\",\"run_id\":%lld,"
-			       "\"parent_id\":", i ? "," : "", id,
-			       (long long)sqlite3_column_int64(row, 1));
+		oyk_json_printf(out, "%s{\"id\":%j,\"run_id\":%lld,"
+			        "\"parent_id\":", i ? "," : "", id,
+			        (long long)sqlite3_column_int64(row, 1));
 		if (parent)
-			oyk_buf_printf(out, "\"%s\"", parent);
+			oyk_json_printf(out, "%j", parent);
 		else
 			oyk_buf_puts(out, "null");
 		oyk_buf_printf(out, ",\"generation\":%lld,\"fitness\":", gen);

@@ -134,13 +134,13 @@ static void traj_json(struct oyk_buf *out, const char *id,
 {
 	long n = t->n;
 	int nj = t->n_joints;
-	oyk_buf_printf(out, "{\"genome_id\":\"%s\",\"run_id\":%lld,"
-		       "\"generation\":%ld,\"hz\":%d,\"n_joints\":%d,"
-		       "\"n_samples\":%ld,\"fitness\":", id,
-		       (long long)info->run_id, info->generation, t->hz, nj, n);
+	oyk_json_printf(out, "{\"genome_id\":%j,\"run_id\":%lld,"
+		        "\"generation\":%ld,\"hz\":%d,\"n_joints\":%d,"
+		        "\"n_samples\":%ld,\"fitness\":", id,
+		        (long long)info->run_id, info->generation, t->hz, nj, n);
 	oyk_buf_real_or_null(out, info->fitness);
-	oyk_buf_printf(out, ",\"sha256\":\"%s\",\"columns\":{\"t\":[",
-		       info->sha256);
+	oyk_json_printf(out, ",\"sha256\":%j,\"columns\":{\"t\":[",
+		        info->sha256);
 	for (long i = 0; i < n; i++) {
 		if (i)
 			oyk_buf_append(out, ",", 1);

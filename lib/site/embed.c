@@ -470,7 +470,7 @@ int oyk_embed_record_recover(struct oyk_db *db, char *err, size_t errsz)
 
 void oyk_embed_error(struct oyk_buf *b, const char *code, const char *message)
 {
-	oyk_buf_printf(b, "{\"type\":\"error\",\"code\":\"%s\",\"message\":", code);
+	oyk_json_printf(b, "{\"type\":\"error\",\"code\":%j,\"message\":", code);
 	oyk_json_print_string(b, message, strlen(message));
 	oyk_buf_puts(b, "}");
 }

@@ -251,9 +251,9 @@ int oyk_key_list(struct oyk_db *db, const char *workspace, struct oyk_buf *out,
 		oyk_buf_printf(out, "{\"id\":%lld,\"workspace\":",
 			       (long long)sqlite3_column_int64(st, 0));
 		oyk_json_print_string(out, name, strlen(name));
-		oyk_buf_printf(out, ",\"tier\":\"%s\",\"prefix\":\"%s\","
-			       "\"created_at\":", sqlite3_column_text(st, 2),
-			       sqlite3_column_text(st, 3));
+		oyk_json_printf(out, ",\"tier\":%j,\"prefix\":%j,"
+			        "\"created_at\":", sqlite3_column_text(st, 2),
+			        sqlite3_column_text(st, 3));
 		oyk_buf_real(out, sqlite3_column_double(st, 4));
 		oyk_buf_puts(out, ",\"revoked_at\":");
 		if (sqlite3_column_type(st, 5) == SQLITE_NULL)

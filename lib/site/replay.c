@@ -136,9 +136,9 @@ static int gone(struct oyk_replay *r)
 static void start_line(struct oyk_replay *r, const char *source, int hz)
 {
 	struct oyk_buf b = OYK_BUF_INIT;
-	oyk_buf_printf(&b, "{\"type\":\"replay_start\",\"genome_id\":\"%s\","
-		       "\"source\":\"%s\",\"duration\":%s", r->id, source,
-		       r->duration);
+	oyk_json_printf(&b, "{\"type\":\"replay_start\",\"genome_id\":%j,"
+		        "\"source\":%j,\"duration\":%s", r->id, source,
+		        r->duration);
 	if (hz > 0)
 		oyk_buf_printf(&b, ",\"hz\":%d", hz);
 	oyk_buf_puts(&b, "}");
@@ -190,9 +190,9 @@ static int recorded(struct oyk_replay *r, const struct oyk_traj *t,
 			long steps = t->step[t->n - 1];
 			double dur = strtod(r->duration, NULL);
 			oyk_buf_reset(&b);
-			oyk_buf_printf(&b, "{\"type\":\"eval_complete\","
-				       "\"creature_id\":\"%s\",\"generation\":"
-				       "%lld,\"fitness\":", g.id, g.generation);
+			oyk_json_printf(&b, "{\"type\":\"eval_complete\","
+				        "\"creature_id\":%j,\"generation\":"
+				        "%lld,\"fitness\":", g.id, g.generation);
 			oyk_buf_real(&b, info->fitness);
 			oyk_buf_printf(&b, ",\"steps\":%ld,\"fell\":%s}", steps,
 				       steps < lround(dur / ts) ? "true" : "false");

@@ -924,22 +924,22 @@ static void server_stats(struct oyk_server *s, struct oyk_buf *out)
 	}
 	oyk_buf_puts(out, "{\"viewers\":{");
 	for (int i = 0; i < OYK_STREAMS; i++)
-		oyk_buf_printf(out, "%s\"%s\":%d", i ? "," : "", names[i],
-			       st->viewers[i]);
+		oyk_json_printf(out, "%s%j:%d", i ? "," : "", names[i],
+			        st->viewers[i]);
 	oyk_buf_printf(out, "},\"viewers_total\":%d,\"streams\":{", viewers);
 	for (int i = 0; i < OYK_STREAMS; i++) {
 		uint64_t frames, events;
 		oyk_hub_counts(s->o.hub, i, &frames, &events);
-		oyk_buf_printf(out, "%s\"%s\":{\"frames_published\":%llu,"
-			       "\"events_published\":%llu,\"messages_sent\":%llu,"
-			       "\"payload_bytes\":%llu,\"wire_bytes\":%llu,"
-			       "\"frames_dropped\":%llu}", i ? "," : "", names[i],
-			       (unsigned long long)frames,
-			       (unsigned long long)events,
-			       (unsigned long long)st->messages[i],
-			       (unsigned long long)st->payload[i],
-			       (unsigned long long)st->wire[i],
-			       (unsigned long long)st->dropped[i]);
+		oyk_json_printf(out, "%s%j:{\"frames_published\":%llu,"
+			        "\"events_published\":%llu,\"messages_sent\":%llu,"
+			        "\"payload_bytes\":%llu,\"wire_bytes\":%llu,"
+			        "\"frames_dropped\":%llu}", i ? "," : "", names[i],
+			        (unsigned long long)frames,
+			        (unsigned long long)events,
+			        (unsigned long long)st->messages[i],
+			        (unsigned long long)st->payload[i],
+			        (unsigned long long)st->wire[i],
+			        (unsigned long long)st->dropped[i]);
 	}
 	oyk_buf_printf(out, "},\"bytes_sent\":%llu,\"payload_bytes\":%llu,"
 		       "\"bytes_sent_per_second\":%.0f,"

@@ -63,12 +63,32 @@ static void strings_always_json(void **state)
 	oyk_buf_free(&b);
 }
 
+/* %j is a string through the one escaper; the other conversions are
+ * printf's, with their lengths, flags and precisions */
+static void json_printf_escapes_j(void **state)
+{
+	(void)state;
+	struct oyk_buf b = OYK_BUF_INIT;
+	oyk_json_printf(&b, "{\"a\":%j,\"b\":%j,\"n\":%d,\"l\":%ld,"
+			"\"ll\":%lld,\"u\":%llu,\"z\":%zu,\"p\":\"%.3s\","
+			"\"w\":\"%5d\",\"f\":%.2f,\"raw\":%s}%%", "say \"hi\"\n",
+			(const char *)NULL, -7, 123456789012L, -5LL,
+			18446744073709551615ULL, (size_t)42, "abcdef", 3, 2.5,
+			"true");
+	assert_string_equal(b.data, "{\"a\":\"say \\\"hi\\\"\\n\",\"b\":null,"
+			    "\"n\":-7,\"l\":123456789012,\"ll\":-5,"
+			    "\"u\":18446744073709551615,\"z\":42,\"p\":\"abc\","
+			    "\"w\":\"    3\",\"f\":2.50,\"raw\":true}%");
+	oyk_buf_free(&b);
+}
+
 int main(void)
 {
 	const struct CMUnitTest tests[] = {
 		cmocka_unit_test(lines_of_any_length),
 		cmocka_unit_test(blank),
 		cmocka_unit_test(strings_always_json),
+		cmocka_unit_test(json_printf_escapes_j),
 	};
 	return cmocka_run_group_tests_name("jsonl", tests, NULL, NULL);
 }

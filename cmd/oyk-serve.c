@@ -33,6 +33,7 @@ static const char usage[] =
 	"                 [--export-max-life S] [--max-connections N]\n"
 	"                 [--max-connections-per-address N]\n"
 	"                 [--trusted-proxy ADDR,...]\n"
+	"                 [--rest-rate R] [--rest-burst N]\n"
 	"                 [--tls-cert FILE --tls-key FILE]\n"
 	"       oyk-serve key add --workspace W [--tier free|paid] [--db PATH]\n"
 	"       oyk-serve key list [--workspace W] [--db PATH]\n"
@@ -99,6 +100,11 @@ static const char usage[] =
 	"                            the client for the per-client limits\n"
 	"                            (default 127.0.0.1,::1; none: trust no\n"
 	"                            one)\n"
+	"      --rest-rate R         REST requests a second per client, 0.1\n"
+	"                            to 1000000 (default 50; 0: no limit);\n"
+	"                            past it 429 with Retry-After\n"
+	"      --rest-burst N        of them at once, 1 to 1000000 (default\n"
+	"                            200)\n"
 	"      --no-deflate          do not offer permessage-deflate (every\n"
 	"                            WebSocket client gets plain messages)\n"
 	"      --deflate-compact     offer it on ?format=compact streams too\n"
@@ -234,9 +240,9 @@ struct args {
 	const char *db, *host, *web, *token_file, *tls_cert, *tls_key;
 	const char *trusted, *eval_cmd;
 	long port, residents, idle, jobs, record_hz, replays_max;
-	long exports_max, exports_per, max_conns, per_address;
+	long exports_max, exports_per, max_conns, per_address, rest_burst;
 	double duration, density, age_out, eval_timeout, stall_window;
-	double embed_idle, export_life;
+	double embed_idle, export_life, rest_rate;
 	int record, no_deflate, deflate_compact;
 };
 
@@ -320,6 +326,19 @@ static int one_option(int c, struct args *a, char *err, size_t errsz)
 				     "--max-connections-per-address",
 				     err, errsz);
 		break;
+	case 'Z' + 45:
+		bad = oyk_parse_real(optarg, 0, 1000000, &a->rest_rate,
+				     "--rest-rate", err, errsz);
+		if (!bad && a->rest_rate > 0 && a->rest_rate < 0.1) {
+			snprintf(err, errsz, "--rest-rate: %s is under 0.1 (0: no "
+				 "limit)", optarg);
+			bad = 1;
+		}
+		break;
+	case 'Z' + 46:
+		bad = oyk_parse_long(optarg, 1, 1000000, &a->rest_burst,
+				     "--rest-burst", err, errsz);
+		break;
 	case 'Z' + 44:
 		a->trusted = !strcmp(optarg, "none") ? "" : optarg;
 		bad = oyk_peer_list_valid(a->trusted, err, errsz);
@@ -396,6 +415,8 @@ static int parse_args(int argc, char **argv, struct args *a)
 		{ "max-connections-per-address", required_argument, NULL,
 		  'Z' + 43 },
 		{ "trusted-proxy", required_argument, NULL, 'Z' + 44 },
+		{ "rest-rate", required_argument, NULL, 'Z' + 45 },
+		{ "rest-burst", required_argument, NULL, 'Z' + 46 },
 		{ "tls-cert", required_argument, NULL, 'Z' + 40 },
 		{ "tls-key", required_argument, NULL, 'Z' + 41 },
 		{ "help", no_argument, NULL, 'h' },
@@ -415,6 +436,8 @@ static int parse_args(int argc, char **argv, struct args *a)
 		.max_conns = OYK_SERVE_CONNECTIONS,
 		.per_address = OYK_SERVE_PER_ADDRESS,
 		.trusted = OYK_SERVE_TRUSTED_PROXIES,
+		.rest_rate = OYK_SERVE_REST_RATE,
+		.rest_burst = OYK_SERVE_REST_BURST,
 	};
 	char err[600];
 	int c;
@@ -470,6 +493,8 @@ static struct oyk_serve_opts serve_opts(const struct args *A, const char *web,
 		.max_connections = (int)A->max_conns,
 		.max_per_address = A->per_address ? (int)A->per_address : -1,
 		.trusted_proxies = A->trusted,
+		.rest_rate = A->rest_rate > 0 ? A->rest_rate : -1,
+		.rest_burst = (int)A->rest_burst,
 	};
 	return so;
 }

@@ -26,6 +26,7 @@ void oyk_api_free(struct oyk_api *a)
 	if (!a)
 		return;
 	oyk_db_close(a->db);
+	oyk_buf_free(&a->lineage);
 	free(a->path);
 	free(a);
 }
@@ -49,6 +50,7 @@ int oyk_api_db(struct oyk_api *a, sqlite3 **h)
 			a->db = NULL;
 			return 0;
 		}
+		a->counted_version = a->lineage_version = -1;
 	}
 	*h = oyk_db_handle(a->db);
 	return 0;
@@ -140,8 +142,20 @@ static int add_counts(sqlite3 *h, const char *sql, int64_t from, int64_t to,
 
 /* Bring the counts up to date with the rows added since the last call
  * (rows are never deleted; a record that shrank is counted afresh). */
+/* The record's data version on h (-2 when it cannot be read). */
+static int64_t data_version(sqlite3 *h)
+{
+	int ok;
+	int64_t v = oyk_api_one_int(h, "PRAGMA data_version", 0, &ok);
+	return ok ? v : -2;
+}
+
 static int count(struct oyk_api *a, sqlite3 *h)
 {
+	/* nothing committed since the last count: it stands */
+	int64_t version = data_version(h);
+	if (version >= 0 && version == a->counted_version)
+		return 0;
 	int ok;
 	int64_t top = oyk_api_one_int(h, "SELECT max(rowid) FROM genomes", 0, &ok);
 	if (!ok)
@@ -150,8 +164,12 @@ static int count(struct oyk_api *a, sqlite3 *h)
 	if (!ok)
 		return -1;
 	if (top < a->genomes_seen || gtop < a->generations_seen ||
-	    (a->genomes_seen == 0 && top > 0))
-		return count_all(a, h);
+	    (a->genomes_seen == 0 && top > 0)) {
+		if (count_all(a, h))
+			return -1;
+		a->counted_version = version;
+		return 0;
+	}
 	if (top > a->genomes_seen) {
 		int64_t *add[] = { &a->genomes, &a->founders };
 		if (add_counts(h, "SELECT count(*), count(*) FILTER (WHERE "
@@ -168,6 +186,7 @@ static int count(struct oyk_api *a, sqlite3 *h)
 			return -1;
 		a->generations_seen = gtop;
 	}
+	a->counted_version = version;
 	return 0;
 }
 
@@ -217,12 +236,34 @@ static int latest_run(sqlite3 *h, int64_t *run)
 	return *run > 0;
 }
 
+static int lineage_query(sqlite3 *h,
+			 struct oyk_buf *out);
+
+/* /api/lineage, the Lab's every few seconds for every visitor: made once
+ * per change of the record, and kept. */
 static int lineage(struct oyk_api *a, struct oyk_buf *out)
 {
 	sqlite3 *h;
-	int64_t run;
 	if (oyk_api_db(a, &h))
 		return oyk_api_unreadable(a, out);
+	int64_t version = h ? data_version(h) : -2;
+	if (version >= 0 && version == a->lineage_version) {
+		a->kept_answers++;
+		oyk_buf_append(out, a->lineage.data, a->lineage.len);
+		return 200;
+	}
+	int status = lineage_query(h, out);
+	if (status == 200 && version >= 0) {
+		oyk_buf_reset(&a->lineage);
+		oyk_buf_append(&a->lineage, out->data, out->len);
+		a->lineage_version = version;
+	}
+	return status;
+}
+
+static int lineage_query(sqlite3 *h, struct oyk_buf *out)
+{
+	int64_t run;
 	int have = h ? latest_run(h, &run) : 0;
 	if (have < 0)
 		return oyk_api_unavailable(out, h);

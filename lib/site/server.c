@@ -59,6 +59,7 @@ struct pss {
 	lws_usec_t xstarted;   /* when its snapshot began */
 	int cut;               /* cut at its max life (counted once) */
 	char peer[OYK_PEER_ADDR_MAX]; /* the client (the per-client cap) */
+	char etag[24];         /* the answer's ETag (quoted), or "" */
 	int chunked;           /* HTTP/1.1: the chunked transfer coding */
 	unsigned char *frame;  /* LWS_PRE, a chunk's framing and its bytes */
 	/* ws */
@@ -167,6 +168,11 @@ struct oyk_server {
 	unsigned max_conns, per_address;
 	const char *trusted;
 	uint64_t conns_refused, conns_refused_address;
+	/* REST's fair share per client, and answers not sent again */
+	struct oyk_buckets *rest;
+	double rest_rate;
+	int rest_burst;
+	uint64_t not_modified;
 	struct lws_context *ctx;
 	struct lws_protocols protocols[3];
 	char web[PATH_MAX];
@@ -337,10 +343,13 @@ static int respond(struct lws *wsi, struct pss *pss, int status,
 		      *end = buf + sizeof buf - 1;
 	pss->status = status;
 	pss->sent = 0;
+	/* an answer with an ETag may be kept, and asked again with it */
 	if (lws_add_http_common_headers(wsi, (unsigned)status,
 					"application/json", pss->body.len, &p,
 					end) ||
-	    add(wsi, "cache-control:", "no-store", &p, end) ||
+	    add(wsi, "cache-control:", pss->etag[0] ? "no-cache" : "no-store",
+		&p, end) ||
+	    (pss->etag[0] && add(wsi, "etag:", pss->etag, &p, end)) ||
 	    add(wsi, "access-control-allow-origin:", "*", &p, end) ||
 	    (extra_name && add(wsi, extra_name, extra_value, &p, end)) ||
 	    (pss->close_after && add(wsi, "connection:", "close", &p, end)) ||
@@ -968,7 +977,7 @@ static void server_stats(struct oyk_server *s, struct oyk_buf *out)
 		       "\"refused\":%llu,\"cut_at_max_life\":%llu},"
 		       "\"connections\":{\"open\":%u,\"addresses\":%zu,"
 		       "\"max\":%u,\"max_per_address\":%u,"
-		       "\"refused\":%llu,\"refused_per_address\":%llu}}",
+		       "\"refused\":%llu,\"refused_per_address\":%llu},",
 		       ac.sessions, ac.embodied, ac.sandboxes,
 		       ac.sandboxes_stopping, ac.queued_lines, ac.overflows,
 		       ac.idle_closed, ac.paced, live.world_queued,
@@ -981,6 +990,65 @@ static void server_stats(struct oyk_server *s, struct oyk_buf *out)
 		       s->per_address,
 		       (unsigned long long)s->conns_refused,
 		       (unsigned long long)s->conns_refused_address);
+	uint64_t taken, refused;
+	oyk_buckets_counts(s->rest, &taken, &refused);
+	oyk_buf_printf(out, "\"rest\":{\"rate\":");
+	oyk_buf_real(out, s->rest ? s->rest_rate : 0);
+	oyk_buf_printf(out, ",\"burst\":%d,\"taken\":%llu,\"refused\":%llu,"
+		       "\"not_modified\":%llu}}", s->rest ? s->rest_burst : 0,
+		       (unsigned long long)taken, (unsigned long long)refused,
+		       (unsigned long long)s->not_modified);
+}
+
+/* Over its client's fair share of REST: answered 429 with the seconds
+ * until its next request is taken (1). */
+static int rest_refused(struct oyk_server *s, struct lws *wsi,
+			struct pss *pss)
+{
+	if (!s->rest)
+		return 0;
+	char client[OYK_PEER_ADDR_MAX];
+	client_of(s, wsi, client, sizeof client);
+	double wait = oyk_buckets_take(s->rest, client,
+				       (double)lws_now_usecs() / 1e6);
+	if (wait <= 0)
+		return 0;
+	char retry[16], msg[160];
+	snprintf(retry, sizeof retry, "%.0f", ceil(wait));
+	snprintf(msg, sizeof msg, "too many requests from this client: %g "
+		 "a second, %d at once (--rest-rate, --rest-burst); retry "
+		 "after %s s", s->rest_rate, s->rest_burst, retry);
+	respond_error(wsi, pss, 429, msg, "retry-after:", retry);
+	return 1;
+}
+
+/* Answers whose content a later request can only find the same (a
+ * genome, its ancestry) or tell by its ETag (a dataset page, the tree):
+ * sent with an ETag, and 304 to a client that has them. */
+static int immutable(const char *uri)
+{
+	return !strncmp(uri, "/api/genome/", 12) ||
+	       !strcmp(uri, "/api/dataset/genomes") ||
+	       !strcmp(uri, "/api/lineage/tree");
+}
+
+/* The ETag of an answer: a hash of its bytes, quoted. */
+static void tag_of(const struct oyk_buf *body, char tag[24])
+{
+	uint64_t h = 1469598103934665603ULL; /* FNV-1a */
+	for (size_t i = 0; i < body->len; i++)
+		h = (h ^ (unsigned char)body->data[i]) * 1099511628211ULL;
+	snprintf(tag, 24, "\"%016llx\"", (unsigned long long)h);
+}
+
+/* 1 when the request's If-None-Match names tag (or is "*"). */
+static int if_none_match(struct lws *wsi, const char *tag)
+{
+	char v[512];
+	if (lws_hdr_copy(wsi, v, sizeof v, WSI_TOKEN_HTTP_IF_NONE_MATCH) <= 0)
+		return 0;
+	/* a list of tags, weak ones (W/"...") too */
+	return !strcmp(v, "*") || strstr(v, tag) != NULL;
 }
 
 static int http_request(struct oyk_server *s, struct lws *wsi, struct pss *pss,
@@ -1039,6 +1107,8 @@ static int http_request(struct oyk_server *s, struct lws *wsi, struct pss *pss,
 		if (m != M_GET && m != M_HEAD)
 			return respond_error(wsi, pss, 405, "use GET", "allow:",
 					     "GET, HEAD, OPTIONS");
+		if (m != M_OPTIONS && rest_refused(s, wsi, pss))
+			return 0;
 		struct oyk_buf q = OYK_BUF_INIT;
 		if (query_of(wsi, &q)) {
 			oyk_buf_free(&q);
@@ -1055,6 +1125,14 @@ static int http_request(struct oyk_server *s, struct lws *wsi, struct pss *pss,
 		s->o.live(s->o.ctx, &live);
 		int status = oyk_api_get(s->o.api, uri, q.data, &live, &pss->body);
 		oyk_buf_free(&q);
+		if (status == 200 && immutable(uri)) {
+			tag_of(&pss->body, pss->etag);
+			if (if_none_match(wsi, pss->etag)) {
+				s->not_modified++;
+				oyk_buf_reset(&pss->body);
+				status = 304;
+			}
+		}
 		return respond(wsi, pss, status, NULL, NULL);
 	}
 	if (m != M_GET && m != M_HEAD)
@@ -1819,6 +1897,12 @@ static int connection_limits(struct oyk_server *s, char *err, size_t errsz)
 	}
 	if (!(s->peers = oyk_peers_new(s->max_conns)))
 		return oyk_errf(err, errsz, "out of memory");
+	s->rest_rate = o->rest_rate ? o->rest_rate : OYK_SERVE_REST_RATE;
+	s->rest_burst = o->rest_burst > 0 ? o->rest_burst : OYK_SERVE_REST_BURST;
+	if (s->rest_rate > 0 &&
+	    !(s->rest = oyk_buckets_new(s->rest_rate, s->rest_burst,
+					s->max_conns)))
+		return oyk_errf(err, errsz, "out of memory");
 	return 0;
 }
 
@@ -1894,6 +1978,7 @@ struct oyk_server *oyk_server_new(const struct oyk_serve_opts *o, char *err,
 			 "an address of this machine?)", o->host ? o->host : "*",
 			 o->port, o->tls_cert ? " with TLS" : "");
 		oyk_peers_free(s->peers);
+	oyk_buckets_free(s->rest);
 		free(s);
 		return NULL;
 	}

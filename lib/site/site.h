@@ -549,6 +549,23 @@ unsigned oyk_peers_held(const struct oyk_peers *p, const char *addr);
 size_t oyk_peers_addresses(const struct oyk_peers *p);
 
 /* ------------------------------------------------------------------ */
+/* bucket — a token bucket per client address (REST's fair share)      */
+/* ------------------------------------------------------------------ */
+
+/* Buckets of burst tokens refilled at rate per second, for up to about
+ * cap addresses at once (heap; free with oyk_buckets_free). rate 0: no
+ * limit. NULL when out of memory. */
+struct oyk_buckets;
+struct oyk_buckets *oyk_buckets_new(double rate, double burst, size_t cap);
+void oyk_buckets_free(struct oyk_buckets *b);
+/* One token of addr's bucket at time now (seconds, monotonic): 0 when
+ * taken, else the seconds until one is there (> 0). */
+double oyk_buckets_take(struct oyk_buckets *b, const char *addr, double now);
+/* Tokens taken and requests refused so far. */
+void oyk_buckets_counts(const struct oyk_buckets *b, uint64_t *taken,
+			uint64_t *refused);
+
+/* ------------------------------------------------------------------ */
 /* server — the live site on one port (libwebsockets)                  */
 /* ------------------------------------------------------------------ */
 
@@ -567,6 +584,10 @@ enum { OYK_STREAM_LAB, OYK_STREAM_WORLD, OYK_STREAM_LAB_COMPACT,
 #define OYK_SERVE_CONNECTIONS 4096
 #define OYK_SERVE_PER_ADDRESS 64
 #define OYK_SERVE_TRUSTED_PROXIES "127.0.0.1,::1"
+/* REST requests (/api/...) per client address: a bucket of this many,
+ * refilled at this rate per second (oyk-serve(1), LIMITS). */
+#define OYK_SERVE_REST_RATE 50.0
+#define OYK_SERVE_REST_BURST 200
 
 struct oyk_serve_opts {
 	const char *host;        /* address to listen on; NULL: all */
@@ -600,6 +621,9 @@ struct oyk_serve_opts {
 	int max_connections;     /* TCP connections at once; 0: the default */
 	int max_per_address;     /* of them from one address; 0: the
 				    default, < 0: no limit */
+	double rest_rate;        /* REST requests per second per client;
+				    0: the default, < 0: no limit */
+	int rest_burst;          /* its bucket; 0: the default */
 	const char *trusted_proxies; /* addresses (commas) whose
 				    X-Forwarded-For names the client, and
 				    spared the per-address cap; NULL: the

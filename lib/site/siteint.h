@@ -21,6 +21,13 @@ struct oyk_api {
 	/* counts up to these rowids */
 	int64_t genomes_seen, generations_seen;
 	int64_t genomes, founders, generations;
+	/* the record's PRAGMA data_version when the counts and the lineage
+	 * answer were last made (-1: never, on this connection): another
+	 * connection's commit changes it, so an answer kept at the same
+	 * version is the one a query would give */
+	int64_t counted_version, lineage_version;
+	struct oyk_buf lineage;
+	uint64_t kept_answers;
 };
 
 /* The filters of a dataset request. */

@@ -204,7 +204,10 @@ def main():
         eq("/api/server keys", list(js), ["viewers", "viewers_total", "streams", "bytes_sent",
            "payload_bytes", "bytes_sent_per_second", "payload_bytes_per_second",
            "frames_dropped", "cpu_seconds", "rss_kb", "uptime_seconds", "deflate", "embed", "world_control",
-            "exports", "connections"])
+            "exports", "connections", "rest"])
+        eq("/api/server rest keys", list(js["rest"]), ["rate", "burst", "taken", "refused", "not_modified"])
+        eq("/api/server rest share", (js["rest"]["rate"], js["rest"]["burst"], js["rest"]["refused"]),
+           (50.0, 200, 0))
         c = js["connections"]
         eq("/api/server connections keys", list(c), ["open", "addresses", "max", "max_per_address",
                                                      "refused", "refused_per_address"])

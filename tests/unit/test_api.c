@@ -342,6 +342,41 @@ static void lineage_top_ten_of_the_latest_run(void **state)
 	oyk_api_free(a);
 }
 
+/* /api/lineage and the counts are kept while the record is unchanged and
+ * made again once another connection commits: what a query would give */
+static void kept_until_the_record_changes(void **state)
+{
+	(void)state;
+	struct record rec;
+	struct oyk_db *db = prepare(path("kept.db"), &rec);
+	struct oyk_api *a = oyk_api_new(path("kept.db"));
+	json_t *v = get(a, "/api/lineage", NULL, NULL, 200);
+	json_t *w = get(a, "/api/lineage", NULL, NULL, 200);
+	assert_true(json_equal(v, w));
+	json_decref(w);
+	json_t *s = get(a, "/api/stats", NULL, NULL, 200);
+	long long n = int_of(s, "morphologies_catalogued");
+	json_decref(s);
+	/* a new best of run 2, committed by the writer */
+	char err[600];
+	struct stored best;
+	assert_int_equal(oyk_db_begin(db, err, sizeof err), 0);
+	add_genome(db, rec.run2, &rec.rng, NULL, 0, 99.5, &best);
+	assert_int_equal(oyk_db_commit(db, err, sizeof err), 0);
+	w = get(a, "/api/lineage", NULL, NULL, 200);
+	assert_false(json_equal(v, w));
+	json_t *first = json_array_get(json_object_get(w, "genomes"), 0);
+	assert_string_equal(str_of(first, "id"), best.g.id);
+	assert_true(real_of(first, "fitness") == 99.5);
+	s = get(a, "/api/stats", NULL, NULL, 200);
+	assert_int_equal(int_of(s, "morphologies_catalogued"), n + 1);
+	json_decref(s);
+	json_decref(v);
+	json_decref(w);
+	oyk_api_free(a);
+	oyk_db_close(db);
+}
+
 static void genome_byte_for_byte(void **state)
 {
 	(void)state;
@@ -1420,6 +1455,7 @@ int main(void)
 	const struct CMUnitTest tests[] = {
 		cmocka_unit_test(stats_counts_and_live),
 		cmocka_unit_test(lineage_top_ten_of_the_latest_run),
+		cmocka_unit_test(kept_until_the_record_changes),
 		cmocka_unit_test(genome_byte_for_byte),
 		cmocka_unit_test(generations_with_arguments),
 		cmocka_unit_test(biosphere_and_run_shapes),

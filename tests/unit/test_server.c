@@ -221,6 +221,10 @@ static void *serve(void *arg)
 	return (void *)(intptr_t)oyk_server_run(v->s);
 }
 
+/* REST's share per client for the next server_on (0: the defaults). */
+static double rest_rate;
+static int rest_burst;
+
 /* A server over the record db (NULL: one that does not exist), closing
  * clients idle for idle seconds (0: the default). */
 static struct srv *server_on(const char *token, const char *db, int idle)
@@ -237,6 +241,7 @@ static struct srv *server_on(const char *token, const char *db, int idle)
 		.host = "127.0.0.1", .web_dir = root, .admin_token = token,
 		.hub = v->hub, .api = v->api, .live = live, .pause = pause_cb,
 		.ctx = NULL, .stop = &v->stop, .idle_timeout = idle,
+		.rest_rate = rest_rate, .rest_burst = rest_burst,
 	};
 	char err[300] = "";
 	int base = 18000 + (int)(getpid() % 1000);
@@ -1101,6 +1106,125 @@ static void exports_over_http(void **state)
 	server_down(v);
 }
 
+static double mono(void)
+{
+	struct timespec ts;
+	clock_gettime(CLOCK_MONOTONIC, &ts);
+	return (double)ts.tv_sec + (double)ts.tv_nsec / 1e9;
+}
+
+/* REST's fair share per client: a bucket of --rest-burst requests that
+ * refills at --rest-rate, 429 with Retry-After past it, counted in
+ * /api/server; and a genome or dataset page sent with an ETag, 304 to
+ * the client that has it */
+static void rest_share_and_etags(void **state)
+{
+	(void)state;
+	char file[128];
+	snprintf(file, sizeof file, "%s/etag.db", dir);
+	struct oyk_db *db = record_of(file, 3);
+	sqlite3_stmt *st;
+	char id[OYK_ID_LEN + 1];
+	assert_int_equal(sqlite3_prepare_v2(oyk_db_handle(db), "SELECT id FROM "
+					    "genomes LIMIT 1", -1, &st, NULL),
+			 SQLITE_OK);
+	assert_int_equal(sqlite3_step(st), SQLITE_ROW);
+	snprintf(id, sizeof id, "%s", sqlite3_column_text(st, 0));
+	sqlite3_finalize(st);
+
+	rest_rate = 2;
+	rest_burst = 3;
+	struct srv *v = server_on(NULL, file, 0);
+	rest_rate = 0;
+	rest_burst = 0;
+	struct resp r;
+	double t0 = mono();
+	for (int i = 0; i < 3; i++) {
+		request(v, "GET", "/api/stats", NULL, NULL, &r);
+		expect(&r, 200);
+		resp_free(&r);
+	}
+	request(v, "GET", "/api/lineage", NULL, NULL, &r);
+	int refused = mono() - t0 < 0.45; /* (no token came back meanwhile) */
+	if (refused) {
+		expect(&r, 429);
+		has_header(&r, "retry-after", "1");
+		json_t *j = json_body(&r);
+		assert_non_null(strstr(json_string_value(json_object_get(j,
+			"error")), "--rest-rate"));
+		json_decref(j);
+	}
+	resp_free(&r);
+	/* the pages are not REST: never counted */
+	request(v, "GET", "/", NULL, NULL, &r);
+	expect(&r, 200);
+	resp_free(&r);
+	usleep(600 * 1000); /* a token back (2 a second) */
+	request(v, "GET", "/api/server", NULL, NULL, &r);
+	expect(&r, 200);
+	json_t *j = json_body(&r);
+	json_t *rest = json_object_get(j, "rest");
+	assert_true(json_number_value(json_object_get(rest, "rate")) == 2);
+	assert_int_equal(json_integer_value(json_object_get(rest, "burst")), 3);
+	/* (/api/server, the server's own report, is not counted) */
+	assert_int_equal(json_integer_value(json_object_get(rest, "taken")),
+			 3 + !refused);
+	assert_int_equal(json_integer_value(json_object_get(rest, "refused")),
+			 refused);
+	json_decref(j);
+	resp_free(&r);
+
+	/* a genome: its ETag, then 304 with no body for the client that has
+	 * it, 200 again for one that has another */
+	usleep(1600 * 1000); /* the bucket full again */
+	char path[96];
+	snprintf(path, sizeof path, "/api/genome/%s", id);
+	request(v, "GET", path, NULL, NULL, &r);
+	expect(&r, 200);
+	has_header(&r, "cache-control", "no-cache");
+	const char *tag = header(&r, "etag");
+	assert_non_null(tag);
+	assert_int_equal(strlen(tag), 18);
+	assert_true(tag[0] == '"' && tag[17] == '"');
+	char etag[32], cond[64];
+	snprintf(etag, sizeof etag, "%s", tag);
+	resp_free(&r);
+	snprintf(cond, sizeof cond, "If-None-Match: %s\r\n", etag);
+	request(v, "GET", path, cond, NULL, &r);
+	expect(&r, 304);
+	has_header(&r, "etag", etag);
+	assert_int_equal(r.body_len, 0);
+	resp_free(&r);
+	request(v, "GET", path, "If-None-Match: \"0000000000000000\"\r\n",
+		NULL, &r);
+	expect(&r, 200);
+	assert_true(r.body_len > 100);
+	resp_free(&r);
+	/* a dataset page likewise; its tag changes with its content */
+	usleep(1600 * 1000);
+	request(v, "GET", "/api/dataset/genomes?limit=2", NULL, NULL, &r);
+	expect(&r, 200);
+	snprintf(etag, sizeof etag, "%s", header(&r, "etag"));
+	resp_free(&r);
+	snprintf(cond, sizeof cond, "If-None-Match: W/%s\r\n", etag);
+	request(v, "GET", "/api/dataset/genomes?limit=2", cond, NULL, &r);
+	expect(&r, 304);
+	resp_free(&r);
+	request(v, "GET", "/api/dataset/genomes?limit=3", cond, NULL, &r);
+	expect(&r, 200);
+	assert_string_not_equal(header(&r, "etag"), etag);
+	resp_free(&r);
+	/* what changes with the live state is never kept */
+	usleep(600 * 1000);
+	request(v, "GET", "/api/stats", cond, NULL, &r);
+	expect(&r, 200);
+	has_header(&r, "cache-control", "no-store");
+	assert_null(header(&r, "etag"));
+	resp_free(&r);
+	server_down(v);
+	oyk_db_close(db);
+}
+
 int main(void)
 {
 	const struct CMUnitTest tests[] = {
@@ -1112,6 +1236,7 @@ int main(void)
 		cmocka_unit_test(control_with_a_token),
 		cmocka_unit_test(streams_over_websocket),
 		cmocka_unit_test(exports_over_http),
+		cmocka_unit_test(rest_share_and_etags),
 	};
 	return cmocka_run_group_tests_name("serve", tests, setup, teardown);
 }

@@ -98,9 +98,10 @@ echo paused >"$db.paused"
 port=${OYK_BENCH_PORT:-$(node -e '
 const s = require("net").createServer().listen(0, "127.0.0.1", () => {
 	console.log(s.address().port); s.close(); });')}
-# --idle-timeout 10: the stalled client is let go of within the load
+# --idle-timeout 10: the stalled client is let go of within the load;
+# --rest-rate 0: the server is measured, not its share per client
 "$bin/oyk-serve" --db "$db" --port "$port" --jobs 1 --web "$web" \
-	--idle-timeout 10 2>"$tmp/serve.log" &
+	--idle-timeout 10 --rest-rate 0 2>"$tmp/serve.log" &
 pid=$!
 
 # until the World has its residents (the first draws read the record)

@@ -64,7 +64,7 @@ db=$tmp/oykos.db
 echo paused >"$db.paused" # nothing but the streams uses the CPU
 port=$((20000 + $$ % 20000))
 "$bin/oyk-serve" --db "$db" --port "$port" --jobs 1 --web "$web" \
-	--idle-timeout 10 2>"$tmp/serve.log" &
+	--idle-timeout 10 --rest-rate 0 2>"$tmp/serve.log" &
 pid=$!
 i=0
 until curl -sf "http://127.0.0.1:$port/api/biosphere" 2>/dev/null |

@@ -33,7 +33,7 @@ static const char usage[] =
 	"                 [--export-max-life S] [--max-connections N]\n"
 	"                 [--max-connections-per-address N]\n"
 	"                 [--trusted-proxy ADDR,...]\n"
-	"                 [--rest-rate R] [--rest-burst N]\n"
+	"                 [--rest-rate R] [--rest-burst N] [--readers N]\n"
 	"                 [--tls-cert FILE --tls-key FILE]\n"
 	"       oyk-serve key add --workspace W [--tier free|paid] [--db PATH]\n"
 	"       oyk-serve key list [--workspace W] [--db PATH]\n"
@@ -105,6 +105,9 @@ static const char usage[] =
 	"                            past it 429 with Retry-After\n"
 	"      --rest-burst N        of them at once, 1 to 1000000 (default\n"
 	"                            200)\n"
+	"      --readers N           threads that make the REST answers, each\n"
+	"                            with its own connection, 0 to 64\n"
+	"                            (default 2; 0: on the service thread)\n"
 	"      --no-deflate          do not offer permessage-deflate (every\n"
 	"                            WebSocket client gets plain messages)\n"
 	"      --deflate-compact     offer it on ?format=compact streams too\n"
@@ -241,6 +244,7 @@ struct args {
 	const char *trusted, *eval_cmd;
 	long port, residents, idle, jobs, record_hz, replays_max;
 	long exports_max, exports_per, max_conns, per_address, rest_burst;
+	long readers;
 	double duration, density, age_out, eval_timeout, stall_window;
 	double embed_idle, export_life, rest_rate;
 	int record, no_deflate, deflate_compact;
@@ -335,6 +339,10 @@ static int one_option(int c, struct args *a, char *err, size_t errsz)
 			bad = 1;
 		}
 		break;
+	case 'Z' + 47:
+		bad = oyk_parse_long(optarg, 0, 64, &a->readers, "--readers",
+				     err, errsz);
+		break;
 	case 'Z' + 46:
 		bad = oyk_parse_long(optarg, 1, 1000000, &a->rest_burst,
 				     "--rest-burst", err, errsz);
@@ -417,6 +425,7 @@ static int parse_args(int argc, char **argv, struct args *a)
 		{ "trusted-proxy", required_argument, NULL, 'Z' + 44 },
 		{ "rest-rate", required_argument, NULL, 'Z' + 45 },
 		{ "rest-burst", required_argument, NULL, 'Z' + 46 },
+		{ "readers", required_argument, NULL, 'Z' + 47 },
 		{ "tls-cert", required_argument, NULL, 'Z' + 40 },
 		{ "tls-key", required_argument, NULL, 'Z' + 41 },
 		{ "help", no_argument, NULL, 'h' },
@@ -438,6 +447,7 @@ static int parse_args(int argc, char **argv, struct args *a)
 		.trusted = OYK_SERVE_TRUSTED_PROXIES,
 		.rest_rate = OYK_SERVE_REST_RATE,
 		.rest_burst = OYK_SERVE_REST_BURST,
+		.readers = OYK_SERVE_READERS,
 	};
 	char err[600];
 	int c;
@@ -495,6 +505,7 @@ static struct oyk_serve_opts serve_opts(const struct args *A, const char *web,
 		.trusted_proxies = A->trusted,
 		.rest_rate = A->rest_rate > 0 ? A->rest_rate : -1,
 		.rest_burst = (int)A->rest_burst,
+		.readers = A->readers > 0 ? (int)A->readers : -1,
 	};
 	return so;
 }

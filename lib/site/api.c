@@ -18,6 +18,7 @@ struct oyk_api *oyk_api_new(const char *db_path)
 		free(a);
 		return NULL;
 	}
+	pthread_mutex_init(&a->mu, NULL);
 	return a;
 }
 
@@ -27,6 +28,7 @@ void oyk_api_free(struct oyk_api *a)
 		return;
 	oyk_db_close(a->db);
 	oyk_buf_free(&a->lineage);
+	pthread_mutex_destroy(&a->mu);
 	free(a->path);
 	free(a);
 }
@@ -34,7 +36,8 @@ void oyk_api_free(struct oyk_api *a)
 /* The record in *h: NULL while there is none yet (no file, or one still
  * being made: no schema). -1 when there is a file that cannot be read as
  * an oyk record (a->err says why); the open is tried again next time. */
-int oyk_api_db(struct oyk_api *a, sqlite3 **h)
+/* (the opening and closing under a->mu: oyk_api_interrupt) */
+static int open_db(struct oyk_api *a, sqlite3 **h)
 {
 	*h = NULL;
 	a->err[0] = '\0';
@@ -54,6 +57,27 @@ int oyk_api_db(struct oyk_api *a, sqlite3 **h)
 	}
 	*h = oyk_db_handle(a->db);
 	return 0;
+}
+
+int oyk_api_db(struct oyk_api *a, sqlite3 **h)
+{
+	pthread_mutex_lock(&a->mu);
+	int rc = open_db(a, h);
+	pthread_mutex_unlock(&a->mu);
+	return rc;
+}
+
+void oyk_api_interrupt(struct oyk_api *a)
+{
+	pthread_mutex_lock(&a->mu);
+	if (a->db)
+		sqlite3_interrupt(oyk_db_handle(a->db));
+	pthread_mutex_unlock(&a->mu);
+}
+
+const char *oyk_api_path(const struct oyk_api *a)
+{
+	return a->path;
 }
 
 sqlite3_stmt *oyk_api_prep(sqlite3 *h, const char *sql)

@@ -60,6 +60,10 @@ struct pss {
 	int cut;               /* cut at its max life (counted once) */
 	char peer[OYK_PEER_ADDR_MAX]; /* the client (the per-client cap) */
 	char etag[24];         /* the answer's ETag (quoted), or "" */
+	/* http: a REST answer being made by a reader thread */
+	struct oyk_readers_job *read;
+	int read_tagged;       /* it gets an ETag */
+	char inm[128];         /* the request's If-None-Match, or "" */
 	int chunked;           /* HTTP/1.1: the chunked transfer coding */
 	unsigned char *frame;  /* LWS_PRE, a chunk's framing and its bytes */
 	/* ws */
@@ -173,6 +177,11 @@ struct oyk_server {
 	double rest_rate;
 	int rest_burst;
 	uint64_t not_modified;
+	/* the REST answers' threads (NULL: made on the service thread),
+	 * and their wake-ups, which stop before the context goes */
+	struct oyk_readers *readers;
+	pthread_mutex_t wake_mu;
+	int dying;
 	struct lws_context *ctx;
 	struct lws_protocols protocols[3];
 	char web[PATH_MAX];
@@ -992,12 +1001,58 @@ static void server_stats(struct oyk_server *s, struct oyk_buf *out)
 		       (unsigned long long)s->conns_refused_address);
 	uint64_t taken, refused;
 	oyk_buckets_counts(s->rest, &taken, &refused);
+	struct oyk_readers_stats rs;
+	oyk_readers_stats(s->readers, &rs);
+	oyk_buf_printf(out, "\"readers\":{\"threads\":%d,\"queued\":%d,"
+		       "\"running\":%d,\"answered\":%llu,\"cancelled\":%llu,"
+		       "\"refused\":%llu,\"p50_ms\":", rs.threads, rs.queued,
+		       rs.running, (unsigned long long)rs.answered,
+		       (unsigned long long)rs.cancelled,
+		       (unsigned long long)rs.refused);
+	oyk_buf_fixed(out, rs.p50_ms, 3);
+	oyk_buf_puts(out, ",\"p99_ms\":");
+	oyk_buf_fixed(out, rs.p99_ms, 3);
+	oyk_buf_puts(out, "},");
 	oyk_buf_printf(out, "\"rest\":{\"rate\":");
 	oyk_buf_real(out, s->rest ? s->rest_rate : 0);
 	oyk_buf_printf(out, ",\"burst\":%d,\"taken\":%llu,\"refused\":%llu,"
 		       "\"not_modified\":%llu}}", s->rest ? s->rest_burst : 0,
 		       (unsigned long long)taken, (unsigned long long)refused,
 		       (unsigned long long)s->not_modified);
+}
+
+/* The ETag of an answer: a hash of its bytes, quoted. */
+static void tag_of(const struct oyk_buf *body, char tag[24])
+{
+	uint64_t h = 1469598103934665603ULL; /* FNV-1a */
+	for (size_t i = 0; i < body->len; i++)
+		h = (h ^ (unsigned char)body->data[i]) * 1099511628211ULL;
+	snprintf(tag, 24, "\"%016llx\"", (unsigned long long)h);
+}
+
+/* A REST answer made (in pss->body, with its status): sent, or 304 to a
+ * client that has it. */
+static int answer(struct oyk_server *s, struct lws *wsi, struct pss *pss,
+		  int status)
+{
+	if (status == 200 && pss->read_tagged) {
+		tag_of(&pss->body, pss->etag);
+		if (pss->inm[0] && (!strcmp(pss->inm, "*") ||
+				    strstr(pss->inm, pss->etag))) {
+			s->not_modified++;
+			oyk_buf_reset(&pss->body);
+			status = 304;
+		}
+	}
+	return respond(wsi, pss, status, NULL, NULL);
+}
+
+/* The connection's REST answer being made is not wanted any more. */
+static void read_drop(struct oyk_server *s, struct pss *pss)
+{
+	if (pss->read)
+		oyk_readers_cancel(s->readers, pss->read);
+	pss->read = NULL;
 }
 
 /* Over its client's fair share of REST: answered 429 with the seconds
@@ -1032,29 +1087,12 @@ static int immutable(const char *uri)
 	       !strcmp(uri, "/api/lineage/tree");
 }
 
-/* The ETag of an answer: a hash of its bytes, quoted. */
-static void tag_of(const struct oyk_buf *body, char tag[24])
-{
-	uint64_t h = 1469598103934665603ULL; /* FNV-1a */
-	for (size_t i = 0; i < body->len; i++)
-		h = (h ^ (unsigned char)body->data[i]) * 1099511628211ULL;
-	snprintf(tag, 24, "\"%016llx\"", (unsigned long long)h);
-}
-
-/* 1 when the request's If-None-Match names tag (or is "*"). */
-static int if_none_match(struct lws *wsi, const char *tag)
-{
-	char v[512];
-	if (lws_hdr_copy(wsi, v, sizeof v, WSI_TOKEN_HTTP_IF_NONE_MATCH) <= 0)
-		return 0;
-	/* a list of tags, weak ones (W/"...") too */
-	return !strcmp(v, "*") || strstr(v, tag) != NULL;
-}
 
 static int http_request(struct oyk_server *s, struct lws *wsi, struct pss *pss,
 			const char *uri)
 {
 	if (pss->kind == KIND_HTTP) {
+		read_drop(s, pss);
 		exporting_drop(s, pss);
 		http_release(pss); /* what a previous answer left, if any */
 	}
@@ -1123,17 +1161,26 @@ static int http_request(struct oyk_server *s, struct lws *wsi, struct pss *pss,
 		}
 		struct oyk_live live;
 		s->o.live(s->o.ctx, &live);
+		pss->read_tagged = immutable(uri);
+		if (lws_hdr_copy(wsi, pss->inm, sizeof pss->inm,
+				 WSI_TOKEN_HTTP_IF_NONE_MATCH) <= 0)
+			pss->inm[0] = '\0';
+		if (s->readers) {
+			/* made by a reader thread; answered when it is ready
+			 * (http_writeable) */
+			pss->read = oyk_readers_submit(s->readers, uri, q.data,
+						       &live);
+			oyk_buf_free(&q);
+			if (!pss->read)
+				return respond_error(wsi, pss, 503, "too many "
+						     "requests waiting: try "
+						     "again", "retry-after:",
+						     "1");
+			return 0;
+		}
 		int status = oyk_api_get(s->o.api, uri, q.data, &live, &pss->body);
 		oyk_buf_free(&q);
-		if (status == 200 && immutable(uri)) {
-			tag_of(&pss->body, pss->etag);
-			if (if_none_match(wsi, pss->etag)) {
-				s->not_modified++;
-				oyk_buf_reset(&pss->body);
-				status = 304;
-			}
-		}
-		return respond(wsi, pss, status, NULL, NULL);
+		return answer(s, wsi, pss, status);
 	}
 	if (m != M_GET && m != M_HEAD)
 		return respond_error(wsi, pss, 405, "use GET", "allow:",
@@ -1157,6 +1204,24 @@ static int http_request(struct oyk_server *s, struct lws *wsi, struct pss *pss,
 static int http_writeable(struct oyk_server *s, struct lws *wsi,
 			  struct pss *pss)
 {
+	if (pss->read) {
+		int status = oyk_readers_take(s->readers, pss->read, &pss->body);
+		if (!status) {
+			/* not ready yet. lws reads nothing meanwhile, so a
+			 * client that has gone is seen here, at a wake-up (the
+			 * streams' frames make one every 1/60 s): its query is
+			 * given up */
+			char c;
+			int fd = lws_get_socket_fd(wsi);
+			if (fd >= 0 && recv(fd, &c, 1, MSG_PEEK | MSG_DONTWAIT) == 0) {
+				read_drop(s, pss);
+				return -1;
+			}
+			return 0;
+		}
+		pss->read = NULL;
+		return answer(s, wsi, pss, status);
+	}
 	if (!pss->status)
 		return 0; /* a wake-up for the WebSockets; nothing to send */
 	if (pss->x || pss->job)
@@ -1762,6 +1827,7 @@ static int callback(struct lws *wsi, enum lws_callback_reasons reason,
 	case LWS_CALLBACK_CLOSED_HTTP:
 	case LWS_CALLBACK_HTTP_DROP_PROTOCOL:
 		if (pss && pss->kind == KIND_HTTP) {
+			read_drop(s, pss);
 			exporting_drop(s, pss);
 			http_release(pss);
 		}
@@ -1906,6 +1972,30 @@ static int connection_limits(struct oyk_server *s, char *err, size_t errsz)
 	return 0;
 }
 
+/* An answer is ready (a reader thread's): the service thread looks. */
+static void readers_wake(void *ctx)
+{
+	struct oyk_server *s = ctx;
+	pthread_mutex_lock(&s->wake_mu);
+	if (!s->dying && s->ctx)
+		lws_cancel_service(s->ctx);
+	pthread_mutex_unlock(&s->wake_mu);
+}
+
+static int readers_start(struct oyk_server *s, char *err, size_t errsz)
+{
+	int n = s->o.readers > 0 ? s->o.readers : s->o.readers < 0 ? 0
+		: OYK_SERVE_READERS;
+	if (!n || !s->o.api)
+		return 0;
+	struct oyk_readers_opts ro = {
+		.db_path = oyk_api_path(s->o.api), .threads = n,
+		.wake = readers_wake, .ctx = s, .delay = s->o.query_delay,
+	};
+	s->readers = oyk_readers_new(&ro, err, errsz);
+	return s->readers ? 0 : -1;
+}
+
 struct oyk_server *oyk_server_new(const struct oyk_serve_opts *o, char *err,
 				  size_t errsz)
 {
@@ -1915,6 +2005,7 @@ struct oyk_server *oyk_server_new(const struct oyk_serve_opts *o, char *err,
 		return NULL;
 	}
 	s->o = *o;
+	pthread_mutex_init(&s->wake_mu, NULL);
 	s->st.started = lws_now_usecs();
 	if (!realpath(o->web_dir, s->web)) {
 		oyk_errf(err, errsz, "cannot use '%s' for the pages: %s",
@@ -1978,8 +2069,12 @@ struct oyk_server *oyk_server_new(const struct oyk_serve_opts *o, char *err,
 			 "an address of this machine?)", o->host ? o->host : "*",
 			 o->port, o->tls_cert ? " with TLS" : "");
 		oyk_peers_free(s->peers);
-	oyk_buckets_free(s->rest);
+		oyk_buckets_free(s->rest);
 		free(s);
+		return NULL;
+	}
+	if (readers_start(s, err, errsz)) {
+		oyk_server_free(s);
 		return NULL;
 	}
 	return s;
@@ -2004,13 +2099,21 @@ void oyk_server_free(struct oyk_server *s)
 {
 	if (!s)
 		return;
-	lws_context_destroy(s->ctx); /* every export let go: interrupted */
+	/* no reader's wake-up from now on: the context goes */
+	pthread_mutex_lock(&s->wake_mu);
+	s->dying = 1;
+	pthread_mutex_unlock(&s->wake_mu);
+	lws_context_destroy(s->ctx); /* every export let go: interrupted,
+					every answer being made cancelled */
+	oyk_readers_free(s->readers);
+	pthread_mutex_destroy(&s->wake_mu);
 	/* the producers still ending hold s: wait for them (a step that
 	 * was interrupted ends at once) */
 	for (int i = 0; i < 500 &&
 	     __atomic_load_n(&s->producers, __ATOMIC_ACQUIRE) > 0; i++)
 		usleep(10000);
 	oyk_peers_free(s->peers);
+	oyk_buckets_free(s->rest);
 	free(s);
 }
 

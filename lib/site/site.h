@@ -588,6 +588,9 @@ enum { OYK_STREAM_LAB, OYK_STREAM_WORLD, OYK_STREAM_LAB_COMPACT,
  * refilled at this rate per second (oyk-serve(1), LIMITS). */
 #define OYK_SERVE_REST_RATE 50.0
 #define OYK_SERVE_REST_BURST 200
+/* Threads that make the REST answers, each with its own connection to
+ * the record, so that no query runs on the service thread. */
+#define OYK_SERVE_READERS 2
 
 struct oyk_serve_opts {
 	const char *host;        /* address to listen on; NULL: all */
@@ -624,6 +627,11 @@ struct oyk_serve_opts {
 	double rest_rate;        /* REST requests per second per client;
 				    0: the default, < 0: no limit */
 	int rest_burst;          /* its bucket; 0: the default */
+	int readers;             /* threads making REST answers; 0: the
+				    default, < 0: none (made on the service
+				    thread) */
+	double query_delay;      /* seconds each REST query waits first: a
+				    slow query, for tests; 0 */
 	const char *trusted_proxies; /* addresses (commas) whose
 				    X-Forwarded-For names the client, and
 				    spared the per-address cap; NULL: the

@@ -8,6 +8,7 @@
 #ifndef OYK_SITEINT_H
 #define OYK_SITEINT_H
 
+#include <pthread.h>
 #include <sqlite3.h>
 
 #include "site/site.h"
@@ -16,6 +17,7 @@
 
 struct oyk_api {
 	char *path;
+	pthread_mutex_t mu; /* db's opening and closing, against an interrupt */
 	struct oyk_db *db;
 	char err[400]; /* why the record cannot be read, or "" */
 	/* counts up to these rowids */
@@ -100,6 +102,52 @@ int oyk_api_export_open(struct oyk_api *a, struct oyk_api_export *x,
  * out): the HTTP status, 0 when it is a Parquet export of genome id. */
 int oyk_api_trajectory(struct oyk_api *a, const char *q,
 		       char id[OYK_ID_LEN + 1], struct oyk_buf *out);
+
+/* ---- readers.c: the REST answers off the service thread ---- */
+
+#define OYK_READERS_QUEUE 256 /* requests waiting at most */
+
+struct oyk_readers_opts {
+	const char *db_path;
+	int threads;        /* >= 1, each with its own connection */
+	int max_queued;     /* 0: OYK_READERS_QUEUE */
+	/* an answer is ready (from a reader thread) */
+	void (*wake)(void *ctx);
+	void *ctx;
+	double delay;       /* seconds each query waits first: tests' slow
+			       query; 0 */
+};
+struct oyk_readers;
+struct oyk_readers_job;
+struct oyk_readers_stats {
+	int threads, queued, running;
+	uint64_t answered, cancelled, refused;
+	double p50_ms, p99_ms; /* queued to answered, the last 1024 */
+};
+/* The threads (free with oyk_readers_free, which lets the running
+ * answers finish); NULL with a message. */
+struct oyk_readers *oyk_readers_new(const struct oyk_readers_opts *o,
+				    char *err, size_t errsz);
+void oyk_readers_free(struct oyk_readers *r);
+/* Queue GET path?query with the live snapshot (copied): the job, the
+ * caller's to take or cancel; NULL when the queue is full (or out of
+ * memory). */
+struct oyk_readers_job *oyk_readers_submit(struct oyk_readers *r,
+					   const char *path,
+					   const char *query,
+					   const struct oyk_live *live);
+/* 0 while j is not answered; then its HTTP status, the body into out,
+ * and j is let go. */
+int oyk_readers_take(struct oyk_readers *r, struct oyk_readers_job *j,
+		     struct oyk_buf *out);
+/* Its client left: j is dropped, or its query interrupted; let go. */
+void oyk_readers_cancel(struct oyk_readers *r, struct oyk_readers_job *j);
+void oyk_readers_stats(struct oyk_readers *r, struct oyk_readers_stats *st);
+/* Interrupt the query a's connection is running, from any thread (no-op
+ * when none). */
+void oyk_api_interrupt(struct oyk_api *a);
+/* The record a answers from. */
+const char *oyk_api_path(const struct oyk_api *a);
 
 /* ---- for the modules of the layer: keys, embed, replay, api ---- */
 

@@ -530,6 +530,39 @@ def forwarded_clients():
     time.sleep(1.0)
 
 
+def rest_share():
+    """A crawler's REST requests drain its own bucket (--rest-burst 200,
+    --rest-rate 50): 429 with Retry-After past it, while another client,
+    and the crawler a moment later, are answered."""
+    import http.client
+    before = get_json("/api/server")["rest"]["refused"]
+    c = http.client.HTTPConnection("127.0.0.1", E.PORT, timeout=10)
+    codes, retry = [], None
+    t0 = time.monotonic()
+    for _ in range(400):
+        c.request("GET", "/api/stats", headers={"X-Forwarded-For": "198.51.100.50"})
+        r = c.getresponse()
+        body = r.read()
+        codes.append(r.status)
+        if r.status == 429 and retry is None:
+            retry, why = r.getheader("Retry-After"), body.decode()
+    took = time.monotonic() - t0
+    c.close()
+    taken, refused = codes.count(200), codes.count(429)
+    print(f"  a crawler: {len(codes)} requests in {took:.2f} s, {taken} answered, {refused} refused "
+          f"(Retry-After {retry})")
+    ok("its burst and what came back meanwhile are answered",
+       200 <= taken <= 200 + 50 * took + 1, (taken, took))
+    eq("the rest are refused, nothing else", taken + refused, len(codes))
+    ok("told when to come back, and why", retry == "1" and "--rest-rate" in why, (retry, why))
+    status, _, _ = http("GET", "/api/stats", {"X-Forwarded-For": "198.51.100.51"})
+    eq("another client is answered", status, 200)
+    time.sleep(1.1)
+    status, _, _ = http("GET", "/api/stats", {"X-Forwarded-For": "198.51.100.50"})
+    eq("the crawler, a second later, too", status, 200)
+    eq("the server counts the refusals", get_json("/api/server")["rest"]["refused"] - before, refused)
+
+
 def global_cap(db):
     server = E.start_server(db, "--max-connections", "16")
     try:
@@ -591,6 +624,7 @@ def main():
         slow_post_body()
         connection_caps()
         forwarded_clients()
+        rest_share()
         eq("the site still answers", "morphologies_catalogued" in get_json("/api/stats"), True)
     finally:
         rc = E.stop_server(server)

@@ -204,7 +204,10 @@ def main():
         eq("/api/server keys", list(js), ["viewers", "viewers_total", "streams", "bytes_sent",
            "payload_bytes", "bytes_sent_per_second", "payload_bytes_per_second",
            "frames_dropped", "cpu_seconds", "rss_kb", "uptime_seconds", "deflate", "embed", "world_control",
-            "exports", "connections", "rest"])
+            "exports", "connections", "readers", "rest"])
+        eq("/api/server readers keys", list(js["readers"]), ["threads", "queued", "running", "answered",
+                                                          "cancelled", "refused", "p50_ms", "p99_ms"])
+        eq("/api/server readers at work", js["readers"]["threads"], 2)
         eq("/api/server rest keys", list(js["rest"]), ["rate", "burst", "taken", "refused", "not_modified"])
         eq("/api/server rest share", (js["rest"]["rate"], js["rest"]["burst"], js["rest"]["refused"]),
            (50.0, 200, 0))

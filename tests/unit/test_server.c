@@ -224,6 +224,8 @@ static void *serve(void *arg)
 /* REST's share per client for the next server_on (0: the defaults). */
 static double rest_rate;
 static int rest_burst;
+static int readers;        /* 0: the default */
+static double query_delay; /* a slow query */
 
 /* A server over the record db (NULL: one that does not exist), closing
  * clients idle for idle seconds (0: the default). */
@@ -242,6 +244,7 @@ static struct srv *server_on(const char *token, const char *db, int idle)
 		.hub = v->hub, .api = v->api, .live = live, .pause = pause_cb,
 		.ctx = NULL, .stop = &v->stop, .idle_timeout = idle,
 		.rest_rate = rest_rate, .rest_burst = rest_burst,
+		.readers = readers, .query_delay = query_delay,
 	};
 	char err[300] = "";
 	int base = 18000 + (int)(getpid() % 1000);
@@ -1225,6 +1228,119 @@ static void rest_share_and_etags(void **state)
 	oyk_db_close(db);
 }
 
+struct publisher {
+	struct srv *v;
+	atomic_int stop;
+};
+
+/* A frame on the Lab stream every 10 ms, as the children would. */
+static void *publish(void *arg)
+{
+	struct publisher *p = arg;
+	char frame[64];
+	for (long k = 0; !atomic_load(&p->stop); k++) {
+		int n = snprintf(frame, sizeof frame, "{\"t\":%ld}", k);
+		oyk_hub_publish(p->v->hub, OYK_STREAM_LAB, 0, frame, (size_t)n);
+		oyk_server_wake(p->v->s);
+		usleep(10000);
+	}
+	return NULL;
+}
+
+/* The REST answers are made by reader threads: a slow query (1 s here)
+ * delays its own client and no frame; two pipelined requests are
+ * answered in order; a client that leaves mid-query frees its thread. */
+static void answers_off_the_service_thread(void **state)
+{
+	(void)state;
+	readers = 1;
+	query_delay = 1.0;
+	struct srv *v = server_up(NULL);
+	readers = 0;
+	query_delay = 0;
+	struct publisher p = { v, 0 };
+	pthread_t pub;
+	assert_int_equal(pthread_create(&pub, NULL, publish, &p), 0);
+	struct conn *ws = malloc(sizeof *ws), *a = malloc(sizeof *a);
+	dial(ws, v->port);
+	char req[512];
+	int n = snprintf(req, sizeof req, "GET /stream HTTP/1.1\r\n%s", upgrade);
+	send_all(ws, req, (size_t)n);
+	struct resp r;
+	read_response(ws, &r, 1);
+	expect(&r, 101);
+	resp_free(&r);
+
+	/* a slow query; the frames meanwhile */
+	dial(a, v->port);
+	const char two[] = "GET /api/stats HTTP/1.1\r\nHost: x\r\n\r\n"
+			   "GET /api/runs HTTP/1.1\r\nHost: x\r\n\r\n";
+	double t0 = mono(), last = t0, gap = 0;
+	send_all(a, two, sizeof two - 1);
+	int frames = 0;
+	while (mono() - t0 < 0.9) {
+		int op;
+		size_t len;
+		free(ws_frame(ws, &op, &len));
+		double t = mono();
+		if (t - last > gap)
+			gap = t - last;
+		last = t;
+		frames++;
+	}
+	print_message("  during a 1 s query: %d frames, the longest gap %.0f ms\n",
+		      frames, gap * 1e3);
+	assert_true(frames >= 10);
+	assert_true(gap < 0.5); /* on the service thread: >= 1 s */
+	/* then the answers, in the order asked */
+	read_response(a, &r, 0);
+	expect(&r, 200);
+	assert_non_null(strstr(r.body, "morphologies_catalogued"));
+	assert_true(mono() - t0 >= 0.95);
+	resp_free(&r);
+	read_response(a, &r, 0);
+	expect(&r, 200);
+	assert_non_null(strstr(r.body, "\"runs\""));
+	resp_free(&r);
+
+	/* a client that leaves mid-query: its thread is free for the next */
+	struct conn *b = malloc(sizeof *b);
+	dial(b, v->port);
+	const char one[] = "GET /api/stats HTTP/1.1\r\nHost: x\r\n\r\n";
+	t0 = mono();
+	send_all(b, one, sizeof one - 1);
+	usleep(200 * 1000);
+	close(b->fd);
+	usleep(100 * 1000);
+	send_all(a, one, sizeof one - 1);
+	read_response(a, &r, 0);
+	expect(&r, 200);
+	double took = mono() - t0;
+	print_message("  after a client left mid-query, the next answered "
+		      "%.2f s after it came\n", took);
+	assert_true(took < 1.8); /* not waiting for the left one's: >= 2 */
+	resp_free(&r);
+	request(v, "GET", "/api/server", NULL, NULL, &r);
+	expect(&r, 200);
+	json_t *j = json_body(&r);
+	json_t *rd = json_object_get(j, "readers");
+	assert_int_equal(json_integer_value(json_object_get(rd, "threads")), 1);
+	assert_int_equal(json_integer_value(json_object_get(rd, "cancelled")), 1);
+	assert_int_equal(json_integer_value(json_object_get(rd, "answered")), 3);
+	assert_true(json_number_value(json_object_get(rd, "p99_ms")) >= 900);
+	json_decref(j);
+	resp_free(&r);
+
+	atomic_store(&p.stop, 1);
+	pthread_join(pub, NULL);
+	close(a->fd);
+	close(ws->fd);
+	free(a);
+	free(b);
+	free(ws);
+	server_down(v);
+}
+
 int main(void)
 {
 	const struct CMUnitTest tests[] = {
@@ -1237,6 +1353,7 @@ int main(void)
 		cmocka_unit_test(streams_over_websocket),
 		cmocka_unit_test(exports_over_http),
 		cmocka_unit_test(rest_share_and_etags),
+		cmocka_unit_test(answers_off_the_service_thread),
 	};
 	return cmocka_run_group_tests_name("serve", tests, setup, teardown);
 }

@@ -119,6 +119,9 @@ void oyk_rng_seed(struct oyk_rng *r, uint64_t seed);
 /* Seed stream `name` of a seed: tools that share a seed (oyk-random
  * --seed 1 | oyk-mutate --seed 1) still draw unrelated numbers and ids. */
 void oyk_rng_seed_stream(struct oyk_rng *r, uint64_t seed, const char *name);
+/* FNV-1a of n bytes: the one hash of names, ids and answers (for
+ * tables, seeds and ETags; not for secrets). */
+uint64_t oyk_rng_hash(const void *data, size_t n);
 /* Seed from the operating system's entropy (getrandom); -1 on failure. */
 int oyk_rng_seed_os(struct oyk_rng *r, char *err, size_t errsz);
 /* Next 64 random bits. */

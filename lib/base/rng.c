@@ -24,13 +24,19 @@ void oyk_rng_seed(struct oyk_rng *r, uint64_t seed)
 		r->s[i] = splitmix64(&seed);
 }
 
+uint64_t oyk_rng_hash(const void *data, size_t n)
+{
+	uint64_t h = 0xcbf29ce484222325ULL; /* FNV-1a */
+	const unsigned char *p = data;
+	for (size_t i = 0; i < n; i++)
+		h = (h ^ p[i]) * 0x100000001b3ULL;
+	return h;
+}
+
 void oyk_rng_seed_stream(struct oyk_rng *r, uint64_t seed, const char *name)
 {
-	/* FNV-1a of the name, folded into the seed before splitmix64 */
-	uint64_t h = 0xcbf29ce484222325ULL;
-	for (const unsigned char *p = (const unsigned char *)name; *p; p++)
-		h = (h ^ *p) * 0x100000001b3ULL;
-	oyk_rng_seed(r, seed ^ h);
+	/* the name's hash, folded into the seed before splitmix64 */
+	oyk_rng_seed(r, seed ^ oyk_rng_hash(name, strlen(name)));
 }
 
 int oyk_rng_seed_os(struct oyk_rng *r, char *err, size_t errsz)

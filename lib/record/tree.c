@@ -23,10 +23,7 @@ struct idset {
 
 static uint64_t idhash(const char *id)
 {
-	uint64_t h = 1469598103934665603ULL;
-	for (; *id; id++)
-		h = (h ^ (unsigned char)*id) * 1099511628211ULL;
-	return h;
+	return oyk_rng_hash(id, strlen(id));
 }
 
 static int idset_grow(struct idset *s)

@@ -22,14 +22,6 @@ struct oyk_buckets {
 	struct slot slots[];
 };
 
-static uint64_t hash(const char *s)
-{
-	uint64_t h = 1469598103934665603ULL; /* FNV-1a */
-	for (; *s; s++)
-		h = (h ^ (unsigned char)*s) * 1099511628211ULL;
-	return h;
-}
-
 struct oyk_buckets *oyk_buckets_new(double rate, double burst, size_t cap)
 {
 	size_t n = 16;
@@ -53,7 +45,7 @@ double oyk_buckets_take(struct oyk_buckets *b, const char *addr, double now)
 {
 	if (!b || b->rate <= 0)
 		return 0;
-	size_t home = (size_t)hash(addr) & b->mask;
+	size_t home = (size_t)oyk_rng_hash(addr, strlen(addr)) & b->mask;
 	struct slot *s = NULL, *oldest = NULL;
 	for (size_t i = 0; i < PROBES; i++) {
 		struct slot *c = &b->slots[(home + i) & b->mask];

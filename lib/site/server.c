@@ -1024,9 +1024,7 @@ static void server_stats(struct oyk_server *s, struct oyk_buf *out)
 /* The ETag of an answer: a hash of its bytes, quoted. */
 static void tag_of(const struct oyk_buf *body, char tag[24])
 {
-	uint64_t h = 1469598103934665603ULL; /* FNV-1a */
-	for (size_t i = 0; i < body->len; i++)
-		h = (h ^ (unsigned char)body->data[i]) * 1099511628211ULL;
+	uint64_t h = oyk_rng_hash(body->data, body->len);
 	snprintf(tag, 24, "\"%016llx\"", (unsigned long long)h);
 }
 

@@ -352,12 +352,12 @@ static int respond(struct lws *wsi, struct pss *pss, int status,
 		      *end = buf + sizeof buf - 1;
 	pss->status = status;
 	pss->sent = 0;
-	/* an answer with an ETag may be kept, and asked again with it */
+	/* (an answer with an ETag may be asked again with it; browsers
+	 * are still told not to store any) */
 	if (lws_add_http_common_headers(wsi, (unsigned)status,
 					"application/json", pss->body.len, &p,
 					end) ||
-	    add(wsi, "cache-control:", pss->etag[0] ? "no-cache" : "no-store",
-		&p, end) ||
+	    add(wsi, "cache-control:", "no-store", &p, end) ||
 	    (pss->etag[0] && add(wsi, "etag:", pss->etag, &p, end)) ||
 	    add(wsi, "access-control-allow-origin:", "*", &p, end) ||
 	    (extra_name && add(wsi, extra_name, extra_value, &p, end)) ||

@@ -534,9 +534,9 @@ def rest_share():
     """A crawler's REST requests drain its own bucket (--rest-burst 200,
     --rest-rate 50): 429 with Retry-After past it, while another client,
     and the crawler a moment later, are answered."""
-    import http.client
+    from http.client import HTTPConnection
     before = get_json("/api/server")["rest"]["refused"]
-    c = http.client.HTTPConnection("127.0.0.1", E.PORT, timeout=10)
+    c = HTTPConnection("127.0.0.1", E.PORT, timeout=10)
     codes, retry = [], None
     t0 = time.monotonic()
     for _ in range(400):

@@ -1184,7 +1184,7 @@ static void rest_share_and_etags(void **state)
 	snprintf(path, sizeof path, "/api/genome/%s", id);
 	request(v, "GET", path, NULL, NULL, &r);
 	expect(&r, 200);
-	has_header(&r, "cache-control", "no-cache");
+	has_header(&r, "cache-control", "no-store");
 	const char *tag = header(&r, "etag");
 	assert_non_null(tag);
 	assert_int_equal(strlen(tag), 18);

@@ -425,9 +425,6 @@ static int token_equal(const char *given, const char *want)
 	return diff == 0;
 }
 
-/* The address's record of wrong admin tokens (made when add). */
-/* The address's record of wrong admin tokens (made when add, in place
- * of one not locked out: when all are, NULL, and the caller refuses). */
 /* ---- who a client is, and how many connections it holds ---- */
 
 /* The client's address for the per-client limits: the TCP peer's, or,

@@ -251,6 +251,7 @@ OYK_BIN="$bin" OYK_BENCH="$bench" sh "$(dirname "$0")/biosphere.sh" || status=1
 echo
 OYK_BIN="$bin" sh "$(dirname "$0")/serve.sh" || status=1
 OYK_BIN="$bin" OYK_BENCH="$bench" sh "$(dirname "$0")/streams.sh" || status=1
+OYK_BIN="$bin" OYK_BENCH="$bench" sh "$(dirname "$0")/rest.sh" || status=1
 OYK_BIN="$bin" sh "$(dirname "$0")/export.sh" || status=1
 OYK_BIN="$bin" OYK_BENCH="$bench" bash "$(dirname "$0")/trajectories.sh" || status=1
 OYK_BIN="$bin" /usr/bin/python3 "$(dirname "$0")/embed.py" || status=1

@@ -1055,7 +1055,10 @@ static void exports_over_http(void **state)
 	touch(db);
 	assert_int_equal(snapshot_held(file), 0);
 	touch(db);
-	dial(c, v->port);
+	/* a receive buffer of its own size: autotuned (up to tcp_rmem's 32
+	 * MB here) it could take the whole export, which would then end,
+	 * snapshot and all, before a loaded machine looked */
+	dial_buf(c, v->port, 65536);
 	const char one[] = "GET /api/dataset/exports?table=genomes&format=jsonl "
 			   "HTTP/1.1\r\nHost: x\r\n\r\n";
 	send_all(c, one, sizeof one - 1);

@@ -9,7 +9,8 @@ BINDIR   = $(PREFIX)/bin
 MANDIR   = $(PREFIX)/share/man
 WEBDIR   = $(PREFIX)/share/oyk/web
 
-# Debian packages the build, the tests and the examples need.
+# Debian packages the build, the tests, the examples and the benchmarks
+# (wrk: tests/bench/rest.sh) need.
 DEB_PACKAGES = gcc make pkg-config libmujoco-dev libjansson-dev \
                libsqlite3-dev libwebsockets-dev libcmocka-dev jq parallel \
                time sqlite3 python3 python3-websockets curl procps iproute2 \
@@ -17,7 +18,8 @@ DEB_PACKAGES = gcc make pkg-config libmujoco-dev libjansson-dev \
                mandoc chromium zlib1g-dev libssl-dev libhdf5-dev \
                python3-h5py python3-numpy man-db ffmpeg libegl-dev libegl1 \
                libegl-mesa0 libgl1-mesa-dri openssh-server rsync \
-               slurmctld slurmd slurm-client munge clang-14 libclang-rt-14-dev
+               slurmctld slurmd slurm-client munge clang-14 libclang-rt-14-dev \
+               wrk
 
 CC      ?= cc
 PKGS     = jansson sqlite3 libwebsockets zlib libcrypto hdf5

@@ -618,8 +618,10 @@ int main(int argc, char **argv)
 		return OYK_EXIT_FAILURE;
 	}
 	/* the first count of a big record is done before anyone waits on
-	 * it (a record that cannot be read yet is tried again later) */
-	oyk_api_warm(api);
+	 * it (a record that cannot be read yet is tried again later); each
+	 * reader thread warms its own */
+	if (A.readers == 0)
+		oyk_api_warm(api);
 	struct oyk_site_opts to = site_opts(&A, dir, hub);
 	site = oyk_site_start(&to, err, sizeof err);
 	if (!site) {

@@ -41,6 +41,12 @@ void oyk_buckets_free(struct oyk_buckets *b)
 	free(b);
 }
 
+/* When s was last used; a free slot's is before any. */
+static double last_use(const struct slot *s)
+{
+	return s->addr[0] ? s->at : -INFINITY;
+}
+
 double oyk_buckets_take(struct oyk_buckets *b, const char *addr, double now)
 {
 	if (!b || b->rate <= 0)
@@ -53,10 +59,9 @@ double oyk_buckets_take(struct oyk_buckets *b, const char *addr, double now)
 			s = c;
 			break;
 		}
-		/* a free slot, or the one that would be full again soonest
-		 * forgotten: the least recently used */
-		if (!oldest || (!c->addr[0] && oldest->addr[0]) ||
-		    (c->addr[0] && oldest->addr[0] && c->at < oldest->at))
+		/* a free slot, or else the least recently used (the one
+		 * that would be full again soonest) */
+		if (!oldest || last_use(c) < last_use(oldest))
 			oldest = c;
 	}
 	if (!s) {

@@ -24,6 +24,11 @@ struct oyk_readers_job {
 	struct oyk_api *api; /* the one answering it, while it does */
 	struct oyk_buf body;
 	double queued_at;
+	/* an export's or a trajectory file's opening: what it opened */
+	int opens;
+	struct oyk_api_export *x;
+	const char *type;
+	char name[64];
 };
 
 struct oyk_readers {
@@ -56,6 +61,7 @@ static void unref(struct oyk_readers_job *j)
 	free(j->path);
 	free(j->query);
 	oyk_buf_free(&j->body);
+	oyk_api_export_free(j->x); /* opened, never taken */
 	free(j);
 }
 
@@ -65,6 +71,20 @@ static int cancelled(struct oyk_readers *r, struct oyk_readers_job *j)
 	int c = j->cancel;
 	pthread_mutex_unlock(&r->mu);
 	return c;
+}
+
+/* The opening of an export's snapshot (its BEGIN and statements), or of
+ * a trajectory file (its blob read and checked): its rows are made later
+ * by a producer thread of its own (server.c). */
+static struct oyk_api_export *open_export(struct oyk_api *api,
+					  struct oyk_readers_job *j,
+					  int *status, struct oyk_buf *out)
+{
+	const char *q = j->query ? j->query : "";
+	if (!strcmp(j->path, "/api/dataset/trajectories"))
+		return oyk_api_trajectory_new(api, q, &j->type, j->name, status,
+					      out);
+	return oyk_api_export_new(api, q, &j->type, j->name, status, out);
 }
 
 struct worker {
@@ -78,6 +98,8 @@ static void *work(void *arg)
 	free(arg);
 	struct oyk_readers *r = w.r;
 	struct oyk_api *api = r->apis[w.i];
+	/* the first count of a big record, before anyone waits on it */
+	oyk_api_warm(api);
 	pthread_mutex_lock(&r->mu);
 	for (;;) {
 		while (!r->head && !r->stopping)
@@ -103,8 +125,15 @@ static void *work(void *arg)
 			nanosleep(&ts, NULL);
 		}
 		struct oyk_buf out = OYK_BUF_INIT;
-		int status = oyk_api_get(api, j->path, j->query, &j->live, &out);
+		int status;
+		struct oyk_api_export *x = NULL;
+		if (j->opens)
+			x = open_export(api, j, &status, &out);
+		else
+			status = oyk_api_get(api, j->path, j->query, &j->live,
+					     &out);
 		pthread_mutex_lock(&r->mu);
+		j->x = x;
 		j->api = NULL;
 		r->running--;
 		j->status = status;
@@ -207,6 +236,8 @@ struct oyk_readers_job *oyk_readers_submit(struct oyk_readers *r,
 		return NULL;
 	}
 	j->live = *live;
+	j->opens = !strcmp(path, "/api/dataset/exports") ||
+		   !strcmp(path, "/api/dataset/trajectories");
 	j->refs = 2; /* the queue's (then its thread's), the caller's */
 	j->queued_at = now();
 	pthread_mutex_lock(&r->mu);
@@ -229,19 +260,42 @@ struct oyk_readers_job *oyk_readers_submit(struct oyk_readers *r,
 	return j;
 }
 
+/* take, r->mu held */
+static int take(struct oyk_readers_job *j, struct oyk_buf *out)
+{
+	if (!j->done)
+		return 0;
+	oyk_buf_reset(out);
+	oyk_buf_append(out, j->body.data ? j->body.data : "", j->body.len);
+	int status = j->status;
+	unref(j);
+	return status;
+}
+
 int oyk_readers_take(struct oyk_readers *r, struct oyk_readers_job *j,
 		     struct oyk_buf *out)
 {
 	pthread_mutex_lock(&r->mu);
-	int done = j->done;
-	if (done) {
-		oyk_buf_reset(out);
-		oyk_buf_append(out, j->body.data ? j->body.data : "", j->body.len);
-		done = j->status;
-		unref(j);
-	}
+	int status = take(j, out);
 	pthread_mutex_unlock(&r->mu);
-	return done;
+	return status;
+}
+
+int oyk_readers_take_export(struct oyk_readers *r, struct oyk_readers_job *j,
+			    struct oyk_api_export **x, const char **type,
+			    char name[64], struct oyk_buf *out)
+{
+	pthread_mutex_lock(&r->mu);
+	*x = NULL;
+	if (j->done) {
+		*x = j->x;
+		j->x = NULL;
+		*type = j->type;
+		memcpy(name, j->name, 64);
+	}
+	int status = take(j, out);
+	pthread_mutex_unlock(&r->mu);
+	return status;
 }
 
 void oyk_readers_cancel(struct oyk_readers *r, struct oyk_readers_job *j)

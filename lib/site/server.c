@@ -62,6 +62,8 @@ struct pss {
 	char etag[24];         /* the answer's ETag (quoted), or "" */
 	/* http: a REST answer being made by a reader thread */
 	struct oyk_readers_job *read;
+	int read_opens;        /* it opens an export (export_opened next) */
+	int traj;              /* the export is a trajectory file */
 	int read_tagged;       /* it gets an ETag */
 	char inm[128];         /* the request's If-None-Match, or "" */
 	int chunked;           /* HTTP/1.1: the chunked transfer coding */
@@ -701,6 +703,9 @@ static int xjob_take(struct xjob *j, struct oyk_buf *out)
 
 static void exporting_add(struct oyk_server *s, struct pss *pss)
 {
+	for (int i = 0; i < s->n_exporting; i++)
+		if (s->exporting[i] == pss)
+			return;
 	if (s->n_exporting < OYK_EXPORTS_MAX_LIMIT)
 		s->exporting[s->n_exporting++] = pss;
 }
@@ -765,30 +770,61 @@ static int export_refused(struct oyk_server *s, struct lws *wsi,
  * its bytes on HTTP_WRITEABLE, without a length: chunked to an HTTP/1.1
  * client (so that one cut short knows it), up to the close of the
  * connection to an HTTP/1.0 one, as an HTTP/2 stream to that. */
+static int export_opened(struct oyk_server *s, struct lws *wsi,
+			 struct pss *pss, struct oyk_api_export *x,
+			 const char *type, const char *name, int status);
+
 static int export_start(struct oyk_server *s, struct lws *wsi, struct pss *pss,
 			const char *uri, const char *query)
 {
-	const char *type;
+	const char *type = NULL;
 	char name[64];
 	int status;
 	client_of(s, wsi, pss->peer, sizeof pss->peer);
-	if (!strcmp(uri, "/api/dataset/exports") &&
-	    (status = export_refused(s, wsi, pss)))
+	pss->traj = !strcmp(uri, "/api/dataset/trajectories");
+	if (!pss->traj && (status = export_refused(s, wsi, pss)))
 		return status < 0 ? -1 : 0;
-	if (!strcmp(uri, "/api/dataset/trajectories"))
-		pss->x = oyk_api_trajectory_new(s->o.api, query, &type, name,
-						&status, &pss->body);
-	else
-		pss->x = oyk_api_export_new(s->o.api, query, &type, name,
-					    &status, &pss->body);
-	if (!pss->x)
+	if (s->readers) {
+		/* opened by a reader thread (its snapshot's BEGIN, a
+		 * trajectory's blob): answered when it is (http_writeable) */
+		struct oyk_live none;
+		memset(&none, 0, sizeof none);
+		pss->read = oyk_readers_submit(s->readers, uri, query, &none);
+		if (!pss->read)
+			return respond_error(wsi, pss, 503, "too many requests "
+					     "waiting: try again",
+					     "retry-after:", "1");
+		pss->read_opens = 1;
+		if (!pss->traj)
+			exporting_add(s, pss); /* counted while it opens */
+		return 0;
+	}
+	struct oyk_api_export *x = pss->traj
+		? oyk_api_trajectory_new(s->o.api, query, &type, name, &status,
+					 &pss->body)
+		: oyk_api_export_new(s->o.api, query, &type, name, &status,
+				     &pss->body);
+	return export_opened(s, wsi, pss, x, type, name, status);
+}
+
+/* The export's file opened (x), or its error (status, the JSON in
+ * pss->body): its headers now, its bytes on HTTP_WRITEABLE. */
+static int export_opened(struct oyk_server *s, struct lws *wsi,
+			 struct pss *pss, struct oyk_api_export *x,
+			 const char *type, const char *name, int status)
+{
+	if (!x) {
+		exporting_drop(s, pss);
 		return respond(wsi, pss, status, NULL, NULL);
-	if (strcmp(uri, "/api/dataset/exports") &&
-	    (status = export_refused(s, wsi, pss))) {
+	}
+	pss->x = x;
+	if (pss->traj && (status = export_refused(s, wsi, pss))) {
 		oyk_api_export_free(pss->x);
 		pss->x = NULL;
 		return status < 0 ? -1 : 0;
 	}
+	if (pss->head)
+		exporting_drop(s, pss); /* nothing streams */
 	pss->frame = malloc(LWS_PRE + 16 + EXPORT_WRITE + 8);
 	if (!pss->frame)
 		return -1;
@@ -798,7 +834,7 @@ static int export_start(struct oyk_server *s, struct lws *wsi, struct pss *pss,
 		if (!pss->job)
 			return -1;
 		pss->xstarted = lws_now_usecs();
-		exporting_add(s, pss);
+		exporting_add(s, pss); /* (once) */
 		lws_set_timer_usecs(wsi, export_life_us(s));
 	}
 	char version[16] = "";
@@ -1075,7 +1111,7 @@ static int rest_refused(struct oyk_server *s, struct lws *wsi,
 /* Answers whose content a later request can only find the same (a
  * genome, its ancestry) or tell by its ETag (a dataset page, the tree):
  * sent with an ETag, and 304 to a client that has them. */
-static int immutable(const char *uri)
+static int etagged(const char *uri)
 {
 	return !strncmp(uri, "/api/genome/", 12) ||
 	       !strcmp(uri, "/api/dataset/genomes") ||
@@ -1156,7 +1192,7 @@ static int http_request(struct oyk_server *s, struct lws *wsi, struct pss *pss,
 		}
 		struct oyk_live live;
 		s->o.live(s->o.ctx, &live);
-		pss->read_tagged = immutable(uri);
+		pss->read_tagged = etagged(uri);
 		if (lws_hdr_copy(wsi, pss->inm, sizeof pss->inm,
 				 WSI_TOKEN_HTTP_IF_NONE_MATCH) <= 0)
 			pss->inm[0] = '\0';
@@ -1200,7 +1236,13 @@ static int http_writeable(struct oyk_server *s, struct lws *wsi,
 			  struct pss *pss)
 {
 	if (pss->read) {
-		int status = oyk_readers_take(s->readers, pss->read, &pss->body);
+		struct oyk_api_export *x = NULL;
+		const char *type = NULL;
+		char name[64];
+		int status = pss->read_opens
+			? oyk_readers_take_export(s->readers, pss->read, &x,
+						  &type, name, &pss->body)
+			: oyk_readers_take(s->readers, pss->read, &pss->body);
 		if (!status) {
 			/* not ready yet. lws reads nothing meanwhile, so a
 			 * client that has gone is seen here, at a wake-up (the
@@ -1215,6 +1257,9 @@ static int http_writeable(struct oyk_server *s, struct lws *wsi,
 			return 0;
 		}
 		pss->read = NULL;
+		if (pss->read_opens)
+			return export_opened(s, wsi, pss, x, type, name,
+					     status);
 		return answer(s, wsi, pss, status);
 	}
 	if (!pss->status)

@@ -130,7 +130,8 @@ struct oyk_readers *oyk_readers_new(const struct oyk_readers_opts *o,
 				    char *err, size_t errsz);
 void oyk_readers_free(struct oyk_readers *r);
 /* Queue GET path?query with the live snapshot (copied): the job, the
- * caller's to take or cancel; NULL when the queue is full (or out of
+ * caller's to take (oyk_readers_take_export for an export's or a
+ * trajectory file's opening) or cancel; NULL when the queue is full (or out of
  * memory). */
 struct oyk_readers_job *oyk_readers_submit(struct oyk_readers *r,
 					   const char *path,
@@ -140,6 +141,12 @@ struct oyk_readers_job *oyk_readers_submit(struct oyk_readers *r,
  * and j is let go. */
 int oyk_readers_take(struct oyk_readers *r, struct oyk_readers_job *j,
 		     struct oyk_buf *out);
+/* The same for a job of /api/dataset/exports or /trajectories, which
+ * only opens the file: on 200 *x is the opened export (the caller's),
+ * *type its content type and name its file's name. */
+int oyk_readers_take_export(struct oyk_readers *r, struct oyk_readers_job *j,
+			    struct oyk_api_export **x, const char **type,
+			    char name[64], struct oyk_buf *out);
 /* Its client left: j is dropped, or its query interrupted; let go. */
 void oyk_readers_cancel(struct oyk_readers *r, struct oyk_readers_job *j);
 void oyk_readers_stats(struct oyk_readers *r, struct oyk_readers_stats *st);

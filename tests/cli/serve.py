@@ -737,6 +737,34 @@ def main():
     wait_for("the new record", lambda: get_json("/api/stats")[1]["generations_observed"] >= 1, 60)
     eq("stop fresh", srv.stop(), 0)
 
+    # ---- the REST share and the reader threads, as flags ----
+    mark('the REST share and the reader threads, as flags')
+    for args, says in ((["--readers", "65"], "--readers"), (["--readers", "-1"], "--readers"),
+                       (["--readers", "two"], "--readers"),
+                       (["--rest-rate", "0.05"], "--rest-rate: 0.05 is under 0.1"),
+                       (["--rest-rate", "-1"], "--rest-rate"), (["--rest-rate", "x"], "--rest-rate"),
+                       (["--rest-burst", "0"], "--rest-burst"),
+                       (["--rest-burst", "1000001"], "--rest-burst")):
+        r = tool("oyk-serve", *args)
+        eq(f"usage {args}", r.returncode, 2)
+        ok(f"usage {args} names it", says in r.stderr, r.stderr)
+    srv = Server(fresh, "--readers", "0", "--rest-rate", "0", "--rest-burst", "3")
+    for _ in range(20):  # no share with --rest-rate 0: none refused
+        http("GET", "/api/stats")
+    js = get_json("/api/server")[1]
+    eq("--readers 0: on the service thread", js["readers"]["threads"], 0)
+    eq("--readers 0: nothing answered by a reader", js["readers"]["answered"], 0)
+    eq("--rest-rate 0: no share", (js["rest"]["rate"], js["rest"]["refused"]), (0, 0))
+    eq("stop --readers 0", srv.stop(), 0)
+    srv = Server(fresh, "--readers", "3", "--rest-rate", "1", "--rest-burst", "3")
+    time.sleep(3.5)  # the start-up's polls are paid back: a full burst
+    codes = [http("GET", "/api/lineage")[0] for _ in range(6)]
+    js = get_json("/api/server")[1]
+    eq("--readers 3", js["readers"]["threads"], 3)
+    eq("--rest-burst 3 at --rest-rate 1: three at once, then 429", codes, [200] * 3 + [429] * 3)
+    eq("the share as set", (js["rest"]["rate"], js["rest"]["burst"]), (1, 3))
+    eq("stop --readers 3", srv.stop(), 0)
+
     print(f"serve CLI: {lib.passed} passed, {lib.failed} failed")
     return 0 if lib.failed == 0 else 1
 

@@ -1256,9 +1256,12 @@ static void *publish(void *arg)
 static void answers_off_the_service_thread(void **state)
 {
 	(void)state;
+	char file[128];
+	snprintf(file, sizeof file, "%s/slow.db", dir);
+	struct oyk_db *db = record_of(file, 20);
 	readers = 1;
 	query_delay = 1.0;
-	struct srv *v = server_up(NULL);
+	struct srv *v = server_on(NULL, file, 0);
 	readers = 0;
 	query_delay = 0;
 	struct publisher p = { v, 0 };
@@ -1306,6 +1309,51 @@ static void answers_off_the_service_thread(void **state)
 	assert_non_null(strstr(r.body, "\"runs\""));
 	resp_free(&r);
 
+	/* an export's opening (its snapshot's BEGIN, its statements) is a
+	 * reader's too: the frames go on meanwhile, then the file comes */
+	const char ex[] = "GET /api/dataset/exports?table=genomes&format=jsonl "
+			  "HTTP/1.1\r\nHost: x\r\n\r\n";
+	t0 = last = mono();
+	gap = 0;
+	frames = 0;
+	send_all(a, ex, sizeof ex - 1);
+	while (mono() - t0 < 0.9) {
+		int op;
+		size_t len;
+		free(ws_frame(ws, &op, &len));
+		double t = mono();
+		if (t - last > gap)
+			gap = t - last;
+		last = t;
+		frames++;
+	}
+	print_message("  during a 1 s export opening: %d frames, the longest "
+		      "gap %.0f ms\n", frames, gap * 1e3);
+	assert_true(frames >= 10);
+	assert_true(gap < 0.5);
+	read_head(a, &r);
+	expect(&r, 200);
+	has_header(&r, "transfer-encoding", "chunked");
+	assert_true(mono() - t0 >= 0.95);
+	resp_free(&r);
+	struct oyk_buf rows = OYK_BUF_INIT;
+	size_t biggest;
+	read_chunked(a, &rows, &biggest);
+	assert_true(rows.len > 0 && rows.data[rows.len - 1] == '\n');
+	size_t lines = 0;
+	for (size_t i = 0; i < rows.len; i++)
+		lines += rows.data[i] == '\n';
+	assert_int_equal(lines, 20);
+	oyk_buf_free(&rows);
+	/* a bad one is answered its error by the reader, before any byte */
+	const char bad[] = "GET /api/dataset/exports?table=runs&format=xml "
+			   "HTTP/1.1\r\nHost: x\r\n\r\n";
+	send_all(a, bad, sizeof bad - 1);
+	read_response(a, &r, 0);
+	expect(&r, 400);
+	assert_non_null(strstr(r.body, "format"));
+	resp_free(&r);
+
 	/* a client that leaves mid-query: its thread is free for the next */
 	struct conn *b = malloc(sizeof *b);
 	dial(b, v->port);
@@ -1329,7 +1377,7 @@ static void answers_off_the_service_thread(void **state)
 	json_t *rd = json_object_get(j, "readers");
 	assert_int_equal(json_integer_value(json_object_get(rd, "threads")), 1);
 	assert_int_equal(json_integer_value(json_object_get(rd, "cancelled")), 1);
-	assert_int_equal(json_integer_value(json_object_get(rd, "answered")), 3);
+	assert_int_equal(json_integer_value(json_object_get(rd, "answered")), 5);
 	assert_true(json_number_value(json_object_get(rd, "p99_ms")) >= 900);
 	json_decref(j);
 	resp_free(&r);
@@ -1342,6 +1390,7 @@ static void answers_off_the_service_thread(void **state)
 	free(b);
 	free(ws);
 	server_down(v);
+	oyk_db_close(db);
 }
 
 int main(void)

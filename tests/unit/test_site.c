@@ -84,14 +84,15 @@ static long generations_in(const char *db)
 	return n;
 }
 
-#define WAIT_UNTIL(cond, secs)                                              \
+/* Drain hub's cursors c into seen until cond holds, or secs pass. */
+#define WAIT_UNTIL(hub, c, seen, cond, secs)                                \
 	do {                                                                \
 		double until_ = now() + (secs);                             \
 		while (!(cond) && now() < until_) {                         \
-			drain(hub, c, &s);                                  \
+			drain((hub), (c), (seen));                          \
 			usleep(20000);                                      \
 		}                                                           \
-		drain(hub, c, &s);                                          \
+		drain((hub), (c), (seen));                                  \
 	} while (0)
 
 static void lab_world_pause_resume_stop(void **state)
@@ -114,7 +115,7 @@ static void lab_world_pause_resume_stop(void **state)
 	struct oyk_site *site = oyk_site_start(&o, err, sizeof err);
 	assert_non_null(site);
 
-	WAIT_UNTIL(s.generations >= 2 && s.lab_frames > 0 &&
+	WAIT_UNTIL(hub, c, &s, s.generations >= 2 && s.lab_frames > 0 &&
 		   s.world_frames > 0 && s.compact[0] > 0 && s.compact[1] > 0,
 		   120);
 	assert_true(s.generations >= 2);
@@ -122,7 +123,8 @@ static void lab_world_pause_resume_stop(void **state)
 	assert_true(s.world_frames > 0); /* the World's */
 	assert_true(s.compact[0] > 0 && s.compact[1] > 0);
 	struct oyk_live live;
-	WAIT_UNTIL((oyk_site_live(site, &live), live.residents_count == 2), 60);
+	WAIT_UNTIL(hub, c, &s,
+		   (oyk_site_live(site, &live), live.residents_count == 2), 60);
 	assert_int_equal(live.residents_count, 2);
 	assert_int_equal(live.biosphere_active, 1);
 	assert_int_equal(live.evolve_running, 1);
@@ -134,7 +136,8 @@ static void lab_world_pause_resume_stop(void **state)
 	/* pause: recorded at once, the evolution ends after its generation */
 	assert_int_equal(oyk_site_pause(site, 1), 0);
 	assert_int_equal(access(paused, F_OK), 0);
-	WAIT_UNTIL((oyk_site_live(site, &live), !live.evolve_running), 60);
+	WAIT_UNTIL(hub, c, &s,
+		   (oyk_site_live(site, &live), !live.evolve_running), 60);
 	assert_int_equal(live.evolve_running, 0);
 	assert_int_equal(live.paused, 1);
 	long held = generations_in(db);
@@ -148,7 +151,7 @@ static void lab_world_pause_resume_stop(void **state)
 	/* resume: the file goes, the run goes on where it stopped */
 	assert_int_equal(oyk_site_pause(site, 0), 0);
 	assert_int_not_equal(access(paused, F_OK), 0);
-	WAIT_UNTIL(s.generations > before, 120);
+	WAIT_UNTIL(hub, c, &s, s.generations > before, 120);
 	assert_true(s.generations > before);
 	oyk_site_live(site, &live);
 	assert_int_equal(live.paused, 0);

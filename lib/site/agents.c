@@ -64,7 +64,8 @@ struct oyk_agent {
 	char lineage[32];
 	char creature_id[48];
 	int n_joints;
-	int64_t record_id;
+	struct oyk_meter_row *row; /* the embodiment's record (meter.c) */
+	unsigned grants;         /* embodiments granted so far */
 	struct oyk_embed_steps steps;
 	/* round trips (observation out, its action in) of the answered
 	 * steps, the last RTT_KEEP of them, in ms */
@@ -92,7 +93,8 @@ struct oyk_agent {
 
 struct oyk_agents {
 	struct oyk_agents_opts o;
-	struct oyk_db *db;       /* shared: keys, sessions, bodies */
+	struct oyk_db *db;       /* shared, read only: keys, quotas, bodies */
+	struct oyk_meter *meter; /* writes the embodiments' rows */
 	pthread_mutex_t mu;
 	struct oyk_agent *list;
 	long next_slot;
@@ -181,6 +183,31 @@ static void free_lines(struct line *l)
 	}
 }
 
+/* The meter could not make an embodiment's row (on its thread): a line
+ * for the session, taken by its pump (from_world), which ends it. */
+static void unrecorded(void *ctx, int64_t session, unsigned grant,
+		       const char *err)
+{
+	struct oyk_agents *a = ctx;
+	pthread_mutex_lock(&a->mu);
+	struct oyk_agent *s = a->list;
+	while (s && s->session != session)
+		s = s->next;
+	if (s && s->slot[0]) {
+		struct oyk_buf text = OYK_BUF_INIT;
+		oyk_json_printf(&text, "{\"type\":\"unrecorded\",\"slot\":%j,"
+				"\"grant\":%u,\"error\":%j}", s->slot, grant,
+				err);
+		struct line *l = line_new(text.data, text.len);
+		oyk_buf_free(&text);
+		*s->in_tail = l;
+		s->in_tail = &l->next;
+	}
+	pthread_mutex_unlock(&a->mu);
+	if (s && a->o.wake)
+		a->o.wake(a->o.ctx);
+}
+
 struct oyk_agents *oyk_agents_new(const struct oyk_agents_opts *o, char *err,
 				  size_t errsz)
 {
@@ -196,6 +223,11 @@ struct oyk_agents *oyk_agents_new(const struct oyk_agents_opts *o, char *err,
 	}
 	/* the db is opened at the first handshake (and tried again at the
 	 * next when it cannot be yet: oyk-evolve may be making it) */
+	struct oyk_meter_opts mo = { o->db_path, unrecorded, o->log, a };
+	if (!(a->meter = oyk_meter_new(&mo, err, errsz))) {
+		free(a);
+		return NULL;
+	}
 	pthread_mutex_init(&a->mu, NULL);
 	pthread_cond_init(&a->cv, NULL);
 	a->next_slot = 1;
@@ -221,6 +253,7 @@ void oyk_agents_free(struct oyk_agents *a)
 	while (a->stopping)
 		pthread_cond_wait(&a->cv, &a->mu);
 	pthread_mutex_unlock(&a->mu);
+	oyk_meter_free(a->meter); /* the rows' ends written first */
 	oyk_db_close(a->db);
 	pthread_cond_destroy(&a->cv);
 	pthread_mutex_destroy(&a->mu);
@@ -235,23 +268,11 @@ int oyk_agents_auth(struct oyk_agents *a, const char *key,
 		owner->why = "the server is stopping";
 		return 0;
 	}
-	if (!a->db) {
-		if (!(a->db = oyk_db_open(a->o.db_path, OYK_DB_SHARED, err,
-					  errsz)))
-			return -1;
-		/* before this server records any: what a dead one left open */
-		char why[300], m[400];
-		int n = oyk_embed_record_recover(a->db, why, sizeof why);
-		if (n > 0)
-			snprintf(m, sizeof m, "closed %d embodiment%s left open by "
-				 "a server that died (server-restart)", n,
-				 n == 1 ? "" : "s");
-		else if (n < 0)
-			snprintf(m, sizeof m, "cannot close the embodiments a dead "
-				 "server left open: %s", why);
-		if (n && a->o.log)
-			a->o.log(a->o.ctx, m);
-	}
+	/* (reads only, which WAL never makes wait for a writer; the
+	 * rows are the meter's) */
+	if (!a->db && !(a->db = oyk_db_open(a->o.db_path, OYK_DB_SHARED, err,
+					    errsz)))
+		return -1;
 	return oyk_key_check(a->db, key, owner, err, errsz);
 }
 
@@ -692,8 +713,24 @@ static void drop_sandbox(struct oyk_agent *s)
 }
 
 /* Without a body from now on. */
+/* The embodiment's row is ended (queued for the meter). */
+static void close_row(struct oyk_agent *s, const char *reason,
+		      double lifespan, double dist)
+{
+	struct oyk_embed_end e = { oyk_clock_wall(), reason, s->steps.sent,
+				   s->steps.skipped, dist, lifespan };
+	if (s->row)
+		oyk_meter_end(s->all->meter, s->row, &e);
+	s->row = NULL;
+}
+
 static void idle(struct oyk_agent *s)
 {
+	/* (a body that ended without its end: the row is closed all the
+	 * same, never left open) */
+	if (s->row)
+		close_row(s, s->end_reason ? s->end_reason : "stopped",
+			  s->last_t, distance(s));
 	s->state = IDLE;
 	pthread_mutex_lock(&s->all->mu);
 	s->slot[0] = '\0'; /* (the World's reader matches slots, under mu) */
@@ -912,6 +949,17 @@ void oyk_agents_world_gone(struct oyk_agents *a)
 		a->o.wake(a->o.ctx);
 }
 
+/* Metering fails closed: an embodiment whose row cannot be made ends
+ * (the client is told why), its body released. */
+static void cannot_record(struct oyk_agent *s, const char *err)
+{
+	say(s->all, "embed: session %lld: %s", (long long)s->session, err);
+	world_say(s, "release", NULL);
+	idle(s);
+	send_error(s, "unavailable", "the embodiment cannot be recorded "
+		   "now: try again in a few seconds");
+}
+
 static void grant(struct oyk_agent *s, json_t *ev)
 {
 	const char *cid = json_string_value(json_object_get(ev, "creature_id"));
@@ -929,16 +977,12 @@ static void grant(struct oyk_agent *s, json_t *ev)
 		s->req.sandbox, s->req.source, s->creature_id, s->body.id,
 		s->lineage, s->granted_at,
 	};
-	char err[300];
-	s->record_id = oyk_embed_record_start(s->all->db, &r, err, sizeof err);
-	if (s->record_id < 0) {
-		/* metering fails closed: an embodiment is never unrecorded */
-		say(s->all, "embed: session %lld: %s", (long long)s->session, err);
-		world_say(s, "release", NULL);
-		s->record_id = 0;
-		idle(s);
-		send_error(s, "unavailable", "the embodiment cannot be recorded "
-			   "now: try again in a few seconds");
+	/* written by the meter's thread; should it fail, the embodiment
+	 * ends then (unrecorded) */
+	s->grants++;
+	if (!(s->row = oyk_meter_start(s->all->meter, s->session, s->grants,
+				       &r))) {
+		cannot_record(s, "out of memory");
 		return;
 	}
 	struct oyk_buf b = OYK_BUF_INIT;
@@ -1026,13 +1070,7 @@ static void end_embodiment(struct oyk_agent *s, const char *reason,
 	int respawn = s->req.auto_respawn && s->state == EMBODIED &&
 		      (!strcmp(reason, "wandered") || !strcmp(reason, "fell") ||
 		       !strcmp(reason, "aged_out"));
-	struct oyk_embed_end e = { oyk_clock_wall(), reason, s->steps.sent,
-				   s->steps.skipped, dist, lifespan };
-	char err[300];
-	if (s->record_id > 0 &&
-	    oyk_embed_record_end(s->all->db, s->record_id, &e, err, sizeof err))
-		say(s->all, "embed: session %lld: %s", (long long)s->session, err);
-	s->record_id = 0;
+	close_row(s, reason, lifespan, dist);
 	if (s->state != CLOSING) {
 		struct oyk_buf b = OYK_BUF_INIT;
 		oyk_json_printf(&b, "{\"type\":\"terminated\",\"slot\":%j,"
@@ -1086,6 +1124,15 @@ static void from_world(struct oyk_agent *s, struct line *l, double now)
 			grant(s, ev);
 		else if (s->state == RELEASING)
 			world_say(s, "release", NULL);
+	} else if (!strcmp(type, "unrecorded")) {
+		json_t *g = json_object_get(ev, "grant");
+		const char *why = json_string_value(json_object_get(ev, "error"));
+		if (s->state == EMBODIED && json_integer_value(g) == s->grants) {
+			if (s->row)
+				oyk_meter_end(s->all->meter, s->row, NULL);
+			s->row = NULL;
+			cannot_record(s, why ? why : "the record");
+		}
 	} else if (!strcmp(type, "embed_refused")) {
 		const char *why = json_string_value(json_object_get(ev, "reason"));
 		idle(s);
@@ -1240,6 +1287,9 @@ void oyk_agent_close(struct oyk_agent *s, int dropped)
 			break;
 		}
 	pthread_mutex_unlock(&a->mu);
+	if (s->row)
+		close_row(s, dropped ? "dropped" : "stopped", s->last_t,
+			  distance(s));
 	drop_sandbox(s);
 	free_lines(s->in_head);
 	free_lines(s->out_head);

@@ -10,7 +10,10 @@
 #include <pthread.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/resource.h>
+#include <sys/syscall.h>
 #include <time.h>
+#include <unistd.h>
 
 #include "site/siteint.h"
 
@@ -87,6 +90,15 @@ static struct oyk_api_export *open_export(struct oyk_api *api,
 	return oyk_api_export_new(api, q, &j->type, j->name, status, out);
 }
 
+void oyk_readers_background(void)
+{
+	/* Linux: a thread's own nice value, by its id (the process's other
+	 * threads keep theirs); where that fails, nothing changes */
+	pid_t tid = (pid_t)syscall(SYS_gettid);
+	int now = getpriority(PRIO_PROCESS, (id_t)tid);
+	setpriority(PRIO_PROCESS, (id_t)tid, now + OYK_READERS_NICE);
+}
+
 struct worker {
 	struct oyk_readers *r;
 	int i;
@@ -98,6 +110,7 @@ static void *work(void *arg)
 	free(arg);
 	struct oyk_readers *r = w.r;
 	struct oyk_api *api = r->apis[w.i];
+	oyk_readers_background();
 	/* the first count of a big record, before anyone waits on it */
 	oyk_api_warm(api);
 	pthread_mutex_lock(&r->mu);

@@ -601,6 +601,7 @@ static void *xjob_run(void *arg)
 	struct xjob *j = arg;
 	struct oyk_buf piece = OYK_BUF_INIT;
 	char err[400];
+	oyk_readers_background();
 	for (;;) {
 		pthread_mutex_lock(&j->mu);
 		while (!j->cancel && j->ready.len >= XJOB_HIGH)

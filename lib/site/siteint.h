@@ -150,6 +150,12 @@ int oyk_readers_take_export(struct oyk_readers *r, struct oyk_readers_job *j,
 /* Its client left: j is dropped, or its query interrupted; let go. */
 void oyk_readers_cancel(struct oyk_readers *r, struct oyk_readers_job *j);
 void oyk_readers_stats(struct oyk_readers *r, struct oyk_readers_stats *st);
+/* The calling thread gives way to the service thread when the CPUs are
+ * all busy (its nice value raised by OYK_READERS_NICE; that thread's
+ * alone): the reader threads and the exports' producers, so that a frame
+ * is never late for a query. */
+#define OYK_READERS_NICE 5
+void oyk_readers_background(void);
 /* Interrupt the query a's connection is running, from any thread (no-op
  * when none). */
 void oyk_api_interrupt(struct oyk_api *a);
@@ -187,5 +193,37 @@ int oyk_replay_refused(const struct oyk_replay *r);
 void oyk_replay_stop(struct oyk_replay *r);
 /* Replays running now. */
 int oyk_replays_running(struct oyk_replays *rs);
+
+/* ---- meter.c: the embodiments' record, written off the service thread ---- */
+
+struct oyk_meter_opts {
+	const char *db_path;
+	/* an embodiment's row could not be made (on the meter's thread):
+	 * its session (and which of its grants) ends it */
+	void (*failed)(void *ctx, int64_t session, unsigned grant,
+		       const char *err);
+	void (*log)(void *ctx, const char *msg); /* any thread; may be NULL */
+	void *ctx;
+};
+struct oyk_meter;
+struct oyk_meter_row;
+/* The thread; NULL with a message. Free writes what is queued first. */
+struct oyk_meter *oyk_meter_new(const struct oyk_meter_opts *o, char *err,
+				size_t errsz);
+void oyk_meter_free(struct oyk_meter *m);
+/* Queue an embodiment's row (r's strings are copied): the row, the
+ * caller's until it asks for its end; NULL out of memory. */
+struct oyk_meter_row *oyk_meter_start(struct oyk_meter *m, int64_t session,
+				      unsigned grant,
+				      const struct oyk_embed_record *r);
+/* Queue the row's end (e's reason copied; NULL: none) and let go of
+ * row. */
+void oyk_meter_end(struct oyk_meter *m, struct oyk_meter_row *row,
+		   const struct oyk_embed_end *e);
+/* Wait until what is queued now is written (tests, shutdown). */
+void oyk_meter_flush(struct oyk_meter *m);
+/* Rows written (starts and ends), and writes that failed. */
+void oyk_meter_counts(struct oyk_meter *m, uint64_t *written,
+		      uint64_t *failed);
 
 #endif

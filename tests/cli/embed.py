@@ -312,6 +312,33 @@ async def grants_and_steps(db, keys, light_id):
        not q(db, "SELECT 1 FROM genomes WHERE id = ?", g4.get("genome_id", "")))
     await c.send(type="release")
     await c.expect("terminated")
+    # the record's lock held by another writer (as evolution holds it
+    # while it commits): the embodiment is granted and stepped all the
+    # same, its row written once the lock is let go (no write waits on
+    # the thread that steps and streams)
+    holder = sqlite3.connect(db, timeout=10, isolation_level=None)
+    holder.execute("BEGIN IMMEDIATE")
+    try:
+        t0 = time.monotonic()
+        g5 = await c.embody(body={"source": "random"}, name="behind-a-lock")
+        granted = time.monotonic() - t0
+        obs, _ = await c.drive(1.0, lambda m: [0.0] * g5["n_joints"])
+        await c.send(type="release")
+        t5 = await c.expect("terminated")
+        eq("granted behind a held lock", g5.get("type"), "embody_grant")
+        ok("granted at once (not after the lock)", granted < 1.0, granted)
+        ok("stepped behind a held lock", len(obs) > 30, len(obs))
+        eq("no row while the lock is held",
+           q(db, "SELECT count(*) FROM embed_sessions WHERE agent_name = 'behind-a-lock'"), [(0,)])
+    finally:
+        holder.execute("COMMIT")
+        holder.close()
+    for _ in range(100):
+        row = q(db, "SELECT end_reason, steps FROM embed_sessions WHERE agent_name = 'behind-a-lock'")
+        if row and row[0][0]:
+            break
+        await asyncio.sleep(0.1)
+    eq("then its row, started and ended", row, [("released", t5["steps"])])
     await c.close()
 
 
@@ -563,7 +590,12 @@ async def crash_and_restart(db, keys):
     server = start_server(db)
     try:
         c = await Client.open(keys["free"])  # the first handshake opens the record
-        row = q(db, "SELECT end_reason, ended_at, started_at FROM embed_sessions WHERE agent_name = 'crashed'")
+        # (closed by the server's record thread when it starts)
+        for _ in range(100):
+            row = q(db, "SELECT end_reason, ended_at, started_at FROM embed_sessions WHERE agent_name = 'crashed'")
+            if row and row[0][0]:
+                break
+            await asyncio.sleep(0.1)
         eq("restart: closed as server-restart", row[0][0] if row else None, "server-restart")
         ok("restart: ended when the record last saw the server", row and row[0][1] == max(last, row[0][2]), row)
         eq("restart: nothing open", q(db, "SELECT count(*) FROM embed_sessions WHERE ended_at IS NULL"), [(0,)])

@@ -8,6 +8,8 @@
 #include <pthread.h>
 #include <stdatomic.h>
 #include <strings.h>
+#include <dirent.h>
+#include <sys/resource.h>
 #include <sys/socket.h>
 #include <sys/stat.h>
 #include <time.h>
@@ -16,6 +18,7 @@
 #include <sqlite3.h>
 
 #include "helpers.h"
+#include "site/siteint.h"
 
 static char dir[64];          /* the temp dir */
 static char root[PATH_MAX];   /* dir/web, resolved */
@@ -1253,6 +1256,37 @@ static void *publish(void *arg)
 /* The REST answers are made by reader threads: a slow query (1 s here)
  * delays its own client and no frame; two pipelined requests are
  * answered in order; a client that leaves mid-query frees its thread. */
+/* This process's threads whose nice value is OYK_READERS_NICE over the
+ * calling thread's (/proc/self/task/TID/stat, field 19). */
+static int threads_niced(void)
+{
+	int mine = getpriority(PRIO_PROCESS, 0), n = 0;
+	DIR *d = opendir("/proc/self/task");
+	assert_non_null(d);
+	struct dirent *e;
+	while ((e = readdir(d))) {
+		if (e->d_name[0] == '.')
+			continue;
+		char path[300], buf[1024];
+		snprintf(path, sizeof path, "/proc/self/task/%s/stat", e->d_name);
+		FILE *f = fopen(path, "r");
+		if (!f)
+			continue;
+		size_t len = fread(buf, 1, sizeof buf - 1, f);
+		fclose(f);
+		buf[len] = '\0';
+		char *p = strrchr(buf, ')');
+		int nice;
+		/* after the name: state, then fields 4..18, then nice */
+		if (p && sscanf(p + 2, "%*c %*d %*d %*d %*d %*d %*u %*u %*u %*u "
+				"%*u %*u %*u %*d %*d %*d %d", &nice) == 1 &&
+		    nice == mine + OYK_READERS_NICE)
+			n++;
+	}
+	closedir(d);
+	return n;
+}
+
 static void answers_off_the_service_thread(void **state)
 {
 	(void)state;
@@ -1353,6 +1387,10 @@ static void answers_off_the_service_thread(void **state)
 	expect(&r, 400);
 	assert_non_null(strstr(r.body, "format"));
 	resp_free(&r);
+
+	/* the readers give way to the service thread: their nice value
+	 * is OYK_READERS_NICE over the process's */
+	assert_true(threads_niced() >= 1);
 
 	/* a client that leaves mid-query: its thread is free for the next */
 	struct conn *b = malloc(sizeof *b);

@@ -15,10 +15,11 @@
 #    the longest gap <= 100 ms.
 # 2. Dataset page latency by the record's size: for each of
 #    OYK_BENCH_SIZES (10000 100000 1000000) genomes, one keep-alive
-#    client asks 400 pages one after another (first pages, and deep ones
-#    at cursors spread over the record), tests/bench/pages.py; p50/p99 per
-#    size and the ratio of the largest p99 to the smallest. Goal: flat
-#    within 2x.
+#    client asks 1200 pages one after another, warmed (first pages, and
+#    deep ones at cursors spread over the record), tests/bench/pages.py;
+#    p50/p99 per size and the ratio of the largest p99 to the smallest.
+#    Goal: flat within 2x.
+# OYK_BENCH_SECS=0 skips part 1.
 set -eu
 bin=${OYK_BIN:-build/bin}
 bench=${OYK_BENCH:-$bin/../bench}
@@ -48,7 +49,9 @@ id=$(/usr/bin/python3 -c "import sqlite3,sys; print(sqlite3.connect(sys.argv[1])
 if command -v wrk >/dev/null 2>&1; then load=wrk; else load=restload.mjs; fi
 echo "== REST beside the streams: $genomes genomes, $conns connections x $secs s per endpoint ($load) =="
 port=$((20000 + $$ % 20000))
+[ "$secs" -gt 0 ] || echo "  (skipped: OYK_BENCH_SECS=0)"
 for readers in 0 2; do
+	[ "$secs" -gt 0 ] || break
 	"$bin/oyk-serve" --db "$db" --port "$port" --jobs 1 --web "$web" \
 		--rest-rate 0 --readers "$readers" --idle-timeout 10 \
 		2>"$tmp/serve.log" &
@@ -111,7 +114,7 @@ PY
 	pid=
 done
 
-echo "== dataset page latency by the record's size (one client, 400 pages, --readers 2) =="
+echo "== dataset page latency by the record's size (one client, 1200 pages, --readers 2) =="
 : >"$tmp/sizes"
 for size in $sizes; do
 	cp "$tmp/base.db" "$tmp/s.db"

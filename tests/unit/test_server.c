@@ -718,6 +718,22 @@ static const char upgrade[] =
 	"Sec-WebSocket-Key: dGhlIHNhbXBsZSBub25jZQ==\r\n"
 	"Sec-WebSocket-Version: 13\r\n\r\n";
 
+/* Dial port and upgrade to the WebSocket at path: 101, its accept the
+ * one RFC 6455 gives for the sample key. */
+static void ws_open(struct conn *c, int port, const char *path)
+{
+	dial(c, port);
+	char req[512];
+	int n = snprintf(req, sizeof req, "GET %s HTTP/1.1\r\n%s", path,
+			 upgrade);
+	send_all(c, req, (size_t)n);
+	struct resp r;
+	read_response(c, &r, 1);
+	expect(&r, 101);
+	has_header(&r, "sec-websocket-accept", "s3pPLMBiTxaQ9kYGzzhZRbK+xOo=");
+	resp_free(&r);
+}
+
 static void streams_over_websocket(void **state)
 {
 	(void)state;
@@ -728,15 +744,7 @@ static void streams_over_websocket(void **state)
 	assert_int_equal(oyk_hub_publish(v->hub, OYK_STREAM_LAB, 1, "old",
 					 3), 0);
 	struct conn *c = malloc(sizeof *c);
-	dial(c, v->port);
-	char req[512];
-	int n = snprintf(req, sizeof req, "GET /stream HTTP/1.1\r\n%s", upgrade);
-	send_all(c, req, (size_t)n);
-	struct resp r;
-	read_response(c, &r, 1);
-	expect(&r, 101);
-	has_header(&r, "sec-websocket-accept", "s3pPLMBiTxaQ9kYGzzhZRbK+xOo=");
-	resp_free(&r);
+	ws_open(c, v->port, "/stream");
 	expect_text(c, frame); /* the latest frame; the old event not */
 	assert_int_equal(oyk_hub_publish(v->hub, OYK_STREAM_WORLD, 1, "world",
 					 5), 0);
@@ -756,7 +764,8 @@ static void streams_over_websocket(void **state)
 
 	/* no such stream: no handshake */
 	dial(c, v->port);
-	n = snprintf(req, sizeof req, "GET /nope HTTP/1.1\r\n%s", upgrade);
+	char req[512];
+	int n = snprintf(req, sizeof req, "GET /nope HTTP/1.1\r\n%s", upgrade);
 	send_all(c, req, (size_t)n);
 	while (fill(c, 2.0))
 		;
@@ -1302,14 +1311,8 @@ static void answers_off_the_service_thread(void **state)
 	pthread_t pub;
 	assert_int_equal(pthread_create(&pub, NULL, publish, &p), 0);
 	struct conn *ws = malloc(sizeof *ws), *a = malloc(sizeof *a);
-	dial(ws, v->port);
-	char req[512];
-	int n = snprintf(req, sizeof req, "GET /stream HTTP/1.1\r\n%s", upgrade);
-	send_all(ws, req, (size_t)n);
+	ws_open(ws, v->port, "/stream");
 	struct resp r;
-	read_response(ws, &r, 1);
-	expect(&r, 101);
-	resp_free(&r);
 
 	/* a slow query; the frames meanwhile */
 	dial(a, v->port);

@@ -7,7 +7,8 @@
 # 100 kg/m3), twice with the same seed: as shipped (the sustain filter and
 # the stalled rule) and as the reference draws (--no-sustain-filter
 # --stall-window 0). For each: the share of 10 s resident windows in which
-# the root travelled >= 1 m (goal: >= 60% as shipped).
+# the root travelled >= 1 m (goal: >= 60% as shipped), and the same by the
+# rule that drew each resident (lineage, top quartile, fresh).
 set -eu
 bin=${OYK_BIN:-build/bin}
 here=$(cd "$(dirname "$0")" && pwd)
@@ -28,7 +29,8 @@ for mode in shipped reference; do
 	t0=$(date +%s)
 	"$bin/oyk-biosphere" --db "$tmp/w.db" --seed 1 --fast --duration "$secs" "$@" 2>/dev/null |
 		/usr/bin/python3 "$here/liveliness.py" >"$tmp/$mode"
-	echo "  $mode: $(cat "$tmp/$mode") ($(($(date +%s) - t0)) s)"
+	echo "  $mode: $(head -1 "$tmp/$mode") ($(($(date +%s) - t0)) s)"
+	tail -n +2 "$tmp/$mode" # by the rule that drew each resident
 done
 awk '{ for (i = 1; i < NF; i++) if ($i == "share") { s = $(i + 1); sub("%", "", s); print s } }' "$tmp/shipped" |
 	awk '{ printf "windows with >= 1 m in 10 s, as shipped: %.1f%% (goal >= 60%%) %s\n", $1, ($1 >= 60) ? "met" : "MISSED" }'

@@ -588,8 +588,16 @@ def main():
     eq("export wrong method", http("POST", "/api/dataset/exports?table=runs&format=csv", body=b"")[0], 405)
     # the family tree, over HTTP, against the record (lib/record/tree.c's own
     # tests are tests/unit/test_tree.c)
+    # (a page holds 10000 nodes: a run evolved for longer on a fast
+    # machine has more, so the pages are followed to the last)
     status, tree = get_json(f"/api/lineage/tree?run={run}")
     eq("tree status", status, 200)
+    page, pages = tree, 1
+    while page.get("next") and pages < 20:
+        s2, page = get_json(f"/api/lineage/tree?run={run}&after={urllib.parse.quote(page['next'])}")
+        eq(f"tree page {pages + 1} status", s2, 200)
+        tree["nodes"] += page["nodes"]
+        pages += 1
     eq("tree nodes = the run's genomes", sorted(n["id"] for n in tree["nodes"]),
        sorted(i for (i,) in q(db, "SELECT id FROM genomes WHERE run_id = ?", run)))
     ids = {n["id"] for n in tree["nodes"]}

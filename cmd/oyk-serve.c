@@ -75,7 +75,7 @@ static const char usage[] =
 	"                            (default 300; for tests and studies)\n"
 	"      --stall-window S      a resident that keeps within 5 cm for S\n"
 	"                            seconds is despawned as stalled\n"
-	"                            (default 20; 0: never)\n"
+	"                            (default 10; 0: never)\n"
 	"      --replays N           /replay streams at once (default 4)\n"
 	"      --idle-timeout S      close a WebSocket client (or a download)\n"
 	"                            that has taken nothing for S seconds\n"

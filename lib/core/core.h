@@ -473,7 +473,7 @@ int oyk_draw_fresh(struct oyk_draw *out, struct oyk_rng *r,
  * whose root stays within this many metres (horizontally) of one point
  * for this long is a statue, despawned as "stalled". */
 #define OYK_STALL_DISTANCE 0.05
-#define OYK_STALL_SECS 20.0
+#define OYK_STALL_SECS 10.0
 
 enum oyk_despawn { OYK_DESPAWN_WANDERED, OYK_DESPAWN_FELL,
 		   OYK_DESPAWN_AGED_OUT, OYK_DESPAWN_REBUILD_FAILED,

@@ -72,6 +72,14 @@ static const struct col runs_cols[] = {
 	{ "genomes", C_INT, 0 },
 };
 
+static const struct col sustain_cols[] = {
+	{ "genome_id", C_TEXT, 0 }, { "run_id", C_INT, 0 },
+	{ "generation", C_INT, 0 }, { "lineage", C_TEXT, 0 },
+	{ "fitness", C_REAL, 0 }, { "duration", C_REAL, 0 },
+	{ "seconds", C_REAL, 0 }, { "density", C_REAL, 0 },
+	{ "sustained_distance", C_REAL, 0 }, { "computed_at", C_REAL, 0 },
+};
+
 #define N(a) ((int)(sizeof a / sizeof *a))
 
 static const struct table tables[] = {
@@ -127,6 +135,17 @@ static const struct table tables[] = {
 		"t.rowid",
 		{ "+t.run_id", "+t.generation", "+g.fitness", "+l.label",
 		  "t.genome_id", "+t.n_joints" },
+	},
+	[OYK_TABLE_SUSTAIN] = {
+		/* the sustain table's own order (its key): a few thousand rows */
+		"sustain", sustain_cols, N(sustain_cols),
+		"SELECT s.genome_id, g.run_id, g.generation, l.label, g.fitness, "
+		"s.duration, s.seconds, s.density, s.distance, s.computed_at "
+		"FROM sustain s JOIN genomes g ON g.id = s.genome_id "
+		"JOIN lineage l ON l.genome_id = s.genome_id",
+		"s.genome_id",
+		{ "+g.run_id", "+g.generation", "+g.fitness", "+l.label",
+		  "s.genome_id", "+g.n_joints" },
 	},
 };
 

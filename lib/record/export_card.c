@@ -71,6 +71,16 @@ static const char *const col_docs[][2] = {
 	{ "trajectories.root_y", "" },
 	{ "trajectories.root_z", "" },
 	{ "trajectories.root_qw", "root orientation quaternion (w, x, y, z)" },
+	{ "sustain.genome_id", "the genome measured" },
+	{ "sustain.run_id", "the run that evaluated it" },
+	{ "sustain.generation", "steps from its lineage's root (0 for a root)" },
+	{ "sustain.lineage", "its lineage label" },
+	{ "sustain.fitness", "its fitness, as evolution measured it" },
+	{ "sustain.duration", "seconds of the pinned evaluation the measure continues (15)" },
+	{ "sustain.seconds", "the second the measure ends at (S of oyk-eval --sustain, 60)" },
+	{ "sustain.density", "creature density of the measure, kg/m³" },
+	{ "sustain.sustained_distance", "the root's horizontal distance from where it was at `duration` to where it is at `seconds` of the same simulation, metres" },
+	{ "sustain.computed_at", "when it was measured, Unix seconds" },
 };
 
 static const char *doc_of(const char *table, const char *col)
@@ -86,7 +96,7 @@ static const char *doc_of(const char *table, const char *col)
 /* The Columns section: every table's columns, typed and explained. */
 static void columns(struct oyk_buf *out)
 {
-	for (int t = OYK_TABLE_GENOMES; t <= OYK_TABLE_TRAJECTORIES; t++) {
+	for (int t = OYK_TABLE_GENOMES; t <= OYK_TABLE_SUSTAIN; t++) {
 		const char *table = oyk_export_table_name((enum oyk_export_table)t);
 		oyk_buf_printf(out, "\n### %s\n\n| column | type | meaning |\n"
 				    "|---|---|---|\n", table);
@@ -121,13 +131,14 @@ int oyk_export_card(struct oyk_db *db, struct oyk_buf *out, char *err,
 	if (sqlite3_exec(h, "BEGIN", NULL, NULL, NULL) != SQLITE_OK)
 		return oyk_errf(err, errsz, "cannot read the record: %s",
 				sqlite3_errmsg(h));
-	int64_t counts[6];
+	int64_t counts[7];
 	static const char *const count_sql[] = {
 		"SELECT count(*) FROM genomes", "SELECT count(*) FROM generations",
 		"SELECT count(*) FROM populations", "SELECT count(*) FROM lineage",
 		"SELECT count(*) FROM runs", "SELECT count(*) FROM trajectories",
+		"SELECT count(*) FROM sustain",
 	};
-	for (int i = 0; i < 6; i++)
+	for (int i = 0; i < 7; i++)
 		counts[i] = count_of(h, count_sql[i], &ok);
 	int64_t founders = count_of(h, "SELECT count(*) FROM genomes WHERE "
 				    "parent_id IS NULL", &ok);
@@ -159,11 +170,14 @@ int oyk_export_card(struct oyk_db *db, struct oyk_buf *out, char *err,
 		"| lineage | %lld | genome, with its parent, root, label and depth |\n"
 		"| runs | %lld | evolution run |\n"
 		"| trajectories | %lld | sample of a recorded evaluation (%lld "
-		"evaluations, %lld bytes stored) |\n\n",
+		"evaluations, %lld bytes stored) |\n"
+		"| sustain | %lld | genome whose gait the World measured past "
+		"its evaluation |\n\n",
 		OYK_VERSION, when, oyk_db_schema_version(),
 		(long long)counts[0], (long long)founders, (long long)counts[1],
 		(long long)counts[2], (long long)counts[3], (long long)counts[4],
-		(long long)samples, (long long)counts[5], (long long)traj_bytes);
+		(long long)samples, (long long)counts[5], (long long)traj_bytes,
+		(long long)counts[6]);
 	oyk_buf_puts(out, "## Columns\n\nParquet types: INT64, DOUBLE, FLOAT, "
 		     "UTF-8 strings; a nullable column says so. In CSV a null "
 		     "is an empty field; in JSON Lines it is `null`.\n");
@@ -180,6 +194,13 @@ int oyk_export_card(struct oyk_db *db, struct oyk_buf *out, char *err,
 		"the last three). Each stored trajectory carries a SHA-256 of "
 		"its content; `oyk-eval --verify` re-simulates genomes and "
 		"checks fitness and hash.\n");
+	oyk_buf_puts(out,
+		"\nA sustain row says whether a gait lasts past the window it "
+		"was selected in: the same simulation as the evaluation, "
+		"continued to `seconds`, and the root's horizontal travel "
+		"after `duration` (`oyk-eval --sustain`). The World measures "
+		"the genomes it considers as residents and keeps the figure "
+		"here; `fitness` stays the pinned 15 s measure.\n");
 	oyk_buf_puts(out, "\n## Provenance\n\n| run | seed | started (UTC) | "
 		     "generations | genomes | eval duration (s) | oyk |\n"
 		     "|---:|---:|---|---:|---:|---:|---|\n");

@@ -454,6 +454,7 @@ void oyk_parquet_free(struct oyk_parquet_writer *w);
 enum oyk_export_table {
 	OYK_TABLE_GENOMES, OYK_TABLE_GENERATIONS, OYK_TABLE_POPULATIONS,
 	OYK_TABLE_LINEAGE, OYK_TABLE_RUNS, OYK_TABLE_TRAJECTORIES,
+	OYK_TABLE_SUSTAIN, /* the sustained distances the World measured */
 };
 enum oyk_export_format { OYK_FORMAT_JSONL, OYK_FORMAT_CSV, OYK_FORMAT_PARQUET };
 

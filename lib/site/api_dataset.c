@@ -275,7 +275,7 @@ struct oyk_api_export *oyk_api_export_new(struct oyk_api *a, const char *query,
 				snprintf(err, sizeof err, "%s: '%.64s' is not one "
 					 "of %s", name, value, is_table
 					 ? "genomes, generations, populations, "
-					   "lineage, runs, trajectories"
+					   "lineage, runs, trajectories, sustain"
 					 : "jsonl, csv, parquet, newick");
 				goto bad;
 			}
@@ -289,7 +289,7 @@ struct oyk_api_export *oyk_api_export_new(struct oyk_api *a, const char *query,
 	if (table < 0 || format < 0) {
 		snprintf(err, sizeof err, "%s is needed: %s", table < 0 ? "table"
 			 : "format", table < 0 ? "genomes, generations, "
-			 "populations, lineage, runs or trajectories"
+			 "populations, lineage, runs, trajectories or sustain"
 			 : "jsonl, csv or parquet");
 		goto bad;
 	}

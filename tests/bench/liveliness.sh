@@ -2,35 +2,86 @@
 # tests/bench/liveliness.sh — does the World stay alive? Report only.
 #
 # oyk-biosphere --fast for OYK_BENCH_WORLD_SECS (600) seconds of sim time
-# on a record (OYK_BENCH_WORLD_DB: by default the seed-1 record that
-# evolution.sh left in OYK_BENCH_EVO_DIR, a 200-generation run at
-# 100 kg/m3), twice with the same seed: as shipped (the sustain filter and
-# the stalled rule) and as the reference draws (--no-sustain-filter
-# --stall-window 0). For each: the share of 10 s resident windows in which
-# the root travelled >= 1 m (goal: >= 60% as shipped), and the same by the
-# rule that drew each resident (lineage, top quartile, fresh).
+# on each of several records — by default the --duration 60 records that
+# persistence.sh leaves in OYK_BENCH_EVO_DIR (p60-sS.db, 200 generations
+# at 100 kg/m3, one per seed of OYK_BENCH_EVO_SEEDS), evolved here when
+# missing; OYK_BENCH_WORLD_DB names one record instead — twice with the
+# same World seed: as shipped (the sustain filter and the stalled rule)
+# and as oykos draws (--no-sustain-filter --stall-window 0). For each:
+# the share of 10 s resident windows in which the root travelled >= 1 m,
+# the same by the rule that drew each resident (lineage, top quartile,
+# fresh), and over the records the median and the minimum (goal: >= 60%
+# as shipped).
+#
+# Environment: OYK_BIN; OYK_BENCH_EVO_DIR; OYK_BENCH_EVO_SEEDS
+# ("1 2 3 4 5"); OYK_BENCH_WORLD_DB; OYK_BENCH_WORLD_SECS (600);
+# OYK_BENCH_WORLD_SEED (1); OYK_BENCH_EVO_PARALLEL (2: Worlds at a time).
 set -eu
 bin=${OYK_BIN:-build/bin}
 here=$(cd "$(dirname "$0")" && pwd)
 secs=${OYK_BENCH_WORLD_SECS:-600}
-db=${OYK_BENCH_WORLD_DB:-${OYK_BENCH_EVO_DIR:-}/d100-s1.db}
-if [ ! -s "$db" ]; then
-	echo "liveliness: no record at '$db' (set OYK_BENCH_WORLD_DB, or run evolution.sh with OYK_BENCH_EVO_DIR)" >&2
-	exit 1
-fi
+wseed=${OYK_BENCH_WORLD_SEED:-1}
+seeds=${OYK_BENCH_EVO_SEEDS:-1 2 3 4 5}
+parallel=${OYK_BENCH_EVO_PARALLEL:-2}
 tmp=$(mktemp -d "${TMPDIR:-/tmp}/oyk-live.XXXXXX")
 trap 'rm -rf "$tmp"' EXIT
-# a copy: the World keeps its measures in the record it draws from
-cp "$db" "$tmp/w.db"
-"$bin/oyk-evolve" --db "$tmp/w.db" --resume --quiet >/dev/null 2>&1 || true
-echo "== World liveliness: $secs s (--fast) on $(basename "$db") =="
-for mode in shipped reference; do
-	if [ $mode = shipped ]; then set --; else set -- --no-sustain-filter --stall-window 0; fi
-	t0=$(date +%s)
-	"$bin/oyk-biosphere" --db "$tmp/w.db" --seed 1 --fast --duration "$secs" "$@" 2>/dev/null |
-		/usr/bin/python3 "$here/liveliness.py" >"$tmp/$mode"
-	echo "  $mode: $(head -1 "$tmp/$mode") ($(($(date +%s) - t0)) s)"
-	tail -n +2 "$tmp/$mode" # by the rule that drew each resident
+dir=${OYK_BENCH_EVO_DIR:-$tmp}
+q() { /usr/bin/python3 "$here/../cli/sq.py" "$1" "$2"; }
+
+dbs=""
+if [ -n "${OYK_BENCH_WORLD_DB:-}" ]; then
+	[ -s "$OYK_BENCH_WORLD_DB" ] || {
+		echo "liveliness: no record at '$OYK_BENCH_WORLD_DB'" >&2
+		exit 1
+	}
+	dbs=$OYK_BENCH_WORLD_DB
+else
+	for s in $seeds; do
+		db=$dir/p60-s$s.db
+		if ! [ "$(q "$db" 'SELECT count(*) FROM generations' 2>/dev/null)" -ge 200 ] 2>/dev/null; then
+			echo "  evolving $(basename "$db") (--duration 60, 200 generations)"
+			if [ -s "$db" ]; then set -- --resume; else set -- --seed "$s" --density 100 --duration 60; fi
+			"$bin/oyk-evolve" --db "$db" "$@" --generations 200 -j "$parallel" --quiet >/dev/null ||
+				{ echo "liveliness: evolving $db failed" >&2; exit 1; }
+		fi
+		dbs="$dbs $db"
+	done
+fi
+
+echo "== World liveliness: $secs s (--fast, World seed $wseed) on$(for d in $dbs; do printf ' %s' "$(basename "$d")"; done) =="
+i=0
+for db in $dbs; do
+	i=$((i + 1))
+	for mode in shipped reference; do
+		# a copy: the World keeps its measures in the record it draws from
+		cp "$db" "$tmp/$i.$mode.db"
+		echo "$i $mode"
+	done
+done | xargs -P "$parallel" -L 1 sh -c '
+	bin=$1 here=$2 tmp=$3 secs=$4 wseed=$5 i=$6 mode=$7
+	if [ "$mode" = shipped ]; then set --; else set -- --no-sustain-filter --stall-window 0; fi
+	"$bin/oyk-evolve" --db "$tmp/$i.$mode.db" --resume --quiet >/dev/null 2>&1 || true
+	"$bin/oyk-biosphere" --db "$tmp/$i.$mode.db" --seed "$wseed" --fast --duration "$secs" "$@" 2>/dev/null |
+		/usr/bin/python3 "$here/liveliness.py" >"$tmp/$i.$mode.out"' sh "$bin" "$here" "$tmp" "$secs" "$wseed" ||
+	{ echo "liveliness: a World failed" >&2; exit 1; }
+
+share() { awk '{ for (i = 1; i < NF; i++) if ($i == "share") { s = $(i + 1); sub("%", "", s); print s; exit } }' "$1"; }
+i=0
+for db in $dbs; do
+	i=$((i + 1))
+	echo "  $(basename "$db")"
+	for mode in shipped reference; do
+		echo "    $mode: $(head -1 "$tmp/$i.$mode.out")"
+		tail -n +2 "$tmp/$i.$mode.out" | sed 's/^/  /' # by the rule that drew each resident
+		share "$tmp/$i.$mode.out" >>"$tmp/$mode.shares"
+	done
 done
-awk '{ for (i = 1; i < NF; i++) if ($i == "share") { s = $(i + 1); sub("%", "", s); print s } }' "$tmp/shipped" |
-	awk '{ printf "windows with >= 1 m in 10 s, as shipped: %.1f%% (goal >= 60%%) %s\n", $1, ($1 >= 60) ? "met" : "MISSED" }'
+for mode in shipped reference; do
+	sort -n "$tmp/$mode.shares" | awk -v m="$mode" '{ v[NR] = $1 }
+	END {
+		med = (NR % 2) ? v[(NR + 1) / 2] : (v[NR / 2] + v[NR / 2 + 1]) / 2
+		printf "windows with >= 1 m in 10 s, %s, over %d records: median %.1f%%, minimum %.1f%%", m, NR, med, v[1]
+		if (m == "shipped") printf " (goal >= 60%%) %s", (med >= 60 && v[1] >= 60) ? "met" : "MISSED"
+		printf "\n"
+	}'
+done

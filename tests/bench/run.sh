@@ -265,11 +265,13 @@ OYK_BIN="$bin" sh "$(dirname "$0")/cluster.sh" || status=1
 echo
 evo="$tmp/evolution"
 OYK_BIN="$bin" OYK_BENCH_EVO_DIR="$evo" sh "$(dirname "$0")/evolution.sh" || status=1
-OYK_BIN="$bin" OYK_BENCH_EVO_DIR="$evo" sh "$(dirname "$0")/liveliness.sh" || status=1
-# and whether evolving over 60 s makes gaits that last (the 60 s runs
-# cost four times the 15 s ones: about 70 minutes of two cores)
+# whether evolving over 60 s makes gaits that last (the 60 s runs cost
+# four times the 15 s ones: about 70 minutes of two cores)
 echo
 OYK_BIN="$bin" OYK_BENCH_EVO_DIR="$evo" sh "$(dirname "$0")/persistence.sh" || status=1
+# and whether the World on those 60 s records stays alive
+echo
+OYK_BIN="$bin" OYK_BENCH_EVO_DIR="$evo" sh "$(dirname "$0")/liveliness.sh" || status=1
 
 echo
 if [ "$status" -ne 0 ]; then

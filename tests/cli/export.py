@@ -88,6 +88,17 @@ TABLES = {
         " (SELECT count(*) FROM genomes y WHERE y.run_id = r.id) FROM runs r LEFT JOIN"
         " run_settings s ON s.run_id = r.id WHERE 1 {where} ORDER BY r.id",
         {"run": "r.id"}),
+    "sustain": (
+        [("genome_id", "s", 0), ("run_id", "i", 0), ("generation", "i", 0),
+         ("lineage", "s", 0), ("fitness", "d", 0), ("duration", "d", 0),
+         ("seconds", "d", 0), ("density", "d", 0), ("sustained_distance", "d", 0),
+         ("computed_at", "d", 0)],
+        "SELECT s.genome_id, g.run_id, g.generation, l.label, g.fitness, s.duration,"
+        " s.seconds, s.density, s.distance, s.computed_at FROM sustain s, genomes g,"
+        " lineage l WHERE g.id = s.genome_id AND l.genome_id = s.genome_id {where}"
+        " ORDER BY s.genome_id",
+        {"run": "g.run_id", "generation": "g.generation", "fitness": "g.fitness",
+         "lineage": "l.label"}),
 }
 
 
@@ -247,6 +258,11 @@ def main():
                  "--seed", str(seed), "--jobs", "2", "--quiet")
         eq(f"evolve seed {seed}", r.returncode, 0)
     eq("two runs", q(db, "SELECT count(*) FROM runs")[0][0], 2)
+    # the World measures the record's genomes it draws (the sustain table)
+    r = tool("oyk-biosphere", "--db", db, "--fast", "--duration", "1", "--residents", "6",
+             "--no-frames", "--seed", "3")
+    eq("a World on the record", r.returncode, 0)
+    ok("the World kept its measures", q(db, "SELECT count(*) FROM sustain")[0][0] > 0)
     nulls = q(db, "SELECT count(*) FROM genomes WHERE parent_id IS NULL")[0][0]
     ok("the record has founders and children", 0 < nulls < q(db, "SELECT count(*) FROM genomes")[0][0])
 
@@ -294,6 +310,8 @@ def main():
         ("populations", ["--generation", ":1", "--fitness", "0.01:"], {"generation": (None, 1), "fitness": (0.01, None)}),
         ("lineage", ["--lineage", label, "--run", "1"], {"lineage": label, "run": 1}),
         ("runs", ["--run", "2"], {"run": 2}),
+        ("sustain", ["--run", "1", "--fitness", "0.01:"], {"run": 1, "fitness": (0.01, None)}),
+        ("sustain", ["--lineage", label], {"lineage": label}),
         ("genomes", ["--run", "99"], {"run": 99}),
     ]
     for table, args, f in cases:

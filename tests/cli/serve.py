@@ -573,6 +573,10 @@ def main():
     status, h, body = http("GET", "/api/dataset/exports?table=generations&format=parquet")
     eq("export parquet", (status, h.get("content-type"), h.get("content-disposition"), body[:4], body[-4:]),
        (200, "application/vnd.apache.parquet", 'attachment; filename="oyk-generations.parquet"', b"PAR1", b"PAR1"))
+    status, h, body = http("GET", "/api/dataset/exports?table=sustain&format=csv")
+    eq("export sustain", (status, h.get("content-disposition"), body.decode().split("\r\n")[0]),
+       (200, 'attachment; filename="oyk-sustain.csv"', "genome_id,run_id,generation,lineage,fitness,"
+        "duration,seconds,density,sustained_distance,computed_at"))
     for table, fmt in (("populations", "csv"), ("lineage", "jsonl"), ("runs", "jsonl")):
         status, h, body = http("GET", f"/api/dataset/exports?table={table}&format={fmt}")
         eq(f"export {table}", (status, h.get("content-disposition")),

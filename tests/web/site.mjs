@@ -369,8 +369,8 @@ try {
 	// downloads with the filters each table has
 	const hrefs = Object.fromEntries(await ds.$$eval('#downloads a', (as) =>
 		as.map((a) => [`${a.closest('tr').dataset.table}.${a.dataset.format}`, a.getAttribute('href')])));
-	// three formats a table, and the lineage as Newick too
-	ok('dataset downloads: every table and format', Object.keys(hrefs).length === 16 &&
+	// three formats a table (six tables), and the lineage as Newick too
+	ok('dataset downloads: every table and format', Object.keys(hrefs).length === 19 &&
 		'lineage.newick' in hrefs, Object.keys(hrefs));
 	const argsOf = (h) => Object.fromEntries(new URL(h, base).searchParams);
 	ok('dataset downloads: the filters a table has', JSON.stringify(argsOf(hrefs['genomes.jsonl'])) ===

@@ -154,6 +154,7 @@ const TABLES = [
 	['populations', ['run', 'generation', 'fitness']],
 	['lineage', ['run', 'generation', 'lineage']],
 	['runs', ['run']],
+	['sustain', ['run', 'generation', 'fitness', 'lineage']],
 ];
 const FORMATS = ['jsonl', 'csv', 'parquet'];
 

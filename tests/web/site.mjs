@@ -54,13 +54,13 @@ async function until(what, fn, ms = 30000) {
 }
 
 let server = null;
-function startServer(record = db) {
+function startServer(record = db, stallWindow = '0') {
 	const log = fs.openSync(path.join(tmp, 'serve.log'), 'a');
 	// a fresh record's residents are mostly still founders: without the
 	// stalled rule they stay while the page's focus is checked
 	server = spawn(path.join(bin, 'oyk-serve'), ['--db', record, '--port', String(port),
 		'--jobs', '1', '--duration', '2', '--web', web, '--admin-token-file', tokenFile,
-		'--stall-window', '0'],
+		'--stall-window', stallWindow],
 	{ stdio: ['ignore', 'ignore', log] });
 }
 async function stopServer() {
@@ -453,10 +453,16 @@ try {
 		}, 20000);
 		ok(`${name} draws nothing while its stream is down`, r0 > 1, r0);
 	}
-	startServer();
+	// back with the stalled rule on, at 1 s: the young record's founders
+	// stand still, and the page's recent events say why they leave
+	startServer(db, '1');
 	ok('Lab reconnects', await until('OPEN again', async () => (await lab.textContent('#status')) === 'OPEN', 20000));
 	ok('World reconnects', await until('OPEN again', async () => (await world.textContent('#status')) === 'OPEN', 20000));
 	ok('World frames again', await until('residents', async () => (await world.$$('#residents li[data-id]')).length >= 8, 15000));
+	ok('World events list a stalled resident', await until('stalled', async () =>
+		(await world.$$eval('#events li .de', (ls) => ls.map((l) => l.textContent))).some((t) => /^− \S+ stalled$/.test(t)),
+	30000));
+	await world.screenshot({ path: path.join(shots, 'world-stalled.png'), timeout: 90000 });
 
 	// ---- the Lab's trajectory plot: a record made with --record-trajectories ----
 	// (held still by its .paused file: the genomes listed are the recorded ones)

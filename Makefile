@@ -237,7 +237,7 @@ test-asan:
 # The threaded parts built with ThreadSanitizer: their unit tests, and the
 # hostile clients against a TSan oyk-serve (tests/cli/tsan.sh).
 TSAN_UNITS = test_child test_hub test_pool test_evalcmd test_agents \
-             test_server test_peer test_meter
+             test_server test_peer test_meter test_sustain
 test-tsan:
 	$(Q)$(MAKE) --no-print-directory B=build/tsan OPT="-O1 -g" \
 	  SAN="-fsanitize=thread" build/tsan/bin/oyk-serve \

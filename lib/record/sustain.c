@@ -161,6 +161,44 @@ static double measure(struct oyk_sustain *s, struct oyk_evaluator *ev,
 	return r.sustained_distance;
 }
 
+/* Real time: the record's newest measures, remembered before the first
+ * draw, so that a World restarted on a record filters its first draws
+ * too (the worker would otherwise read each one back only once it had
+ * been taken unfiltered). One bounded read (CACHE rows, a few ms) at
+ * start, never in the World's loop; a record that cannot be read (none
+ * yet, or one oyk-evolve has still to upgrade) is no error. */
+static void preload(struct oyk_sustain *s)
+{
+	if (!s->path || access(s->path, F_OK))
+		return;
+	char err[400];
+	struct oyk_db *db = oyk_db_open(s->path, OYK_DB_READONLY, err, sizeof err);
+	sqlite3_stmt *st;
+	if (!db || sqlite3_prepare_v2(oyk_db_handle(db),
+				      "SELECT * FROM (SELECT genome_id, density, "
+				      "distance, computed_at FROM sustain WHERE "
+				      "duration = ? AND seconds = ? ORDER BY "
+				      "computed_at DESC LIMIT ?) ORDER BY computed_at",
+				      -1, &st, NULL) != SQLITE_OK) {
+		oyk_db_close(db);
+		return;
+	}
+	sqlite3_bind_double(st, 1, OYK_EVAL_DURATION);
+	sqlite3_bind_double(st, 2, s->o.seconds);
+	sqlite3_bind_int(st, 3, CACHE);
+	/* oldest first: the ring keeps the newest */
+	while (sqlite3_step(st) == SQLITE_ROW) {
+		const char *id = (const char *)sqlite3_column_text(st, 0);
+		if (!id || strlen(id) > OYK_ID_LEN)
+			continue;
+		remember(s, id, sqlite3_column_double(st, 1),
+			 sqlite3_column_double(st, 2));
+		s->known++;
+	}
+	sqlite3_finalize(st);
+	oyk_db_close(db);
+}
+
 static void *work(void *arg)
 {
 	struct oyk_sustain *s = arg;
@@ -230,6 +268,7 @@ struct oyk_sustain *oyk_sustain_new(const struct oyk_sustain_opts *o,
 	pthread_mutex_init(&s->mu, NULL);
 	pthread_cond_init(&s->cv, NULL);
 	if (s->o.background) {
+		preload(s);
 		if (pthread_create(&s->worker, NULL, work, s)) {
 			oyk_errf(err, errsz, "sustain: cannot start its thread");
 			oyk_sustain_free(s);

@@ -471,7 +471,10 @@ int oyk_draw_fresh(struct oyk_draw *out, struct oyk_rng *r,
 #define OYK_RESIDENTS_MAX 32
 /* Our extension of the despawn rules (oyk(7) THE WORLD): a resident
  * whose root stays within this many metres (horizontally) of one point
- * for this long is a statue, despawned as "stalled". */
+ * for this long is a statue, despawned as "stalled". (10 s, not the 20 s
+ * first planned: on the 200-generation --duration 60 record of seed 1
+ * the share of lively resident windows was 47% with 20 s and 68% with
+ * 10 s; tests/bench/liveliness.sh.) */
 #define OYK_STALL_DISTANCE 0.05
 #define OYK_STALL_SECS 10.0
 

@@ -11,7 +11,8 @@
 # the share of 10 s resident windows in which the root travelled >= 1 m,
 # the same by the rule that drew each resident (lineage, top quartile,
 # fresh), and over the records the median and the minimum (goal: >= 60%
-# as shipped).
+# as shipped); then the same for all those runs in one record
+# (merge.py), reported beside them, not counted in the median.
 #
 # Environment: OYK_BIN; OYK_BENCH_EVO_DIR; OYK_BENCH_EVO_SEEDS
 # ("1 2 3 4 5"); OYK_BENCH_WORLD_DB; OYK_BENCH_WORLD_SECS (600);
@@ -48,6 +49,13 @@ else
 	done
 fi
 
+# and every run in one record (merge.py), as a lab's record holds several
+set -- $dbs
+if [ $# -gt 1 ]; then
+	/usr/bin/python3 "$here/merge.py" "$tmp/all-runs.db" "$@" ||
+		{ echo "liveliness: merging the records failed" >&2; exit 1; }
+	dbs="$dbs $tmp/all-runs.db"
+fi
 echo "== World liveliness: $secs s (--fast, World seed $wseed) on$(for d in $dbs; do printf ' %s' "$(basename "$d")"; done) =="
 i=0
 for db in $dbs; do
@@ -69,11 +77,15 @@ share() { awk '{ for (i = 1; i < NF; i++) if ($i == "share") { s = $(i + 1); sub
 i=0
 for db in $dbs; do
 	i=$((i + 1))
-	echo "  $(basename "$db")"
+	# evolution's part: a record whose best genome goes less than 1 m in
+	# 10 s on average cannot have lively residents, whatever the World does
+	best=$(q "$db" "SELECT printf('%.2f m in %g s', max(g.fitness), coalesce(max(s.eval_duration), 15)) FROM genomes g, run_settings s WHERE s.run_id = g.run_id")
+	echo "  $(basename "$db") (its best genome: $best)"
 	for mode in shipped reference; do
 		echo "    $mode: $(head -1 "$tmp/$i.$mode.out")"
 		tail -n +2 "$tmp/$i.$mode.out" | sed 's/^/  /' # by the rule that drew each resident
-		share "$tmp/$i.$mode.out" >>"$tmp/$mode.shares"
+		# (the merged record is reported, not counted: it is the others)
+		[ "$db" = "$tmp/all-runs.db" ] || share "$tmp/$i.$mode.out" >>"$tmp/$mode.shares"
 	done
 done
 for mode in shipped reference; do
@@ -81,7 +93,10 @@ for mode in shipped reference; do
 	END {
 		med = (NR % 2) ? v[(NR + 1) / 2] : (v[NR / 2] + v[NR / 2 + 1]) / 2
 		printf "windows with >= 1 m in 10 s, %s, over %d records: median %.1f%%, minimum %.1f%%", m, NR, med, v[1]
-		if (m == "shipped") printf " (goal >= 60%%) %s", (med >= 60 && v[1] >= 60) ? "met" : "MISSED"
+		if (m == "shipped") {
+			for (i = 1; i <= NR; i++) n += v[i] >= 60
+			printf " (goal >= 60%%: met on %d of %d records) %s", n, NR, (med >= 60 && v[1] >= 60) ? "met" : "MISSED"
+		}
 		printf "\n"
 	}'
 done

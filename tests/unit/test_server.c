@@ -1296,6 +1296,26 @@ static int threads_niced(void)
 	return n;
 }
 
+
+/* Read ws's frames from t0 for secs seconds: how many came, and the
+ * longest wait between two (from t0 for the first) in *gap. */
+static int frame_gaps(struct conn *ws, double t0, double secs, double *gap)
+{
+	double last = t0;
+	int frames = 0;
+	*gap = 0;
+	while (mono() - t0 < secs) {
+		int op;
+		size_t len;
+		free(ws_frame(ws, &op, &len));
+		double t = mono();
+		if (t - last > *gap)
+			*gap = t - last;
+		last = t;
+		frames++;
+	}
+	return frames;
+}
 static void answers_off_the_service_thread(void **state)
 {
 	(void)state;
@@ -1318,19 +1338,9 @@ static void answers_off_the_service_thread(void **state)
 	dial(a, v->port);
 	const char two[] = "GET /api/stats HTTP/1.1\r\nHost: x\r\n\r\n"
 			   "GET /api/runs HTTP/1.1\r\nHost: x\r\n\r\n";
-	double t0 = mono(), last = t0, gap = 0;
+	double t0 = mono(), gap;
 	send_all(a, two, sizeof two - 1);
-	int frames = 0;
-	while (mono() - t0 < 0.9) {
-		int op;
-		size_t len;
-		free(ws_frame(ws, &op, &len));
-		double t = mono();
-		if (t - last > gap)
-			gap = t - last;
-		last = t;
-		frames++;
-	}
+	int frames = frame_gaps(ws, t0, 0.9, &gap);
 	print_message("  during a 1 s query: %d frames, the longest gap %.0f ms\n",
 		      frames, gap * 1e3);
 	assert_true(frames >= 10);
@@ -1350,20 +1360,9 @@ static void answers_off_the_service_thread(void **state)
 	 * reader's too: the frames go on meanwhile, then the file comes */
 	const char ex[] = "GET /api/dataset/exports?table=genomes&format=jsonl "
 			  "HTTP/1.1\r\nHost: x\r\n\r\n";
-	t0 = last = mono();
-	gap = 0;
-	frames = 0;
+	t0 = mono();
 	send_all(a, ex, sizeof ex - 1);
-	while (mono() - t0 < 0.9) {
-		int op;
-		size_t len;
-		free(ws_frame(ws, &op, &len));
-		double t = mono();
-		if (t - last > gap)
-			gap = t - last;
-		last = t;
-		frames++;
-	}
+	frames = frame_gaps(ws, t0, 0.9, &gap);
 	print_message("  during a 1 s export opening: %d frames, the longest "
 		      "gap %.0f ms\n", frames, gap * 1e3);
 	assert_true(frames >= 10);

@@ -261,7 +261,7 @@ echo
 OYK_BIN="$bin" sh "$(dirname "$0")/cluster.sh" || status=1
 
 # evolution quality (5 seeds x 200 generations at two densities: about
-# 20 minutes of two cores), then the World on one of its records
+# 20 minutes of two cores)
 echo
 evo="$tmp/evolution"
 OYK_BIN="$bin" OYK_BENCH_EVO_DIR="$evo" sh "$(dirname "$0")/evolution.sh" || status=1

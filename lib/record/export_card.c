@@ -131,14 +131,15 @@ int oyk_export_card(struct oyk_db *db, struct oyk_buf *out, char *err,
 	if (sqlite3_exec(h, "BEGIN", NULL, NULL, NULL) != SQLITE_OK)
 		return oyk_errf(err, errsz, "cannot read the record: %s",
 				sqlite3_errmsg(h));
-	int64_t counts[7];
 	static const char *const count_sql[] = {
 		"SELECT count(*) FROM genomes", "SELECT count(*) FROM generations",
 		"SELECT count(*) FROM populations", "SELECT count(*) FROM lineage",
 		"SELECT count(*) FROM runs", "SELECT count(*) FROM trajectories",
 		"SELECT count(*) FROM sustain",
 	};
-	for (int i = 0; i < 7; i++)
+	enum { N_COUNTS = sizeof count_sql / sizeof *count_sql };
+	int64_t counts[N_COUNTS];
+	for (int i = 0; i < N_COUNTS; i++)
 		counts[i] = count_of(h, count_sql[i], &ok);
 	int64_t founders = count_of(h, "SELECT count(*) FROM genomes WHERE "
 				    "parent_id IS NULL", &ok);

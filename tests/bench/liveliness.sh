@@ -4,8 +4,8 @@
 # oyk-biosphere --fast for OYK_BENCH_WORLD_SECS (600) seconds of sim time
 # on each of several records — by default the --duration 60 records that
 # persistence.sh leaves in OYK_BENCH_EVO_DIR (p60-sS.db, 200 generations
-# at 100 kg/m3, one per seed of OYK_BENCH_EVO_SEEDS), evolved here when
-# missing; OYK_BENCH_WORLD_DB names one record instead — twice with the
+# at 100 kg/m3, one per seed of OYK_BENCH_EVO_SEEDS);
+# OYK_BENCH_WORLD_DB names one record instead — twice with the
 # same World seed: as shipped (the sustain filter and the stalled rule)
 # and as oykos draws (--no-sustain-filter --stall-window 0). For each:
 # the share of 10 s resident windows in which the root travelled >= 1 m,
@@ -39,12 +39,10 @@ if [ -n "${OYK_BENCH_WORLD_DB:-}" ]; then
 else
 	for s in $seeds; do
 		db=$dir/p60-s$s.db
-		if ! [ "$(q "$db" 'SELECT count(*) FROM generations' 2>/dev/null)" -ge 200 ] 2>/dev/null; then
-			echo "  evolving $(basename "$db") (--duration 60, 200 generations)"
-			if [ -s "$db" ]; then set -- --resume; else set -- --seed "$s" --density 100 --duration 60; fi
-			"$bin/oyk-evolve" --db "$db" "$@" --generations 200 -j "$parallel" --quiet >/dev/null ||
-				{ echo "liveliness: evolving $db failed" >&2; exit 1; }
-		fi
+		[ -s "$db" ] || {
+			echo "liveliness: no record at '$db' (run persistence.sh with OYK_BENCH_EVO_DIR, or set OYK_BENCH_WORLD_DB)" >&2
+			exit 1
+		}
 		dbs="$dbs $db"
 	done
 fi

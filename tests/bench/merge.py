@@ -27,7 +27,7 @@ def main():
     version = db.execute("PRAGMA user_version").fetchone()[0]
     for t in ("trajectories", "sustain", "embed_sessions", "api_keys", "workspaces"):
         db.execute(f"DELETE FROM {t}")
-    for i, path in enumerate(rest):
+    for path in rest:
         db.execute("ATTACH ? AS src", (path,))
         v = db.execute("PRAGMA src.user_version").fetchone()[0]
         if v != version:
@@ -41,9 +41,6 @@ def main():
                        f"SELECT {', '.join(sel)} FROM src.{t}")
         db.commit()
         db.execute("DETACH src")
-    db.execute("UPDATE sqlite_sequence SET seq = (SELECT max(id) FROM runs) WHERE name = 'runs'")
-    db.execute("UPDATE sqlite_sequence SET seq = (SELECT max(id) FROM generations) WHERE name = 'generations'")
-    db.commit()
     db.execute("VACUUM")
     db.close()
 

@@ -297,6 +297,9 @@ def main():
 
     # ---- filters ----
     label = q(db, "SELECT label FROM lineage GROUP BY label ORDER BY count(*) DESC LIMIT 1")[0][0]
+    # a lineage the World measured, so that its sustain case has rows
+    measured = q(db, "SELECT l.label FROM sustain s JOIN lineage l ON l.genome_id = s.genome_id"
+                 " LIMIT 1")[0][0]
     cases = [
         ("genomes", ["--run", "2"], {"run": 2}),
         ("genomes", ["--generation", "1:2"], {"generation": (1, 2)}),
@@ -311,7 +314,7 @@ def main():
         ("lineage", ["--lineage", label, "--run", "1"], {"lineage": label, "run": 1}),
         ("runs", ["--run", "2"], {"run": 2}),
         ("sustain", ["--run", "1", "--fitness", "0.01:"], {"run": 1, "fitness": (0.01, None)}),
-        ("sustain", ["--lineage", label], {"lineage": label}),
+        ("sustain", ["--lineage", measured], {"lineage": measured}),
         ("genomes", ["--run", "99"], {"run": 99}),
     ]
     for table, args, f in cases:

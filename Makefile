@@ -214,7 +214,8 @@ test-web: $(BINS) web tests/node_modules/.package-lock.json
 # The documentation runs as written: every sh block of README.md and every
 # man page's EXAMPLES, in scratch folders, with the shortenings the harness
 # documents (tests/doc/doctest.py; `--update` refreshes shown outputs).
-test-doc: $(BINS) web $(EXAMPLES) tests/node_modules/.package-lock.json
+test-doc: $(BINS) web $(EXAMPLES) $(B)/bench/wsload \
+  tests/node_modules/.package-lock.json
 	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin PATH=$(CURDIR)/$(B)/bin:$$PATH $(T) /usr/bin/python3 tests/doc/selftest.py
 	$(Q)OYK_BIN=$(CURDIR)/$(B)/bin $(T) /usr/bin/python3 tests/doc/doctest.py
 

@@ -379,7 +379,6 @@ static int parse_args(int argc, char **argv, struct args *a)
 		case 'X':
 			a->sandbox = 1;
 			a->frames = 0;
-			a->stats_every = 1e9;
 			break;
 		case 'U':
 			a->sustain_filter = 0;
@@ -483,7 +482,7 @@ static int run_world(const struct args *A, struct oyk_biosphere *b,
 			if (put_line(o, line.data))
 				break;
 		}
-		if (now >= next_stats) {
+		if (!A->sandbox && now >= next_stats) {
 			oyk_buf_reset(&line);
 			oyk_biosphere_stats(b, &line, now);
 			if (put_line(o, line.data))

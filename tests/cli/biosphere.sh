@@ -359,11 +359,14 @@ eq "released once" "$(events embed_terminated "$tmp/w" | jq -r 'select(.slot == 
 eq "the agent is not replaced, the others stay 2" "$(frames "$tmp/w" | tail -1 | jq '[.residents | length, (map(select(.name)) | length)]' -c)" "[2,0]"
 eq "frames name the agent" "$(frames "$tmp/w" | head -1 | jq -r '.residents[] | select(.name) | .name')" walker
 eq "control channel quiet" "$(grep -v 'does not exist yet' "$tmp/err")" ""
-# a sandbox: nobody drawn, no frames, its agent alone, ±15 m
-echo "{\"type\":\"embody\",\"slot\":\"s1\",\"pose\":{\"x\":14.5,\"y\":0,\"yaw\":0},\"genome\":$g1}" |
-	$BIO --sandbox --duration 0.5 >"$tmp/w" 2>"$tmp/err"
+# a sandbox: nobody drawn, no frames, its agent alone, ±15 m (the line
+# from a file, there before the first step: --fast can run the 0.5 s out
+# before a pipe's writer is scheduled)
+echo "{\"type\":\"embody\",\"slot\":\"s1\",\"pose\":{\"x\":14.5,\"y\":0,\"yaw\":0},\"genome\":$g1}" >"$tmp/sbx"
+$BIO --sandbox --duration 0.5 <"$tmp/sbx" >"$tmp/w" 2>"$tmp/err"
 eq "sandbox exit" $? 0
 eq "sandbox: no frames" "$(frames "$tmp/w" | wc -l | tr -d ' ')" 0
+eq "sandbox: no stats" "$(events biosphere_stats "$tmp/w" | wc -l | tr -d ' ')" 0
 eq "sandbox: only the agent" "$(events resident_spawned "$tmp/w" | jq -r .source | sort -u)" agent
 eq "sandbox: 30 x 30 m, so 14.5 m is inside" "$(events embed_terminated "$tmp/w" | wc -l | tr -d ' ')" 0
 eq "sandbox: no neighbours" "$(events step_observation "$tmp/w" | jq -c .neighbors | sort -u)" "[]"

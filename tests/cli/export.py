@@ -430,6 +430,7 @@ def main():
               " (SELECT 1 FROM lineage l WHERE l.genome_id = g.id)")
     c.commit()
     c.close()
+    n_big = q(big, "SELECT count(*) FROM genomes")[0][0]
     for sig in ("TERM", "INT", "HUP"):
         out = os.path.join(TMP, f"killed-{sig}.parquet")
         p = subprocess.Popen([os.path.join(BIN, "oyk-export"), "--db", big, "--table", "genomes",
@@ -439,7 +440,16 @@ def main():
         p.send_signal(getattr(__import__("signal"), "SIG" + sig))
         p.wait()
         left = [n for n in os.listdir(TMP) if n.startswith(f"killed-{sig}")]
-        ok(f"SIG{sig} mid-way: nothing left", left == [] or (left == [f"killed-{sig}.parquet"] and p.returncode == 0), (p.returncode, left))
+        # nothing, or (the export done before the signal came, on a
+        # loaded machine: then it dies of the signal after the rename)
+        # the whole file in place
+        whole = None
+        if left == [f"killed-{sig}.parquet"]:
+            data = open(out, "rb").read()
+            whole = data[:4] == b"PAR1" and data[-4:] == b"PAR1"
+            if whole and have_readers:
+                whole = parquet_readers(out).get("duckdb", {}).get("numRows") == n_big
+        ok(f"SIG{sig} mid-way: nothing left, or the whole export", left == [] or whole, (p.returncode, left, whole))
     # text that is not UTF-8: an error naming the row, in every format
     c = sqlite3.connect(big, isolation_level=None)
     c.execute("UPDATE lineage SET label = CAST(X'302dff41' AS TEXT) WHERE genome_id = "

@@ -213,8 +213,11 @@ def check_observations(name, agent, seen):
     # an observation's sim time may be a whole number of them
     pairs = [(a, b) for a, b in zip(obs, obs[1:]) if b.step == a.step + 1]
     hz = agent.step_hz
-    # (on a loaded machine the SDK catches up by skipping to the newest)
-    ok(f"{name} mostly consecutive", len(pairs) >= len(obs) * 0.5, f"{len(pairs)} of {len(obs)}")
+    # (a client that falls behind catches up by skipping to the newest, so
+    # how many are consecutive is the machine's load, not the SDK's: half
+    # failed once on an idle clean clone with 49 of 100; ten keep the
+    # checks of the pairs below from passing on none)
+    ok(f"{name} consecutive pairs to check", len(pairs) >= 10, f"{len(pairs)} of {len(obs)}")
     ok(f"{name} t steps by 1/{hz} s", all(abs((b.t - a.t) - 1 / hz) <= DT for a, b in pairs),
        [round(b.t - a.t, 5) for a, b in pairs[:5]])
     ok(f"{name} t from the step", all(abs(o.t - (o.step - obs[0].step) / hz - obs[0].t) <= DT

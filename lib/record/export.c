@@ -567,12 +567,19 @@ struct oyk_export *oyk_export_new(struct oyk_db *db, enum oyk_export_table t,
 	oyk_export_filter_sql(&sql, filter, &tb->where, " WHERE ", 1);
 	oyk_buf_printf(&sql, " ORDER BY %s", tb->order);
 
-	/* one snapshot for the whole file */
+	/* one snapshot for the whole file, taken now: a BEGIN alone waits
+	 * for the first step (a producer thread's, maybe much later), and a
+	 * checkpoint in between would let the file see later commits */
 	if (sqlite3_exec(e->h, "BEGIN", NULL, NULL, NULL) != SQLITE_OK) {
 		db_error(e, err, errsz);
 		goto fail;
 	}
 	e->in_txn = 1;
+	if (sqlite3_exec(e->h, "SELECT 1 FROM sqlite_schema LIMIT 1", NULL, NULL,
+			 NULL) != SQLITE_OK) {
+		db_error(e, err, errsz);
+		goto fail;
+	}
 	if (sqlite3_prepare_v2(e->h, sql.data, -1, &e->st, NULL) != SQLITE_OK) {
 		if (oyk_db_no_tables(e->h))
 			oyk_errf(err, errsz, "the record has no tables yet "

@@ -175,13 +175,15 @@ static void bounded_steps_in_one_snapshot(void **state)
 					      OYK_FORMAT_JSONL, NULL, err,
 					      sizeof err);
 	assert_non_null(e);
-	/* a writer adds a genome after the export began: not in it */
+	/* a writer adds a genome after the export was opened, before its
+	 * first step (a server's producer thread may come to it late), and
+	 * a checkpoint takes it into the database file: not in it, the
+	 * snapshot is the opening's */
 	char path[128];
 	snprintf(path, sizeof path, "%s/steps.db", dir);
 	sqlite3 *w;
 	assert_int_equal(sqlite3_open(path, &w), SQLITE_OK);
 	struct oyk_buf out = OYK_BUF_INIT;
-	assert_int_equal(oyk_export_next(e, &out, err, sizeof err), 1);
 	sqlite3_busy_timeout(w, 5000);
 	assert_int_equal(sqlite3_exec(w, "INSERT INTO genomes SELECT "
 				      "'ffffffffffffffffffffffffffffffff', run_id, "
@@ -191,9 +193,11 @@ static void bounded_steps_in_one_snapshot(void **state)
 				      "'ffffffffffffffffffffffffffffffff', run_id, "
 				      "root_id, label, 0 FROM lineage LIMIT 1",
 				      NULL, NULL, NULL), SQLITE_OK);
+	assert_int_equal(sqlite3_exec(w, "PRAGMA wal_checkpoint(PASSIVE)", NULL,
+				      NULL, NULL), SQLITE_OK);
 	sqlite3_close(w);
 	size_t largest;
-	int steps = 1 + drain(e, &out, &largest);
+	int steps = drain(e, &out, &largest);
 	assert_int_equal(oyk_export_rows(e), 120);
 	assert_true(steps >= 5); /* 600 kB in steps of about 64 kB */
 	assert_true(largest < 80000);

@@ -563,11 +563,30 @@ async def world_rules(db, keys, fall_id):
     eq("steps restart", m["step"], 0)
     await c.send(type="release")
     await c.expect("terminated")
-    # a root of half-height 0.10 rests below 0.10 m: fell after 5 s
-    g = await c.embody(body={"source": "genome", "id": fall_id})
-    obs, t = await c.drive(12, lambda m: [0.0] * g["n_joints"], stop_on=("terminated",))
-    eq("fell", ((t or {}).get("reason"), (t or {}).get("respawn")), ("fell", False))
+    # a root of half-height 0.10 rests below 0.10 m (by 0.06 mm): fell
+    # after 5 s, unless one of the World's residents walks into it first
+    # and lifts it (about one life in 40 here): then it ages out, and is
+    # tried again; an end that no bump explains is a failure at once
+    bumps = []
+    for _ in range(4):
+        g = await c.embody(body={"source": "genome", "id": fall_id})
+        obs, t = await c.drive(12, lambda m: [0.0] * g["n_joints"], stop_on=("terminated",))
+        end = ((t or {}).get("reason"), (t or {}).get("respawn"))
+        if end == ("fell", False) or end[0] != "aged_out" or not bumped(obs):
+            break
+        bumps.append(end)
+    eq("fell", end, ("fell", False))
+    ok("fell: at most three lives bumped first", len(bumps) <= 3, bumps)
     await c.close()
+
+
+def bumped(obs):
+    """Whether a body that had landed (root below 0.10 m) had a neighbour
+    come within 2.5 m (two bodies' half-lengths) after: what can lift it
+    (for a step or two, which the observations at 60 Hz may not show)."""
+    low = next((i for i, m in enumerate(obs) if m["root_pose"][2] < 0.10), None)
+    return low is not None and any(unit(n["relative_position"][:2]) < 2.5
+                                   for m in obs[low:] for n in m["neighbors"])
 
 
 async def crash_and_restart(db, keys):

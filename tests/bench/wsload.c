@@ -140,9 +140,16 @@ static void check(struct client *c, int binary)
 			bad(c, "a compact frame does not fit its roster");
 		return;
 	}
-	json_t *m = json_loadb(c->msg, c->len, 0, NULL);
+	json_error_t je;
+	json_t *m = json_loadb(c->msg, c->len, 0, &je);
 	if (!m) {
-		bad(c, "a text message is not JSON");
+		/* what it was, to find whose fault: its length, the parser's
+		 * complaint, and its first bytes */
+		char why[300];
+		snprintf(why, sizeof why, "a text message is not JSON (%zu bytes, "
+			 "%s at %d: '%.*s')", c->len, je.text, je.position,
+			 (int)(c->len < 80 ? c->len : 80), c->msg);
+		bad(c, why);
 		return;
 	}
 	const char *type = json_string_value(json_object_get(m, "type"));

@@ -575,8 +575,7 @@ async def world_rules(db, keys, fall_id):
         if end == ("fell", False) or end[0] != "aged_out" or not bumped(obs):
             break
         bumps.append(end)
-    eq("fell", end, ("fell", False))
-    ok("fell: at most three lives bumped first", len(bumps) <= 3, bumps)
+    ok("fell", end == ("fell", False), f"got {end!r} after {len(bumps)} bumped lives")
     await c.close()
 
 

@@ -462,11 +462,11 @@ static void concurrent_publishers_one_consumer(void **state)
 	/* the newest frame of all is never skipped */
 	assert_true(last_frame[0] == PER_THREAD - 1 ||
 		    last_frame[1] == PER_THREAD - 1);
-	/* how many frames in between it saw is the scheduler's: a consumer
+	/* how many frames in between it saw is the scheduler's (a consumer
 	 * kept more than OYK_HUB_FRAMES / 2 behind the whole run skips to the
-	 * newest each time, and that one comes after the events before it,
-	 * so it may see the last frame alone (TSan, a loaded CI machine) */
-	assert_true(frames >= 1 && frames <= 2 * PER_THREAD);
+	 * newest each time, and may see the last frame alone: TSan, a loaded
+	 * CI machine), but each one was either seen or counted as dropped */
+	assert_int_equal(frames + (long)c.dropped, 2 * PER_THREAD);
 	for (int k = 0; k < 8; k++)
 		oyk_hub_release(sh.h, held[k]);
 	oyk_hub_free(sh.h); /* ASan: every message freed exactly once */

@@ -447,10 +447,11 @@ static int runs(struct oyk_api *a, struct oyk_buf *out)
 	oyk_buf_puts(out, "{\"runs\":[");
 	int n = 0, rc;
 	while ((rc = sqlite3_step(st)) == SQLITE_ROW) {
-		oyk_buf_printf(out, "%s{\"run_id\":%lld,\"seed\":%lld,"
+		/* the seed's 64 bits are stored signed: given back as given */
+		oyk_buf_printf(out, "%s{\"run_id\":%lld,\"seed\":%llu,"
 			       "\"started_at\":", n++ ? "," : "",
 			       (long long)sqlite3_column_int64(st, 0),
-			       (long long)sqlite3_column_int64(st, 1));
+			       (unsigned long long)sqlite3_column_int64(st, 1));
 		oyk_buf_real_or_null(out, sqlite3_column_double(st, 2));
 		oyk_buf_puts(out, ",\"generations_target\":");
 		if (sqlite3_column_type(st, 3) == SQLITE_NULL)

@@ -142,6 +142,10 @@ static void check(struct client *c, int binary)
 	}
 	json_error_t je;
 	json_t *m = json_loadb(c->msg, c->len, 0, &je);
+	if (!m && json_error_code(&je) == json_error_numeric_overflow)
+		/* JSON has no integer bound; jansson's is int64's (a run's
+		 * seed may be a 64-bit one the user gave): read as a real */
+		m = json_loadb(c->msg, c->len, JSON_DECODE_INT_AS_REAL, &je);
 	if (!m) {
 		/* what it was, to find whose fault: its length, the parser's
 		 * complaint, and its first bytes */

@@ -7,7 +7,8 @@ by default, and decoded by the pages' own decoder to the §9 frames'
 poses (tests/serve/compact-check.mjs, node); GET /api/server's fields
 and that they count; and the load generator's own smoke run
 (build/bench/wsload: a few dozen viewers for a few seconds, both
-encodings, a stalled client).
+encodings, a stalled client; and a 64-bit integer, from a websockets
+server of the test's own, read as JSON).
 
 Run with Debian's python3:
     OYK_BIN=build/bin OYK_BENCH=build/bench /usr/bin/python3 tests/cli/streams.py
@@ -265,7 +266,43 @@ def main():
         eq("clean stop (--no-deflate)", srv.stop(), 0)
 
 
+def wsload_reads_any_integer():
+    """JSON has no integer bound, jansson's is int64's: wsload reads a
+    64-bit seed (a run's, given by the user) as a real, not as a bad
+    message. A websockets server of its own sends run_started events."""
+    event = ('{"type":"run_started","run_id":1,"seed":18446744073709551615,'
+             '"resumed":true,"generation":3}')
+
+    async def handler(ws, path=None):
+        try:
+            while True:
+                await ws.send(event)
+                await asyncio.sleep(0.05)
+        except websockets.exceptions.ConnectionClosed:
+            pass
+
+    async def run():
+        port = free_port()
+        async with websockets.serve(handler, "127.0.0.1", port):
+            p = await asyncio.create_subprocess_exec(
+                os.path.join(BENCH, "wsload"), "--port", str(port), "--world", "1",
+                "--lab", "1", "--seconds", "1", "--warmup", "0", "--check", "1",
+                stdout=asyncio.subprocess.PIPE, stderr=asyncio.subprocess.PIPE)
+            out, err = await asyncio.wait_for(p.communicate(), 60)
+            return p.returncode, out.decode(), err.decode()
+    rc, out, err = asyncio.run(run())
+    ok("wsload: a 64-bit integer is JSON", rc == 0, out + err)
+    try:
+        s = json.loads(out)
+        ok("wsload: the events were checked", s["lab"]["checked"] >= 5 and
+           s["world"]["checked"] >= 5, s)
+        eq("wsload: none bad", (s["lab"]["bad"], s["world"]["bad"]), (0, 0))
+    except (ValueError, KeyError) as e:
+        ok("wsload: its output", False, f"{e!r}: {out}")
+
+
 try:
+    wsload_reads_any_integer()
     main()
 finally:
     shutil.rmtree(TMP, ignore_errors=True)

@@ -541,6 +541,16 @@ static void generations_with_arguments(void **state)
 			  NULL, 0);
 	check_generations(get(a, "/api/generations", "run=2&limit=2", NULL,
 			      200), 2, 2, all, 2);
+	/* a seed past int64 (stored as SQLite's signed integer) is given back
+	 * as it was given, not negative: read as text, since jansson's
+	 * integers stop at 2^63 - 1 */
+	assert_int_equal(oyk_db_run_create(db, UINT64_MAX, 0, 15.0, 0, 0.0,
+					   err, sizeof err), 4);
+	char *raw = get_raw(a, "/api/runs", NULL, 200, NULL);
+	if (!strstr(raw, "{\"run_id\":4,\"seed\":18446744073709551615,") ||
+	    !strstr(raw, "{\"run_id\":3,\"seed\":3,"))
+		fail_msg("/api/runs: the seeds are not as given: %s", raw);
+	free(raw);
 	oyk_db_close(db);
 	oyk_api_free(a);
 }

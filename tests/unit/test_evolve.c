@@ -1,6 +1,7 @@
 /* evolve: a run's generations committed with their events and progress,
  * resumed to the same genomes as one unbroken run (ids aside), stopped
  * after the generation in flight, and the tournament's rule. */
+#include <errno.h>
 #include <sqlite3.h>
 
 #include "helpers.h"
@@ -11,15 +12,23 @@ struct seen {
 	double best[8];
 	volatile int *stop; /* set once generation stop_after is committed */
 	long stop_after;
+	char seed[32];      /* run_started's seed, as its digits were sent */
 };
 
 static int on_event(void *ctx, const char *json)
 {
 	struct seen *s = ctx;
 	s->events++;
-	json_t *v = json_loads(json, 0, NULL);
-	assert_non_null(v);
+	json_error_t je;
+	json_t *v = json_loads(json, 0, &je);
+	if (!v)
+		fail_msg("an event jansson cannot read (%s): %s", je.text, json);
 	assert_true(json_is_string(json_object_get(v, "type")));
+	const char *at = strstr(json, "\"seed\":");
+	if (!strcmp(json_string_value(json_object_get(v, "type")),
+		    "run_started") && at)
+		snprintf(s->seed, sizeof s->seed, "%.*s",
+			 (int)strspn(at + 7, "0123456789"), at + 7);
 	json_decref(v);
 	return 0;
 }
@@ -132,6 +141,46 @@ static void a_stop_ends_after_the_generation(void **state)
 	temp_dir_remove(dir);
 }
 
+/* A seed from the OS has 53 bits: run_started and /api/runs give it as a
+ * number that JavaScript, jq and jansson all read back exactly, to be
+ * given to --seed again (a 64-bit one was past jansson's int64 one run in
+ * two and came out rounded from JSON.parse). */
+static void an_os_seed_reads_back_exactly(void **state)
+{
+	(void)state;
+	char dir[64], db[128], err[400];
+	temp_dir_make(dir, "evolve-seed");
+	snprintf(db, sizeof db, "%s/s.db", dir);
+	for (int k = 0; k < 4; k++) {
+		volatile int stop = 0;
+		struct seen s = { .stop = &stop, .stop_after = 0 };
+		struct oyk_evolve_opts o = opts_for(db, &s, 0);
+		o.seeded = 0;
+		o.stop = &stop;
+		o.duration = 0.05;
+		assert_int_equal(oyk_evolve(&o, err, sizeof err), 0);
+		assert_true(strlen(s.seed) > 0);
+		errno = 0;
+		unsigned long long seed = strtoull(s.seed, NULL, 10);
+		assert_int_equal(errno, 0);
+		assert_true(seed < 1ULL << 53);
+		/* the same seed in the record */
+		struct oyk_db *d = oyk_db_open(db, OYK_DB_READONLY, err,
+					       sizeof err);
+		assert_non_null(d);
+		sqlite3_stmt *st;
+		assert_int_equal(sqlite3_prepare_v2(oyk_db_handle(d), "SELECT "
+				 "seed FROM runs ORDER BY id DESC LIMIT 1", -1,
+				 &st, NULL), SQLITE_OK);
+		assert_int_equal(sqlite3_step(st), SQLITE_ROW);
+		assert_true((unsigned long long)sqlite3_column_int64(st, 0) ==
+			    seed);
+		sqlite3_finalize(st);
+		oyk_db_close(d);
+	}
+	temp_dir_remove(dir);
+}
+
 static void tournament_takes_the_lowest_of_three(void **state)
 {
 	(void)state;
@@ -155,6 +204,7 @@ int main(void)
 	const struct CMUnitTest tests[] = {
 		cmocka_unit_test(a_run_and_its_resume),
 		cmocka_unit_test(a_stop_ends_after_the_generation),
+		cmocka_unit_test(an_os_seed_reads_back_exactly),
 		cmocka_unit_test(tournament_takes_the_lowest_of_three),
 	};
 	return cmocka_run_group_tests(tests, NULL, NULL);

@@ -332,9 +332,14 @@ def main():
 
     # ---- REST: the rest of the contract ----
     mark('REST: the rest of the contract')
-    status, lin = get_json("/api/lineage")
-    eq("lineage status", status, 200)
     run = q(db, "SELECT max(id) FROM runs")[0][0]
+    best = "SELECT fitness FROM genomes WHERE run_id = ? ORDER BY fitness DESC LIMIT 1"
+    # evolution goes on writing: the run's best as the answer was made
+    # lies between the best before the request and the best after it
+    top_before = q(db, best, run)[0][0]
+    status, lin = get_json("/api/lineage")
+    top_after = q(db, best, run)[0][0]
+    eq("lineage status", status, 200)
     eq("lineage run", lin["run_id"], run)
     ok("lineage count", 1 <= len(lin["genomes"]) <= 10, len(lin["genomes"]))
     fits = [g["fitness"] for g in lin["genomes"]]
@@ -347,8 +352,8 @@ def main():
         eq("lineage row", (g["generation"], g["fitness"], g["n_segments"], g["n_joints"],
                            g["lineage"], g["parent_id"]), row)
         eq("id_short", g["id_short"], g["id"][:8])
-    top = q(db, "SELECT fitness FROM genomes WHERE run_id = ? ORDER BY fitness DESC LIMIT 1", run)[0][0]
-    ok("lineage top is the run's best", fits[0] >= top, (fits[0], top))
+    ok("lineage top is the run's best", top_before <= fits[0] <= top_after,
+       (top_before, fits[0], top_after))
     gid = lin["genomes"][0]["id"]
     status, h, body = http("GET", f"/api/genome/{gid}")
     eq("genome status", status, 200)

@@ -4,14 +4,16 @@ the evolution's shape: 20 founders, then per generation 5 elites kept
 and 15 children of the previous population's best, 4 fresh random
 genomes every 10 generations; 15 new genomes a generation (7,520 for
 500). Prints the run id. The fitnesses are made up; the tree is real in
-shape."""
+shape. Its seed is 12749967206335004686, past both 2^53 and 2^63."""
 import json, random, sqlite3, sys, uuid
 path, gens = sys.argv[1], int(sys.argv[2])
 c = sqlite3.connect(path, isolation_level=None)
 tmpl = json.loads(c.execute("SELECT genome_json FROM genomes LIMIT 1").fetchone()[0])
 rng = random.Random(1)
 c.execute("BEGIN")
-run = c.execute("INSERT INTO runs (started_at, seed) VALUES (0, 99)").lastrowid
+# a 64-bit seed, as SQLite's signed integer (the page must show all its digits)
+SEED = 12749967206335004686
+run = c.execute("INSERT INTO runs (started_at, seed) VALUES (0, ?)", (SEED - 2**64,)).lastrowid
 def add(parent, gen, born, fit, root):
     gid = uuid.uuid4().hex
     g = dict(tmpl, id=gid, parent_id=parent["id"] if parent else None, generation=gen)

@@ -159,6 +159,9 @@ try {
 	ok('runs: a point per generation', got.every((l) => l.points === (l.run === 1 ? 12 : 8)), got);
 	ok('runs: the table has every run', await page.locator('#runs tr.run').count() === 3);
 	ok('runs: the table says the seed', (await page.textContent('#runs tr.run[data-run="2"]')).includes('2'));
+	// a 64-bit seed with all its digits (a JavaScript number would show 12749967206335005000)
+	const bigSeed = await page.textContent(`#runs tr.run[data-run="${bigRun}"] td:nth-child(3)`);
+	ok('runs: a 64-bit seed, every digit', bigSeed === '12749967206335004686', bigSeed);
 	const chart = await page.locator('#fit').boundingBox();
 	await page.mouse.move(chart.x + chart.width * 0.5, chart.y + chart.height / 2);
 	await until('runs: the readout', async () => /run 1: best [0-9.]+ m, mean [0-9.]+ m, \d+ lineages alive/

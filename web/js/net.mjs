@@ -2,15 +2,29 @@
 
 import { CompactDecoder } from './compact.mjs';
 
-/** GET a JSON endpoint; throws an Error naming the path on failure. */
-export async function getJSON(path) {
+/**
+ * GET a JSON endpoint; throws an Error naming the path on failure. A
+ * reviver, if given, is JSON.parse's (with the source text as its third
+ * argument where the browser gives it: see exactSeed).
+ */
+export async function getJSON(path, reviver) {
 	const r = await fetch(path, { cache: 'no-store' });
 	if (!r.ok) {
 		let why = `${r.status}`;
 		try { why += ' ' + ((await r.json()).error || ''); } catch { /* not JSON */ }
 		throw new Error(`${path}: ${why.trim()}`);
 	}
-	return r.json();
+	return reviver ? JSON.parse(await r.text(), reviver) : r.json();
+}
+
+/**
+ * A reviver that keeps a seed as its digits: a seed is 64 bits, and a
+ * JavaScript number rounds an integer past 2^53 (one given with --seed;
+ * those from the OS are below). Where the browser gives no source text,
+ * the number, as before.
+ */
+export function exactSeed(key, value, context) {
+	return key === 'seed' && context && typeof context.source === 'string' ? context.source : value;
 }
 
 /**

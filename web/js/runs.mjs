@@ -3,7 +3,7 @@
 // generation, and the lineages alive in each generation's population.
 // The choice lives in the address (?runs=1,2); the charts follow a run
 // that is still going (every 10 s).
-import { getJSON, el } from './net.mjs';
+import { getJSON, el, exactSeed } from './net.mjs';
 
 const MAX = 4;
 const COLOURS = ['#7cc4ff', '#ff9f43', '#5ed39a', '#d291ff'];
@@ -177,7 +177,7 @@ function draw() {
 
 async function refresh(all = true) {
 	try {
-		state.runs = (await getJSON('/api/runs')).runs;
+		state.runs = (await getJSON('/api/runs', exactSeed)).runs;
 		if (!state.runs.length)
 			$('msg').textContent = 'No run yet: oyk-evolve (or make run) makes one.';
 		const known = new Set(state.runs.map((r) => r.run_id));

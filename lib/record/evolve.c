@@ -472,7 +472,7 @@ static int start(struct evolution *e, char *err, size_t errsz)
 			/* 53 bits: a seed every JSON reader (JavaScript's
 			 * numbers, jq, jansson's int64) reads back exactly
 			 * from run_started and /api/runs, to be given again */
-			seed = oyk_rng_u64(&os) >> 11;
+			seed = oyk_rng_u64(&os) >> (64 - 53);
 		}
 		e->target = o->generations;
 		e->duration = o->duration > 0 ? o->duration : OYK_EVAL_DURATION;

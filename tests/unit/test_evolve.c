@@ -1,7 +1,6 @@
 /* evolve: a run's generations committed with their events and progress,
  * resumed to the same genomes as one unbroken run (ids aside), stopped
  * after the generation in flight, and the tournament's rule. */
-#include <errno.h>
 #include <sqlite3.h>
 
 #include "helpers.h"
@@ -12,7 +11,7 @@ struct seen {
 	double best[8];
 	volatile int *stop; /* set once generation stop_after is committed */
 	long stop_after;
-	char seed[32];      /* run_started's seed, as its digits were sent */
+	json_int_t seed;    /* run_started's; -1 before it */
 };
 
 static int on_event(void *ctx, const char *json)
@@ -24,11 +23,9 @@ static int on_event(void *ctx, const char *json)
 	if (!v)
 		fail_msg("an event jansson cannot read (%s): %s", je.text, json);
 	assert_true(json_is_string(json_object_get(v, "type")));
-	const char *at = strstr(json, "\"seed\":");
 	if (!strcmp(json_string_value(json_object_get(v, "type")),
-		    "run_started") && at)
-		snprintf(s->seed, sizeof s->seed, "%.*s",
-			 (int)strspn(at + 7, "0123456789"), at + 7);
+		    "run_started"))
+		s->seed = json_integer_value(json_object_get(v, "seed"));
 	json_decref(v);
 	return 0;
 }
@@ -153,17 +150,14 @@ static void an_os_seed_reads_back_exactly(void **state)
 	snprintf(db, sizeof db, "%s/s.db", dir);
 	for (int k = 0; k < 4; k++) {
 		volatile int stop = 0;
-		struct seen s = { .stop = &stop, .stop_after = 0 };
+		struct seen s = { .stop = &stop, .stop_after = 0, .seed = -1 };
 		struct oyk_evolve_opts o = opts_for(db, &s, 0);
 		o.seeded = 0;
 		o.stop = &stop;
 		o.duration = 0.05;
 		assert_int_equal(oyk_evolve(&o, err, sizeof err), 0);
-		assert_true(strlen(s.seed) > 0);
-		errno = 0;
-		unsigned long long seed = strtoull(s.seed, NULL, 10);
-		assert_int_equal(errno, 0);
-		assert_true(seed < 1ULL << 53);
+		/* on_event has read it with jansson: no more than int64 */
+		assert_true(s.seed >= 0 && s.seed < (json_int_t)1 << 53);
 		/* the same seed in the record */
 		struct oyk_db *d = oyk_db_open(db, OYK_DB_READONLY, err,
 					       sizeof err);
@@ -173,8 +167,7 @@ static void an_os_seed_reads_back_exactly(void **state)
 				 "seed FROM runs ORDER BY id DESC LIMIT 1", -1,
 				 &st, NULL), SQLITE_OK);
 		assert_int_equal(sqlite3_step(st), SQLITE_ROW);
-		assert_true((unsigned long long)sqlite3_column_int64(st, 0) ==
-			    seed);
+		assert_true(sqlite3_column_int64(st, 0) == s.seed);
 		sqlite3_finalize(st);
 		oyk_db_close(d);
 	}
